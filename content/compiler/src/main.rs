@@ -1,1 +1,214 @@
-fn main(){}
+//! `lianpu-content`: build, inspect, verify and sign Lianpu content packs.
+
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+
+use anyhow::{bail, Context, Result};
+use clap::{Parser, Subcommand};
+use lianpu_content::character::Options;
+use lianpu_content::signing::{self, SecretKey};
+use lianpu_content::{build, inspect, packing, preview, Progress};
+use lianpu_format::pack::{Pack, MANIFEST};
+
+#[derive(Parser)]
+#[command(name = "lianpu-content", version, about = "Compile face rigs and exhibit sources into signed Lianpu content packs")]
+struct Cli {
+    /// Print machine-readable JSON instead of text.
+    #[arg(long, global = true)]
+    json: bool,
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Compile a pack source (pack.toml or its folder) into a pack.
+    Build {
+        sources: PathBuf,
+        #[arg(short, long)]
+        output: PathBuf,
+        /// minisign secret key to sign the pack with.
+        #[arg(long)]
+        key: Option<PathBuf>,
+        /// Environment variable holding the secret key's password.
+        #[arg(long)]
+        password_env: Option<String>,
+        /// Samples per character (overrides the sources).
+        #[arg(long)]
+        samples: Option<usize>,
+        /// Target number of feature regions per rig.
+        #[arg(long, default_value_t = 1500)]
+        regions: usize,
+        /// Deformation error in mm above which a sample stores a residual.
+        #[arg(long, default_value_t = 0.5)]
+        residual_threshold: f32,
+    },
+    /// Summarise a pack: characters, schemes, poses, clips, counts.
+    Inspect { pack: PathBuf },
+    /// Check a pack's container, digests, contents and signature.
+    Verify {
+        pack: PathBuf,
+        /// minisign public key file.
+        #[arg(long)]
+        key: PathBuf,
+    },
+    /// Make a minisign key pair.
+    Keygen {
+        #[arg(long)]
+        public: PathBuf,
+        #[arg(long)]
+        secret: PathBuf,
+        /// Environment variable holding a password to encrypt the secret key with.
+        #[arg(long)]
+        password_env: Option<String>,
+        #[arg(long)]
+        force: bool,
+    },
+    /// Sign (or re-sign) a pack, with a secret key or with a signature made
+    /// by the standard minisign tool over the pack's manifest.json.
+    Sign {
+        pack: PathBuf,
+        #[arg(long, conflicts_with = "signature", required_unless_present = "signature")]
+        key: Option<PathBuf>,
+        #[arg(long)]
+        password_env: Option<String>,
+        /// A manifest.json.minisig made with `minisign -S -m manifest.json`.
+        #[arg(long)]
+        signature: Option<PathBuf>,
+        /// Where to write the signed pack (default: in place).
+        #[arg(short, long)]
+        output: Option<PathBuf>,
+    },
+    /// Draw one character from the front on the CPU, to a PNG.
+    Preview {
+        pack: PathBuf,
+        #[arg(long)]
+        character: String,
+        #[arg(long)]
+        scheme: String,
+        #[arg(long)]
+        pose: Option<String>,
+        /// Head rotation X,Y,Z in degrees.
+        #[arg(long, value_delimiter = ',', default_values_t = [0.0, 0.0, 0.0])]
+        rotate: Vec<f32>,
+        #[arg(long, default_value_t = 512)]
+        size: u32,
+        #[arg(short, long)]
+        output: PathBuf,
+    },
+}
+
+fn password(var: &Option<String>) -> Result<Option<String>> {
+    var.as_ref().map(|v| std::env::var(v).with_context(|| format!("environment variable {v} (the key's password) is not set"))).transpose()
+}
+
+fn load_secret(path: &Path, var: &Option<String>) -> Result<SecretKey> {
+    let text = std::fs::read_to_string(path).with_context(|| format!("cannot read the secret key {}", path.display()))?;
+    SecretKey::from_text(&text, password(var)?).with_context(|| format!("secret key {}", path.display()))
+}
+
+fn read(path: &Path) -> Result<Vec<u8>> {
+    std::fs::read(path).with_context(|| format!("cannot read {}", path.display()))
+}
+
+fn run(cli: Cli) -> Result<()> {
+    match cli.command {
+        Command::Build { sources, output, key, password_env, samples, regions, residual_threshold } => {
+            let key = key.map(|k| load_secret(&k, &password_env)).transpose()?;
+            let opts = Options { samples, regions, residual_threshold_mm: residual_threshold };
+            let progress = Progress::new(!cli.json && std::io::IsTerminal::is_terminal(&std::io::stderr()));
+            let built = build::build(&sources, &opts, key.as_ref(), &progress);
+            progress.finish();
+            let built = built?;
+            packing::write_atomic(&output, &built.bytes).with_context(|| format!("cannot write {}", output.display()))?;
+            if cli.json {
+                println!("{}", serde_json::to_string_pretty(&built.report)?);
+            } else {
+                for c in &built.report.characters {
+                    println!("{}: {} samples, {} nodes, {} levels, {} points, {} regions ({:.1} s)", c.id, c.samples, c.nodes, c.levels, c.points, c.regions, c.seconds);
+                    for p in &c.poses {
+                        println!(
+                            "    {:<16} affine error max {:>6.3} mm (skin {:>6.3}), rms {:.4} mm; {} residuals (max {:.3} mm after)",
+                            p.name, p.max_error_mm, p.max_skin_error_mm, p.rms_error_mm, p.residuals, p.max_error_with_residuals_mm
+                        );
+                    }
+                }
+                println!("wrote {} ({} bytes, {}) in {:.1} s", output.display(), built.bytes.len(), if key.is_some() { "signed" } else { "unsigned" }, built.report.seconds);
+            }
+        }
+        Command::Inspect { pack } => {
+            let bytes = read(&pack)?;
+            let summary = inspect::summarise(&bytes).with_context(|| format!("{}", pack.display()))?;
+            if cli.json {
+                println!("{}", serde_json::to_string_pretty(&summary)?);
+            } else {
+                inspect::print_human(&summary);
+            }
+        }
+        Command::Verify { pack, key } => {
+            let bytes = read(&pack)?;
+            let pk = std::fs::read_to_string(&key).with_context(|| format!("cannot read the public key {}", key.display()))?;
+            let p = Pack::open(&bytes).with_context(|| format!("{}", pack.display()))?;
+            p.validate_contents().with_context(|| format!("{}", pack.display()))?;
+            p.verify_signature(&pk).with_context(|| format!("{}", pack.display()))?;
+            let m = &p.manifest;
+            if cli.json {
+                println!("{}", serde_json::json!({"ok": true, "name": m.name, "version": m.version, "sequence": m.sequence, "files": m.files.len()}));
+            } else {
+                println!("{}: good — {} version {} (sequence {}), {} files, signed by {}", pack.display(), m.name, m.version, m.sequence, m.files.len(), key.display());
+            }
+        }
+        Command::Keygen { public, secret, password_env, force } => {
+            for p in [&public, &secret] {
+                if p.exists() && !force {
+                    bail!("{} exists; pass --force to replace it", p.display());
+                }
+            }
+            let (pk, sk) = signing::keygen(password(&password_env)?)?;
+            packing::write_atomic(&secret, sk.as_bytes())?;
+            packing::write_atomic(&public, pk.as_bytes())?;
+            println!("wrote {} and {}", public.display(), secret.display());
+        }
+        Command::Sign { pack, key, password_env, signature, output } => {
+            let bytes = read(&pack)?;
+            let p = Pack::open(&bytes).with_context(|| format!("{}", pack.display()))?;
+            let sig = match (key, signature) {
+                (Some(k), _) => load_secret(&k, &password_env)?.sign(p.manifest_bytes(), &packing::trusted_comment(&p.manifest)),
+                (None, Some(s)) => std::fs::read_to_string(&s).with_context(|| format!("cannot read {}", s.display()))?,
+                (None, None) => bail!("give --key or --signature"),
+            };
+            let files: Vec<(String, Vec<u8>)> = p.manifest.files.iter().map(|f| (f.path.clone(), p.file(&f.path).unwrap_or_default().to_vec())).collect();
+            let mtime = humantime::parse_rfc3339(&p.manifest.created).ok().and_then(|t| t.duration_since(std::time::UNIX_EPOCH).ok()).map_or(0, |d| d.as_secs());
+            let out = packing::tar_bytes(p.manifest_bytes(), Some(&sig), &files, mtime)?;
+            let dest = output.unwrap_or(pack);
+            packing::write_atomic(&dest, &out)?;
+            println!("signed {} (signature over {MANIFEST})", dest.display());
+        }
+        Command::Preview { pack, character, scheme, pose, rotate, size, output } => {
+            if rotate.len() != 3 {
+                bail!("--rotate takes three angles, X,Y,Z in degrees");
+            }
+            let bytes = read(&pack)?;
+            let view = preview::View { character: &character, scheme: &scheme, pose: pose.as_deref(), rotate: [rotate[0], rotate[1], rotate[2]], size };
+            let pix = preview::render(&bytes, &view).with_context(|| format!("{}", pack.display()))?;
+            let png = pix.encode_png().context("cannot encode the PNG")?;
+            packing::write_atomic(&output, &png)?;
+            println!("wrote {}", output.display());
+        }
+    }
+    Ok(())
+}
+
+fn main() -> ExitCode {
+    tracing_subscriber::fmt()
+        .with_env_filter(tracing_subscriber::EnvFilter::try_from_env("LIANPU_LOG").unwrap_or_else(|_| "warn".into()))
+        .with_writer(std::io::stderr)
+        .init();
+    match run(Cli::parse()) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            ExitCode::FAILURE
+        }
+    }
+}

@@ -43,7 +43,7 @@ pub struct Displacement {
 }
 
 /// A sample's correction at full weight of the pose, in steps: alpha and
-/// beta in `quant::RESIDUAL_AB_STEP`, d in the library's `residual_d_scale`.
+/// beta in the library's `residual_ab_scale`, d in its `residual_d_scale`.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct Residual {
     pub node: u32,
@@ -65,6 +65,7 @@ pub struct Pose {
 pub struct PoseLibrary {
     pub point_count: u32,
     pub node_count: u32,
+    pub residual_ab_scale: f32,
     pub residual_d_scale: f32,
     pub poses: Vec<Pose>,
 }
@@ -81,6 +82,7 @@ impl PoseLibrary {
         out.put_u32(self.point_count);
         out.put_u32(self.node_count);
         out.put_f32(self.residual_d_scale);
+        out.put_f32(self.residual_ab_scale);
         out.pad_to(HEADER_LEN);
         for p in &self.poses {
             put_name(&mut out, &p.name, NAME_LEN);
@@ -128,8 +130,9 @@ impl PoseLibrary {
         let point_count = b.u32("pose point count")?;
         let node_count = b.u32("pose node count")?;
         let residual_d_scale = b.f32("residual d scale")?;
-        b.reserved(HEADER_LEN - 24, "pose header reserved")?;
-        if residual_d_scale <= 0.0 {
+        let residual_ab_scale = b.f32("residual alpha-beta scale")?;
+        b.reserved(HEADER_LEN - 28, "pose header reserved")?;
+        if residual_d_scale <= 0.0 || residual_ab_scale <= 0.0 {
             return Err(FormatError::invalid("residual d scale", 20, "must be positive".into()));
         }
         let mut dir = b.take(table_len(count, ENTRY_LEN, "pose directory")?, "pose directory")?;
@@ -182,7 +185,7 @@ impl PoseLibrary {
         if end != data.len() {
             return Err(FormatError::invalid("pose library length", end, format!("file is {} bytes, its tables end at {end}", data.len())));
         }
-        Ok(PoseLibrary { point_count, node_count, residual_d_scale, poses })
+        Ok(PoseLibrary { point_count, node_count, residual_ab_scale, residual_d_scale, poses })
     }
 
     pub fn find(&self, name: &str) -> Option<usize> {

@@ -97,9 +97,6 @@ impl SignumNonZero for f32 {
     }
 }
 
-/// Residual ("point movement") steps: (d_alpha, d_beta) in i16 steps of
-/// RESIDUAL_AB_STEP, d_d in steps of the pose library's `residual_d_scale`.
-pub const RESIDUAL_AB_STEP: f32 = 1.0 / 8192.0;
 
 #[cfg(test)]
 mod tests {

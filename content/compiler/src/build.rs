@@ -1,0 +1,89 @@
+//! `build`: every character of a pack source, then the manifest, then the
+//! signed tar, all in memory until the single atomic write.
+
+use std::path::Path;
+
+use lianpu_format::pack::{AttractEntry, Manifest, FORMAT_NAME, FORMAT_VERSION};
+use serde::Serialize;
+
+use crate::character::{self, CharacterReport, Options, RigCache};
+use crate::error::{Result, SourceError};
+use crate::packing;
+use crate::signing::SecretKey;
+use crate::sources::{PackSrc, Text};
+use crate::Progress;
+
+#[derive(Serialize, Debug)]
+pub struct BuildReport {
+    pub pack_bytes: usize,
+    pub characters: Vec<CharacterReport>,
+    pub seconds: f64,
+}
+
+pub struct Built {
+    pub bytes: Vec<u8>,
+    pub manifest: Manifest,
+    pub report: BuildReport,
+}
+
+pub fn compiler_version() -> String {
+    format!("lianpu-content {}", env!("CARGO_PKG_VERSION"))
+}
+
+/// `sources` is a pack.toml or a folder holding one.
+pub fn build(sources: &Path, opts: &Options, key: Option<&SecretKey>, progress: &Progress) -> Result<Built> {
+    let started = std::time::Instant::now();
+    let pack_toml = if sources.is_dir() { sources.join("pack.toml") } else { sources.to_owned() };
+    let text = Text::read(&pack_toml)?;
+    let src: PackSrc = text.parse()?;
+    let mtime = humantime::parse_rfc3339(&src.created)
+        .map_err(|e| SourceError::new(&text.path, "key created", format!("{:?} is not an RFC 3339 time like 2026-12-13T00:00:00Z: {e}", src.created)))?
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.as_secs());
+    if src.characters.is_empty() {
+        return Err(SourceError::new(&text.path, "key characters", "a pack needs at least one character"));
+    }
+    let mut cache = RigCache::default();
+    let mut entries = Vec::new();
+    let mut files = Vec::new();
+    let mut reports = Vec::new();
+    for c in &src.characters {
+        let path = text.resolve(c.get_ref());
+        if !path.is_file() {
+            return text.err(c.span(), "key characters", format!("{} does not exist", path.display()));
+        }
+        let compiled = character::compile(&path, opts, &mut cache, progress)?;
+        if entries.iter().any(|e: &lianpu_format::pack::CharacterEntry| e.id == compiled.entry.id) {
+            return text.err(c.span(), "key characters", format!("character id {:?} appears twice", compiled.entry.id));
+        }
+        entries.push(compiled.entry);
+        files.extend(compiled.files);
+        reports.push(compiled.report);
+    }
+    let mut attract = Vec::new();
+    for a in &src.attract {
+        let span = a.span();
+        let a = a.get_ref();
+        let ok = entries.iter().any(|c| c.id == a.character && c.schemes.iter().any(|s| s.id == a.scheme) && c.clips.iter().any(|k| k.id == a.clip));
+        if !ok {
+            return text.err(span, "attract", format!("{}/{}/{} does not name a character, scheme and clip of this pack", a.character, a.scheme, a.clip));
+        }
+        attract.push(AttractEntry { character: a.character.clone(), scheme: a.scheme.clone(), clip: a.clip.clone() });
+    }
+    let manifest = Manifest {
+        format: FORMAT_NAME.into(),
+        format_version: FORMAT_VERSION,
+        name: src.name.clone(),
+        version: src.version.clone(),
+        sequence: src.sequence,
+        created: src.created.clone(),
+        compiler: compiler_version(),
+        characters: entries,
+        attract,
+        files: packing::file_entries(&files),
+    };
+    progress.step("writing the pack");
+    let bytes = packing::assemble(&manifest, &files, key, mtime).map_err(|e| SourceError::new(&text.path, "pack", e.to_string()))?;
+    let report = BuildReport { pack_bytes: bytes.len(), characters: reports, seconds: started.elapsed().as_secs_f64() };
+    Ok(Built { bytes, manifest, report })
+}

@@ -1,0 +1,306 @@
+//! The bounding-sphere hierarchy: root, one balanced subtree per action
+//! unit down to the region spheres, then the 1-to-4 subdivision of each
+//! region's triangle down to its samples, laid out breadth-first.
+
+use std::collections::VecDeque;
+
+use glam::{Vec2, Vec3};
+use lianpu_format::quant;
+use lianpu_format::tree::{NodeKind, NodeRecord, TreeData, UpperNode, NO_REGION};
+
+use crate::binding::{Binding, Frame};
+use crate::samples::Sample;
+
+pub const NO_UNIT: u8 = 0xFF;
+
+struct ANode {
+    kind: NodeKind,
+    region: u16,
+    unit: u8,
+    children: Vec<u32>,
+    sample: Option<u32>,
+    centre: Vec3,
+    radius: f32,
+    normal: Vec3,
+    leaves: u32,
+    /// Quantised (alpha, beta, d) and radius of a Sub node.
+    q: (u16, u16, i16, u8),
+}
+
+pub struct BuiltTree {
+    pub data: TreeData,
+    /// Breadth-first index of each node's parent (the root's is itself).
+    pub parent: Vec<u32>,
+    /// The sample each breadth-first node stands for, where it is a leaf.
+    pub sample_of_node: Vec<Option<u32>>,
+    /// Breadth-first node of each sample.
+    pub node_of_sample: Vec<u32>,
+    /// Leaves under each breadth-first node.
+    pub leaves: Vec<u32>,
+    /// Decoded sphere of every node (model space, neutral pose), for checks.
+    pub spheres: Vec<(Vec3, f32)>,
+}
+
+struct Builder<'a> {
+    nodes: Vec<ANode>,
+    samples: &'a [Sample],
+    bindings: &'a [Binding],
+}
+
+const SUB_TRI: [Vec2; 3] = [Vec2::new(1.0, 0.0), Vec2::new(0.0, 1.0), Vec2::new(0.0, 0.0)];
+
+impl Builder<'_> {
+    fn push(&mut self, kind: NodeKind, region: u16, unit: u8, children: Vec<u32>, sample: Option<u32>) -> u32 {
+        self.nodes.push(ANode { kind, region, unit, children, sample, centre: Vec3::ZERO, radius: 0.0, normal: Vec3::ZERO, leaves: 0, q: (0, 0, 0, 0) });
+        self.nodes.len() as u32 - 1
+    }
+
+    fn leaf(&mut self, region: u16, s: u32) -> u32 {
+        self.push(NodeKind::Sub, region, NO_UNIT, Vec::new(), Some(s))
+    }
+
+    /// Children of a node covering sub-triangle `tri` of a region.
+    fn split(&mut self, region: u16, ids: &[u32], tri: [Vec2; 3], depth: u32) -> Vec<u32> {
+        if ids.len() <= 4 {
+            return ids.iter().map(|&s| self.leaf(region, s)).collect();
+        }
+        let groups: Vec<(Vec<u32>, [Vec2; 3])> = if depth >= 24 {
+            // Samples too close to tell apart in (alpha, beta): chunk them.
+            ids.chunks(ids.len().div_ceil(4)).map(|c| (c.to_vec(), tri)).collect()
+        } else {
+            let m01 = 0.5 * (tri[0] + tri[1]);
+            let m12 = 0.5 * (tri[1] + tri[2]);
+            let m20 = 0.5 * (tri[2] + tri[0]);
+            let subs = [[tri[0], m01, m20], [m01, tri[1], m12], [m20, m12, tri[2]], [m01, m12, m20]];
+            let centroids = subs.map(|t| (t[0] + t[1] + t[2]) / 3.0);
+            let mut groups: Vec<(Vec<u32>, [Vec2; 3])> = subs.iter().map(|&t| (Vec::new(), t)).collect();
+            for &s in ids {
+                let l = self.bindings[s as usize].local;
+                let p = Vec2::new(l.x, l.y);
+                let k = (0..4).min_by(|&a, &b| centroids[a].distance_squared(p).total_cmp(&centroids[b].distance_squared(p))).unwrap_or(0);
+                groups[k].0.push(s);
+            }
+            groups.retain(|g| !g.0.is_empty());
+            groups
+        };
+        if groups.len() == 1 {
+            let (g, t) = groups.into_iter().next().unwrap_or_default();
+            return self.split(region, &g, t, depth + 1);
+        }
+        groups
+            .into_iter()
+            .map(|(g, t)| {
+                if g.len() == 1 {
+                    self.leaf(region, g[0])
+                } else {
+                    let children = self.split(region, &g, t, depth + 1);
+                    self.push(NodeKind::Sub, region, NO_UNIT, children, None)
+                }
+            })
+            .collect()
+    }
+
+    /// A balanced cluster over `ids`: split along the longest axis twice
+    /// into four equal groups until at most four remain.
+    fn cluster(&mut self, ids: Vec<u32>, unit: u8, wrap_single: bool) -> u32 {
+        if ids.len() == 1 && !wrap_single {
+            return ids[0];
+        }
+        if ids.len() <= 4 {
+            return self.push(NodeKind::Cluster, NO_REGION, unit, ids, None);
+        }
+        let mut groups = vec![ids];
+        for _ in 0..2 {
+            groups = groups.into_iter().flat_map(|g| self.halve(g)).collect();
+        }
+        let children = groups.into_iter().filter(|g| !g.is_empty()).map(|g| self.cluster(g, unit, false)).collect();
+        self.push(NodeKind::Cluster, NO_REGION, unit, children, None)
+    }
+
+    fn halve(&self, mut ids: Vec<u32>) -> [Vec<u32>; 2] {
+        let (lo, hi) = ids.iter().fold((Vec3::MAX, Vec3::MIN), |(lo, hi), &i| (lo.min(self.nodes[i as usize].centre), hi.max(self.nodes[i as usize].centre)));
+        let axis = (hi - lo).max_position();
+        ids.sort_by(|&a, &b| self.nodes[a as usize].centre[axis].total_cmp(&self.nodes[b as usize].centre[axis]).then(a.cmp(&b)));
+        let back = ids.split_off(ids.len() / 2);
+        [ids, back]
+    }
+
+    /// Float spheres, leaf counts and normals, children before parents.
+    fn fit(&mut self, i: u32) {
+        let children = self.nodes[i as usize].children.clone();
+        for &c in &children {
+            self.fit(c);
+        }
+        let n = &self.nodes[i as usize];
+        let (centre, radius, normal, leaves) = if let Some(s) = n.sample {
+            let s = &self.samples[s as usize];
+            (s.position, s.radius, s.normal, 1)
+        } else {
+            let (lo, hi) = children.iter().fold((Vec3::MAX, Vec3::MIN), |(lo, hi), &c| {
+                let c = &self.nodes[c as usize];
+                (lo.min(c.centre - c.radius), hi.max(c.centre + c.radius))
+            });
+            let centre = 0.5 * (lo + hi);
+            let radius = children.iter().map(|&c| centre.distance(self.nodes[c as usize].centre) + self.nodes[c as usize].radius).fold(0.0, f32::max);
+            let leaves = children.iter().map(|&c| self.nodes[c as usize].leaves).sum();
+            let normal = children.iter().map(|&c| self.nodes[c as usize].normal * self.nodes[c as usize].leaves as f32).sum::<Vec3>().normalize_or_zero();
+            (centre, radius, normal, leaves)
+        };
+        let n = &mut self.nodes[i as usize];
+        (n.centre, n.radius, n.normal, n.leaves) = (centre, radius, normal, leaves);
+    }
+
+    /// Replaces Sub spheres by their quantised values, and grows every
+    /// parent so that it bounds its children as decoded. Children first.
+    fn quantise(&mut self, i: u32, frames: &[Frame], d_scale: f32, radius_min: f32) -> Result<(), String> {
+        let children = self.nodes[i as usize].children.clone();
+        for &c in &children {
+            self.quantise(c, frames, d_scale, radius_min)?;
+        }
+        let n = &self.nodes[i as usize];
+        let centre = match n.kind {
+            NodeKind::Sub => {
+                let frame = &frames[n.region as usize];
+                // An inner sphere's centre may move anywhere (its radius
+                // is refitted below), so clamp it into range; a sample may not.
+                let local = match n.sample {
+                    Some(s) => self.bindings[s as usize].local,
+                    None => {
+                        let l = frame.to_local(n.centre);
+                        let ab = |v: f32| v.clamp(quant::AB_MIN, quant::AB_MIN + quant::AB_RANGE);
+                        Vec3::new(ab(l.x), ab(l.y), l.z.clamp(-32767.0 * d_scale, 32767.0 * d_scale))
+                    }
+                };
+                let (Some(a), Some(b), Some(d)) = (quant::encode_ab(local.x), quant::encode_ab(local.y), quant::encode_d(local.z, d_scale)) else {
+                    return Err(format!("node in region {} has coordinates {local:?} outside the quantisation range", n.region));
+                };
+                let decoded = Vec3::new(quant::decode_ab(a), quant::decode_ab(b), quant::decode_d(d, d_scale));
+                let centre = frame.to_model(decoded);
+                let need = if n.sample.is_some() { n.radius } else { self.bound(centre, &children) };
+                let rq = quant::encode_radius(need, radius_min).ok_or_else(|| format!("radius {need} beyond the quantisation range"))?;
+                let n = &mut self.nodes[i as usize];
+                n.q = (a, b, d, rq);
+                n.radius = quant::decode_radius(rq, radius_min);
+                centre
+            }
+            _ => {
+                let r = self.bound(n.centre, &children);
+                let n = &mut self.nodes[i as usize];
+                // f32 rounding in a reader's own distance sum must not
+                // leave a child poking out of its parent.
+                n.radius = r * (1.0 + 1e-5) + 1e-6;
+                n.centre
+            }
+        };
+        self.nodes[i as usize].centre = centre;
+        Ok(())
+    }
+
+    fn bound(&self, centre: Vec3, children: &[u32]) -> f32 {
+        children.iter().map(|&c| centre.distance(self.nodes[c as usize].centre) + self.nodes[c as usize].radius).fold(0.0, f32::max)
+    }
+}
+
+pub fn build(frames: &[Frame], units: &[u8], samples: &[Sample], bindings: &[Binding]) -> Result<BuiltTree, String> {
+    let mut by_region: Vec<Vec<u32>> = vec![Vec::new(); frames.len()];
+    for (i, b) in bindings.iter().enumerate() {
+        by_region[b.region as usize].push(i as u32);
+    }
+    let mut bld = Builder { nodes: Vec::new(), samples, bindings };
+    let mut by_unit: Vec<Vec<u32>> = vec![Vec::new(); lianpu_format::action_units::ACTION_UNITS.len()];
+    for (r, ids) in by_region.iter().enumerate() {
+        if ids.is_empty() {
+            continue;
+        }
+        let children = bld.split(r as u16, ids, SUB_TRI, 0);
+        let node = bld.push(NodeKind::Region, r as u16, units[r], children, None);
+        bld.fit(node);
+        by_unit[units[r] as usize].push(node);
+    }
+    let mut unit_roots = Vec::new();
+    for (u, regions) in by_unit.into_iter().enumerate() {
+        if !regions.is_empty() {
+            let root = bld.cluster(regions, u as u8, true);
+            bld.fit(root);
+            unit_roots.push(root);
+        }
+    }
+    if unit_roots.is_empty() {
+        return Err("no sample is bound to any region".into());
+    }
+    let root = bld.cluster(unit_roots, NO_UNIT, true);
+    bld.fit(root);
+
+    let d_max = bld.nodes.iter().filter(|n| n.kind == NodeKind::Sub).map(|n| match n.sample {
+        Some(s) => bindings[s as usize].local.z.abs(),
+        None => frames[n.region as usize].to_local(n.centre).z.abs(),
+    }).fold(0.0, f32::max);
+    let d_scale = (d_max * 1.05).max(1e-6) / 32767.0;
+    let (r_lo, r_hi) = bld.nodes.iter().filter(|n| n.kind == NodeKind::Sub).fold((f32::MAX, 0.0f32), |(lo, hi), n| (lo.min(n.radius), hi.max(n.radius)));
+    // Leave headroom for parents growing to bound quantised children.
+    let radius_min = r_lo.max(r_hi * 4.0 / 2f32.powf(255.0 / quant::RADIUS_STEPS_PER_OCTAVE)).max(1e-7);
+    bld.quantise(root, frames, d_scale, radius_min)?;
+
+    // Breadth-first layout.
+    let mut order = Vec::with_capacity(bld.nodes.len());
+    let mut parent = Vec::with_capacity(bld.nodes.len());
+    let mut depth_of = Vec::with_capacity(bld.nodes.len());
+    let mut queue = VecDeque::from([(root, 0u32, 0u32)]);
+    while let Some((n, p, depth)) = queue.pop_front() {
+        let me = order.len() as u32;
+        order.push(n);
+        parent.push(p);
+        depth_of.push(depth);
+        for &c in &bld.nodes[n as usize].children {
+            queue.push_back((c, me, depth + 1));
+        }
+    }
+    let mut level_starts = Vec::new();
+    for (i, &d) in depth_of.iter().enumerate() {
+        if d as usize == level_starts.len() {
+            level_starts.push(i as u32);
+        }
+    }
+    let mut upper = Vec::new();
+    let mut records = Vec::with_capacity(order.len());
+    let mut sample_of_node = Vec::with_capacity(order.len());
+    let mut node_of_sample = vec![u32::MAX; samples.len()];
+    let mut leaves = Vec::with_capacity(order.len());
+    let mut spheres = Vec::with_capacity(order.len());
+    for (bfs, &n) in order.iter().enumerate() {
+        let a = &bld.nodes[n as usize];
+        let children = a.children.len() as u8;
+        records.push(match a.kind {
+            NodeKind::Sub => NodeRecord::Sub {
+                alpha: a.q.0,
+                beta: a.q.1,
+                d: a.q.2,
+                normal: quant::encode_normal(a.normal.to_array()),
+                radius: a.q.3,
+                region: a.region,
+                children,
+            },
+            kind => {
+                upper.push(UpperNode { centre: a.centre.to_array(), radius: a.radius, normal: a.normal.to_array(), action_unit: a.unit, region: a.region });
+                NodeRecord::Upper { kind, upper: upper.len() as u32 - 1, region: a.region, children }
+            }
+        });
+        sample_of_node.push(a.sample);
+        if let Some(s) = a.sample {
+            node_of_sample[s as usize] = bfs as u32;
+        }
+        leaves.push(a.leaves);
+        spheres.push((a.centre, a.radius));
+    }
+    let mut data = TreeData { tree_id: 0, region_count: frames.len() as u32, d_scale, radius_min, level_starts, upper, nodes: records };
+    data.tree_id = u64::from_le_bytes(sha2_prefix(&data.encode()));
+    Ok(BuiltTree { data, parent, sample_of_node, node_of_sample, leaves, spheres })
+}
+
+fn sha2_prefix(bytes: &[u8]) -> [u8; 8] {
+    use sha2::Digest;
+    let d = sha2::Sha256::digest(bytes);
+    let mut out = [0u8; 8];
+    out.copy_from_slice(&d[..8]);
+    out
+}

@@ -1,0 +1,160 @@
+//! `inspect` and `verify`: a human (or JSON) summary of a pack.
+
+use lianpu_format::action_units::names_in_mask;
+use lianpu_format::features::FeatureTable;
+use lianpu_format::pack::{Pack, PackError};
+use lianpu_format::poses::PoseLibrary;
+use lianpu_format::track::Track;
+use lianpu_format::tree::{NodeKind, SplatTree};
+use serde::Serialize;
+
+#[derive(Serialize)]
+pub struct PackSummary {
+    pub name: String,
+    pub version: String,
+    pub sequence: u64,
+    pub created: String,
+    pub compiler: String,
+    pub signed: bool,
+    pub bytes: usize,
+    pub characters: Vec<CharacterSummary>,
+    pub attract: Vec<String>,
+}
+
+#[derive(Serialize)]
+pub struct CharacterSummary {
+    pub id: String,
+    pub name_zh: String,
+    pub name_en: String,
+    pub role: String,
+    pub feature_points: usize,
+    pub feature_regions: usize,
+    pub samples: u32,
+    pub nodes: u32,
+    pub cluster_nodes: u32,
+    pub region_nodes: u32,
+    pub depth: usize,
+    pub tree_bytes: usize,
+    pub bytes_per_node_geometry: f64,
+    pub bytes_per_node_per_scheme: f64,
+    pub schemes: Vec<String>,
+    pub poses: Vec<PoseSummary>,
+    pub clips: Vec<ClipSummary>,
+}
+
+#[derive(Serialize)]
+pub struct PoseSummary {
+    pub name: String,
+    pub category: &'static str,
+    pub displaced_points: usize,
+    pub residuals: usize,
+    pub moves: Vec<&'static str>,
+}
+
+#[derive(Serialize)]
+pub struct ClipSummary {
+    pub id: String,
+    pub name_en: String,
+    pub keys: usize,
+    pub duration_ms: u32,
+    pub audio_ms: u32,
+}
+
+pub fn summarise(bytes: &[u8]) -> Result<PackSummary, PackError> {
+    let pack = Pack::open(bytes)?;
+    pack.validate_contents()?;
+    let m = &pack.manifest;
+    let file = |p: &str| pack.file(p).ok_or_else(|| PackError::Missing { path: p.into() });
+    let fmt = |p: &str| {
+        let path = p.to_owned();
+        move |source| PackError::Format { path, source }
+    };
+    let mut characters = Vec::new();
+    for c in &m.characters {
+        let tree_bytes = file(&c.tree)?;
+        let tree = SplatTree::parse(tree_bytes).map_err(fmt(&c.tree))?;
+        let features = FeatureTable::parse(file(&c.features)?).map_err(fmt(&c.features))?;
+        let poses = PoseLibrary::parse(file(&c.poses)?).map_err(fmt(&c.poses))?;
+        let (mut clusters, mut regions) = (0, 0);
+        for i in 0..tree.node_count() {
+            match tree.node(i).kind {
+                NodeKind::Cluster => clusters += 1,
+                NodeKind::Region => regions += 1,
+                NodeKind::Sub => {}
+            }
+        }
+        let mut clips = Vec::new();
+        for k in &c.clips {
+            let t = Track::parse(file(&k.track)?).map_err(fmt(&k.track))?;
+            clips.push(ClipSummary { id: k.id.clone(), name_en: k.name.en.clone(), keys: t.keys.len(), duration_ms: t.duration_ms(), audio_ms: k.audio_ms });
+        }
+        let scheme_bytes: usize = c.schemes.iter().map(|s| pack.file(&s.file).map_or(0, <[u8]>::len)).sum();
+        let nodes = tree.node_count() as f64;
+        characters.push(CharacterSummary {
+            id: c.id.clone(),
+            name_zh: c.name.zh.clone(),
+            name_en: c.name.en.clone(),
+            role: c.role.clone(),
+            feature_points: features.points.len(),
+            feature_regions: features.regions.len(),
+            samples: tree.header.sample_count,
+            nodes: tree.header.node_count,
+            cluster_nodes: clusters,
+            region_nodes: regions,
+            depth: tree.level_count(),
+            tree_bytes: tree_bytes.len(),
+            bytes_per_node_geometry: tree_bytes.len() as f64 / nodes,
+            bytes_per_node_per_scheme: scheme_bytes as f64 / nodes / c.schemes.len().max(1) as f64,
+            schemes: c.schemes.iter().map(|s| match &s.split {
+                Some([l, r]) => format!("{} (split: left {l}, right {r})", s.id),
+                None => s.id.clone(),
+            }).collect(),
+            poses: poses.poses.iter().map(|p| PoseSummary {
+                name: p.name.clone(),
+                category: p.category.name(),
+                displaced_points: p.displacements.len(),
+                residuals: p.residuals.len(),
+                moves: names_in_mask(p.action_units),
+            }).collect(),
+            clips,
+        });
+    }
+    Ok(PackSummary {
+        name: m.name.clone(),
+        version: m.version.clone(),
+        sequence: m.sequence,
+        created: m.created.clone(),
+        compiler: m.compiler.clone(),
+        signed: pack.signature_text().is_some(),
+        bytes: bytes.len(),
+        characters,
+        attract: m.attract.iter().map(|a| format!("{}/{}/{}", a.character, a.scheme, a.clip)).collect(),
+    })
+}
+
+pub fn print_human(s: &PackSummary) {
+    println!("pack {} version {} (sequence {}), created {}, by {}", s.name, s.version, s.sequence, s.created, s.compiler);
+    println!("  {} bytes, {}", s.bytes, if s.signed { "signed" } else { "NOT SIGNED" });
+    for c in &s.characters {
+        println!("\ncharacter {} — {} / {} ({})", c.id, c.name_zh, c.name_en, c.role);
+        println!("  feature points {}, feature regions {}", c.feature_points, c.feature_regions);
+        println!(
+            "  samples {}, nodes {} ({} cluster, {} region), tree depth {} levels",
+            c.samples, c.nodes, c.cluster_nodes, c.region_nodes, c.depth
+        );
+        println!(
+            "  tree {} bytes: {:.2} bytes per node for geometry and normal, {:.2} per node per scheme",
+            c.tree_bytes, c.bytes_per_node_geometry, c.bytes_per_node_per_scheme
+        );
+        println!("  schemes ({}): {}", c.schemes.len(), c.schemes.join(", "));
+        println!("  poses ({}):", c.poses.len());
+        for p in &c.poses {
+            println!("    {:<16} {:<10} {:>4} points, {:>6} residuals; moves {}", p.name, p.category, p.displaced_points, p.residuals, p.moves.join(" "));
+        }
+        println!("  clips ({}):", c.clips.len());
+        for k in &c.clips {
+            println!("    {:<16} {:>2} actions, {:>6} ms, audio {:>6} ms  {}", k.id, k.keys, k.duration_ms, k.audio_ms, k.name_en);
+        }
+    }
+    println!("\nattract playlist: {}", s.attract.join(", "));
+}

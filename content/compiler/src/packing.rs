@@ -1,0 +1,71 @@
+//! Writing a pack: a deterministic tar, written to a temporary file beside
+//! the target and renamed into place, so a failed build leaves nothing.
+
+use std::io::Write;
+use std::path::Path;
+
+use lianpu_format::pack::{hex_sha256, FileEntry, Manifest, MANIFEST, SIGNATURE};
+
+use crate::signing::SecretKey;
+
+pub fn trusted_comment(m: &Manifest) -> String {
+    format!("lianpu pack {} version {} sequence {}", m.name, m.version, m.sequence)
+}
+
+pub fn file_entries(files: &[(String, Vec<u8>)]) -> Vec<FileEntry> {
+    files.iter().map(|(p, b)| FileEntry { path: p.clone(), size: b.len() as u64, sha256: hex_sha256(b) }).collect()
+}
+
+/// The pack bytes: manifest, signature (if a key is given), then the files
+/// in path order, each with fixed owner, mode and time.
+pub fn tar_bytes(manifest_json: &[u8], signature: Option<&str>, files: &[(String, Vec<u8>)], mtime: u64) -> std::io::Result<Vec<u8>> {
+    let mut b = tar::Builder::new(Vec::new());
+    let mut add = |path: &str, data: &[u8]| -> std::io::Result<()> {
+        let mut h = tar::Header::new_ustar();
+        h.set_path(path)?;
+        h.set_size(data.len() as u64);
+        h.set_mode(0o644);
+        h.set_uid(0);
+        h.set_gid(0);
+        h.set_mtime(mtime);
+        h.set_entry_type(tar::EntryType::Regular);
+        h.set_cksum();
+        b.append(&h, data)
+    };
+    add(MANIFEST, manifest_json)?;
+    if let Some(s) = signature {
+        add(SIGNATURE, s.as_bytes())?;
+    }
+    let mut sorted: Vec<&(String, Vec<u8>)> = files.iter().collect();
+    sorted.sort_by(|a, b| a.0.cmp(&b.0));
+    for (p, d) in sorted {
+        add(p, d)?;
+    }
+    b.into_inner()
+}
+
+pub fn manifest_json(m: &Manifest) -> Vec<u8> {
+    let mut v = serde_json::to_vec_pretty(m).expect("a manifest always serialises");
+    v.push(b'\n');
+    v
+}
+
+pub fn assemble(manifest: &Manifest, files: &[(String, Vec<u8>)], key: Option<&SecretKey>, mtime: u64) -> std::io::Result<Vec<u8>> {
+    let json = manifest_json(manifest);
+    let sig = key.map(|k| k.sign(&json, &trusted_comment(manifest)));
+    tar_bytes(&json, sig.as_deref(), files, mtime)
+}
+
+/// Writes `bytes` to `out` atomically.
+pub fn write_atomic(out: &Path, bytes: &[u8]) -> std::io::Result<()> {
+    let dir = out.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
+    std::fs::create_dir_all(dir)?;
+    let mut tmp = tempfile::Builder::new().prefix(".lianpu-pack-").tempfile_in(dir)?;
+    tmp.write_all(bytes)?;
+    tmp.as_file().sync_all()?;
+    // Temporary files are private; a pack is for others to read.
+    #[cfg(unix)]
+    std::fs::set_permissions(tmp.path(), std::os::unix::fs::PermissionsExt::from_mode(0o644))?;
+    tmp.persist(out).map_err(|e| e.error)?;
+    Ok(())
+}

@@ -1,0 +1,245 @@
+//! Feature points (FFP) and feature regions (FFR): the rig simplified to a
+//! coarse control mesh, each region assigned to one of the 23 action units.
+
+use std::collections::BTreeMap;
+
+use glam::Vec3;
+use lianpu_format::action_units::index_of;
+use lianpu_format::features::Part;
+
+use crate::rig::{weld, Rig, Surface};
+
+#[derive(Clone, Debug)]
+pub struct Regions {
+    /// Rig vertex index of each feature point.
+    pub points: Vec<u32>,
+    /// Feature point indices of each region, and its part.
+    pub regions: Vec<([u32; 3], Part)>,
+}
+
+/// Simplifies each part of the rig (skin, gums and tongue, teeth, each eye)
+/// on its own so that no region spans two separate pieces, keeping the
+/// landmark vertices. `target_regions` is shared out by surface area.
+pub fn choose(rig: &Rig, target_regions: usize) -> Regions {
+    let welded = weld(&rig.vertices);
+    let positions = rig.positions();
+    let mut by_part: BTreeMap<Part, Vec<u32>> = BTreeMap::new();
+    let mut area: BTreeMap<Part, f32> = BTreeMap::new();
+    for t in &rig.triangles {
+        let part = rig.vertices[t[0] as usize].part;
+        let [a, b, c] = t.map(|i| positions[i as usize]);
+        *area.entry(part).or_default() += 0.5 * (b - a).cross(c - a).length();
+        by_part.entry(part).or_default().extend(t.map(|i| welded[i as usize]));
+    }
+    // Skin carries the expression; the inner parts need fewer regions.
+    let weight = |p: Part| if p == Part::Skin { 1.0 } else { 0.35 };
+    let total: f32 = area.iter().map(|(&p, &a)| a * weight(p)).sum();
+    let mut locked = vec![false; rig.vertices.len()];
+    for &l in &rig.landmarks {
+        locked[welded[l as usize] as usize] = true;
+    }
+    let flat: Vec<[f32; 3]> = positions.iter().map(|p| p.to_array()).collect();
+    let mut point_of_vertex: BTreeMap<u32, u32> = BTreeMap::new();
+    let mut points = Vec::new();
+    let mut regions = Vec::new();
+    for (&part, indices) in &by_part {
+        let share = (target_regions as f32 * area[&part] * weight(part) / total).round() as usize;
+        let target = share.max(32).min(indices.len() / 3);
+        let mut simplified = meshopt::simplify_with_locks_decoder(
+            indices,
+            &flat,
+            &locked,
+            target * 3,
+            1.0,
+            meshopt::SimplifyOptions::empty(),
+            None,
+        );
+        // Teeth and eyes are many small closed pieces that edge collapse
+        // cannot merge; the sloppy (clustering) simplifier can, and these
+        // rigid parts need no landmark locks.
+        if part != Part::Skin && simplified.len() > 3 * target * 3 / 2 {
+            // Its target is loose: ask for more until enough come back.
+            for k in [1, 2, 4, 8, 16, 32] {
+                let s = meshopt::simplify_sloppy_decoder(indices, &flat, target * k * 3, 1.0, None);
+                if s.len() >= target * 3 || k == 32 {
+                    simplified = s;
+                    break;
+                }
+            }
+        }
+        tracing::info!("{}: {} triangles simplified to {} (target {target})", part.name(), indices.len() / 3, simplified.len() / 3);
+        for t in simplified.chunks_exact(3) {
+            let [a, b, c] = [t[0], t[1], t[2]].map(|i| positions[i as usize]);
+            if (b - a).cross(c - a).length() <= 1e-9 {
+                continue;
+            }
+            let mut tri = [0u32; 3];
+            for (k, &v) in t.iter().enumerate() {
+                tri[k] = *point_of_vertex.entry(v).or_insert_with(|| {
+                    points.push(v);
+                    points.len() as u32 - 1
+                });
+            }
+            regions.push((tri, part));
+        }
+    }
+    Regions { points, regions }
+}
+
+/// Reference heights and widths of a face, from the 68 landmarks.
+struct FaceFrame {
+    brow_y: f32,
+    eye: [Vec3; 2],
+    eye_half: (f32, f32),
+    brow_half_w: f32,
+    nose_tip_y: f32,
+    nose_bottom_y: f32,
+    nostril_half_w: f32,
+    mouth_mid_y: f32,
+    mouth_half_w: f32,
+    lower_lip_y: f32,
+    jaw: Vec<Vec3>,
+    head_half_w: f32,
+    chin_y: f32,
+    scale: f32,
+}
+
+impl FaceFrame {
+    fn new(rig: &Rig, pos: &[Vec3]) -> Option<FaceFrame> {
+        if rig.landmarks.len() != 68 {
+            return None;
+        }
+        let l = |i: usize| pos[rig.landmarks[i] as usize];
+        let mean = |r: std::ops::Range<usize>| r.clone().map(l).sum::<Vec3>() / r.len() as f32;
+        let eye_a = mean(36..42);
+        let eye_b = mean(42..48);
+        let eye_half_w = (36..48).map(|i| (l(i).x - if i < 42 { eye_a.x } else { eye_b.x }).abs()).fold(0.0, f32::max);
+        let eye_half_h = (36..48).map(|i| (l(i).y - if i < 42 { eye_a.y } else { eye_b.y }).abs()).fold(0.0, f32::max);
+        let brow_half_w = (17..27).map(|i| (l(i).x - if i < 22 { mean(17..22).x } else { mean(22..27).x }).abs()).fold(0.0, f32::max);
+        let mut jaw: Vec<Vec3> = (0..17).map(l).collect();
+        jaw.sort_by(|a, b| a.x.total_cmp(&b.x));
+        let head_half_w = pos.iter().map(|p| p.x.abs()).fold(0.0, f32::max);
+        Some(FaceFrame {
+            brow_y: mean(17..27).y,
+            eye: [eye_a, eye_b],
+            eye_half: (eye_half_w, eye_half_h),
+            brow_half_w,
+            nose_tip_y: l(30).y,
+            nose_bottom_y: l(33).y,
+            nostril_half_w: (31..36).map(|i| l(i).x.abs()).fold(0.0, f32::max),
+            mouth_mid_y: 0.5 * (l(62).y + l(66).y),
+            mouth_half_w: 0.5 * (l(54).x - l(48).x).abs(),
+            lower_lip_y: l(57).y,
+            chin_y: l(8).y,
+            jaw,
+            head_half_w,
+            scale: (eye_a - eye_b).length(),
+        })
+    }
+
+    fn jaw_y(&self, x: f32) -> Option<f32> {
+        let w = self.jaw.windows(2).find(|w| w[0].x <= x && x <= w[1].x)?;
+        let t = (x - w[0].x) / (w[1].x - w[0].x).max(1e-6);
+        Some(w[0].y + t * (w[1].y - w[0].y))
+    }
+
+    /// The action unit of a skin point. `front` tells the painted face from
+    /// the back of the head, ears and neck.
+    fn skin_unit(&self, p: Vec3, front: bool) -> &'static str {
+        let left = p.x >= 0.0;
+        let side = |l: &'static str, r: &'static str| if left { l } else { r };
+        let s = self.scale;
+        if !front {
+            if p.y < self.chin_y {
+                return "neck";
+            }
+            if p.x.abs() > 0.8 * self.head_half_w && p.y < self.brow_y && p.y > self.lower_lip_y {
+                return side("ear_left", "ear_right");
+            }
+            return "forehead";
+        }
+        if let Some(jy) = self.jaw_y(p.x) {
+            if p.y < jy {
+                return "neck";
+            }
+        } else if p.y < self.chin_y {
+            return "neck";
+        }
+        let eye = if (p.x - self.eye[0].x).abs() < (p.x - self.eye[1].x).abs() { self.eye[0] } else { self.eye[1] };
+        let (ew, eh) = self.eye_half;
+        let ex = (p.x - eye.x) / (1.35 * ew);
+        let ey = (p.y - eye.y) / (eh + 0.12 * s);
+        if ex * ex + ey * ey < 1.0 {
+            return if p.y >= eye.y { side("upper_eyelid_left", "upper_eyelid_right") } else { side("lower_eyelid_left", "lower_eyelid_right") };
+        }
+        if p.y > self.brow_y + 0.22 * s {
+            return "forehead";
+        }
+        if p.y > eye.y && (p.x - eye.x).abs() < 1.25 * self.brow_half_w.max(ew) {
+            return side("eyebrow_left", "eyebrow_right");
+        }
+        let nose_w = 1.15 * self.nostril_half_w;
+        if p.x.abs() < nose_w && p.y < eye.y && p.y > self.nose_bottom_y - 0.04 * s {
+            if p.y < self.nose_tip_y + 0.05 * s && p.x.abs() > 0.35 * self.nostril_half_w {
+                return side("nostril_left", "nostril_right");
+            }
+            return "nose_bridge";
+        }
+        if p.y > eye.y {
+            return "forehead";
+        }
+        let mouth_w = self.mouth_half_w + 0.12 * s;
+        if p.x.abs() < mouth_w && p.y <= self.nose_bottom_y {
+            if p.y > self.mouth_mid_y {
+                return "upper_lip";
+            }
+            if p.y > self.lower_lip_y - 0.1 * s {
+                return "lower_lip";
+            }
+            return "chin";
+        }
+        if p.x.abs() < 1.2 * self.mouth_half_w && p.y < self.lower_lip_y {
+            return "chin";
+        }
+        side("cheek_left", "cheek_right")
+    }
+}
+
+/// The action unit index of each region.
+pub fn assign_units(rig: &Rig, regions: &Regions, pos: &[Vec3]) -> Vec<u8> {
+    let frame = FaceFrame::new(rig, pos);
+    let jaw = rig.target("jawOpen");
+    let teeth_mid_y = {
+        let ys: Vec<f32> = rig.vertices.iter().zip(pos).filter(|(v, _)| v.part == Part::Teeth).map(|(_, p)| p.y).collect();
+        ys.iter().sum::<f32>() / ys.len().max(1) as f32
+    };
+    regions
+        .regions
+        .iter()
+        .map(|&(tri, part)| {
+            let verts = tri.map(|p| regions.points[p as usize] as usize);
+            let c = verts.iter().map(|&v| pos[v]).sum::<Vec3>() / 3.0;
+            let name = match part {
+                Part::EyeLeft => "eyeball_left",
+                Part::EyeRight => "eyeball_right",
+                Part::GumsTongue => "tongue",
+                Part::Teeth => {
+                    // Lower teeth ride on the jaw: they move with jawOpen.
+                    let lower = match jaw {
+                        Some(d) => verts.iter().map(|&v| d[v].length()).sum::<f32>() / 3.0 > 0.05,
+                        None => c.y < teeth_mid_y,
+                    };
+                    if lower { "lower_teeth" } else { "upper_teeth" }
+                }
+                Part::Skin => match &frame {
+                    Some(f) => {
+                        let front = verts.iter().filter(|&&v| rig.vertices[v].surface == Surface::Face).count() >= 2;
+                        f.skin_unit(c, front)
+                    }
+                    None => "forehead",
+                },
+            };
+            index_of(name).expect("unit names are the format's")
+        })
+        .collect()
+}

@@ -1,0 +1,165 @@
+//! The source files an exhibit designer writes, parsed and checked before
+//! any heavy work starts. Every error names the file, the line and the key.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+use serde::Deserialize;
+use toml::Spanned;
+
+use crate::error::{Result, SourceError};
+
+#[derive(Deserialize, Clone, Debug)]
+#[serde(deny_unknown_fields)]
+pub struct NamesSrc {
+    pub zh: String,
+    pub en: String,
+}
+
+impl From<&NamesSrc> for lianpu_format::pack::Names {
+    fn from(n: &NamesSrc) -> Self {
+        lianpu_format::pack::Names { zh: n.zh.clone(), en: n.en.clone() }
+    }
+}
+
+#[derive(Deserialize, Debug)]
+#[serde(deny_unknown_fields)]
+pub struct PackSrc {
+    pub name: String,
+    pub version: String,
+    pub sequence: u64,
+    /// RFC 3339; fixed in the source so that builds are reproducible.
+    pub created: String,
+    pub characters: Vec<Spanned<String>>,
+    #[serde(default)]
+    pub attract: Vec<Spanned<AttractSrc>>,
+}
+
+#[derive(Deserialize, Debug, Clone)]
+#[serde(deny_unknown_fields)]
+pub struct AttractSrc {
+    pub character: String,
+    pub scheme: String,
+    pub clip: String,
+}
+
+#[derive(Deserialize, Debug)]
+#[serde(deny_unknown_fields)]
+pub struct CharacterSrc {
+    pub id: String,
+    pub name: NamesSrc,
+    pub role: String,
+    pub rig: Spanned<String>,
+    pub poses: Spanned<String>,
+    pub samples: Option<usize>,
+    pub regions: Option<usize>,
+    #[serde(default)]
+    pub identity: BTreeMap<String, Spanned<f32>>,
+    #[serde(rename = "scheme")]
+    pub schemes: Vec<Spanned<SchemeSrc>>,
+    #[serde(rename = "clip", default)]
+    pub clips: Vec<Spanned<ClipRefSrc>>,
+}
+
+#[derive(Deserialize, Debug, Clone)]
+#[serde(deny_unknown_fields)]
+pub struct SchemeSrc {
+    pub id: String,
+    pub name: NamesSrc,
+    /// SVG or PNG painted over the face's UV tile.
+    pub face: Option<String>,
+    /// Colours substituted into the SVG's classes, e.g. `base = "#b3171d"`.
+    #[serde(default)]
+    pub palette: BTreeMap<String, String>,
+    /// A colour, or an SVG or PNG over the back of the head's UV tile.
+    pub head: Option<String>,
+    pub teeth: Option<String>,
+    pub gums: Option<String>,
+    pub sclera: Option<String>,
+    pub iris: Option<String>,
+    /// A split face: `[left, right]`, the schemes of the subject's halves.
+    pub split: Option<[String; 2]>,
+}
+
+#[derive(Deserialize, Debug, Clone)]
+#[serde(deny_unknown_fields)]
+pub struct ClipRefSrc {
+    pub id: String,
+    pub name: NamesSrc,
+    pub script: String,
+}
+
+#[derive(Deserialize, Debug)]
+#[serde(deny_unknown_fields)]
+pub struct PosesSrc {
+    #[serde(rename = "pose")]
+    pub poses: Vec<Spanned<PoseSrc>>,
+}
+
+#[derive(Deserialize, Debug, Clone)]
+#[serde(deny_unknown_fields)]
+pub struct PoseSrc {
+    pub name: String,
+    pub category: String,
+    #[serde(default)]
+    pub shapes: BTreeMap<String, f32>,
+    /// Eyeball rotation, degrees: [pitch (down is positive), yaw (subject's left is positive)].
+    pub eyes: Option<[f32; 2]>,
+}
+
+#[derive(Deserialize, Debug)]
+#[serde(deny_unknown_fields)]
+pub struct ClipSrc {
+    pub audio: Option<Spanned<String>>,
+    #[serde(rename = "action")]
+    pub actions: Vec<Spanned<ActionSrc>>,
+}
+
+#[derive(Deserialize, Debug, Clone)]
+#[serde(untagged)]
+pub enum PoseRef {
+    One(String),
+    Blend(BTreeMap<String, f32>),
+}
+
+#[derive(Deserialize, Debug, Clone)]
+#[serde(deny_unknown_fields)]
+pub struct ActionSrc {
+    pub pose: Option<Spanned<PoseRef>>,
+    #[serde(default)]
+    pub rotate: [f32; 3],
+    pub time: f32,
+    pub caption: Option<NamesSrc>,
+    #[serde(default)]
+    pub still: bool,
+    pub easing: Option<Spanned<String>>,
+}
+
+/// A source file's text, kept to turn spans into line numbers.
+pub struct Text {
+    pub path: PathBuf,
+    pub text: String,
+}
+
+impl Text {
+    pub fn read(path: &Path) -> Result<Text> {
+        let text = std::fs::read_to_string(path).map_err(|e| SourceError::new(path, "", format!("cannot read: {e}")))?;
+        Ok(Text { path: path.to_owned(), text })
+    }
+
+    pub fn parse<T: serde::de::DeserializeOwned>(&self) -> Result<T> {
+        toml::from_str(&self.text).map_err(|e| {
+            let line = e.span().map(|s| crate::error::line_of(&self.text, s.start));
+            SourceError { file: self.path.clone(), line, item: String::new(), message: e.message().to_owned() }
+        })
+    }
+
+    pub fn err<T>(&self, span: std::ops::Range<usize>, item: impl Into<String>, message: impl Into<String>) -> Result<T> {
+        Err(SourceError::at(&self.path, &self.text, span.start, item, message))
+    }
+
+    /// A path written in this file, relative to the file's folder.
+    pub fn resolve(&self, rel: &str) -> PathBuf {
+        self.path.parent().unwrap_or(Path::new(".")).join(rel)
+    }
+}
