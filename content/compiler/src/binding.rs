@@ -18,16 +18,19 @@ impl Frame {
         Frame { a, b, c, n: (a - c).cross(b - c).normalize_or_zero() }
     }
 
+    /// In f64: thin regions make the 2x2 solve ill-conditioned, and the
+    /// stored coordinates must map back onto the sample.
     pub fn to_local(&self, p: Vec3) -> Vec3 {
-        let d = (p - self.c).dot(self.n);
-        let q = p - d * self.n - self.c;
-        let (e1, e2) = (self.a - self.c, self.b - self.c);
+        let (p, a, b, c, n) = (p.as_dvec3(), self.a.as_dvec3(), self.b.as_dvec3(), self.c.as_dvec3(), self.n.as_dvec3());
+        let d = (p - c).dot(n);
+        let q = p - d * n - c;
+        let (e1, e2) = (a - c, b - c);
         let (g11, g12, g22) = (e1.dot(e1), e1.dot(e2), e2.dot(e2));
         let det = g11 * g22 - g12 * g12;
         let (r1, r2) = (q.dot(e1), q.dot(e2));
         let alpha = (g22 * r1 - g12 * r2) / det;
         let beta = (g11 * r2 - g12 * r1) / det;
-        Vec3::new(alpha, beta, d)
+        Vec3::new(alpha as f32, beta as f32, d as f32)
     }
 
     pub fn to_model(&self, l: Vec3) -> Vec3 {

@@ -24,6 +24,8 @@ pub struct Built {
     pub bytes: Vec<u8>,
     pub manifest: Manifest,
     pub report: BuildReport,
+    /// Per character, in manifest order.
+    pub internals: Vec<character::Internals>,
 }
 
 pub fn compiler_version() -> String {
@@ -47,6 +49,7 @@ pub fn build(sources: &Path, opts: &Options, key: Option<&SecretKey>, progress: 
     let mut entries = Vec::new();
     let mut files = Vec::new();
     let mut reports = Vec::new();
+    let mut internals = Vec::new();
     for c in &src.characters {
         let path = text.resolve(c.get_ref());
         if !path.is_file() {
@@ -59,6 +62,7 @@ pub fn build(sources: &Path, opts: &Options, key: Option<&SecretKey>, progress: 
         entries.push(compiled.entry);
         files.extend(compiled.files);
         reports.push(compiled.report);
+        internals.push(compiled.internals);
     }
     let mut attract = Vec::new();
     for a in &src.attract {
@@ -85,5 +89,5 @@ pub fn build(sources: &Path, opts: &Options, key: Option<&SecretKey>, progress: 
     progress.step("writing the pack");
     let bytes = packing::assemble(&manifest, &files, key, mtime).map_err(|e| SourceError::new(&text.path, "pack", e.to_string()))?;
     let report = BuildReport { pack_bytes: bytes.len(), characters: reports, seconds: started.elapsed().as_secs_f64() };
-    Ok(Built { bytes, manifest, report })
+    Ok(Built { bytes, manifest, report, internals })
 }

@@ -97,6 +97,16 @@ pub struct Compiled {
     pub entry: CharacterEntry,
     pub files: Vec<(String, Vec<u8>)>,
     pub report: CharacterReport,
+    pub internals: Internals,
+}
+
+/// What the compiler knew that the pack does not say: the exact samples,
+/// for the invariant tests and the benchmark.
+pub struct Internals {
+    pub samples: Vec<Sample>,
+    pub bindings: Vec<Binding>,
+    pub tree: BuiltTree,
+    pub units_per_mm: f32,
 }
 
 /// Area-weighted vertex normals, shared across vertices welded together so
@@ -235,7 +245,7 @@ pub fn compile(path: &Path, opts: &Options, cache: &mut RigCache, progress: &Pro
         seconds: started.elapsed().as_secs_f64(),
         bind_seconds,
     };
-    Ok(Compiled { entry, files, report })
+    Ok(Compiled { entry, files, report, internals: Internals { samples, bindings, tree, units_per_mm: rig.units_per_mm } })
 }
 
 pub fn check_id(text: &Text, id: &str, key: &str) -> Result<()> {

@@ -208,11 +208,6 @@ impl FaceFrame {
 /// The action unit index of each region.
 pub fn assign_units(rig: &Rig, regions: &Regions, pos: &[Vec3]) -> Vec<u8> {
     let frame = FaceFrame::new(rig, pos);
-    let jaw = rig.target("jawOpen");
-    let teeth_mid_y = {
-        let ys: Vec<f32> = rig.vertices.iter().zip(pos).filter(|(v, _)| v.part == Part::Teeth).map(|(_, p)| p.y).collect();
-        ys.iter().sum::<f32>() / ys.len().max(1) as f32
-    };
     regions
         .regions
         .iter()
@@ -222,15 +217,9 @@ pub fn assign_units(rig: &Rig, regions: &Regions, pos: &[Vec3]) -> Vec<u8> {
             let name = match part {
                 Part::EyeLeft => "eyeball_left",
                 Part::EyeRight => "eyeball_right",
-                Part::GumsTongue => "tongue",
-                Part::Teeth => {
-                    // Lower teeth ride on the jaw: they move with jawOpen.
-                    let lower = match jaw {
-                        Some(d) => verts.iter().map(|&v| d[v].length()).sum::<f32>() / 3.0 > 0.05,
-                        None => c.y < teeth_mid_y,
-                    };
-                    if lower { "lower_teeth" } else { "upper_teeth" }
-                }
+                Part::UpperGums | Part::UpperTeeth => "upper_teeth",
+                Part::LowerTeeth => "lower_teeth",
+                Part::LowerGumsTongue => "tongue",
                 Part::Skin => match &frame {
                     Some(f) => {
                         let front = verts.iter().filter(|&&v| rig.vertices[v].surface == Surface::Face).count() >= 2;

@@ -158,8 +158,8 @@ fn load_gltf(path: &Path, bytes: &[u8]) -> Result<Rig> {
         let (surface, part, tile) = match material.as_str() {
             "Face" => (Surface::Face, Part::Skin, 0.0),
             "BackHead" => (Surface::Head, Part::Skin, 1.0),
-            "GumsTongue" => (Surface::GumsTongue, Part::GumsTongue, 2.0),
-            "Teeth" => (Surface::Teeth, Part::Teeth, 3.0),
+            "GumsTongue" => (Surface::GumsTongue, Part::UpperGums, 2.0),
+            "Teeth" => (Surface::Teeth, Part::UpperTeeth, 3.0),
             "ScleraLeft" => (Surface::Sclera, Part::EyeLeft, 0.0),
             "IrisLeft" => (Surface::Iris, Part::EyeLeft, 0.0),
             "ScleraRight" => (Surface::Sclera, Part::EyeRight, 0.0),
@@ -224,7 +224,51 @@ fn load_gltf(path: &Path, bytes: &[u8]) -> Result<Rig> {
         }
         _ => Vec::new(),
     };
-    Ok(Rig { vertices, triangles, targets, landmarks, units_per_mm: 0.1, dropped_degenerate: 0 })
+    let mut rig = Rig { vertices, triangles, targets, landmarks, units_per_mm: 0.1, dropped_degenerate: 0 };
+    split_jaw(&mut rig);
+    Ok(rig)
+}
+
+/// Moves the pieces of gums, tongue and teeth that ride on the lower jaw
+/// (they follow `jawOpen`) into their lower parts, one connected piece at a
+/// time, so no feature region spans both jaws.
+fn split_jaw(rig: &mut Rig) {
+    let Some(jaw) = rig.target("jawOpen").map(<[Vec3]>::to_vec) else { return };
+    let welded = weld(&rig.vertices);
+    let mut parent: Vec<u32> = (0..rig.vertices.len() as u32).collect();
+    fn find(p: &mut [u32], mut x: u32) -> u32 {
+        while p[x as usize] != x {
+            p[x as usize] = p[p[x as usize] as usize];
+            x = p[x as usize];
+        }
+        x
+    }
+    for t in &rig.triangles {
+        let [a, b, c] = t.map(|i| welded[i as usize]);
+        for (x, y) in [(a, b), (b, c)] {
+            let (rx, ry) = (find(&mut parent, x), find(&mut parent, y));
+            parent[rx as usize] = ry;
+        }
+    }
+    let mut motion: HashMap<u32, (f32, u32)> = HashMap::new();
+    for i in 0..rig.vertices.len() {
+        let root = find(&mut parent, welded[i]);
+        let e = motion.entry(root).or_default();
+        e.0 += jaw[i].length();
+        e.1 += 1;
+    }
+    // A millimetre of mean travel at full jawOpen: the lower jaw moves
+    // centimetres, the upper barely at all.
+    let threshold = 1.0 * rig.units_per_mm;
+    for i in 0..rig.vertices.len() {
+        let v = &mut rig.vertices[i];
+        if matches!(v.part, Part::UpperGums | Part::UpperTeeth) {
+            let (sum, n) = motion[&find(&mut parent, welded[i])];
+            if sum / n as f32 > threshold {
+                v.part = v.part.lower();
+            }
+        }
+    }
 }
 
 fn load_obj(path: &Path) -> Result<Rig> {

@@ -92,7 +92,7 @@ pub struct ClipRefSrc {
 #[derive(Deserialize, Debug)]
 #[serde(deny_unknown_fields)]
 pub struct PosesSrc {
-    #[serde(rename = "pose")]
+    #[serde(rename = "pose", default)]
     pub poses: Vec<Spanned<PoseSrc>>,
 }
 

@@ -14,18 +14,29 @@ pub const NAME_LEN: usize = 24;
 pub const MAX_FFP: u32 = 0xFFFF;
 
 /// Which separate piece of the rig a region lies on. Samples bind only to
-/// regions of their own part, so the teeth never follow the lips.
+/// regions of their own part, so the teeth never follow the lips, and the
+/// lower jaw's pieces never share a region with the upper jaw's.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
 pub enum Part {
     Skin = 0,
-    GumsTongue = 1,
-    Teeth = 2,
+    UpperGums = 1,
+    UpperTeeth = 2,
     EyeLeft = 3,
     EyeRight = 4,
+    LowerTeeth = 5,
+    LowerGumsTongue = 6,
 }
 
 impl Part {
-    pub const ALL: [Part; 5] = [Part::Skin, Part::GumsTongue, Part::Teeth, Part::EyeLeft, Part::EyeRight];
+    pub const ALL: [Part; 7] = [
+        Part::Skin,
+        Part::UpperGums,
+        Part::UpperTeeth,
+        Part::EyeLeft,
+        Part::EyeRight,
+        Part::LowerTeeth,
+        Part::LowerGumsTongue,
+    ];
 
     pub fn from_u8(v: u8) -> Option<Part> {
         Part::ALL.get(v as usize).copied()
@@ -34,10 +45,21 @@ impl Part {
     pub fn name(self) -> &'static str {
         match self {
             Part::Skin => "skin",
-            Part::GumsTongue => "gums_tongue",
-            Part::Teeth => "teeth",
+            Part::UpperGums => "upper_gums",
+            Part::UpperTeeth => "upper_teeth",
             Part::EyeLeft => "eye_left",
             Part::EyeRight => "eye_right",
+            Part::LowerTeeth => "lower_teeth",
+            Part::LowerGumsTongue => "lower_gums_tongue",
+        }
+    }
+
+    /// The part of the same piece that rides on the lower jaw.
+    pub fn lower(self) -> Part {
+        match self {
+            Part::UpperGums => Part::LowerGumsTongue,
+            Part::UpperTeeth => Part::LowerTeeth,
+            p => p,
         }
     }
 }

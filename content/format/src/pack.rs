@@ -199,7 +199,13 @@ impl<'a> Pack<'a> {
     pub fn verify_signature(&self, public_key: &str) -> Result<(), PackError> {
         let sig = self.signature_text().ok_or(PackError::Unsigned)?;
         let pk = parse_public_key(public_key).map_err(PackError::Signature)?;
+        // minisign leaves the first ("untrusted") comment unsigned; holding
+        // the file to plain ASCII still catches a damaged byte there.
+        if !sig.is_ascii() {
+            return Err(PackError::Signature(format!("{SIGNATURE} is not plain text (damaged)")));
+        }
         let sig = std::str::from_utf8(sig).map_err(|_| PackError::Signature("signature file is not text".into()))?;
+        check_signature_layout(sig)?;
         let sig = minisign::SignatureBox::from_string(sig).map_err(|e| PackError::Signature(e.to_string()))?;
         minisign::verify(&pk, &sig, Cursor::new(self.manifest_bytes()), true, false, false)
             .map_err(|e| PackError::Signature(e.to_string()))
@@ -266,6 +272,28 @@ impl<'a> Pack<'a> {
         }
         Ok(())
     }
+}
+
+/// minisign's own parser forgives stray whitespace and base64 padding
+/// bits; a pack's signature file must be exactly its four lines, so that a
+/// damaged byte anywhere in it is noticed.
+fn check_signature_layout(sig: &str) -> Result<(), PackError> {
+    use base64::Engine;
+    let bad = |m: &str| Err(PackError::Signature(format!("{SIGNATURE} is damaged: {m}")));
+    let Some(body) = sig.strip_suffix('\n') else {
+        return bad("it does not end with a newline");
+    };
+    let lines: Vec<&str> = body.split('\n').collect();
+    if lines.len() != 4 || !lines[0].starts_with("untrusted comment: ") || !lines[2].starts_with("trusted comment: ") {
+        return bad("it is not the four lines of a minisign signature");
+    }
+    for (line, len) in [(lines[1], 74), (lines[3], 64)] {
+        match base64::engine::general_purpose::STANDARD.decode(line) {
+            Ok(raw) if raw.len() == len => {}
+            _ => return bad("a signature line is not canonical base64"),
+        }
+    }
+    Ok(())
 }
 
 pub fn hex_sha256(bytes: &[u8]) -> String {

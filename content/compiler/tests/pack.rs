@@ -1,0 +1,231 @@
+//! Packs built from the real demo sources: contents, invariants,
+//! determinism, signatures, and damage of every kind.
+
+mod common;
+
+use common::*;
+use glam::Vec3;
+use lianpu_content::binding::Frame;
+use lianpu_content::preview::posed_frames;
+use lianpu_format::features::FeatureTable;
+use lianpu_format::pack::{Pack, PackError};
+use lianpu_format::poses::PoseLibrary;
+use lianpu_format::quant;
+use lianpu_format::track::Track;
+use lianpu_format::tree::{NodeKind, SplatTree};
+
+#[test]
+fn demo_pack_holds_what_the_exhibit_needs() {
+    let built = build_with(&demo_sources(), 3000, None).unwrap();
+    let pack = Pack::open(&built.bytes).unwrap();
+    pack.validate_contents().unwrap();
+    let m = &pack.manifest;
+    let ids: Vec<&str> = m.characters.iter().map(|c| c.id.as_str()).collect();
+    assert_eq!(ids, ["guan-yu", "bao-zheng", "cao-cao", "sun-wukong"]);
+    for c in &m.characters {
+        assert!(c.schemes.len() >= 3, "{} has {} schemes", c.id, c.schemes.len());
+        assert!(c.clips.len() >= 3, "{} has {} clips", c.id, c.clips.len());
+        let poses = PoseLibrary::parse(pack.file(&c.poses).unwrap()).unwrap();
+        assert_eq!(poses.poses.len(), 37);
+        for clip in &c.clips {
+            assert!(pack.file(&clip.audio).is_some(), "{}/{} has no audio", c.id, clip.id);
+            assert!(clip.audio_ms.abs_diff(clip.duration_ms) <= 50, "{}/{}: audio {} ms, clip {} ms", c.id, clip.id, clip.audio_ms, clip.duration_ms);
+        }
+    }
+    assert!(m.characters.iter().any(|c| c.schemes.len() >= 6));
+    assert!(m.characters.iter().flat_map(|c| &c.schemes).any(|s| s.split.is_some()));
+    // The thesis's three reference clips.
+    let gy = &m.characters[0];
+    for (id, ms, actions) in [("ref-5", 2700, 5), ("ref-10", 2400, 10), ("ref-15", 10600, 15)] {
+        let clip = gy.clips.iter().find(|c| c.id == id).unwrap();
+        let t = Track::parse(pack.file(&clip.track).unwrap()).unwrap();
+        assert_eq!((t.duration_ms(), t.keys.len()), (ms, actions), "{id}");
+    }
+    assert!(!m.attract.is_empty());
+}
+
+#[test]
+fn tree_invariants_hold_for_a_real_character() {
+    let built = build_with(&demo_sources(), 20_000, None).unwrap();
+    let pack = Pack::open(&built.bytes).unwrap();
+    for (c, internals) in pack.manifest.characters.iter().zip(&built.internals).take(2) {
+        let tree = SplatTree::parse(pack.file(&c.tree).unwrap()).unwrap();
+        let features = FeatureTable::parse(pack.file(&c.features).unwrap()).unwrap();
+        let frames: Vec<Frame> = posed_frames(&features, &PoseLibrary::parse(pack.file(&c.poses).unwrap()).unwrap(), &[]);
+        let centre_of = |i: usize| -> (Vec3, f32) {
+            let n = tree.node(i);
+            match n.kind {
+                NodeKind::Sub => (frames[n.region as usize].to_model(Vec3::new(n.alpha, n.beta, n.d)), n.radius),
+                _ => {
+                    let u = tree.upper(n.upper).unwrap();
+                    (Vec3::from(u.centre), u.radius)
+                }
+            }
+        };
+        // Every sample reconstructs within the quantisation bound, and each
+        // is reached by exactly one leaf.
+        let mut seen = vec![0u32; internals.samples.len()];
+        let mut worst = 0.0f32;
+        for i in 0..tree.node_count() {
+            let n = tree.node(i);
+            if n.kind != NodeKind::Sub || n.children != 0 {
+                continue;
+            }
+            let s = internals.tree.sample_of_node[i].expect("a leaf stands for a sample") as usize;
+            seen[s] += 1;
+            let f = &frames[n.region as usize];
+            let bound = 0.5 * quant::AB_STEP * ((f.a - f.c).length() + (f.b - f.c).length()) + 0.5 * tree.header.d_scale + 1e-4;
+            let err = centre_of(i).0.distance(internals.samples[s].position);
+            worst = worst.max(err / bound);
+            assert!(err <= bound, "{}: sample {s} reconstructs {err} away (bound {bound})", c.id);
+        }
+        assert!(seen.iter().all(|&k| k == 1), "{}: some sample is reached {} times", c.id, seen.iter().max().unwrap());
+        assert_eq!(seen.len() as u32, tree.header.sample_count);
+        // Children inside parents, breadth-first order, at most 4 children.
+        let first = tree.first_children();
+        let mut level_of = vec![0usize; tree.node_count()];
+        for l in 0..tree.level_count() {
+            for i in tree.level_range(l) {
+                level_of[i] = l;
+            }
+        }
+        for i in 0..tree.node_count() {
+            let n = tree.node(i);
+            assert!(n.children <= 4);
+            let (pc, pr) = centre_of(i);
+            for k in 0..n.children as usize {
+                let child = first[i] as usize + k;
+                assert!(child > i && level_of[child] == level_of[i] + 1, "{}: node {child} is not on the level after {i}", c.id);
+                let (cc, cr) = centre_of(child);
+                let reach = pc.distance(cc) + cr;
+                assert!(reach <= pr * (1.0 + 1e-4) + 1e-5, "{}: child {child} ({reach}) pokes out of parent {i} (radius {pr})", c.id);
+            }
+        }
+        assert!(worst > 0.0, "reconstruction error was never measured");
+    }
+}
+
+#[test]
+fn two_builds_are_byte_identical() {
+    let keys = keys();
+    let dir = tempfile::tempdir().unwrap();
+    let src = tiny_sources(dir.path(), &dome_obj(8));
+    let a = build_with(&src, 60, Some(&keys.secret)).unwrap();
+    let b = build_with(&src, 60, Some(&keys.secret)).unwrap();
+    assert!(a.bytes == b.bytes, "two signed builds differ");
+    let demo_a = build_with(&demo_sources(), 2000, None).unwrap();
+    let demo_b = build_with(&demo_sources(), 2000, None).unwrap();
+    assert!(demo_a.bytes == demo_b.bytes, "two demo builds differ");
+}
+
+#[test]
+fn pack_round_trips_and_tar_lists_it() {
+    let keys = keys();
+    let built = build_with(&demo_sources(), 2000, Some(&keys.secret)).unwrap();
+    verify(&built.bytes, &keys.public).unwrap();
+    let pack = Pack::open(&built.bytes).unwrap();
+    assert_eq!(pack.manifest, built.manifest);
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("demo.lpk");
+    std::fs::write(&path, &built.bytes).unwrap();
+    let out = std::process::Command::new("tar").arg("tf").arg(&path).output().unwrap();
+    assert!(out.status.success());
+    let listed: Vec<String> = String::from_utf8(out.stdout).unwrap().lines().map(str::to_owned).collect();
+    assert_eq!(listed[0], "manifest.json");
+    assert_eq!(listed[1], "manifest.json.minisig");
+    assert_eq!(listed.len(), built.manifest.files.len() + 2);
+    for f in &built.manifest.files {
+        assert!(listed.contains(&f.path), "tar does not list {}", f.path);
+        assert_eq!(pack.file(&f.path).unwrap().len() as u64, f.size);
+    }
+}
+
+#[test]
+fn every_damaged_byte_fails_verification() {
+    let keys = keys();
+    let dir = tempfile::tempdir().unwrap();
+    let src = tiny_sources(dir.path(), &dome_obj(6));
+    let built = build_with(&src, 60, Some(&keys.secret)).unwrap();
+    verify(&built.bytes, &keys.public).unwrap();
+    let sig_comment = {
+        // minisign does not sign its first comment line: a one-bit change
+        // there is by design not detectable; a whole-byte change is.
+        let pack = Pack::open(&built.bytes).unwrap();
+        let range = pack.file_range(lianpu_format::pack::SIGNATURE).unwrap();
+        let line = pack.signature_text().unwrap().iter().position(|&b| b == b'\n').unwrap();
+        range.start..range.start + line
+    };
+    let mut bytes = built.bytes.clone();
+    for i in 0..bytes.len() {
+        for mask in [0xFFu8, 0x01] {
+            if mask == 0x01 && sig_comment.contains(&i) {
+                continue;
+            }
+            bytes[i] ^= mask;
+            assert!(verify(&bytes, &keys.public).is_err(), "flipping byte {i} with {mask:#x} of {} went unnoticed", bytes.len());
+            bytes[i] ^= mask;
+        }
+    }
+}
+
+#[test]
+fn truncated_pack_is_refused() {
+    let built = build_with(&demo_sources(), 2000, None).unwrap();
+    let len = built.bytes.len();
+    for cut in (0..len).step_by(4099).chain([len - 1, len - 512, len - 1024, 512, 1]) {
+        match Pack::open(&built.bytes[..cut]).and_then(|p| p.validate_contents()) {
+            Err(e) => assert!(!e.to_string().is_empty()),
+            Ok(()) => panic!("a pack cut to {cut} of {len} bytes was accepted"),
+        }
+    }
+}
+
+#[test]
+fn wrong_key_and_unsigned_pack_are_refused() {
+    let (signer, other) = (keys(), keys());
+    let dir = tempfile::tempdir().unwrap();
+    let src = tiny_sources(dir.path(), &dome_obj(6));
+    let signed = build_with(&src, 60, Some(&signer.secret)).unwrap();
+    let err = verify(&signed.bytes, &other.public).unwrap_err();
+    assert!(matches!(err, PackError::Signature(_)), "{err}");
+    assert!(err.to_string().contains("key"), "{err}");
+    let unsigned = build_with(&src, 60, None).unwrap();
+    let err = verify(&unsigned.bytes, &signer.public).unwrap_err();
+    assert!(matches!(err, PackError::Unsigned), "{err}");
+    assert_eq!(err.to_string(), "the pack is not signed (no manifest.json.minisig)");
+}
+
+#[test]
+fn residuals_bring_deformation_error_down() {
+    let built = build_with(&demo_sources(), 5000, None).unwrap();
+    let report = &built.report.characters[0];
+    for p in &report.poses {
+        assert!(p.max_error_with_residuals_mm <= 0.25, "{}: {} mm left after residuals", p.name, p.max_error_with_residuals_mm);
+        assert!(p.max_error_with_residuals_mm <= p.max_error_mm + 1e-6);
+    }
+    let jaw = report.poses.iter().find(|p| p.name == "big_aah").unwrap();
+    assert!(jaw.residuals > 0 && jaw.max_error_mm > 0.5, "big_aah should need residuals: {jaw:?}");
+}
+
+#[test]
+fn facs_table_agrees_with_the_thesis_where_it_is_clear() {
+    let built = build_with(&demo_sources(), 2000, None).unwrap();
+    let poses = &built.report.characters[0].poses;
+    let moves = |name: &str| poses.iter().find(|p| p.name == name).unwrap().moves.clone();
+    let blink = moves("blink_left");
+    assert!(blink.contains(&"upper_eyelid_left") && blink.contains(&"lower_eyelid_left"), "{blink:?}");
+    assert!(!blink.iter().any(|u| u.ends_with("_right")), "blink_left moves the right side: {blink:?}");
+    let look = moves("look_left");
+    assert!(look.contains(&"eyeball_left") && look.contains(&"eyeball_right"), "{look:?}");
+    let jaw = moves("aah");
+    assert!(jaw.contains(&"lower_lip") && jaw.contains(&"chin") && jaw.contains(&"lower_teeth") && jaw.contains(&"tongue"), "{jaw:?}");
+    for u in ["upper_teeth", "lower_teeth", "tongue", "lower_lip", "chin"] {
+        assert!(!blink.contains(&u), "blink_left moves {u}: {blink:?}");
+    }
+    for e in ["anger", "surprise", "smile_open"] {
+        let m = moves(e);
+        for u in ["forehead", "eyebrow_left", "eyebrow_right", "cheek_left", "upper_lip", "lower_lip"] {
+            assert!(m.contains(&u), "{e} does not move {u}: {m:?}");
+        }
+    }
+}
