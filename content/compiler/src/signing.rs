@@ -21,13 +21,26 @@ pub struct SecretKey {
 impl SecretKey {
     /// Reads a minisign secret key file; `password` for an encrypted one.
     pub fn from_text(text: &str, password: Option<String>) -> Result<SecretKey, SignError> {
-        let bx = minisign::SecretKeyBox::from_string(text).map_err(|e| SignError::Key(format!("not a minisign secret key: {e}")))?;
-        let sk = match password {
-            Some(p) => bx.into_secret_key(Some(p)),
-            None => bx.into_unencrypted_secret_key(),
-        }
-        .map_err(|e| SignError::Key(format!("cannot open the secret key (encrypted keys need --password-env): {e}")))?;
-        let raw = sk.to_bytes();
+        let raw = match password {
+            Some(p) => {
+                let bx = minisign::SecretKeyBox::from_string(text).map_err(|e| SignError::Key(format!("not a minisign secret key: {e}")))?;
+                bx.into_secret_key(Some(p)).map_err(|e| SignError::Key(format!("cannot open the secret key: {e}")))?.to_bytes()
+            }
+            // Unencrypted keys are read directly: the minisign tool's own
+            // (`minisign -G -W`) leave the checksum empty, which the crate
+            // refuses. The key pair check below still catches damage.
+            None => {
+                let line = text.lines().nth(1).ok_or_else(|| SignError::Key("not a minisign secret key: no key line".into()))?;
+                let raw = base64::engine::general_purpose::STANDARD.decode(line.trim()).map_err(|e| SignError::Key(format!("not a minisign secret key: {e}")))?;
+                if raw.len() != 158 || &raw[..2] != b"Ed" {
+                    return Err(SignError::Key("not a minisign Ed25519 secret key".into()));
+                }
+                if raw[2..4] != [0, 0] {
+                    return Err(SignError::Key("the secret key is encrypted: give its password with --password-env".into()));
+                }
+                raw
+            }
+        };
         // sig_alg 2, kdf_alg 2, chk_alg 2, salt 32, opslimit 8, memlimit 8, then keynum 8 and the key 64.
         let (keynum, key) = (&raw[54..62], &raw[62..126]);
         let mut kp = [0u8; 64];

@@ -45,6 +45,19 @@ fn demo_pack_holds_what_the_exhibit_needs() {
 }
 
 #[test]
+fn a_demo_character_fits_the_byte_budget() {
+    let built = build_with(&demo_sources(), 100_000, None).unwrap();
+    let summary = lianpu_content::inspect::summarise(&built.bytes).unwrap();
+    for c in &summary.characters {
+        // 12-byte node records plus the header, level table and the float
+        // table of the cluster and region nodes (about 1.5% of all nodes).
+        assert!(c.bytes_per_node_geometry <= 12.5, "{}: {} bytes per node", c.id, c.bytes_per_node_geometry);
+        assert!(c.bytes_per_node_per_scheme <= 4.001, "{}: {} bytes per node per scheme", c.id, c.bytes_per_node_per_scheme);
+        assert!(c.samples >= 95_000 && c.samples <= 105_000, "{}: {} samples", c.id, c.samples);
+    }
+}
+
+#[test]
 fn tree_invariants_hold_for_a_real_character() {
     let built = build_with(&demo_sources(), 20_000, None).unwrap();
     let pack = Pack::open(&built.bytes).unwrap();
