@@ -182,6 +182,12 @@ pub struct SplatTree<'a> {
     nodes: Bytes<'a>,
 }
 
+impl std::fmt::Debug for SplatTree<'_> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("SplatTree").field("header", &self.header).field("levels", &self.level_starts.len()).finish()
+    }
+}
+
 impl<'a> SplatTree<'a> {
     pub fn parse_header(data: &'a [u8]) -> Result<TreeHeader, FormatError> {
         let mut b = Bytes::new(data);
