@@ -15,13 +15,24 @@ pub struct Frame {
 
 impl Frame {
     pub fn new(a: Vec3, b: Vec3, c: Vec3) -> Frame {
-        Frame { a, b, c, n: (a - c).cross(b - c).normalize_or_zero() }
+        Frame {
+            a,
+            b,
+            c,
+            n: (a - c).cross(b - c).normalize_or_zero(),
+        }
     }
 
     /// In f64: thin regions make the 2x2 solve ill-conditioned, and the
     /// stored coordinates must map back onto the sample.
     pub fn to_local(&self, p: Vec3) -> Vec3 {
-        let (p, a, b, c, n) = (p.as_dvec3(), self.a.as_dvec3(), self.b.as_dvec3(), self.c.as_dvec3(), self.n.as_dvec3());
+        let (p, a, b, c, n) = (
+            p.as_dvec3(),
+            self.a.as_dvec3(),
+            self.b.as_dvec3(),
+            self.c.as_dvec3(),
+            self.n.as_dvec3(),
+        );
         let d = (p - c).dot(n);
         let q = p - d * n - c;
         let (e1, e2) = (a - c, b - c);
@@ -62,7 +73,10 @@ impl RTreeObject for RegionTri {
     type Envelope = AABB<[f32; 3]>;
     fn envelope(&self) -> Self::Envelope {
         let f = &self.frame;
-        AABB::from_corners(f.a.min(f.b).min(f.c).to_array(), f.a.max(f.b).max(f.c).to_array())
+        AABB::from_corners(
+            f.a.min(f.b).min(f.c).to_array(),
+            f.a.max(f.b).max(f.c).to_array(),
+        )
     }
 }
 
@@ -118,7 +132,14 @@ pub struct Binding {
 
 impl Binder {
     pub fn new(frames: impl IntoIterator<Item = (u32, Frame)>) -> Binder {
-        Binder { tree: RTree::bulk_load(frames.into_iter().map(|(region, frame)| RegionTri { region, frame }).collect()) }
+        Binder {
+            tree: RTree::bulk_load(
+                frames
+                    .into_iter()
+                    .map(|(region, frame)| RegionTri { region, frame })
+                    .collect(),
+            ),
+        }
     }
 
     /// Candidate regions for a point: up to `max` nearest whose affine
@@ -128,7 +149,11 @@ impl Binder {
     pub fn candidates(&self, p: Vec3, max: usize, slack: f32) -> Vec<Binding> {
         let mut out: Vec<(bool, f32, Binding)> = Vec::new();
         let mut nearest = None;
-        for (k, (t, d2)) in self.tree.nearest_neighbor_iter_with_distance_2(&p.to_array()).enumerate() {
+        for (k, (t, d2)) in self
+            .tree
+            .nearest_neighbor_iter_with_distance_2(&p.to_array())
+            .enumerate()
+        {
             let dist = d2.sqrt();
             let first = *nearest.get_or_insert(dist);
             if dist > first + slack || k >= 4 * max {
@@ -136,11 +161,22 @@ impl Binder {
             }
             let local = t.frame.to_local(p);
             let in_range = |v: f32| (-0.95..=1.95).contains(&v);
-            if !local.is_finite() || !in_range(local.x) || !in_range(local.y) || !in_range(1.0 - local.x - local.y) {
+            if !local.is_finite()
+                || !in_range(local.x)
+                || !in_range(local.y)
+                || !in_range(1.0 - local.x - local.y)
+            {
                 continue;
             }
             let inside = local.x >= -1e-4 && local.y >= -1e-4 && local.x + local.y <= 1.0 + 1e-4;
-            out.push((inside, dist, Binding { region: t.region, local }));
+            out.push((
+                inside,
+                dist,
+                Binding {
+                    region: t.region,
+                    local,
+                },
+            ));
         }
         // Inside projections first, each group nearest first.
         out.sort_by(|a, b| b.0.cmp(&a.0).then(a.1.total_cmp(&b.1)));

@@ -33,17 +33,39 @@ pub fn compiler_version() -> String {
 }
 
 /// `sources` is a pack.toml or a folder holding one.
-pub fn build(sources: &Path, opts: &Options, key: Option<&SecretKey>, progress: &Progress) -> Result<Built> {
+pub fn build(
+    sources: &Path,
+    opts: &Options,
+    key: Option<&SecretKey>,
+    progress: &Progress,
+) -> Result<Built> {
     let started = std::time::Instant::now();
-    let pack_toml = if sources.is_dir() { sources.join("pack.toml") } else { sources.to_owned() };
+    let pack_toml = if sources.is_dir() {
+        sources.join("pack.toml")
+    } else {
+        sources.to_owned()
+    };
     let text = Text::read(&pack_toml)?;
     let src: PackSrc = text.parse()?;
     let mtime = humantime::parse_rfc3339(&src.created)
-        .map_err(|e| SourceError::new(&text.path, "key created", format!("{:?} is not an RFC 3339 time like 2026-12-13T00:00:00Z: {e}", src.created)))?
+        .map_err(|e| {
+            SourceError::new(
+                &text.path,
+                "key created",
+                format!(
+                    "{:?} is not an RFC 3339 time like 2026-12-13T00:00:00Z: {e}",
+                    src.created
+                ),
+            )
+        })?
         .duration_since(std::time::UNIX_EPOCH)
         .map_or(0, |d| d.as_secs());
     if src.characters.is_empty() {
-        return Err(SourceError::new(&text.path, "key characters", "a pack needs at least one character"));
+        return Err(SourceError::new(
+            &text.path,
+            "key characters",
+            "a pack needs at least one character",
+        ));
     }
     let mut cache = RigCache::default();
     let mut entries = Vec::new();
@@ -53,11 +75,22 @@ pub fn build(sources: &Path, opts: &Options, key: Option<&SecretKey>, progress: 
     for c in &src.characters {
         let path = text.resolve(c.get_ref());
         if !path.is_file() {
-            return text.err(c.span(), "key characters", format!("{} does not exist", path.display()));
+            return text.err(
+                c.span(),
+                "key characters",
+                format!("{} does not exist", path.display()),
+            );
         }
         let compiled = character::compile(&path, opts, &mut cache, progress)?;
-        if entries.iter().any(|e: &lianpu_format::pack::CharacterEntry| e.id == compiled.entry.id) {
-            return text.err(c.span(), "key characters", format!("character id {:?} appears twice", compiled.entry.id));
+        if entries
+            .iter()
+            .any(|e: &lianpu_format::pack::CharacterEntry| e.id == compiled.entry.id)
+        {
+            return text.err(
+                c.span(),
+                "key characters",
+                format!("character id {:?} appears twice", compiled.entry.id),
+            );
         }
         entries.push(compiled.entry);
         files.extend(compiled.files);
@@ -68,11 +101,26 @@ pub fn build(sources: &Path, opts: &Options, key: Option<&SecretKey>, progress: 
     for a in &src.attract {
         let span = a.span();
         let a = a.get_ref();
-        let ok = entries.iter().any(|c| c.id == a.character && c.schemes.iter().any(|s| s.id == a.scheme) && c.clips.iter().any(|k| k.id == a.clip));
+        let ok = entries.iter().any(|c| {
+            c.id == a.character
+                && c.schemes.iter().any(|s| s.id == a.scheme)
+                && c.clips.iter().any(|k| k.id == a.clip)
+        });
         if !ok {
-            return text.err(span, "attract", format!("{}/{}/{} does not name a character, scheme and clip of this pack", a.character, a.scheme, a.clip));
+            return text.err(
+                span,
+                "attract",
+                format!(
+                    "{}/{}/{} does not name a character, scheme and clip of this pack",
+                    a.character, a.scheme, a.clip
+                ),
+            );
         }
-        attract.push(AttractEntry { character: a.character.clone(), scheme: a.scheme.clone(), clip: a.clip.clone() });
+        attract.push(AttractEntry {
+            character: a.character.clone(),
+            scheme: a.scheme.clone(),
+            clip: a.clip.clone(),
+        });
     }
     let manifest = Manifest {
         format: FORMAT_NAME.into(),
@@ -87,7 +135,17 @@ pub fn build(sources: &Path, opts: &Options, key: Option<&SecretKey>, progress: 
         files: packing::file_entries(&files),
     };
     progress.step("writing the pack");
-    let bytes = packing::assemble(&manifest, &files, key, mtime).map_err(|e| SourceError::new(&text.path, "pack", e.to_string()))?;
-    let report = BuildReport { pack_bytes: bytes.len(), characters: reports, seconds: started.elapsed().as_secs_f64() };
-    Ok(Built { bytes, manifest, report, internals })
+    let bytes = packing::assemble(&manifest, &files, key, mtime)
+        .map_err(|e| SourceError::new(&text.path, "pack", e.to_string()))?;
+    let report = BuildReport {
+        pack_bytes: bytes.len(),
+        characters: reports,
+        seconds: started.elapsed().as_secs_f64(),
+    };
+    Ok(Built {
+        bytes,
+        manifest,
+        report,
+        internals,
+    })
 }

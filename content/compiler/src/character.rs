@@ -35,7 +35,11 @@ pub struct Options {
 
 impl Default for Options {
     fn default() -> Self {
-        Options { samples: None, regions: 1500, residual_threshold_mm: 0.5 }
+        Options {
+            samples: None,
+            regions: 1500,
+            residual_threshold_mm: 0.5,
+        }
     }
 }
 
@@ -54,15 +58,25 @@ impl RigCache {
         }
         let rig = Rc::new(Rig::load(path)?);
         if rig.dropped_degenerate > 0 {
-            tracing::warn!("{}: dropped {} triangles without area", path.display(), rig.dropped_degenerate);
+            tracing::warn!(
+                "{}: dropped {} triangles without area",
+                path.display(),
+                rig.dropped_degenerate
+            );
         }
         self.rigs.insert(key, rig.clone());
         Ok(rig)
     }
 
     fn regions(&mut self, path: &Path, rig: &Rig, target: usize) -> Rc<Regions> {
-        let key = (path.canonicalize().unwrap_or_else(|_| path.to_owned()), target);
-        self.regions.entry(key).or_insert_with(|| Rc::new(regions::choose(rig, target))).clone()
+        let key = (
+            path.canonicalize().unwrap_or_else(|_| path.to_owned()),
+            target,
+        );
+        self.regions
+            .entry(key)
+            .or_insert_with(|| Rc::new(regions::choose(rig, target)))
+            .clone()
     }
 }
 
@@ -121,19 +135,42 @@ pub fn vertex_normals(rig: &Rig, pos: &[Vec3]) -> Vec<Vec3> {
             acc[w[i as usize] as usize] += n;
         }
     }
-    (0..pos.len()).map(|i| acc[w[i] as usize].normalize_or_zero()).collect()
+    (0..pos.len())
+        .map(|i| acc[w[i] as usize].normalize_or_zero())
+        .collect()
 }
 
-pub fn compile(path: &Path, opts: &Options, cache: &mut RigCache, progress: &Progress) -> Result<Compiled> {
+pub fn compile(
+    path: &Path,
+    opts: &Options,
+    cache: &mut RigCache,
+    progress: &Progress,
+) -> Result<Compiled> {
     let started = Instant::now();
     let text = Text::read(path)?;
     let src: CharacterSrc = text.parse()?;
     check_id(&text, &src.id, "id")?;
     let rig_path = text.resolve(src.rig.get_ref());
-    let rig = cache.rig(&rig_path).map_err(|e| if e.file == rig_path { e } else { SourceError::at(&text.path, &text.text, src.rig.span().start, "key rig", e.to_string()) })?;
+    let rig = cache.rig(&rig_path).map_err(|e| {
+        if e.file == rig_path {
+            e
+        } else {
+            SourceError::at(
+                &text.path,
+                &text.text,
+                src.rig.span().start,
+                "key rig",
+                e.to_string(),
+            )
+        }
+    })?;
     let has_rig = !rig.targets.is_empty();
     if !has_rig {
-        tracing::warn!("{}: {} has no morph targets: only the neutral pose and head rotation are available", path.display(), rig_path.display());
+        tracing::warn!(
+            "{}: {} has no morph targets: only the neutral pose and head rotation are available",
+            path.display(),
+            rig_path.display()
+        );
     }
     let poses_text = Text::read(&text.resolve(src.poses.get_ref()))?;
     let pose_defs = fap::load(&poses_text, &rig)?;
@@ -141,7 +178,14 @@ pub fn compile(path: &Path, opts: &Options, cache: &mut RigCache, progress: &Pro
     let mut identity = Vec::new();
     for (name, w) in &src.identity {
         if rig.target(name).is_none() || !w.get_ref().is_finite() {
-            return text.err(w.span(), format!("identity.{name}"), format!("the rig has no shape {name:?}{}, or the weight is not a number", crate::error::suggest(name, rig.target_names())));
+            return text.err(
+                w.span(),
+                format!("identity.{name}"),
+                format!(
+                    "the rig has no shape {name:?}{}, or the weight is not a number",
+                    crate::error::suggest(name, rig.target_names())
+                ),
+            );
         }
         identity.push((name.clone(), *w.get_ref()));
     }
@@ -150,10 +194,14 @@ pub fn compile(path: &Path, opts: &Options, cache: &mut RigCache, progress: &Pro
 
     let regions = cache.regions(&rig_path, &rig, src.regions.unwrap_or(opts.regions));
     let units = regions::assign_units(&rig, &regions, &neutral);
-    let frames: Vec<Frame> = regions.regions.iter().map(|(t, _)| {
-        let [a, b, c] = t.map(|p| neutral[regions.points[p as usize] as usize]);
-        Frame::new(a, b, c)
-    }).collect();
+    let frames: Vec<Frame> = regions
+        .regions
+        .iter()
+        .map(|(t, _)| {
+            let [a, b, c] = t.map(|p| neutral[regions.points[p as usize] as usize]);
+            Frame::new(a, b, c)
+        })
+        .collect();
 
     let target = opts.samples.or(src.samples).unwrap_or(100_000);
     progress.step(&format!("{}: sampling {target} points", src.id));
@@ -162,18 +210,38 @@ pub fn compile(path: &Path, opts: &Options, cache: &mut RigCache, progress: &Pro
     progress.step(&format!("{}: binding {} samples", src.id, samples.len()));
     let bind_start = Instant::now();
     let posed = pose_shapes(&rig, &neutral, &regions, &pose_defs);
-    let (bindings, unbound_inside) = bind(&rig, &regions, &frames, &samples, &posed).map_err(|m| SourceError::new(&rig_path, "binding", m))?;
+    let (bindings, unbound_inside) = bind(&rig, &regions, &frames, &samples, &posed)
+        .map_err(|m| SourceError::new(&rig_path, "binding", m))?;
     let bind_seconds = bind_start.elapsed().as_secs_f64();
 
     progress.step(&format!("{}: building the tree", src.id));
-    let tree = hierarchy::build(&frames, &units, &samples, &bindings).map_err(|m| SourceError::new(path, "tree", m))?;
+    let tree = hierarchy::build(&frames, &units, &samples, &bindings)
+        .map_err(|m| SourceError::new(path, "tree", m))?;
 
     progress.step(&format!("{}: compiling {} poses", src.id, pose_defs.len()));
-    let (library, pose_reports) = compile_poses(&rig, &neutral, &regions, &units, &samples, &bindings, &tree, &pose_defs, opts);
+    let (library, pose_reports) = compile_poses(
+        &rig, &neutral, &regions, &units, &samples, &bindings, &tree, &pose_defs, opts,
+    );
 
     let features = FeatureTable {
-        points: regions.points.iter().map(|&v| FeaturePoint { position: neutral[v as usize].to_array(), normal: normals[v as usize].to_array() }).collect(),
-        regions: regions.regions.iter().zip(&units).map(|(&(t, part), &u)| FeatureRegion { points: t.map(|p| p as u16), action_unit: u, part }).collect(),
+        points: regions
+            .points
+            .iter()
+            .map(|&v| FeaturePoint {
+                position: neutral[v as usize].to_array(),
+                normal: normals[v as usize].to_array(),
+            })
+            .collect(),
+        regions: regions
+            .regions
+            .iter()
+            .zip(&units)
+            .map(|(&(t, part), &u)| FeatureRegion {
+                points: t.map(|p| p as u16),
+                action_unit: u,
+                part,
+            })
+            .collect(),
         action_units: ACTION_UNITS.iter().map(|s| s.to_string()).collect(),
     };
 
@@ -184,8 +252,14 @@ pub fn compile(path: &Path, opts: &Options, cache: &mut RigCache, progress: &Pro
         (format!("{dir}/poses.lppl"), library.encode()),
     ];
 
-    progress.step(&format!("{}: painting {} schemes", src.id, src.schemes.len()));
-    let schemes = paint_schemes(&text, &src, &rig, &neutral, &samples, &tree, &dir, &mut files)?;
+    progress.step(&format!(
+        "{}: painting {} schemes",
+        src.id,
+        src.schemes.len()
+    ));
+    let schemes = paint_schemes(
+        &text, &src, &rig, &neutral, &samples, &tree, &dir, &mut files,
+    )?;
 
     let pose_names: Vec<String> = pose_defs.iter().map(|p| p.name.clone()).collect();
     let mut clip_entries = Vec::new();
@@ -203,7 +277,10 @@ pub fn compile(path: &Path, opts: &Options, cache: &mut RigCache, progress: &Pro
         let audio_ms = compiled.audio.as_ref().map_or(0, |a| a.2);
         let duration = compiled.track.duration_ms();
         if audio_ms > 0 && audio_ms.abs_diff(duration) > 1000 {
-            tracing::warn!("{}: the actions last {duration} ms but the audio lasts {audio_ms} ms", script.path.display());
+            tracing::warn!(
+                "{}: the actions last {duration} ms but the audio lasts {audio_ms} ms",
+                script.path.display()
+            );
         }
         clip_entries.push(ClipEntry {
             id: c.id.clone(),
@@ -245,12 +322,31 @@ pub fn compile(path: &Path, opts: &Options, cache: &mut RigCache, progress: &Pro
         seconds: started.elapsed().as_secs_f64(),
         bind_seconds,
     };
-    Ok(Compiled { entry, files, report, internals: Internals { samples, bindings, tree, units_per_mm: rig.units_per_mm } })
+    Ok(Compiled {
+        entry,
+        files,
+        report,
+        internals: Internals {
+            samples,
+            bindings,
+            tree,
+            units_per_mm: rig.units_per_mm,
+        },
+    })
 }
 
 pub fn check_id(text: &Text, id: &str, key: &str) -> Result<()> {
-    if id.is_empty() || id.len() > 40 || !id.chars().all(|c| c.is_ascii_lowercase() || c.is_ascii_digit() || c == '-') {
-        return Err(SourceError::new(&text.path, format!("key {key}"), format!("{id:?} must be 1 to 40 lower-case letters, digits or hyphens")));
+    if id.is_empty()
+        || id.len() > 40
+        || !id
+            .chars()
+            .all(|c| c.is_ascii_lowercase() || c.is_ascii_digit() || c == '-')
+    {
+        return Err(SourceError::new(
+            &text.path,
+            format!("key {key}"),
+            format!("{id:?} must be 1 to 40 lower-case letters, digits or hyphens"),
+        ));
     }
     Ok(())
 }
@@ -260,10 +356,22 @@ pub fn check_id(text: &Text, id: &str, key: &str) -> Result<()> {
 /// motion over all key poses (squared error summed); without poses, the
 /// design's rule: the nearest region the sample projects inside. Returns the
 /// bindings and how many samples project outside their region.
-fn bind(rig: &Rig, regions: &Regions, frames: &[Frame], samples: &[Sample], posed: &[PosedShape]) -> std::result::Result<(Vec<Binding>, usize), String> {
+fn bind(
+    rig: &Rig,
+    regions: &Regions,
+    frames: &[Frame],
+    samples: &[Sample],
+    posed: &[PosedShape],
+) -> std::result::Result<(Vec<Binding>, usize), String> {
     let mut binders: HashMap<Part, Binder> = HashMap::new();
     for part in Part::ALL {
-        let list: Vec<(u32, Frame)> = regions.regions.iter().enumerate().filter(|(_, r)| r.1 == part).map(|(i, _)| (i as u32, frames[i])).collect();
+        let list: Vec<(u32, Frame)> = regions
+            .regions
+            .iter()
+            .enumerate()
+            .filter(|(_, r)| r.1 == part)
+            .map(|(i, _)| (i as u32, frames[i]))
+            .collect();
         if !list.is_empty() {
             binders.insert(part, Binder::new(list));
         }
@@ -273,16 +381,31 @@ fn bind(rig: &Rig, regions: &Regions, frames: &[Frame], samples: &[Sample], pose
     let mut outside = 0;
     for (i, s) in samples.iter().enumerate() {
         let part = rig.vertices[rig.triangles[s.triangle as usize][0] as usize].part;
-        let candidates = binders.get(&part).map(|b| b.candidates(s.position, 8, slack)).unwrap_or_default();
+        let candidates = binders
+            .get(&part)
+            .map(|b| b.candidates(s.position, 8, slack))
+            .unwrap_or_default();
         let score = |b: &Binding| -> f32 {
-            posed.iter().map(|p| p.frames[b.region as usize].to_model(b.local).distance_squared(samples::position_on(rig, &p.positions, s))).sum()
+            posed
+                .iter()
+                .map(|p| {
+                    p.frames[b.region as usize]
+                        .to_model(b.local)
+                        .distance_squared(samples::position_on(rig, &p.positions, s))
+                })
+                .sum()
         };
         let best = candidates
             .iter()
             .map(|b| (score(b), b))
             .min_by(|a, b| a.0.total_cmp(&b.0))
             .map(|(_, b)| *b)
-            .ok_or_else(|| format!("sample {i} on {} has no feature region near enough to bind to", part.name()))?;
+            .ok_or_else(|| {
+                format!(
+                    "sample {i} on {} has no feature region near enough to bind to",
+                    part.name()
+                )
+            })?;
         let l = best.local;
         if l.x < -1e-4 || l.y < -1e-4 || l.x + l.y > 1.0 + 1e-4 {
             outside += 1;
@@ -298,16 +421,27 @@ pub struct PosedShape {
     pub frames: Vec<Frame>,
 }
 
-fn pose_shapes(rig: &Rig, neutral: &[Vec3], regions: &Regions, defs: &[PoseDef]) -> Vec<PosedShape> {
-    defs.iter().map(|def| {
-        let d = fap::displacement(rig, neutral, def);
-        let positions: Vec<Vec3> = neutral.iter().zip(&d).map(|(p, q)| *p + *q).collect();
-        let frames = regions.regions.iter().map(|(t, _)| {
-            let [a, b, c] = t.map(|p| positions[regions.points[p as usize] as usize]);
-            Frame::new(a, b, c)
-        }).collect();
-        PosedShape { positions, frames }
-    }).collect()
+fn pose_shapes(
+    rig: &Rig,
+    neutral: &[Vec3],
+    regions: &Regions,
+    defs: &[PoseDef],
+) -> Vec<PosedShape> {
+    defs.iter()
+        .map(|def| {
+            let d = fap::displacement(rig, neutral, def);
+            let positions: Vec<Vec3> = neutral.iter().zip(&d).map(|(p, q)| *p + *q).collect();
+            let frames = regions
+                .regions
+                .iter()
+                .map(|(t, _)| {
+                    let [a, b, c] = t.map(|p| positions[regions.points[p as usize] as usize]);
+                    Frame::new(a, b, c)
+                })
+                .collect();
+            PosedShape { positions, frames }
+        })
+        .collect()
 }
 
 #[allow(clippy::too_many_arguments)]
@@ -335,20 +469,34 @@ fn compile_poses(
     for def in defs {
         let d = fap::displacement(rig, neutral, def);
         let posed: Vec<Vec3> = neutral.iter().zip(&d).map(|(p, q)| *p + *q).collect();
-        let disp: Vec<Displacement> = regions.points.iter().enumerate().filter_map(|(i, &v)| {
-            let x = d[v as usize];
-            (x.length() > 1e-6).then(|| Displacement { point: i as u32, delta: x.to_array() })
-        }).collect();
+        let disp: Vec<Displacement> = regions
+            .points
+            .iter()
+            .enumerate()
+            .filter_map(|(i, &v)| {
+                let x = d[v as usize];
+                (x.length() > 1e-6).then(|| Displacement {
+                    point: i as u32,
+                    delta: x.to_array(),
+                })
+            })
+            .collect();
         let mut mask = 0u32;
         for (r, (t, _)) in regions.regions.iter().enumerate() {
-            if t.iter().any(|&p| d[regions.points[p as usize] as usize].length() > moved_units_threshold) {
+            if t.iter()
+                .any(|&p| d[regions.points[p as usize] as usize].length() > moved_units_threshold)
+            {
                 mask |= 1 << units[r];
             }
         }
-        let posed_frames: Vec<Frame> = regions.regions.iter().map(|(t, _)| {
-            let [a, b, c] = t.map(|p| posed[regions.points[p as usize] as usize]);
-            Frame::new(a, b, c)
-        }).collect();
+        let posed_frames: Vec<Frame> = regions
+            .regions
+            .iter()
+            .map(|(t, _)| {
+                let [a, b, c] = t.map(|p| posed[regions.points[p as usize] as usize]);
+                Frame::new(a, b, c)
+            })
+            .collect();
         let (mut max, mut max_skin, mut sum2) = (0.0f32, 0.0f32, 0.0f64);
         let mut res = Vec::new();
         for (si, (s, b)) in samples.iter().zip(bindings).enumerate() {
@@ -381,53 +529,127 @@ fn compile_poses(
             },
         });
     }
-    let d_max = raws.iter().flat_map(|r| r.res.iter().map(|x| x.1.z.abs())).fold(0.0f32, f32::max);
-    let ab_max = raws.iter().flat_map(|r| r.res.iter().map(|x| x.1.x.abs().max(x.1.y.abs()))).fold(0.0f32, f32::max);
+    let d_max = raws
+        .iter()
+        .flat_map(|r| r.res.iter().map(|x| x.1.z.abs()))
+        .fold(0.0f32, f32::max);
+    let ab_max = raws
+        .iter()
+        .flat_map(|r| r.res.iter().map(|x| x.1.x.abs().max(x.1.y.abs())))
+        .fold(0.0f32, f32::max);
     let residual_d_scale = (d_max * 1.01 / 32767.0).max(1e-7);
     let residual_ab_scale = (ab_max * 1.01 / 32767.0).max(1e-7);
     let mut poses = Vec::new();
     let mut reports = Vec::new();
     for (raw, def) in raws.into_iter().zip(defs) {
-        let mut residuals: Vec<Residual> = raw.res.iter().map(|&(node, delta)| Residual {
-            node,
-            d_alpha: (delta.x / residual_ab_scale).round().clamp(-32767.0, 32767.0) as i16,
-            d_beta: (delta.y / residual_ab_scale).round().clamp(-32767.0, 32767.0) as i16,
-            d_d: (delta.z / residual_d_scale).round().clamp(-32767.0, 32767.0) as i16,
-        }).collect();
+        let mut residuals: Vec<Residual> = raw
+            .res
+            .iter()
+            .map(|&(node, delta)| Residual {
+                node,
+                d_alpha: (delta.x / residual_ab_scale)
+                    .round()
+                    .clamp(-32767.0, 32767.0) as i16,
+                d_beta: (delta.y / residual_ab_scale)
+                    .round()
+                    .clamp(-32767.0, 32767.0) as i16,
+                d_d: (delta.z / residual_d_scale)
+                    .round()
+                    .clamp(-32767.0, 32767.0) as i16,
+            })
+            .collect();
         residuals.sort_by_key(|r| r.node);
         let mut report = raw.report;
         report.residuals = residuals.len();
         if !residuals.is_empty() {
-            report.max_error_with_residuals_mm = residual_error(rig, neutral, regions, samples, bindings, tree, def, &residuals, [residual_ab_scale, residual_d_scale]);
+            report.max_error_with_residuals_mm = residual_error(
+                rig,
+                neutral,
+                regions,
+                samples,
+                bindings,
+                tree,
+                def,
+                &residuals,
+                [residual_ab_scale, residual_d_scale],
+            );
         }
         reports.push(report);
-        poses.push(Pose { name: def.name.clone(), category: def.category, action_units: raw.mask, displacements: raw.disp, residuals });
+        poses.push(Pose {
+            name: def.name.clone(),
+            category: def.category,
+            action_units: raw.mask,
+            displacements: raw.disp,
+            residuals,
+        });
     }
-    let library = PoseLibrary { point_count: regions.points.len() as u32, node_count: tree.data.nodes.len() as u32, residual_ab_scale, residual_d_scale, poses };
+    let library = PoseLibrary {
+        point_count: regions.points.len() as u32,
+        node_count: tree.data.nodes.len() as u32,
+        residual_ab_scale,
+        residual_d_scale,
+        poses,
+    };
     (library, reports)
 }
 
 /// The largest remaining error (mm) once quantised residuals are applied.
 #[allow(clippy::too_many_arguments)]
-fn residual_error(rig: &Rig, neutral: &[Vec3], regions: &Regions, samples: &[Sample], bindings: &[Binding], tree: &BuiltTree, def: &PoseDef, residuals: &[Residual], [ab_scale, d_scale]: [f32; 2]) -> f32 {
+fn residual_error(
+    rig: &Rig,
+    neutral: &[Vec3],
+    regions: &Regions,
+    samples: &[Sample],
+    bindings: &[Binding],
+    tree: &BuiltTree,
+    def: &PoseDef,
+    residuals: &[Residual],
+    [ab_scale, d_scale]: [f32; 2],
+) -> f32 {
     let d = fap::displacement(rig, neutral, def);
     let posed: Vec<Vec3> = neutral.iter().zip(&d).map(|(p, q)| *p + *q).collect();
     let mut max = 0.0f32;
     for r in residuals {
-        let Some(s) = tree.sample_of_node[r.node as usize] else { continue };
+        let Some(s) = tree.sample_of_node[r.node as usize] else {
+            continue;
+        };
         let (sample, b) = (&samples[s as usize], &bindings[s as usize]);
-        let [a, bb, c] = regions.regions[b.region as usize].0.map(|p| posed[regions.points[p as usize] as usize]);
+        let [a, bb, c] = regions.regions[b.region as usize]
+            .0
+            .map(|p| posed[regions.points[p as usize] as usize]);
         let f = Frame::new(a, bb, c);
-        let local = b.local + Vec3::new(r.d_alpha as f32 * ab_scale, r.d_beta as f32 * ab_scale, r.d_d as f32 * d_scale);
-        max = max.max(f.to_model(local).distance(samples::position_on(rig, &posed, sample)) / rig.units_per_mm);
+        let local = b.local
+            + Vec3::new(
+                r.d_alpha as f32 * ab_scale,
+                r.d_beta as f32 * ab_scale,
+                r.d_d as f32 * d_scale,
+            );
+        max = max.max(
+            f.to_model(local)
+                .distance(samples::position_on(rig, &posed, sample))
+                / rig.units_per_mm,
+        );
     }
     max
 }
 
 #[allow(clippy::too_many_arguments)]
-fn paint_schemes(text: &Text, src: &CharacterSrc, rig: &Rig, neutral: &[Vec3], samples: &[Sample], tree: &BuiltTree, dir: &str, files: &mut Vec<(String, Vec<u8>)>) -> Result<Vec<SchemeEntry>> {
+fn paint_schemes(
+    text: &Text,
+    src: &CharacterSrc,
+    rig: &Rig,
+    neutral: &[Vec3],
+    samples: &[Sample],
+    tree: &BuiltTree,
+    dir: &str,
+    files: &mut Vec<(String, Vec<u8>)>,
+) -> Result<Vec<SchemeEntry>> {
     if src.schemes.is_empty() {
-        return Err(SourceError::new(&text.path, "scheme", "a character needs at least one [[scheme]]"));
+        return Err(SourceError::new(
+            &text.path,
+            "scheme",
+            "a character needs at least one [[scheme]]",
+        ));
     }
     let has_uv = rig.vertices.iter().any(|v| v.uv != glam::Vec2::ZERO);
     let mut base: HashMap<String, Vec<[u8; 3]>> = HashMap::new();
@@ -447,22 +669,43 @@ fn paint_schemes(text: &Text, src: &CharacterSrc, rig: &Rig, neutral: &[Vec3], s
             let colours: Vec<[u8; 3]> = match &sc.split {
                 None => {
                     let painter = Painter::new(sc, text, span, has_uv)?;
-                    samples.iter().map(|s| {
-                        let v = rig.vertices[rig.triangles[s.triangle as usize][0] as usize];
-                        painter.colour(v.surface, s.uv)
-                    }).collect()
+                    samples
+                        .iter()
+                        .map(|s| {
+                            let v = rig.vertices[rig.triangles[s.triangle as usize][0] as usize];
+                            painter.colour(v.surface, s.uv)
+                        })
+                        .collect()
                 }
                 Some([l, r]) => {
                     let (Some(left), Some(right)) = (base.get(l), base.get(r)) else {
                         return text.err(span, format!("scheme {:?}, key split", sc.id), format!("both halves must name schemes of this character without a split of their own; have {:?}", base.keys().collect::<std::collections::BTreeSet<_>>()));
                     };
-                    samples.iter().enumerate().map(|(i, s)| if samples::position_on(rig, neutral, s).x >= 0.0 { left[i] } else { right[i] }).collect()
+                    samples
+                        .iter()
+                        .enumerate()
+                        .map(|(i, s)| {
+                            if samples::position_on(rig, neutral, s).x >= 0.0 {
+                                left[i]
+                            } else {
+                                right[i]
+                            }
+                        })
+                        .collect()
                 }
             };
             let column = node_colours(tree, &colours);
             let file = format!("{dir}/schemes/{}.lpcs", sc.id);
-            files.push((file.clone(), lianpu_format::colours::encode(tree.data.tree_id, &column)));
-            entries.push(SchemeEntry { id: sc.id.clone(), name: (&sc.name).into(), file, split: sc.split.clone() });
+            files.push((
+                file.clone(),
+                lianpu_format::colours::encode(tree.data.tree_id, &column),
+            ));
+            entries.push(SchemeEntry {
+                id: sc.id.clone(),
+                name: (&sc.name).into(),
+                file,
+                split: sc.split.clone(),
+            });
             base.insert(sc.id.clone(), colours);
         }
     }
@@ -481,14 +724,21 @@ fn node_colours(tree: &BuiltTree, sample_colours: &[[u8; 3]]) -> Vec<[u8; 4]> {
             sum[i] = [c[0] as u64, c[1] as u64, c[2] as u64];
         }
         if i > 0 {
-            let p = tree.parent[i] as usize;
-            for k in 0..3 {
-                sum[p][k] += sum[i][k];
+            let (p, child) = (tree.parent[i] as usize, sum[i]);
+            for (acc, c) in sum[p].iter_mut().zip(child) {
+                *acc += c;
             }
         }
     }
-    (0..n).map(|i| {
-        let l = tree.leaves[i].max(1) as u64;
-        [(sum[i][0] / l) as u8, (sum[i][1] / l) as u8, (sum[i][2] / l) as u8, 255]
-    }).collect()
+    (0..n)
+        .map(|i| {
+            let l = tree.leaves[i].max(1) as u64;
+            [
+                (sum[i][0] / l) as u8,
+                (sum[i][1] / l) as u8,
+                (sum[i][2] / l) as u8,
+                255,
+            ]
+        })
+        .collect()
 }

@@ -14,7 +14,8 @@ pub struct CompiledClip {
 
 /// Audio length in milliseconds, from a WAV file's header and data.
 pub fn wav_duration_ms(path: &Path, bytes: &[u8]) -> std::result::Result<u32, String> {
-    let r = hound::WavReader::new(std::io::Cursor::new(bytes)).map_err(|e| format!("{}: not a readable WAV file: {e}", path.display()))?;
+    let r = hound::WavReader::new(std::io::Cursor::new(bytes))
+        .map_err(|e| format!("{}: not a readable WAV file: {e}", path.display()))?;
     let spec = r.spec();
     let frames = r.duration() as u64;
     if spec.sample_rate == 0 || frames == 0 {
@@ -29,19 +30,43 @@ pub fn compile(text: &Text, pose_names: &[String], audio_in_pack: &str) -> Resul
         None => None,
         Some(a) => {
             let path = text.resolve(a.get_ref());
-            let bytes = std::fs::read(&path).map_err(|e| SourceError::at(&text.path, &text.text, a.span().start, "key audio", format!("{}: {e}", path.display())))?;
-            let ms = wav_duration_ms(&path, &bytes).map_err(|m| SourceError::at(&text.path, &text.text, a.span().start, "key audio", m))?;
+            let bytes = std::fs::read(&path).map_err(|e| {
+                SourceError::at(
+                    &text.path,
+                    &text.text,
+                    a.span().start,
+                    "key audio",
+                    format!("{}: {e}", path.display()),
+                )
+            })?;
+            let ms = wav_duration_ms(&path, &bytes).map_err(|m| {
+                SourceError::at(&text.path, &text.text, a.span().start, "key audio", m)
+            })?;
             Some((path, bytes, ms))
         }
     };
     if src.actions.is_empty() {
-        return Err(SourceError::new(&text.path, "action", "a clip needs at least one [[action]]"));
+        return Err(SourceError::new(
+            &text.path,
+            "action",
+            "a clip needs at least one [[action]]",
+        ));
     }
     let find = |name: &str, span: std::ops::Range<usize>, item: &str| -> Result<u16> {
-        pose_names.iter().position(|p| p == name).map(|i| i as u16).ok_or_else(|| {
-            let hint = suggest(name, pose_names.iter().map(String::as_str));
-            SourceError::at(&text.path, &text.text, span.start, format!("{item}, key pose"), format!("unknown pose {name:?}{hint}"))
-        })
+        pose_names
+            .iter()
+            .position(|p| p == name)
+            .map(|i| i as u16)
+            .ok_or_else(|| {
+                let hint = suggest(name, pose_names.iter().map(String::as_str));
+                SourceError::at(
+                    &text.path,
+                    &text.text,
+                    span.start,
+                    format!("{item}, key pose"),
+                    format!("unknown pose {name:?}{hint}"),
+                )
+            })
     };
     let mut keys = Vec::new();
     let mut clock = 0u32;
@@ -56,7 +81,11 @@ pub fn compile(text: &Text, pose_names: &[String], audio_in_pack: &str) -> Resul
                 let mut w = Vec::new();
                 for (name, &weight) in map {
                     if !weight.is_finite() || weight.abs() > 2.0 {
-                        return text.err(span, format!("{item}, key pose"), format!("weight {weight} for {name:?} is not between -2 and 2"));
+                        return text.err(
+                            span,
+                            format!("{item}, key pose"),
+                            format!("weight {weight} for {name:?} is not between -2 and 2"),
+                        );
                     }
                     w.push((find(name, span.clone(), &item)?, weight));
                 }
@@ -64,15 +93,32 @@ pub fn compile(text: &Text, pose_names: &[String], audio_in_pack: &str) -> Resul
             }
         };
         if !a.time.is_finite() || a.time <= 0.0 || a.time > 600.0 {
-            return text.err(span, format!("{item}, key time"), format!("play time {} s is not between 0 and 600 seconds", a.time));
+            return text.err(
+                span,
+                format!("{item}, key time"),
+                format!("play time {} s is not between 0 and 600 seconds", a.time),
+            );
         }
         if a.rotate.iter().any(|r| !r.is_finite() || r.abs() > 90.0) {
-            return text.err(span, format!("{item}, key rotate"), "head rotations are degrees between -90 and 90");
+            return text.err(
+                span,
+                format!("{item}, key rotate"),
+                "head rotations are degrees between -90 and 90",
+            );
         }
         let easing = match &a.easing {
             None => Easing::Cosine,
             Some(e) => Easing::from_name(e.get_ref()).ok_or_else(|| {
-                SourceError::at(&text.path, &text.text, e.span().start, format!("{item}, key easing"), format!("unknown easing {:?}; use linear, cosine, ease-in or ease-out", e.get_ref()))
+                SourceError::at(
+                    &text.path,
+                    &text.text,
+                    e.span().start,
+                    format!("{item}, key easing"),
+                    format!(
+                        "unknown easing {:?}; use linear, cosine, ease-in or ease-out",
+                        e.get_ref()
+                    ),
+                )
             })?,
         };
         let duration_ms = (a.time * 1000.0).round() as u32;
@@ -89,6 +135,14 @@ pub fn compile(text: &Text, pose_names: &[String], audio_in_pack: &str) -> Resul
         });
         clock += duration_ms;
     }
-    let track = Track { pose_count: pose_names.len() as u32, audio: if audio.is_some() { audio_in_pack.to_owned() } else { String::new() }, keys };
+    let track = Track {
+        pose_count: pose_names.len() as u32,
+        audio: if audio.is_some() {
+            audio_in_pack.to_owned()
+        } else {
+            String::new()
+        },
+        keys,
+    };
     Ok(CompiledClip { track, audio })
 }

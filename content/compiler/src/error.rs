@@ -26,16 +26,36 @@ impl fmt::Display for SourceError {
 
 impl SourceError {
     pub fn new(file: &Path, item: impl Into<String>, message: impl Into<String>) -> Self {
-        SourceError { file: file.to_owned(), line: None, item: item.into(), message: message.into() }
+        SourceError {
+            file: file.to_owned(),
+            line: None,
+            item: item.into(),
+            message: message.into(),
+        }
     }
 
-    pub fn at(file: &Path, text: &str, offset: usize, item: impl Into<String>, message: impl Into<String>) -> Self {
-        SourceError { file: file.to_owned(), line: Some(line_of(text, offset)), item: item.into(), message: message.into() }
+    pub fn at(
+        file: &Path,
+        text: &str,
+        offset: usize,
+        item: impl Into<String>,
+        message: impl Into<String>,
+    ) -> Self {
+        SourceError {
+            file: file.to_owned(),
+            line: Some(line_of(text, offset)),
+            item: item.into(),
+            message: message.into(),
+        }
     }
 }
 
 pub fn line_of(text: &str, offset: usize) -> usize {
-    text.as_bytes()[..offset.min(text.len())].iter().filter(|&&b| b == b'\n').count() + 1
+    text.as_bytes()[..offset.min(text.len())]
+        .iter()
+        .filter(|&&b| b == b'\n')
+        .count()
+        + 1
 }
 
 /// "did you mean" for a misspelt name.

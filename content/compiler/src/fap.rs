@@ -29,29 +29,66 @@ pub fn load(text: &Text, rig: &Rig) -> Result<Vec<PoseDef>> {
             "modifier" => PoseCategory::Modifier,
             "phoneme" => PoseCategory::Phoneme,
             "other" => PoseCategory::Other,
-            c => return text.err(span, item, format!("unknown category {c:?}; use expression, modifier, phoneme or other")),
+            c => {
+                return text.err(
+                    span,
+                    item,
+                    format!("unknown category {c:?}; use expression, modifier, phoneme or other"),
+                )
+            }
         };
-        if p.name.is_empty() || p.name.len() >= lianpu_format::poses::NAME_LEN || !p.name.chars().all(|c| c.is_ascii_alphanumeric() || c == '_') {
-            return text.err(span, item, "a pose name is 1 to 23 letters, digits or underscores");
+        if p.name.is_empty()
+            || p.name.len() >= lianpu_format::poses::NAME_LEN
+            || !p
+                .name
+                .chars()
+                .all(|c| c.is_ascii_alphanumeric() || c == '_')
+        {
+            return text.err(
+                span,
+                item,
+                "a pose name is 1 to 23 letters, digits or underscores",
+            );
         }
         if out.iter().any(|o| o.name == p.name) {
             return text.err(span, item, "this name is used twice");
         }
         for (shape, w) in &p.shapes {
             if rig.target(shape).is_none() {
-                let hint = if rig.targets.is_empty() { " (this mesh has no morph targets)".to_owned() } else { suggest(shape, rig.target_names()) };
-                return text.err(span, format!("{item}, shape {shape}"), format!("the rig has no shape {shape:?}{hint}"));
+                let hint = if rig.targets.is_empty() {
+                    " (this mesh has no morph targets)".to_owned()
+                } else {
+                    suggest(shape, rig.target_names())
+                };
+                return text.err(
+                    span,
+                    format!("{item}, shape {shape}"),
+                    format!("the rig has no shape {shape:?}{hint}"),
+                );
             }
             if !w.is_finite() || w.abs() > 2.0 {
-                return text.err(span, format!("{item}, shape {shape}"), format!("weight {w} is not between -2 and 2"));
+                return text.err(
+                    span,
+                    format!("{item}, shape {shape}"),
+                    format!("weight {w} is not between -2 and 2"),
+                );
             }
         }
         if let Some(e) = p.eyes {
             if e.iter().any(|a| !a.is_finite() || a.abs() > 60.0) {
-                return text.err(span, format!("{item}, key eyes"), "eye turns are degrees between -60 and 60");
+                return text.err(
+                    span,
+                    format!("{item}, key eyes"),
+                    "eye turns are degrees between -60 and 60",
+                );
             }
         }
-        out.push(PoseDef { name: p.name.clone(), category, shapes: p.shapes.iter().map(|(k, v)| (k.clone(), *v)).collect(), eyes: p.eyes });
+        out.push(PoseDef {
+            name: p.name.clone(),
+            category,
+            shapes: p.shapes.iter().map(|(k, v)| (k.clone(), *v)).collect(),
+            eyes: p.eyes,
+        });
     }
     Ok(out)
 }
@@ -69,7 +106,11 @@ pub fn displacement(rig: &Rig, pos: &[Vec3], def: &PoseDef) -> Vec<Vec3> {
     if let Some([pitch, yaw]) = def.eyes {
         let r = Mat3::from_rotation_y(yaw.to_radians()) * Mat3::from_rotation_x(pitch.to_radians());
         for part in [Part::EyeLeft, Part::EyeRight] {
-            let sclera: Vec<usize> = (0..pos.len()).filter(|&i| rig.vertices[i].part == part && rig.vertices[i].surface == Surface::Sclera).collect();
+            let sclera: Vec<usize> = (0..pos.len())
+                .filter(|&i| {
+                    rig.vertices[i].part == part && rig.vertices[i].surface == Surface::Sclera
+                })
+                .collect();
             if sclera.is_empty() {
                 continue;
             }

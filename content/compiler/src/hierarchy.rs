@@ -47,11 +47,33 @@ struct Builder<'a> {
     bindings: &'a [Binding],
 }
 
-const SUB_TRI: [Vec2; 3] = [Vec2::new(1.0, 0.0), Vec2::new(0.0, 1.0), Vec2::new(0.0, 0.0)];
+const SUB_TRI: [Vec2; 3] = [
+    Vec2::new(1.0, 0.0),
+    Vec2::new(0.0, 1.0),
+    Vec2::new(0.0, 0.0),
+];
 
 impl Builder<'_> {
-    fn push(&mut self, kind: NodeKind, region: u16, unit: u8, children: Vec<u32>, sample: Option<u32>) -> u32 {
-        self.nodes.push(ANode { kind, region, unit, children, sample, centre: Vec3::ZERO, radius: 0.0, normal: Vec3::ZERO, leaves: 0, q: (0, 0, 0, 0) });
+    fn push(
+        &mut self,
+        kind: NodeKind,
+        region: u16,
+        unit: u8,
+        children: Vec<u32>,
+        sample: Option<u32>,
+    ) -> u32 {
+        self.nodes.push(ANode {
+            kind,
+            region,
+            unit,
+            children,
+            sample,
+            centre: Vec3::ZERO,
+            radius: 0.0,
+            normal: Vec3::ZERO,
+            leaves: 0,
+            q: (0, 0, 0, 0),
+        });
         self.nodes.len() as u32 - 1
     }
 
@@ -66,18 +88,32 @@ impl Builder<'_> {
         }
         let groups: Vec<(Vec<u32>, [Vec2; 3])> = if depth >= 24 {
             // Samples too close to tell apart in (alpha, beta): chunk them.
-            ids.chunks(ids.len().div_ceil(4)).map(|c| (c.to_vec(), tri)).collect()
+            ids.chunks(ids.len().div_ceil(4))
+                .map(|c| (c.to_vec(), tri))
+                .collect()
         } else {
             let m01 = 0.5 * (tri[0] + tri[1]);
             let m12 = 0.5 * (tri[1] + tri[2]);
             let m20 = 0.5 * (tri[2] + tri[0]);
-            let subs = [[tri[0], m01, m20], [m01, tri[1], m12], [m20, m12, tri[2]], [m01, m12, m20]];
+            let subs = [
+                [tri[0], m01, m20],
+                [m01, tri[1], m12],
+                [m20, m12, tri[2]],
+                [m01, m12, m20],
+            ];
             let centroids = subs.map(|t| (t[0] + t[1] + t[2]) / 3.0);
-            let mut groups: Vec<(Vec<u32>, [Vec2; 3])> = subs.iter().map(|&t| (Vec::new(), t)).collect();
+            let mut groups: Vec<(Vec<u32>, [Vec2; 3])> =
+                subs.iter().map(|&t| (Vec::new(), t)).collect();
             for &s in ids {
                 let l = self.bindings[s as usize].local;
                 let p = Vec2::new(l.x, l.y);
-                let k = (0..4).min_by(|&a, &b| centroids[a].distance_squared(p).total_cmp(&centroids[b].distance_squared(p))).unwrap_or(0);
+                let k = (0..4)
+                    .min_by(|&a, &b| {
+                        centroids[a]
+                            .distance_squared(p)
+                            .total_cmp(&centroids[b].distance_squared(p))
+                    })
+                    .unwrap_or(0);
                 groups[k].0.push(s);
             }
             groups.retain(|g| !g.0.is_empty());
@@ -113,14 +149,27 @@ impl Builder<'_> {
         for _ in 0..2 {
             groups = groups.into_iter().flat_map(|g| self.halve(g)).collect();
         }
-        let children = groups.into_iter().filter(|g| !g.is_empty()).map(|g| self.cluster(g, unit, false)).collect();
+        let children = groups
+            .into_iter()
+            .filter(|g| !g.is_empty())
+            .map(|g| self.cluster(g, unit, false))
+            .collect();
         self.push(NodeKind::Cluster, NO_REGION, unit, children, None)
     }
 
     fn halve(&self, mut ids: Vec<u32>) -> [Vec<u32>; 2] {
-        let (lo, hi) = ids.iter().fold((Vec3::MAX, Vec3::MIN), |(lo, hi), &i| (lo.min(self.nodes[i as usize].centre), hi.max(self.nodes[i as usize].centre)));
+        let (lo, hi) = ids.iter().fold((Vec3::MAX, Vec3::MIN), |(lo, hi), &i| {
+            (
+                lo.min(self.nodes[i as usize].centre),
+                hi.max(self.nodes[i as usize].centre),
+            )
+        });
         let axis = (hi - lo).max_position();
-        ids.sort_by(|&a, &b| self.nodes[a as usize].centre[axis].total_cmp(&self.nodes[b as usize].centre[axis]).then(a.cmp(&b)));
+        ids.sort_by(|&a, &b| {
+            self.nodes[a as usize].centre[axis]
+                .total_cmp(&self.nodes[b as usize].centre[axis])
+                .then(a.cmp(&b))
+        });
         let back = ids.split_off(ids.len() / 2);
         [ids, back]
     }
@@ -136,14 +185,28 @@ impl Builder<'_> {
             let s = &self.samples[s as usize];
             (s.position, s.radius, s.normal, 1)
         } else {
-            let (lo, hi) = children.iter().fold((Vec3::MAX, Vec3::MIN), |(lo, hi), &c| {
-                let c = &self.nodes[c as usize];
-                (lo.min(c.centre - c.radius), hi.max(c.centre + c.radius))
-            });
+            let (lo, hi) = children
+                .iter()
+                .fold((Vec3::MAX, Vec3::MIN), |(lo, hi), &c| {
+                    let c = &self.nodes[c as usize];
+                    (lo.min(c.centre - c.radius), hi.max(c.centre + c.radius))
+                });
             let centre = 0.5 * (lo + hi);
-            let radius = children.iter().map(|&c| centre.distance(self.nodes[c as usize].centre) + self.nodes[c as usize].radius).fold(0.0, f32::max);
-            let leaves = children.iter().map(|&c| self.nodes[c as usize].leaves).sum();
-            let normal = children.iter().map(|&c| self.nodes[c as usize].normal * self.nodes[c as usize].leaves as f32).sum::<Vec3>().normalize_or_zero();
+            let radius = children
+                .iter()
+                .map(|&c| {
+                    centre.distance(self.nodes[c as usize].centre) + self.nodes[c as usize].radius
+                })
+                .fold(0.0, f32::max);
+            let leaves = children
+                .iter()
+                .map(|&c| self.nodes[c as usize].leaves)
+                .sum();
+            let normal = children
+                .iter()
+                .map(|&c| self.nodes[c as usize].normal * self.nodes[c as usize].leaves as f32)
+                .sum::<Vec3>()
+                .normalize_or_zero();
             (centre, radius, normal, leaves)
         };
         let n = &mut self.nodes[i as usize];
@@ -152,7 +215,13 @@ impl Builder<'_> {
 
     /// Replaces Sub spheres by their quantised values, and grows every
     /// parent so that it bounds its children as decoded. Children first.
-    fn quantise(&mut self, i: u32, frames: &[Frame], d_scale: f32, radius_min: f32) -> Result<(), String> {
+    fn quantise(
+        &mut self,
+        i: u32,
+        frames: &[Frame],
+        d_scale: f32,
+        radius_min: f32,
+    ) -> Result<(), String> {
         let children = self.nodes[i as usize].children.clone();
         for &c in &children {
             self.quantise(c, frames, d_scale, radius_min)?;
@@ -168,16 +237,33 @@ impl Builder<'_> {
                     None => {
                         let l = frame.to_local(n.centre);
                         let ab = |v: f32| v.clamp(quant::AB_MIN, quant::AB_MIN + quant::AB_RANGE);
-                        Vec3::new(ab(l.x), ab(l.y), l.z.clamp(-32767.0 * d_scale, 32767.0 * d_scale))
+                        Vec3::new(
+                            ab(l.x),
+                            ab(l.y),
+                            l.z.clamp(-32767.0 * d_scale, 32767.0 * d_scale),
+                        )
                     }
                 };
-                let (Some(a), Some(b), Some(d)) = (quant::encode_ab(local.x), quant::encode_ab(local.y), quant::encode_d(local.z, d_scale)) else {
+                let (Some(a), Some(b), Some(d)) = (
+                    quant::encode_ab(local.x),
+                    quant::encode_ab(local.y),
+                    quant::encode_d(local.z, d_scale),
+                ) else {
                     return Err(format!("node in region {} has coordinates {local:?} outside the quantisation range", n.region));
                 };
-                let decoded = Vec3::new(quant::decode_ab(a), quant::decode_ab(b), quant::decode_d(d, d_scale));
+                let decoded = Vec3::new(
+                    quant::decode_ab(a),
+                    quant::decode_ab(b),
+                    quant::decode_d(d, d_scale),
+                );
                 let centre = frame.to_model(decoded);
-                let need = if n.sample.is_some() { n.radius } else { self.bound(centre, &children) };
-                let rq = quant::encode_radius(need, radius_min).ok_or_else(|| format!("radius {need} beyond the quantisation range"))?;
+                let need = if n.sample.is_some() {
+                    n.radius
+                } else {
+                    self.bound(centre, &children)
+                };
+                let rq = quant::encode_radius(need, radius_min)
+                    .ok_or_else(|| format!("radius {need} beyond the quantisation range"))?;
                 let n = &mut self.nodes[i as usize];
                 n.q = (a, b, d, rq);
                 n.radius = quant::decode_radius(rq, radius_min);
@@ -197,17 +283,32 @@ impl Builder<'_> {
     }
 
     fn bound(&self, centre: Vec3, children: &[u32]) -> f32 {
-        children.iter().map(|&c| centre.distance(self.nodes[c as usize].centre) + self.nodes[c as usize].radius).fold(0.0, f32::max)
+        children
+            .iter()
+            .map(|&c| {
+                centre.distance(self.nodes[c as usize].centre) + self.nodes[c as usize].radius
+            })
+            .fold(0.0, f32::max)
     }
 }
 
-pub fn build(frames: &[Frame], units: &[u8], samples: &[Sample], bindings: &[Binding]) -> Result<BuiltTree, String> {
+pub fn build(
+    frames: &[Frame],
+    units: &[u8],
+    samples: &[Sample],
+    bindings: &[Binding],
+) -> Result<BuiltTree, String> {
     let mut by_region: Vec<Vec<u32>> = vec![Vec::new(); frames.len()];
     for (i, b) in bindings.iter().enumerate() {
         by_region[b.region as usize].push(i as u32);
     }
-    let mut bld = Builder { nodes: Vec::new(), samples, bindings };
-    let mut by_unit: Vec<Vec<u32>> = vec![Vec::new(); lianpu_format::action_units::ACTION_UNITS.len()];
+    let mut bld = Builder {
+        nodes: Vec::new(),
+        samples,
+        bindings,
+    };
+    let mut by_unit: Vec<Vec<u32>> =
+        vec![Vec::new(); lianpu_format::action_units::ACTION_UNITS.len()];
     for (r, ids) in by_region.iter().enumerate() {
         if ids.is_empty() {
             continue;
@@ -231,14 +332,27 @@ pub fn build(frames: &[Frame], units: &[u8], samples: &[Sample], bindings: &[Bin
     let root = bld.cluster(unit_roots, NO_UNIT, true);
     bld.fit(root);
 
-    let d_max = bld.nodes.iter().filter(|n| n.kind == NodeKind::Sub).map(|n| match n.sample {
-        Some(s) => bindings[s as usize].local.z.abs(),
-        None => frames[n.region as usize].to_local(n.centre).z.abs(),
-    }).fold(0.0, f32::max);
+    let d_max = bld
+        .nodes
+        .iter()
+        .filter(|n| n.kind == NodeKind::Sub)
+        .map(|n| match n.sample {
+            Some(s) => bindings[s as usize].local.z.abs(),
+            None => frames[n.region as usize].to_local(n.centre).z.abs(),
+        })
+        .fold(0.0, f32::max);
     let d_scale = (d_max * 1.05).max(1e-6) / 32767.0;
-    let (r_lo, r_hi) = bld.nodes.iter().filter(|n| n.kind == NodeKind::Sub).fold((f32::MAX, 0.0f32), |(lo, hi), n| (lo.min(n.radius), hi.max(n.radius)));
+    let (r_lo, r_hi) = bld
+        .nodes
+        .iter()
+        .filter(|n| n.kind == NodeKind::Sub)
+        .fold((f32::MAX, 0.0f32), |(lo, hi), n| {
+            (lo.min(n.radius), hi.max(n.radius))
+        });
     // Leave headroom for parents growing to bound quantised children.
-    let radius_min = r_lo.max(r_hi * 4.0 / 2f32.powf(255.0 / quant::RADIUS_STEPS_PER_OCTAVE)).max(1e-7);
+    let radius_min = r_lo
+        .max(r_hi * 4.0 / 2f32.powf(255.0 / quant::RADIUS_STEPS_PER_OCTAVE))
+        .max(1e-7);
     bld.quantise(root, frames, d_scale, radius_min)?;
 
     // Breadth-first layout.
@@ -281,8 +395,19 @@ pub fn build(frames: &[Frame], units: &[u8], samples: &[Sample], bindings: &[Bin
                 children,
             },
             kind => {
-                upper.push(UpperNode { centre: a.centre.to_array(), radius: a.radius, normal: a.normal.to_array(), action_unit: a.unit, region: a.region });
-                NodeRecord::Upper { kind, upper: upper.len() as u32 - 1, region: a.region, children }
+                upper.push(UpperNode {
+                    centre: a.centre.to_array(),
+                    radius: a.radius,
+                    normal: a.normal.to_array(),
+                    action_unit: a.unit,
+                    region: a.region,
+                });
+                NodeRecord::Upper {
+                    kind,
+                    upper: upper.len() as u32 - 1,
+                    region: a.region,
+                    children,
+                }
             }
         });
         sample_of_node.push(a.sample);
@@ -292,9 +417,24 @@ pub fn build(frames: &[Frame], units: &[u8], samples: &[Sample], bindings: &[Bin
         leaves.push(a.leaves);
         spheres.push((a.centre, a.radius));
     }
-    let mut data = TreeData { tree_id: 0, region_count: frames.len() as u32, d_scale, radius_min, level_starts, upper, nodes: records };
+    let mut data = TreeData {
+        tree_id: 0,
+        region_count: frames.len() as u32,
+        d_scale,
+        radius_min,
+        level_starts,
+        upper,
+        nodes: records,
+    };
     data.tree_id = u64::from_le_bytes(sha2_prefix(&data.encode()));
-    Ok(BuiltTree { data, parent, sample_of_node, node_of_sample, leaves, spheres })
+    Ok(BuiltTree {
+        data,
+        parent,
+        sample_of_node,
+        node_of_sample,
+        leaves,
+        spheres,
+    })
 }
 
 fn sha2_prefix(bytes: &[u8]) -> [u8; 8] {

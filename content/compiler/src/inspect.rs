@@ -64,7 +64,10 @@ pub fn summarise(bytes: &[u8]) -> Result<PackSummary, PackError> {
     let pack = Pack::open(bytes)?;
     pack.validate_contents()?;
     let m = &pack.manifest;
-    let file = |p: &str| pack.file(p).ok_or_else(|| PackError::Missing { path: p.into() });
+    let file = |p: &str| {
+        pack.file(p)
+            .ok_or_else(|| PackError::Missing { path: p.into() })
+    };
     let fmt = |p: &str| {
         let path = p.to_owned();
         move |source| PackError::Format { path, source }
@@ -86,9 +89,19 @@ pub fn summarise(bytes: &[u8]) -> Result<PackSummary, PackError> {
         let mut clips = Vec::new();
         for k in &c.clips {
             let t = Track::parse(file(&k.track)?).map_err(fmt(&k.track))?;
-            clips.push(ClipSummary { id: k.id.clone(), name_en: k.name.en.clone(), keys: t.keys.len(), duration_ms: t.duration_ms(), audio_ms: k.audio_ms });
+            clips.push(ClipSummary {
+                id: k.id.clone(),
+                name_en: k.name.en.clone(),
+                keys: t.keys.len(),
+                duration_ms: t.duration_ms(),
+                audio_ms: k.audio_ms,
+            });
         }
-        let scheme_bytes: usize = c.schemes.iter().map(|s| pack.file(&s.file).map_or(0, <[u8]>::len)).sum();
+        let scheme_bytes: usize = c
+            .schemes
+            .iter()
+            .map(|s| pack.file(&s.file).map_or(0, <[u8]>::len))
+            .sum();
         let nodes = tree.node_count() as f64;
         characters.push(CharacterSummary {
             id: c.id.clone(),
@@ -105,17 +118,25 @@ pub fn summarise(bytes: &[u8]) -> Result<PackSummary, PackError> {
             tree_bytes: tree_bytes.len(),
             bytes_per_node_geometry: tree_bytes.len() as f64 / nodes,
             bytes_per_node_per_scheme: scheme_bytes as f64 / nodes / c.schemes.len().max(1) as f64,
-            schemes: c.schemes.iter().map(|s| match &s.split {
-                Some([l, r]) => format!("{} (split: left {l}, right {r})", s.id),
-                None => s.id.clone(),
-            }).collect(),
-            poses: poses.poses.iter().map(|p| PoseSummary {
-                name: p.name.clone(),
-                category: p.category.name(),
-                displaced_points: p.displacements.len(),
-                residuals: p.residuals.len(),
-                moves: names_in_mask(p.action_units),
-            }).collect(),
+            schemes: c
+                .schemes
+                .iter()
+                .map(|s| match &s.split {
+                    Some([l, r]) => format!("{} (split: left {l}, right {r})", s.id),
+                    None => s.id.clone(),
+                })
+                .collect(),
+            poses: poses
+                .poses
+                .iter()
+                .map(|p| PoseSummary {
+                    name: p.name.clone(),
+                    category: p.category.name(),
+                    displaced_points: p.displacements.len(),
+                    residuals: p.residuals.len(),
+                    moves: names_in_mask(p.action_units),
+                })
+                .collect(),
             clips,
         });
     }
@@ -128,16 +149,33 @@ pub fn summarise(bytes: &[u8]) -> Result<PackSummary, PackError> {
         signed: pack.signature_text().is_some(),
         bytes: bytes.len(),
         characters,
-        attract: m.attract.iter().map(|a| format!("{}/{}/{}", a.character, a.scheme, a.clip)).collect(),
+        attract: m
+            .attract
+            .iter()
+            .map(|a| format!("{}/{}/{}", a.character, a.scheme, a.clip))
+            .collect(),
     })
 }
 
 pub fn print_human(s: &PackSummary) {
-    println!("pack {} version {} (sequence {}), created {}, by {}", s.name, s.version, s.sequence, s.created, s.compiler);
-    println!("  {} bytes, {}", s.bytes, if s.signed { "signed" } else { "NOT SIGNED" });
+    println!(
+        "pack {} version {} (sequence {}), created {}, by {}",
+        s.name, s.version, s.sequence, s.created, s.compiler
+    );
+    println!(
+        "  {} bytes, {}",
+        s.bytes,
+        if s.signed { "signed" } else { "NOT SIGNED" }
+    );
     for c in &s.characters {
-        println!("\ncharacter {} — {} / {} ({})", c.id, c.name_zh, c.name_en, c.role);
-        println!("  feature points {}, feature regions {}", c.feature_points, c.feature_regions);
+        println!(
+            "\ncharacter {} — {} / {} ({})",
+            c.id, c.name_zh, c.name_en, c.role
+        );
+        println!(
+            "  feature points {}, feature regions {}",
+            c.feature_points, c.feature_regions
+        );
         println!(
             "  samples {}, nodes {} ({} cluster, {} region), tree depth {} levels",
             c.samples, c.nodes, c.cluster_nodes, c.region_nodes, c.depth
@@ -149,11 +187,21 @@ pub fn print_human(s: &PackSummary) {
         println!("  schemes ({}): {}", c.schemes.len(), c.schemes.join(", "));
         println!("  poses ({}):", c.poses.len());
         for p in &c.poses {
-            println!("    {:<16} {:<10} {:>4} points, {:>6} residuals; moves {}", p.name, p.category, p.displaced_points, p.residuals, p.moves.join(" "));
+            println!(
+                "    {:<16} {:<10} {:>4} points, {:>6} residuals; moves {}",
+                p.name,
+                p.category,
+                p.displaced_points,
+                p.residuals,
+                p.moves.join(" ")
+            );
         }
         println!("  clips ({}):", c.clips.len());
         for k in &c.clips {
-            println!("    {:<16} {:>2} actions, {:>6} ms, audio {:>6} ms  {}", k.id, k.keys, k.duration_ms, k.audio_ms, k.name_en);
+            println!(
+                "    {:<16} {:>2} actions, {:>6} ms, audio {:>6} ms  {}",
+                k.id, k.keys, k.duration_ms, k.audio_ms, k.name_en
+            );
         }
     }
     println!("\nattract playlist: {}", s.attract.join(", "));

@@ -27,7 +27,10 @@ impl Progress {
     pub fn new(show: bool) -> Progress {
         let bar = show.then(|| {
             let b = indicatif::ProgressBar::new_spinner();
-            b.set_style(indicatif::ProgressStyle::with_template("{spinner} [{elapsed_precise}] {msg}").expect("static template"));
+            b.set_style(
+                indicatif::ProgressStyle::with_template("{spinner} [{elapsed_precise}] {msg}")
+                    .expect("static template"),
+            );
             b.enable_steady_tick(std::time::Duration::from_millis(120));
             b
         });

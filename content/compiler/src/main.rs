@@ -11,7 +11,11 @@ use lianpu_content::{build, inspect, packing, preview, Progress};
 use lianpu_format::pack::{Pack, MANIFEST};
 
 #[derive(Parser)]
-#[command(name = "lianpu-content", version, about = "Compile face rigs and exhibit sources into signed Lianpu content packs")]
+#[command(
+    name = "lianpu-content",
+    version,
+    about = "Compile face rigs and exhibit sources into signed Lianpu content packs"
+)]
 struct Cli {
     /// Print machine-readable JSON instead of text.
     #[arg(long, global = true)]
@@ -68,7 +72,11 @@ enum Command {
     /// by the standard minisign tool over the pack's manifest.json.
     Sign {
         pack: PathBuf,
-        #[arg(long, conflicts_with = "signature", required_unless_present = "signature")]
+        #[arg(
+            long,
+            conflicts_with = "signature",
+            required_unless_present = "signature"
+        )]
         key: Option<PathBuf>,
         #[arg(long)]
         password_env: Option<String>,
@@ -99,12 +107,20 @@ enum Command {
 }
 
 fn password(var: &Option<String>) -> Result<Option<String>> {
-    var.as_ref().map(|v| std::env::var(v).with_context(|| format!("environment variable {v} (the key's password) is not set"))).transpose()
+    var.as_ref()
+        .map(|v| {
+            std::env::var(v).with_context(|| {
+                format!("environment variable {v} (the key's password) is not set")
+            })
+        })
+        .transpose()
 }
 
 fn load_secret(path: &Path, var: &Option<String>) -> Result<SecretKey> {
-    let text = std::fs::read_to_string(path).with_context(|| format!("cannot read the secret key {}", path.display()))?;
-    SecretKey::from_text(&text, password(var)?).with_context(|| format!("secret key {}", path.display()))
+    let text = std::fs::read_to_string(path)
+        .with_context(|| format!("cannot read the secret key {}", path.display()))?;
+    SecretKey::from_text(&text, password(var)?)
+        .with_context(|| format!("secret key {}", path.display()))
 }
 
 fn read(path: &Path) -> Result<Vec<u8>> {
@@ -113,19 +129,36 @@ fn read(path: &Path) -> Result<Vec<u8>> {
 
 fn run(cli: Cli) -> Result<()> {
     match cli.command {
-        Command::Build { sources, output, key, password_env, samples, regions, residual_threshold } => {
+        Command::Build {
+            sources,
+            output,
+            key,
+            password_env,
+            samples,
+            regions,
+            residual_threshold,
+        } => {
             let key = key.map(|k| load_secret(&k, &password_env)).transpose()?;
-            let opts = Options { samples, regions, residual_threshold_mm: residual_threshold };
-            let progress = Progress::new(!cli.json && std::io::IsTerminal::is_terminal(&std::io::stderr()));
+            let opts = Options {
+                samples,
+                regions,
+                residual_threshold_mm: residual_threshold,
+            };
+            let progress =
+                Progress::new(!cli.json && std::io::IsTerminal::is_terminal(&std::io::stderr()));
             let built = build::build(&sources, &opts, key.as_ref(), &progress);
             progress.finish();
             let built = built?;
-            packing::write_atomic(&output, &built.bytes).with_context(|| format!("cannot write {}", output.display()))?;
+            packing::write_atomic(&output, &built.bytes)
+                .with_context(|| format!("cannot write {}", output.display()))?;
             if cli.json {
                 println!("{}", serde_json::to_string_pretty(&built.report)?);
             } else {
                 for c in &built.report.characters {
-                    println!("{}: {} samples, {} nodes, {} levels, {} points, {} regions ({:.1} s)", c.id, c.samples, c.nodes, c.levels, c.points, c.regions, c.seconds);
+                    println!(
+                        "{}: {} samples, {} nodes, {} levels, {} points, {} regions ({:.1} s)",
+                        c.id, c.samples, c.nodes, c.levels, c.points, c.regions, c.seconds
+                    );
                     for p in &c.poses {
                         println!(
                             "    {:<16} affine error max {:>6.3} mm (skin {:>6.3}), rms {:.4} mm; {} residuals (max {:.3} mm after)",
@@ -133,12 +166,19 @@ fn run(cli: Cli) -> Result<()> {
                         );
                     }
                 }
-                println!("wrote {} ({} bytes, {}) in {:.1} s", output.display(), built.bytes.len(), if key.is_some() { "signed" } else { "unsigned" }, built.report.seconds);
+                println!(
+                    "wrote {} ({} bytes, {}) in {:.1} s",
+                    output.display(),
+                    built.bytes.len(),
+                    if key.is_some() { "signed" } else { "unsigned" },
+                    built.report.seconds
+                );
             }
         }
         Command::Inspect { pack } => {
             let bytes = read(&pack)?;
-            let summary = inspect::summarise(&bytes).with_context(|| format!("{}", pack.display()))?;
+            let summary =
+                inspect::summarise(&bytes).with_context(|| format!("{}", pack.display()))?;
             if cli.json {
                 println!("{}", serde_json::to_string_pretty(&summary)?);
             } else {
@@ -147,18 +187,37 @@ fn run(cli: Cli) -> Result<()> {
         }
         Command::Verify { pack, key } => {
             let bytes = read(&pack)?;
-            let pk = std::fs::read_to_string(&key).with_context(|| format!("cannot read the public key {}", key.display()))?;
+            let pk = std::fs::read_to_string(&key)
+                .with_context(|| format!("cannot read the public key {}", key.display()))?;
             let p = Pack::open(&bytes).with_context(|| format!("{}", pack.display()))?;
-            p.validate_contents().with_context(|| format!("{}", pack.display()))?;
-            p.verify_signature(&pk).with_context(|| format!("{}", pack.display()))?;
+            p.validate_contents()
+                .with_context(|| format!("{}", pack.display()))?;
+            p.verify_signature(&pk)
+                .with_context(|| format!("{}", pack.display()))?;
             let m = &p.manifest;
             if cli.json {
-                println!("{}", serde_json::json!({"ok": true, "name": m.name, "version": m.version, "sequence": m.sequence, "files": m.files.len()}));
+                println!(
+                    "{}",
+                    serde_json::json!({"ok": true, "name": m.name, "version": m.version, "sequence": m.sequence, "files": m.files.len()})
+                );
             } else {
-                println!("{}: good — {} version {} (sequence {}), {} files, signed by {}", pack.display(), m.name, m.version, m.sequence, m.files.len(), key.display());
+                println!(
+                    "{}: good — {} version {} (sequence {}), {} files, signed by {}",
+                    pack.display(),
+                    m.name,
+                    m.version,
+                    m.sequence,
+                    m.files.len(),
+                    key.display()
+                );
             }
         }
-        Command::Keygen { public, secret, password_env, force } => {
+        Command::Keygen {
+            public,
+            secret,
+            password_env,
+            force,
+        } => {
             for p in [&public, &secret] {
                 if p.exists() && !force {
                     bail!("{} exists; pass --force to replace it", p.display());
@@ -169,28 +228,59 @@ fn run(cli: Cli) -> Result<()> {
             packing::write_atomic(&public, pk.as_bytes())?;
             println!("wrote {} and {}", public.display(), secret.display());
         }
-        Command::Sign { pack, key, password_env, signature, output } => {
+        Command::Sign {
+            pack,
+            key,
+            password_env,
+            signature,
+            output,
+        } => {
             let bytes = read(&pack)?;
             let p = Pack::open(&bytes).with_context(|| format!("{}", pack.display()))?;
             let sig = match (key, signature) {
-                (Some(k), _) => load_secret(&k, &password_env)?.sign(p.manifest_bytes(), &packing::trusted_comment(&p.manifest)),
-                (None, Some(s)) => std::fs::read_to_string(&s).with_context(|| format!("cannot read {}", s.display()))?,
+                (Some(k), _) => load_secret(&k, &password_env)?
+                    .sign(p.manifest_bytes(), &packing::trusted_comment(&p.manifest)),
+                (None, Some(s)) => std::fs::read_to_string(&s)
+                    .with_context(|| format!("cannot read {}", s.display()))?,
                 (None, None) => bail!("give --key or --signature"),
             };
-            let files: Vec<(String, Vec<u8>)> = p.manifest.files.iter().map(|f| (f.path.clone(), p.file(&f.path).unwrap_or_default().to_vec())).collect();
-            let mtime = humantime::parse_rfc3339(&p.manifest.created).ok().and_then(|t| t.duration_since(std::time::UNIX_EPOCH).ok()).map_or(0, |d| d.as_secs());
+            let files: Vec<(String, Vec<u8>)> = p
+                .manifest
+                .files
+                .iter()
+                .map(|f| (f.path.clone(), p.file(&f.path).unwrap_or_default().to_vec()))
+                .collect();
+            let mtime = humantime::parse_rfc3339(&p.manifest.created)
+                .ok()
+                .and_then(|t| t.duration_since(std::time::UNIX_EPOCH).ok())
+                .map_or(0, |d| d.as_secs());
             let out = packing::tar_bytes(p.manifest_bytes(), Some(&sig), &files, mtime)?;
             let dest = output.unwrap_or(pack);
             packing::write_atomic(&dest, &out)?;
             println!("signed {} (signature over {MANIFEST})", dest.display());
         }
-        Command::Preview { pack, character, scheme, pose, rotate, size, output } => {
+        Command::Preview {
+            pack,
+            character,
+            scheme,
+            pose,
+            rotate,
+            size,
+            output,
+        } => {
             if rotate.len() != 3 {
                 bail!("--rotate takes three angles, X,Y,Z in degrees");
             }
             let bytes = read(&pack)?;
-            let view = preview::View { character: &character, scheme: &scheme, pose: pose.as_deref(), rotate: [rotate[0], rotate[1], rotate[2]], size };
-            let pix = preview::render(&bytes, &view).with_context(|| format!("{}", pack.display()))?;
+            let view = preview::View {
+                character: &character,
+                scheme: &scheme,
+                pose: pose.as_deref(),
+                rotate: [rotate[0], rotate[1], rotate[2]],
+                size,
+            };
+            let pix =
+                preview::render(&bytes, &view).with_context(|| format!("{}", pack.display()))?;
             let png = pix.encode_png().context("cannot encode the PNG")?;
             packing::write_atomic(&output, &png)?;
             println!("wrote {}", output.display());
@@ -201,7 +291,10 @@ fn run(cli: Cli) -> Result<()> {
 
 fn main() -> ExitCode {
     tracing_subscriber::fmt()
-        .with_env_filter(tracing_subscriber::EnvFilter::try_from_env("LIANPU_LOG").unwrap_or_else(|_| "warn".into()))
+        .with_env_filter(
+            tracing_subscriber::EnvFilter::try_from_env("LIANPU_LOG")
+                .unwrap_or_else(|_| "warn".into()),
+        )
         .with_writer(std::io::stderr)
         .init();
     match run(Cli::parse()) {

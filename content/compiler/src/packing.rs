@@ -9,16 +9,31 @@ use lianpu_format::pack::{hex_sha256, FileEntry, Manifest, MANIFEST, SIGNATURE};
 use crate::signing::SecretKey;
 
 pub fn trusted_comment(m: &Manifest) -> String {
-    format!("lianpu pack {} version {} sequence {}", m.name, m.version, m.sequence)
+    format!(
+        "lianpu pack {} version {} sequence {}",
+        m.name, m.version, m.sequence
+    )
 }
 
 pub fn file_entries(files: &[(String, Vec<u8>)]) -> Vec<FileEntry> {
-    files.iter().map(|(p, b)| FileEntry { path: p.clone(), size: b.len() as u64, sha256: hex_sha256(b) }).collect()
+    files
+        .iter()
+        .map(|(p, b)| FileEntry {
+            path: p.clone(),
+            size: b.len() as u64,
+            sha256: hex_sha256(b),
+        })
+        .collect()
 }
 
 /// The pack bytes: manifest, signature (if a key is given), then the files
 /// in path order, each with fixed owner, mode and time.
-pub fn tar_bytes(manifest_json: &[u8], signature: Option<&str>, files: &[(String, Vec<u8>)], mtime: u64) -> std::io::Result<Vec<u8>> {
+pub fn tar_bytes(
+    manifest_json: &[u8],
+    signature: Option<&str>,
+    files: &[(String, Vec<u8>)],
+    mtime: u64,
+) -> std::io::Result<Vec<u8>> {
     let mut b = tar::Builder::new(Vec::new());
     let mut add = |path: &str, data: &[u8]| -> std::io::Result<()> {
         let mut h = tar::Header::new_ustar();
@@ -50,7 +65,12 @@ pub fn manifest_json(m: &Manifest) -> Vec<u8> {
     v
 }
 
-pub fn assemble(manifest: &Manifest, files: &[(String, Vec<u8>)], key: Option<&SecretKey>, mtime: u64) -> std::io::Result<Vec<u8>> {
+pub fn assemble(
+    manifest: &Manifest,
+    files: &[(String, Vec<u8>)],
+    key: Option<&SecretKey>,
+    mtime: u64,
+) -> std::io::Result<Vec<u8>> {
     let json = manifest_json(manifest);
     let sig = key.map(|k| k.sign(&json, &trusted_comment(manifest)));
     tar_bytes(&json, sig.as_deref(), files, mtime)
@@ -58,14 +78,22 @@ pub fn assemble(manifest: &Manifest, files: &[(String, Vec<u8>)], key: Option<&S
 
 /// Writes `bytes` to `out` atomically.
 pub fn write_atomic(out: &Path, bytes: &[u8]) -> std::io::Result<()> {
-    let dir = out.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
+    let dir = out
+        .parent()
+        .filter(|p| !p.as_os_str().is_empty())
+        .unwrap_or(Path::new("."));
     std::fs::create_dir_all(dir)?;
-    let mut tmp = tempfile::Builder::new().prefix(".lianpu-pack-").tempfile_in(dir)?;
+    let mut tmp = tempfile::Builder::new()
+        .prefix(".lianpu-pack-")
+        .tempfile_in(dir)?;
     tmp.write_all(bytes)?;
     tmp.as_file().sync_all()?;
     // Temporary files are private; a pack is for others to read.
     #[cfg(unix)]
-    std::fs::set_permissions(tmp.path(), std::os::unix::fs::PermissionsExt::from_mode(0o644))?;
+    std::fs::set_permissions(
+        tmp.path(),
+        std::os::unix::fs::PermissionsExt::from_mode(0o644),
+    )?;
     tmp.persist(out).map_err(|e| e.error)?;
     Ok(())
 }

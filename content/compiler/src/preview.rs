@@ -21,17 +21,29 @@ pub struct View<'a> {
 }
 
 /// Region frames of a character with `weights` of its poses applied.
-pub fn posed_frames(features: &FeatureTable, poses: &PoseLibrary, weights: &[(usize, f32)]) -> Vec<Frame> {
-    let mut pts: Vec<Vec3> = features.points.iter().map(|p| Vec3::from(p.position)).collect();
+pub fn posed_frames(
+    features: &FeatureTable,
+    poses: &PoseLibrary,
+    weights: &[(usize, f32)],
+) -> Vec<Frame> {
+    let mut pts: Vec<Vec3> = features
+        .points
+        .iter()
+        .map(|p| Vec3::from(p.position))
+        .collect();
     for &(i, w) in weights {
         for d in &poses.poses[i].displacements {
             pts[d.point as usize] += Vec3::from(d.delta) * w;
         }
     }
-    features.regions.iter().map(|r| {
-        let [a, b, c] = r.points.map(|p| pts[p as usize]);
-        Frame::new(a, b, c)
-    }).collect()
+    features
+        .regions
+        .iter()
+        .map(|r| {
+            let [a, b, c] = r.points.map(|p| pts[p as usize]);
+            Frame::new(a, b, c)
+        })
+        .collect()
 }
 
 /// Model-space centre of a Sub node.
@@ -42,9 +54,26 @@ pub fn sub_centre(frames: &[Frame], n: &lianpu_format::tree::Node) -> Vec3 {
 pub fn render(bytes: &[u8], view: &View) -> Result<Pixmap, PackError> {
     let pack = Pack::open(bytes)?;
     let bad = |m: String| PackError::Inconsistent(m);
-    let c = pack.manifest.characters.iter().find(|c| c.id == view.character).ok_or_else(|| bad(format!("no character {:?} in this pack", view.character)))?;
-    let s = c.schemes.iter().find(|s| s.id == view.scheme).ok_or_else(|| bad(format!("character {} has no scheme {:?}", c.id, view.scheme)))?;
-    let get = |p: &str| pack.file(p).ok_or_else(|| PackError::Missing { path: p.into() });
+    let c = pack
+        .manifest
+        .characters
+        .iter()
+        .find(|c| c.id == view.character)
+        .ok_or_else(|| bad(format!("no character {:?} in this pack", view.character)))?;
+    let s = c
+        .schemes
+        .iter()
+        .find(|s| s.id == view.scheme)
+        .ok_or_else(|| {
+            bad(format!(
+                "character {} has no scheme {:?}",
+                c.id, view.scheme
+            ))
+        })?;
+    let get = |p: &str| {
+        pack.file(p)
+            .ok_or_else(|| PackError::Missing { path: p.into() })
+    };
     let fmt = |p: &str| {
         let path = p.to_owned();
         move |source| PackError::Format { path, source }
@@ -52,13 +81,21 @@ pub fn render(bytes: &[u8], view: &View) -> Result<Pixmap, PackError> {
     let tree = SplatTree::parse(get(&c.tree)?).map_err(fmt(&c.tree))?;
     let features = FeatureTable::parse(get(&c.features)?).map_err(fmt(&c.features))?;
     let poses = PoseLibrary::parse(get(&c.poses)?).map_err(fmt(&c.poses))?;
-    let colours = ColourColumn::parse(get(&s.file)?, tree.header.tree_id, tree.node_count()).map_err(fmt(&s.file))?;
+    let colours = ColourColumn::parse(get(&s.file)?, tree.header.tree_id, tree.node_count())
+        .map_err(fmt(&s.file))?;
     let weights = match view.pose {
         None => Vec::new(),
-        Some(p) => vec![(poses.find(p).ok_or_else(|| bad(format!("character {} has no pose {p:?}", c.id)))?, 1.0)],
+        Some(p) => vec![(
+            poses
+                .find(p)
+                .ok_or_else(|| bad(format!("character {} has no pose {p:?}", c.id)))?,
+            1.0,
+        )],
     };
     let frames = posed_frames(&features, &poses, &weights);
-    let rot = Mat3::from_rotation_z(view.rotate[2].to_radians()) * Mat3::from_rotation_y(view.rotate[1].to_radians()) * Mat3::from_rotation_x(view.rotate[0].to_radians());
+    let rot = Mat3::from_rotation_z(view.rotate[2].to_radians())
+        * Mat3::from_rotation_y(view.rotate[1].to_radians())
+        * Mat3::from_rotation_x(view.rotate[0].to_radians());
 
     let mut leaves = Vec::with_capacity(tree.header.sample_count as usize);
     let (mut lo, mut hi) = (Vec3::MAX, Vec3::MIN);
@@ -68,7 +105,12 @@ pub fn render(bytes: &[u8], view: &View) -> Result<Pixmap, PackError> {
             let p = rot * sub_centre(&frames, &n);
             lo = lo.min(p);
             hi = hi.max(p);
-            leaves.push((p, rot * Vec3::from(n.normal), n.radius, colours.get(i).unwrap_or([255, 0, 255, 255])));
+            leaves.push((
+                p,
+                rot * Vec3::from(n.normal),
+                n.radius,
+                colours.get(i).unwrap_or([255, 0, 255, 255]),
+            ));
         }
     }
     let size = view.size.max(16);
@@ -83,8 +125,14 @@ pub fn render(bytes: &[u8], view: &View) -> Result<Pixmap, PackError> {
         let sy = (centre.y - p.y) * scale + size as f32 * 0.5;
         let sr = (r * scale * 0.9).max(0.7);
         let shade = 0.35 + 0.65 * n.dot(light).max(0.0);
-        let (x0, x1) = ((sx - sr).floor().max(0.0) as i64, (sx + sr).ceil().min(size as f32 - 1.0) as i64);
-        let (y0, y1) = ((sy - sr).floor().max(0.0) as i64, (sy + sr).ceil().min(size as f32 - 1.0) as i64);
+        let (x0, x1) = (
+            (sx - sr).floor().max(0.0) as i64,
+            (sx + sr).ceil().min(size as f32 - 1.0) as i64,
+        );
+        let (y0, y1) = (
+            (sy - sr).floor().max(0.0) as i64,
+            (sy + sr).ceil().min(size as f32 - 1.0) as i64,
+        );
         for y in y0..=y1 {
             for x in x0..=x1 {
                 let (dx, dy) = (x as f32 + 0.5 - sx, y as f32 + 0.5 - sy);
@@ -100,7 +148,8 @@ pub fn render(bytes: &[u8], view: &View) -> Result<Pixmap, PackError> {
             }
         }
     }
-    let mut pix = Pixmap::new(size, size).ok_or_else(|| bad("cannot allocate the picture".into()))?;
+    let mut pix =
+        Pixmap::new(size, size).ok_or_else(|| bad("cannot allocate the picture".into()))?;
     for (dst, src) in pix.data_mut().chunks_exact_mut(4).zip(&rgba) {
         dst.copy_from_slice(src);
     }

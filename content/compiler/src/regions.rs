@@ -29,7 +29,10 @@ pub fn choose(rig: &Rig, target_regions: usize) -> Regions {
         let part = rig.vertices[t[0] as usize].part;
         let [a, b, c] = t.map(|i| positions[i as usize]);
         *area.entry(part).or_default() += 0.5 * (b - a).cross(c - a).length();
-        by_part.entry(part).or_default().extend(t.map(|i| welded[i as usize]));
+        by_part
+            .entry(part)
+            .or_default()
+            .extend(t.map(|i| welded[i as usize]));
     }
     // Skin carries the expression; the inner parts need fewer regions.
     let weight = |p: Part| if p == Part::Skin { 1.0 } else { 0.35 };
@@ -67,7 +70,12 @@ pub fn choose(rig: &Rig, target_regions: usize) -> Regions {
                 }
             }
         }
-        tracing::info!("{}: {} triangles simplified to {} (target {target})", part.name(), indices.len() / 3, simplified.len() / 3);
+        tracing::info!(
+            "{}: {} triangles simplified to {} (target {target})",
+            part.name(),
+            indices.len() / 3,
+            simplified.len() / 3
+        );
         for t in simplified.chunks_exact(3) {
             let [a, b, c] = [t[0], t[1], t[2]].map(|i| positions[i as usize]);
             if (b - a).cross(c - a).length() <= 1e-9 {
@@ -113,9 +121,23 @@ impl FaceFrame {
         let mean = |r: std::ops::Range<usize>| r.clone().map(l).sum::<Vec3>() / r.len() as f32;
         let eye_a = mean(36..42);
         let eye_b = mean(42..48);
-        let eye_half_w = (36..48).map(|i| (l(i).x - if i < 42 { eye_a.x } else { eye_b.x }).abs()).fold(0.0, f32::max);
-        let eye_half_h = (36..48).map(|i| (l(i).y - if i < 42 { eye_a.y } else { eye_b.y }).abs()).fold(0.0, f32::max);
-        let brow_half_w = (17..27).map(|i| (l(i).x - if i < 22 { mean(17..22).x } else { mean(22..27).x }).abs()).fold(0.0, f32::max);
+        let eye_half_w = (36..48)
+            .map(|i| (l(i).x - if i < 42 { eye_a.x } else { eye_b.x }).abs())
+            .fold(0.0, f32::max);
+        let eye_half_h = (36..48)
+            .map(|i| (l(i).y - if i < 42 { eye_a.y } else { eye_b.y }).abs())
+            .fold(0.0, f32::max);
+        let brow_half_w = (17..27)
+            .map(|i| {
+                (l(i).x
+                    - if i < 22 {
+                        mean(17..22).x
+                    } else {
+                        mean(22..27).x
+                    })
+                .abs()
+            })
+            .fold(0.0, f32::max);
         let mut jaw: Vec<Vec3> = (0..17).map(l).collect();
         jaw.sort_by(|a, b| a.x.total_cmp(&b.x));
         let head_half_w = pos.iter().map(|p| p.x.abs()).fold(0.0, f32::max);
@@ -165,12 +187,20 @@ impl FaceFrame {
         } else if p.y < self.chin_y {
             return "neck";
         }
-        let eye = if (p.x - self.eye[0].x).abs() < (p.x - self.eye[1].x).abs() { self.eye[0] } else { self.eye[1] };
+        let eye = if (p.x - self.eye[0].x).abs() < (p.x - self.eye[1].x).abs() {
+            self.eye[0]
+        } else {
+            self.eye[1]
+        };
         let (ew, eh) = self.eye_half;
         let ex = (p.x - eye.x) / (1.35 * ew);
         let ey = (p.y - eye.y) / (eh + 0.12 * s);
         if ex * ex + ey * ey < 1.0 {
-            return if p.y >= eye.y { side("upper_eyelid_left", "upper_eyelid_right") } else { side("lower_eyelid_left", "lower_eyelid_right") };
+            return if p.y >= eye.y {
+                side("upper_eyelid_left", "upper_eyelid_right")
+            } else {
+                side("lower_eyelid_left", "lower_eyelid_right")
+            };
         }
         if p.y > self.brow_y + 0.22 * s {
             return "forehead";
@@ -222,7 +252,11 @@ pub fn assign_units(rig: &Rig, regions: &Regions, pos: &[Vec3]) -> Vec<u8> {
                 Part::LowerGumsTongue => "tongue",
                 Part::Skin => match &frame {
                     Some(f) => {
-                        let front = verts.iter().filter(|&&v| rig.vertices[v].surface == Surface::Face).count() >= 2;
+                        let front = verts
+                            .iter()
+                            .filter(|&&v| rig.vertices[v].surface == Surface::Face)
+                            .count()
+                            >= 2;
                         f.skin_unit(c, front)
                     }
                     None => "forehead",

@@ -47,19 +47,33 @@ pub struct Rig {
 
 impl Rig {
     pub fn load(path: &Path) -> Result<Rig> {
-        let ext = path.extension().and_then(|e| e.to_str()).unwrap_or("").to_ascii_lowercase();
-        let bytes = std::fs::read(path).map_err(|e| SourceError::new(path, "", format!("cannot read the rig: {e}")))?;
+        let ext = path
+            .extension()
+            .and_then(|e| e.to_str())
+            .unwrap_or("")
+            .to_ascii_lowercase();
+        let bytes = std::fs::read(path)
+            .map_err(|e| SourceError::new(path, "", format!("cannot read the rig: {e}")))?;
         let mut rig = match ext.as_str() {
             "glb" | "gltf" => load_gltf(path, &bytes)?,
             "obj" => load_obj(path)?,
-            _ => return Err(SourceError::new(path, "", "unknown mesh type: use a glTF 2.0 rig (.glb, .gltf) or a plain .obj mesh")),
+            _ => {
+                return Err(SourceError::new(
+                    path,
+                    "",
+                    "unknown mesh type: use a glTF 2.0 rig (.glb, .gltf) or a plain .obj mesh",
+                ))
+            }
         };
         rig.check(path)?;
         Ok(rig)
     }
 
     pub fn target(&self, name: &str) -> Option<&[Vec3]> {
-        self.targets.iter().find(|(n, _)| n == name).map(|(_, d)| d.as_slice())
+        self.targets
+            .iter()
+            .find(|(n, _)| n == name)
+            .map(|(_, d)| d.as_slice())
     }
 
     pub fn target_names(&self) -> impl Iterator<Item = &str> {
@@ -67,7 +81,13 @@ impl Rig {
     }
 
     /// Positions with `weights` of the morph targets added.
-    pub fn morphed(&self, base: &[Vec3], weights: &[(String, f32)], file: &Path, what: &str) -> Result<Vec<Vec3>> {
+    pub fn morphed(
+        &self,
+        base: &[Vec3],
+        weights: &[(String, f32)],
+        file: &Path,
+        what: &str,
+    ) -> Result<Vec<Vec3>> {
         let mut out = base.to_vec();
         for (name, w) in weights {
             let delta = self.target(name).ok_or_else(|| {
@@ -95,7 +115,11 @@ impl Rig {
         }
         for (i, v) in self.vertices.iter().enumerate() {
             if !v.position.is_finite() || !v.normal.is_finite() || !v.uv.is_finite() {
-                return Err(SourceError::new(path, format!("vertex {i}"), "position, normal or UV is not a finite number"));
+                return Err(SourceError::new(
+                    path,
+                    format!("vertex {i}"),
+                    "position, normal or UV is not a finite number",
+                ));
             }
             if v.uv.min_element() < -1e-3 || v.uv.max_element() > 1.0 + 1e-3 {
                 return Err(SourceError::new(
@@ -107,7 +131,11 @@ impl Rig {
         }
         for (name, d) in &self.targets {
             if let Some(i) = d.iter().position(|x| !x.is_finite()) {
-                return Err(SourceError::new(path, format!("morph target {name:?}, vertex {i}"), "delta is not a finite number"));
+                return Err(SourceError::new(
+                    path,
+                    format!("morph target {name:?}, vertex {i}"),
+                    "delta is not a finite number",
+                ));
             }
         }
         let before = self.triangles.len();
@@ -121,7 +149,10 @@ impl Rig {
             return Err(SourceError::new(
                 path,
                 "mesh",
-                format!("{} of {before} triangles have no area: the geometry is degenerate", self.dropped_degenerate),
+                format!(
+                    "{} of {before} triangles have no area: the geometry is degenerate",
+                    self.dropped_degenerate
+                ),
             ));
         }
         Ok(())
@@ -133,8 +164,12 @@ fn gltf_err(path: &Path, item: impl Into<String>, e: impl std::fmt::Display) -> 
 }
 
 fn load_gltf(path: &Path, bytes: &[u8]) -> Result<Rig> {
-    let (doc, buffers, _) = gltf::import_slice(bytes).map_err(|e| gltf_err(path, "glTF", format!("not a valid glTF 2.0 file: {e}")))?;
-    let mesh = doc.meshes().next().ok_or_else(|| gltf_err(path, "glTF", "holds no mesh"))?;
+    let (doc, buffers, _) = gltf::import_slice(bytes)
+        .map_err(|e| gltf_err(path, "glTF", format!("not a valid glTF 2.0 file: {e}")))?;
+    let mesh = doc
+        .meshes()
+        .next()
+        .ok_or_else(|| gltf_err(path, "glTF", "holds no mesh"))?;
     let extras: serde_json::Value = mesh
         .extras()
         .as_ref()
@@ -143,11 +178,16 @@ fn load_gltf(path: &Path, bytes: &[u8]) -> Result<Rig> {
     let names: Vec<String> = extras
         .get("targetNames")
         .and_then(|v| v.as_array())
-        .map(|a| a.iter().filter_map(|s| s.as_str().map(str::to_owned)).collect())
+        .map(|a| {
+            a.iter()
+                .filter_map(|s| s.as_str().map(str::to_owned))
+                .collect()
+        })
         .unwrap_or_default();
     let mut vertices = Vec::new();
     let mut triangles = Vec::new();
-    let mut targets: Vec<(String, Vec<Vec3>)> = names.iter().map(|n| (n.clone(), Vec::new())).collect();
+    let mut targets: Vec<(String, Vec<Vec3>)> =
+        names.iter().map(|n| (n.clone(), Vec::new())).collect();
     let mut face_offset = None;
     for (pi, prim) in mesh.primitives().enumerate() {
         let material = prim.material().name().unwrap_or("").to_owned();
@@ -170,15 +210,32 @@ fn load_gltf(path: &Path, bytes: &[u8]) -> Result<Rig> {
             face_offset = Some(vertices.len() as u32);
         }
         let reader = prim.reader(|b| buffers.get(b.index()).map(|d| &d.0[..]));
-        let positions: Vec<Vec3> = reader.read_positions().ok_or_else(|| gltf_err(path, &item, "has no POSITION"))?.map(Vec3::from).collect();
-        let normals: Vec<Vec3> = reader.read_normals().ok_or_else(|| gltf_err(path, &item, "has no NORMAL"))?.map(Vec3::from).collect();
-        let uvs: Vec<Vec2> = reader.read_tex_coords(0).ok_or_else(|| gltf_err(path, &item, "has no TEXCOORD_0"))?.into_f32().map(Vec2::from).collect();
+        let positions: Vec<Vec3> = reader
+            .read_positions()
+            .ok_or_else(|| gltf_err(path, &item, "has no POSITION"))?
+            .map(Vec3::from)
+            .collect();
+        let normals: Vec<Vec3> = reader
+            .read_normals()
+            .ok_or_else(|| gltf_err(path, &item, "has no NORMAL"))?
+            .map(Vec3::from)
+            .collect();
+        let uvs: Vec<Vec2> = reader
+            .read_tex_coords(0)
+            .ok_or_else(|| gltf_err(path, &item, "has no TEXCOORD_0"))?
+            .into_f32()
+            .map(Vec2::from)
+            .collect();
         if normals.len() != positions.len() || uvs.len() != positions.len() {
             return Err(gltf_err(path, item, "attribute counts differ"));
         }
         let base = vertices.len() as u32;
-        let indices: Vec<u32> = reader.read_indices().ok_or_else(|| gltf_err(path, &item, "has no indices"))?.into_u32().collect();
-        if indices.len() % 3 != 0 {
+        let indices: Vec<u32> = reader
+            .read_indices()
+            .ok_or_else(|| gltf_err(path, &item, "has no indices"))?
+            .into_u32()
+            .collect();
+        if !indices.len().is_multiple_of(3) {
             return Err(gltf_err(path, item, "index count is not a multiple of 3"));
         }
         for t in indices.chunks_exact(3) {
@@ -198,7 +255,15 @@ fn load_gltf(path: &Path, bytes: &[u8]) -> Result<Rig> {
         }
         let morphs: Vec<_> = reader.read_morph_targets().collect();
         if morphs.len() != targets.len() {
-            return Err(gltf_err(path, item, format!("has {} morph targets, mesh.extras.targetNames names {}", morphs.len(), targets.len())));
+            return Err(gltf_err(
+                path,
+                item,
+                format!(
+                    "has {} morph targets, mesh.extras.targetNames names {}",
+                    morphs.len(),
+                    targets.len()
+                ),
+            ));
         }
         for ((pos, _, _), (name, deltas)) in morphs.into_iter().zip(targets.iter_mut()) {
             match pos {
@@ -206,25 +271,44 @@ fn load_gltf(path: &Path, bytes: &[u8]) -> Result<Rig> {
                     let before = deltas.len();
                     deltas.extend(p.map(Vec3::from));
                     if deltas.len() - before != positions.len() {
-                        return Err(gltf_err(path, format!("{item}, morph target {name:?}"), "has the wrong number of deltas"));
+                        return Err(gltf_err(
+                            path,
+                            format!("{item}, morph target {name:?}"),
+                            "has the wrong number of deltas",
+                        ));
                     }
                 }
                 None => deltas.extend(std::iter::repeat_n(Vec3::ZERO, positions.len())),
             }
         }
     }
-    let landmarks = match (face_offset, extras.get("multiPie68FacePrimitiveVertexIndices").and_then(|v| v.as_array())) {
+    let landmarks = match (
+        face_offset,
+        extras
+            .get("multiPie68FacePrimitiveVertexIndices")
+            .and_then(|v| v.as_array()),
+    ) {
         (Some(off), Some(list)) => {
             let mut out = Vec::new();
             for v in list {
-                let i = v.as_u64().filter(|&i| (off as u64 + i) < vertices.len() as u64).ok_or_else(|| gltf_err(path, "landmarks", "an index is not a Face vertex"))?;
+                let i = v
+                    .as_u64()
+                    .filter(|&i| (off as u64 + i) < vertices.len() as u64)
+                    .ok_or_else(|| gltf_err(path, "landmarks", "an index is not a Face vertex"))?;
                 out.push(off + i as u32);
             }
             out
         }
         _ => Vec::new(),
     };
-    let mut rig = Rig { vertices, triangles, targets, landmarks, units_per_mm: 0.1, dropped_degenerate: 0 };
+    let mut rig = Rig {
+        vertices,
+        triangles,
+        targets,
+        landmarks,
+        units_per_mm: 0.1,
+        dropped_degenerate: 0,
+    };
     split_jaw(&mut rig);
     Ok(rig)
 }
@@ -233,7 +317,9 @@ fn load_gltf(path: &Path, bytes: &[u8]) -> Result<Rig> {
 /// (they follow `jawOpen`) into their lower parts, one connected piece at a
 /// time, so no feature region spans both jaws.
 fn split_jaw(rig: &mut Rig) {
-    let Some(jaw) = rig.target("jawOpen").map(<[Vec3]>::to_vec) else { return };
+    let Some(jaw) = rig.target("jawOpen").map(<[Vec3]>::to_vec) else {
+        return;
+    };
     let welded = weld(&rig.vertices);
     let mut parent: Vec<u32> = (0..rig.vertices.len() as u32).collect();
     fn find(p: &mut [u32], mut x: u32) -> u32 {
@@ -272,15 +358,26 @@ fn split_jaw(rig: &mut Rig) {
 }
 
 fn load_obj(path: &Path) -> Result<Rig> {
-    let (models, _) = tobj::load_obj(path, &tobj::LoadOptions { triangulate: true, single_index: true, ..Default::default() })
-        .map_err(|e| SourceError::new(path, "OBJ", format!("cannot parse: {e}")))?;
+    let (models, _) = tobj::load_obj(
+        path,
+        &tobj::LoadOptions {
+            triangulate: true,
+            single_index: true,
+            ..Default::default()
+        },
+    )
+    .map_err(|e| SourceError::new(path, "OBJ", format!("cannot parse: {e}")))?;
     let mut vertices = Vec::new();
     let mut triangles = Vec::new();
     for m in models {
         let mesh = m.mesh;
         let base = vertices.len() as u32;
         let n = mesh.positions.len() / 3;
-        let pos: Vec<Vec3> = mesh.positions.chunks_exact(3).map(|p| Vec3::new(p[0], p[1], p[2])).collect();
+        let pos: Vec<Vec3> = mesh
+            .positions
+            .chunks_exact(3)
+            .map(|p| Vec3::new(p[0], p[1], p[2]))
+            .collect();
         let mut normals = vec![Vec3::ZERO; n];
         for t in mesh.indices.chunks_exact(3) {
             let [a, b, c] = [t[0], t[1], t[2]].map(|i| pos[i as usize]);
@@ -291,12 +388,29 @@ fn load_obj(path: &Path) -> Result<Rig> {
             triangles.push([t[0] + base, t[1] + base, t[2] + base]);
         }
         for i in 0..n {
-            let uv = if mesh.texcoords.len() >= 2 * n { Vec2::new(mesh.texcoords[2 * i], 1.0 - mesh.texcoords[2 * i + 1]) } else { Vec2::ZERO };
-            vertices.push(Vertex { position: pos[i], normal: normals[i].normalize_or_zero(), uv, surface: Surface::Face, part: Part::Skin });
+            let uv = if mesh.texcoords.len() >= 2 * n {
+                Vec2::new(mesh.texcoords[2 * i], 1.0 - mesh.texcoords[2 * i + 1])
+            } else {
+                Vec2::ZERO
+            };
+            vertices.push(Vertex {
+                position: pos[i],
+                normal: normals[i].normalize_or_zero(),
+                uv,
+                surface: Surface::Face,
+                part: Part::Skin,
+            });
         }
     }
     // A plain mesh states no units; treat it like the demo rig (centimetres).
-    Ok(Rig { vertices, triangles, targets: Vec::new(), landmarks: Vec::new(), units_per_mm: 0.1, dropped_degenerate: 0 })
+    Ok(Rig {
+        vertices,
+        triangles,
+        targets: Vec::new(),
+        landmarks: Vec::new(),
+        units_per_mm: 0.1,
+        dropped_degenerate: 0,
+    })
 }
 
 /// Welds vertices with bit-identical positions (the rig splits vertices at
@@ -306,6 +420,9 @@ pub fn weld(vertices: &[Vertex]) -> Vec<u32> {
     vertices
         .iter()
         .enumerate()
-        .map(|(i, v)| *map.entry((v.part, v.position.to_array().map(f32::to_bits))).or_insert(i as u32))
+        .map(|(i, v)| {
+            *map.entry((v.part, v.position.to_array().map(f32::to_bits)))
+                .or_insert(i as u32)
+        })
         .collect()
 }

@@ -62,23 +62,51 @@ pub fn generate(rig: &Rig, pos: &[Vec3], normals: &[Vec3], target: usize) -> Vec
     out
 }
 
-fn subdivide(rig: &Rig, pos: &[Vec3], normals: &[Vec3], tri: u32, c: [Vec3; 3], level: u32, out: &mut Vec<Sample>) {
+fn subdivide(
+    rig: &Rig,
+    pos: &[Vec3],
+    normals: &[Vec3],
+    tri: u32,
+    c: [Vec3; 3],
+    level: u32,
+    out: &mut Vec<Sample>,
+) {
     if level == 0 {
         let t = rig.triangles[tri as usize];
-        let at = |b: Vec3| b.x * pos[t[0] as usize] + b.y * pos[t[1] as usize] + b.z * pos[t[2] as usize];
+        let at = |b: Vec3| {
+            b.x * pos[t[0] as usize] + b.y * pos[t[1] as usize] + b.z * pos[t[2] as usize]
+        };
         let bary = (c[0] + c[1] + c[2]) / 3.0;
         let position = at(bary);
-        let radius = c.iter().map(|&k| at(k).distance(position)).fold(0.0, f32::max);
+        let radius = c
+            .iter()
+            .map(|&k| at(k).distance(position))
+            .fold(0.0, f32::max);
         let v = t.map(|i| rig.vertices[i as usize]);
-        let normal = (bary.x * normals[t[0] as usize] + bary.y * normals[t[1] as usize] + bary.z * normals[t[2] as usize]).normalize_or_zero();
+        let normal = (bary.x * normals[t[0] as usize]
+            + bary.y * normals[t[1] as usize]
+            + bary.z * normals[t[2] as usize])
+            .normalize_or_zero();
         let uv = bary.x * v[0].uv + bary.y * v[1].uv + bary.z * v[2].uv;
-        out.push(Sample { triangle: tri, bary, position, normal, radius, uv });
+        out.push(Sample {
+            triangle: tri,
+            bary,
+            position,
+            normal,
+            radius,
+            uv,
+        });
         return;
     }
     let m01 = 0.5 * (c[0] + c[1]);
     let m12 = 0.5 * (c[1] + c[2]);
     let m20 = 0.5 * (c[2] + c[0]);
-    for sub in [[c[0], m01, m20], [m01, c[1], m12], [m20, m12, c[2]], [m01, m12, m20]] {
+    for sub in [
+        [c[0], m01, m20],
+        [m01, c[1], m12],
+        [m20, m12, c[2]],
+        [m01, m12, m20],
+    ] {
         subdivide(rig, pos, normals, tri, sub, level - 1, out);
     }
 }

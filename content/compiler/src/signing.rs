@@ -23,20 +23,29 @@ impl SecretKey {
     pub fn from_text(text: &str, password: Option<String>) -> Result<SecretKey, SignError> {
         let raw = match password {
             Some(p) => {
-                let bx = minisign::SecretKeyBox::from_string(text).map_err(|e| SignError::Key(format!("not a minisign secret key: {e}")))?;
-                bx.into_secret_key(Some(p)).map_err(|e| SignError::Key(format!("cannot open the secret key: {e}")))?.to_bytes()
+                let bx = minisign::SecretKeyBox::from_string(text)
+                    .map_err(|e| SignError::Key(format!("not a minisign secret key: {e}")))?;
+                bx.into_secret_key(Some(p))
+                    .map_err(|e| SignError::Key(format!("cannot open the secret key: {e}")))?
+                    .to_bytes()
             }
             // Unencrypted keys are read directly: the minisign tool's own
             // (`minisign -G -W`) leave the checksum empty, which the crate
             // refuses. The key pair check below still catches damage.
             None => {
-                let line = text.lines().nth(1).ok_or_else(|| SignError::Key("not a minisign secret key: no key line".into()))?;
-                let raw = base64::engine::general_purpose::STANDARD.decode(line.trim()).map_err(|e| SignError::Key(format!("not a minisign secret key: {e}")))?;
+                let line = text.lines().nth(1).ok_or_else(|| {
+                    SignError::Key("not a minisign secret key: no key line".into())
+                })?;
+                let raw = base64::engine::general_purpose::STANDARD
+                    .decode(line.trim())
+                    .map_err(|e| SignError::Key(format!("not a minisign secret key: {e}")))?;
                 if raw.len() != 158 || &raw[..2] != b"Ed" {
                     return Err(SignError::Key("not a minisign Ed25519 secret key".into()));
                 }
                 if raw[2..4] != [0, 0] {
-                    return Err(SignError::Key("the secret key is encrypted: give its password with --password-env".into()));
+                    return Err(SignError::Key(
+                        "the secret key is encrypted: give its password with --password-env".into(),
+                    ));
                 }
                 raw
             }
@@ -45,8 +54,12 @@ impl SecretKey {
         let (keynum, key) = (&raw[54..62], &raw[62..126]);
         let mut kp = [0u8; 64];
         kp.copy_from_slice(key);
-        let signing = SigningKey::from_keypair_bytes(&kp).map_err(|e| SignError::Key(format!("secret key is damaged: {e}")))?;
-        Ok(SecretKey { keynum: keynum.try_into().expect("8 bytes"), signing })
+        let signing = SigningKey::from_keypair_bytes(&kp)
+            .map_err(|e| SignError::Key(format!("secret key is damaged: {e}")))?;
+        Ok(SecretKey {
+            keynum: keynum.try_into().expect("8 bytes"),
+            signing,
+        })
     }
 
     /// A minisign signature file (prehashed "ED" form) over `data`.
@@ -76,7 +89,15 @@ pub fn keygen(password: Option<String>) -> Result<(String, String), SignError> {
         None => minisign::KeyPair::generate_unencrypted_keypair(),
     }
     .map_err(|e| SignError::Key(e.to_string()))?;
-    let pk = kp.pk.to_box().map_err(|e| SignError::Key(e.to_string()))?.into_string();
-    let sk = kp.sk.to_box(Some("lianpu-content secret key")).map_err(|e| SignError::Key(e.to_string()))?.into_string();
+    let pk = kp
+        .pk
+        .to_box()
+        .map_err(|e| SignError::Key(e.to_string()))?
+        .into_string();
+    let sk = kp
+        .sk
+        .to_box(Some("lianpu-content secret key"))
+        .map_err(|e| SignError::Key(e.to_string()))?
+        .into_string();
     Ok((pk, sk))
 }

@@ -18,7 +18,10 @@ pub struct NamesSrc {
 
 impl From<&NamesSrc> for lianpu_format::pack::Names {
     fn from(n: &NamesSrc) -> Self {
-        lianpu_format::pack::Names { zh: n.zh.clone(), en: n.en.clone() }
+        lianpu_format::pack::Names {
+            zh: n.zh.clone(),
+            en: n.en.clone(),
+        }
     }
 }
 
@@ -143,19 +146,35 @@ pub struct Text {
 
 impl Text {
     pub fn read(path: &Path) -> Result<Text> {
-        let text = std::fs::read_to_string(path).map_err(|e| SourceError::new(path, "", format!("cannot read: {e}")))?;
-        Ok(Text { path: path.to_owned(), text })
+        let text = std::fs::read_to_string(path)
+            .map_err(|e| SourceError::new(path, "", format!("cannot read: {e}")))?;
+        Ok(Text {
+            path: path.to_owned(),
+            text,
+        })
     }
 
     pub fn parse<T: serde::de::DeserializeOwned>(&self) -> Result<T> {
         toml::from_str(&self.text).map_err(|e| {
             let line = e.span().map(|s| crate::error::line_of(&self.text, s.start));
-            SourceError { file: self.path.clone(), line, item: String::new(), message: e.message().to_owned() }
+            SourceError {
+                file: self.path.clone(),
+                line,
+                item: String::new(),
+                message: e.message().to_owned(),
+            }
         })
     }
 
-    pub fn err<T>(&self, span: std::ops::Range<usize>, item: impl Into<String>, message: impl Into<String>) -> Result<T> {
-        Err(SourceError::at(&self.path, &self.text, span.start, item, message))
+    pub fn err<T>(
+        &self,
+        span: std::ops::Range<usize>,
+        item: impl Into<String>,
+        message: impl Into<String>,
+    ) -> Result<T> {
+        Err(SourceError::at(
+            &self.path, &self.text, span.start, item, message,
+        ))
     }
 
     /// A path written in this file, relative to the file's folder.

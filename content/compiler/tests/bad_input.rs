@@ -25,13 +25,20 @@ fn demo_copy(dir: &Path, edit: impl FnOnce(&Path)) -> std::path::PathBuf {
 }
 
 fn fs_extra_copy(from: &Path, to: &Path) -> std::path::PathBuf {
-    let status = Command::new("cp").arg("-r").arg(format!("{}/.", from.display())).arg(to).status().unwrap();
+    let status = Command::new("cp")
+        .arg("-r")
+        .arg(format!("{}/.", from.display()))
+        .arg(to)
+        .status()
+        .unwrap();
     assert!(status.success());
     let pack = to.join("pack.toml");
     let text = std::fs::read_to_string(&pack).unwrap();
     let one: String = text
         .lines()
-        .filter(|l| !l.contains("bao-zheng/") && !l.contains("cao-cao/") && !l.contains("sun-wukong/"))
+        .filter(|l| {
+            !l.contains("bao-zheng/") && !l.contains("cao-cao/") && !l.contains("sun-wukong/")
+        })
         .collect::<Vec<_>>()
         .join("\n");
     let one = one.split("[[attract]]").next().unwrap().to_owned();
@@ -41,7 +48,11 @@ fn fs_extra_copy(from: &Path, to: &Path) -> std::path::PathBuf {
 
 fn edit_file(path: &Path, from: &str, to: &str) {
     let text = std::fs::read_to_string(path).unwrap();
-    assert!(text.contains(from), "{} does not contain {from:?}", path.display());
+    assert!(
+        text.contains(from),
+        "{} does not contain {from:?}",
+        path.display()
+    );
     std::fs::write(path, text.replacen(from, to, 1)).unwrap();
 }
 
@@ -49,41 +60,77 @@ fn edit_file(path: &Path, from: &str, to: &str) {
 fn malformed_gltf_names_the_file() {
     let dir = tempfile::tempdir().unwrap();
     let pack = demo_copy(dir.path(), |d| {
-        std::fs::write(d.join("rigs/ict-face-light/ict_face_light.glb"), b"glTF\x02\0\0\0garbage").unwrap();
+        std::fs::write(
+            d.join("rigs/ict-face-light/ict_face_light.glb"),
+            b"glTF\x02\0\0\0garbage",
+        )
+        .unwrap();
     });
     let e = build_err(&pack);
-    assert!(e.contains("ict_face_light.glb") && e.contains("not a valid glTF"), "{e}");
+    assert!(
+        e.contains("ict_face_light.glb") && e.contains("not a valid glTF"),
+        "{e}"
+    );
 }
 
 #[test]
 fn misnamed_morph_target_names_pose_line_and_suggests() {
     let dir = tempfile::tempdir().unwrap();
-    let pack = demo_copy(dir.path(), |d| edit_file(&d.join("poses/ict-face-light.toml"), "eyeBlink_L = 1.0 }", "eyeBlnk_L = 1.0 }"));
+    let pack = demo_copy(dir.path(), |d| {
+        edit_file(
+            &d.join("poses/ict-face-light.toml"),
+            "eyeBlink_L = 1.0 }",
+            "eyeBlnk_L = 1.0 }",
+        )
+    });
     let e = build_err(&pack);
-    assert!(e.contains("ict-face-light.toml:") && e.contains("pose \"blink_left\"") && e.contains("eyeBlnk_L"), "{e}");
+    assert!(
+        e.contains("ict-face-light.toml:")
+            && e.contains("pose \"blink_left\"")
+            && e.contains("eyeBlnk_L"),
+        "{e}"
+    );
     assert!(e.contains("did you mean \"eyeBlink_L\""), "{e}");
 }
 
 #[test]
 fn unknown_pose_in_a_clip_names_file_line_and_key() {
     let dir = tempfile::tempdir().unwrap();
-    let pack = demo_copy(dir.path(), |d| edit_file(&d.join("characters/guan-yu/clips/ref-5.toml"), "pose = \"b_m_p\"", "pose = \"b_n_p\""));
+    let pack = demo_copy(dir.path(), |d| {
+        edit_file(
+            &d.join("characters/guan-yu/clips/ref-5.toml"),
+            "pose = \"b_m_p\"",
+            "pose = \"b_n_p\"",
+        )
+    });
     let e = build_err(&pack);
-    assert!(e.contains("ref-5.toml:16") && e.contains("action 3, key pose") && e.contains("unknown pose \"b_n_p\""), "{e}");
+    assert!(
+        e.contains("ref-5.toml:16")
+            && e.contains("action 3, key pose")
+            && e.contains("unknown pose \"b_n_p\""),
+        "{e}"
+    );
 }
 
 #[test]
 fn missing_audio_names_the_clip_and_the_file() {
     let dir = tempfile::tempdir().unwrap();
-    let pack = demo_copy(dir.path(), |d| std::fs::remove_file(d.join("audio/guan-yu-ref-10.wav")).unwrap());
+    let pack = demo_copy(dir.path(), |d| {
+        std::fs::remove_file(d.join("audio/guan-yu-ref-10.wav")).unwrap()
+    });
     let e = build_err(&pack);
-    assert!(e.contains("ref-10.toml:2") && e.contains("key audio") && e.contains("guan-yu-ref-10.wav"), "{e}");
+    assert!(
+        e.contains("ref-10.toml:2") && e.contains("key audio") && e.contains("guan-yu-ref-10.wav"),
+        "{e}"
+    );
 }
 
 #[test]
 fn audio_that_is_not_a_wav_is_refused() {
     let dir = tempfile::tempdir().unwrap();
-    let pack = demo_copy(dir.path(), |d| std::fs::write(d.join("audio/guan-yu-ref-5.wav"), b"RIFF1234nonsense").unwrap());
+    let pack = demo_copy(dir.path(), |d| {
+        std::fs::write(d.join("audio/guan-yu-ref-5.wav"), b"RIFF1234nonsense").unwrap()
+    });
     let e = build_err(&pack);
     assert!(e.contains("not a readable WAV"), "{e}");
 }
@@ -91,7 +138,13 @@ fn audio_that_is_not_a_wav_is_refused() {
 #[test]
 fn bad_toml_and_unknown_keys_give_a_line() {
     let dir = tempfile::tempdir().unwrap();
-    let pack = demo_copy(dir.path(), |d| edit_file(&d.join("characters/guan-yu/character.toml"), "role =", "rolle ="));
+    let pack = demo_copy(dir.path(), |d| {
+        edit_file(
+            &d.join("characters/guan-yu/character.toml"),
+            "role =",
+            "rolle =",
+        )
+    });
     let e = build_err(&pack);
     assert!(e.contains("character.toml:4") && e.contains("rolle"), "{e}");
 }
@@ -99,7 +152,13 @@ fn bad_toml_and_unknown_keys_give_a_line() {
 #[test]
 fn split_scheme_must_name_real_schemes() {
     let dir = tempfile::tempdir().unwrap();
-    let pack = demo_copy(dir.path(), |d| edit_file(&d.join("characters/guan-yu/character.toml"), "split = [\"classic\", \"gold\"]", "split = [\"classic\", \"golden\"]"));
+    let pack = demo_copy(dir.path(), |d| {
+        edit_file(
+            &d.join("characters/guan-yu/character.toml"),
+            "split = [\"classic\", \"gold\"]",
+            "split = [\"classic\", \"golden\"]",
+        )
+    });
     let e = build_err(&pack);
     assert!(e.contains("scheme \"split\", key split"), "{e}");
 }
@@ -110,7 +169,10 @@ fn nan_geometry_is_refused() {
     let obj = dome_obj(4).replacen("v -5 -5", "v NaN -5", 1);
     let src = tiny_sources(dir.path(), &obj);
     let e = build_err(&src);
-    assert!(e.contains("mesh.obj") && e.contains("vertex 0") && e.contains("not a finite number"), "{e}");
+    assert!(
+        e.contains("mesh.obj") && e.contains("vertex 0") && e.contains("not a finite number"),
+        "{e}"
+    );
 }
 
 #[test]
@@ -135,25 +197,43 @@ fn uv_outside_the_texture_is_refused() {
     let obj = dome_obj(4).replacen("vt 0 1", "vt 1.7 1", 1);
     let src = tiny_sources(dir.path(), &obj);
     let e = build_err(&src);
-    assert!(e.contains("mesh.obj") && e.contains("outside its texture tile"), "{e}");
+    assert!(
+        e.contains("mesh.obj") && e.contains("outside its texture tile"),
+        "{e}"
+    );
 }
 
 #[test]
 fn a_plain_mesh_offers_only_the_neutral_pose() {
     let dir = tempfile::tempdir().unwrap();
     let src = tiny_sources(dir.path(), &dome_obj(6));
-    write(dir.path(), "poses.toml", "[[pose]]\nname = \"smile\"\ncategory = \"expression\"\nshapes = { mouthSmile_L = 1.0 }\n");
+    write(
+        dir.path(),
+        "poses.toml",
+        "[[pose]]\nname = \"smile\"\ncategory = \"expression\"\nshapes = { mouthSmile_L = 1.0 }\n",
+    );
     let e = build_err(&src);
-    assert!(e.contains("poses.toml:1") && e.contains("no morph targets"), "{e}");
+    assert!(
+        e.contains("poses.toml:1") && e.contains("no morph targets"),
+        "{e}"
+    );
 }
 
 #[test]
 fn failed_build_leaves_no_partial_pack() {
     let dir = tempfile::tempdir().unwrap();
     let out_dir = tempfile::tempdir().unwrap();
-    let pack = demo_copy(dir.path(), |d| std::fs::remove_file(d.join("audio/guan-yu-ref-15.wav")).unwrap());
+    let pack = demo_copy(dir.path(), |d| {
+        std::fs::remove_file(d.join("audio/guan-yu-ref-15.wav")).unwrap()
+    });
     let out = out_dir.path().join("demo.lpk");
-    let run = Command::new(env!("CARGO_BIN_EXE_lianpu-content")).args(["build", "--samples", "500"]).arg(&pack).arg("-o").arg(&out).output().unwrap();
+    let run = Command::new(env!("CARGO_BIN_EXE_lianpu-content"))
+        .args(["build", "--samples", "500"])
+        .arg(&pack)
+        .arg("-o")
+        .arg(&out)
+        .output()
+        .unwrap();
     assert!(!run.status.success());
     let stderr = String::from_utf8_lossy(&run.stderr);
     assert!(stderr.contains("guan-yu-ref-15.wav"), "{stderr}");
@@ -161,7 +241,13 @@ fn failed_build_leaves_no_partial_pack() {
     assert!(left.is_empty(), "the failed build left {left:?}");
     // An existing pack at the output path stays as it was.
     std::fs::write(&out, b"the pack from last week").unwrap();
-    let run = Command::new(env!("CARGO_BIN_EXE_lianpu-content")).args(["build", "--samples", "500"]).arg(&pack).arg("-o").arg(&out).output().unwrap();
+    let run = Command::new(env!("CARGO_BIN_EXE_lianpu-content"))
+        .args(["build", "--samples", "500"])
+        .arg(&pack)
+        .arg("-o")
+        .arg(&out)
+        .output()
+        .unwrap();
     assert!(!run.status.success());
     assert_eq!(std::fs::read(&out).unwrap(), b"the pack from last week");
     assert_eq!(std::fs::read_dir(out_dir.path()).unwrap().count(), 1);

@@ -23,20 +23,45 @@ fn demo_pack_holds_what_the_exhibit_needs() {
     let ids: Vec<&str> = m.characters.iter().map(|c| c.id.as_str()).collect();
     assert_eq!(ids, ["guan-yu", "bao-zheng", "cao-cao", "sun-wukong"]);
     for c in &m.characters {
-        assert!(c.schemes.len() >= 3, "{} has {} schemes", c.id, c.schemes.len());
+        assert!(
+            c.schemes.len() >= 3,
+            "{} has {} schemes",
+            c.id,
+            c.schemes.len()
+        );
         assert!(c.clips.len() >= 3, "{} has {} clips", c.id, c.clips.len());
         let poses = PoseLibrary::parse(pack.file(&c.poses).unwrap()).unwrap();
         assert_eq!(poses.poses.len(), 37);
         for clip in &c.clips {
-            assert!(pack.file(&clip.audio).is_some(), "{}/{} has no audio", c.id, clip.id);
-            assert!(clip.audio_ms.abs_diff(clip.duration_ms) <= 50, "{}/{}: audio {} ms, clip {} ms", c.id, clip.id, clip.audio_ms, clip.duration_ms);
+            assert!(
+                pack.file(&clip.audio).is_some(),
+                "{}/{} has no audio",
+                c.id,
+                clip.id
+            );
+            assert!(
+                clip.audio_ms.abs_diff(clip.duration_ms) <= 50,
+                "{}/{}: audio {} ms, clip {} ms",
+                c.id,
+                clip.id,
+                clip.audio_ms,
+                clip.duration_ms
+            );
         }
     }
     assert!(m.characters.iter().any(|c| c.schemes.len() >= 6));
-    assert!(m.characters.iter().flat_map(|c| &c.schemes).any(|s| s.split.is_some()));
+    assert!(m
+        .characters
+        .iter()
+        .flat_map(|c| &c.schemes)
+        .any(|s| s.split.is_some()));
     // The thesis's three reference clips.
     let gy = &m.characters[0];
-    for (id, ms, actions) in [("ref-5", 2700, 5), ("ref-10", 2400, 10), ("ref-15", 10600, 15)] {
+    for (id, ms, actions) in [
+        ("ref-5", 2700, 5),
+        ("ref-10", 2400, 10),
+        ("ref-15", 10600, 15),
+    ] {
         let clip = gy.clips.iter().find(|c| c.id == id).unwrap();
         let t = Track::parse(pack.file(&clip.track).unwrap()).unwrap();
         assert_eq!((t.duration_ms(), t.keys.len()), (ms, actions), "{id}");
@@ -51,9 +76,24 @@ fn a_demo_character_fits_the_byte_budget() {
     for c in &summary.characters {
         // 12-byte node records plus the header, level table and the float
         // table of the cluster and region nodes (about 1.5% of all nodes).
-        assert!(c.bytes_per_node_geometry <= 12.5, "{}: {} bytes per node", c.id, c.bytes_per_node_geometry);
-        assert!(c.bytes_per_node_per_scheme <= 4.001, "{}: {} bytes per node per scheme", c.id, c.bytes_per_node_per_scheme);
-        assert!(c.samples >= 95_000 && c.samples <= 105_000, "{}: {} samples", c.id, c.samples);
+        assert!(
+            c.bytes_per_node_geometry <= 12.5,
+            "{}: {} bytes per node",
+            c.id,
+            c.bytes_per_node_geometry
+        );
+        assert!(
+            c.bytes_per_node_per_scheme <= 4.001,
+            "{}: {} bytes per node per scheme",
+            c.id,
+            c.bytes_per_node_per_scheme
+        );
+        assert!(
+            c.samples >= 95_000 && c.samples <= 105_000,
+            "{}: {} samples",
+            c.id,
+            c.samples
+        );
     }
 }
 
@@ -61,14 +101,27 @@ fn a_demo_character_fits_the_byte_budget() {
 fn tree_invariants_hold_for_a_real_character() {
     let built = build_with(&demo_sources(), 20_000, None).unwrap();
     let pack = Pack::open(&built.bytes).unwrap();
-    for (c, internals) in pack.manifest.characters.iter().zip(&built.internals).take(2) {
+    for (c, internals) in pack
+        .manifest
+        .characters
+        .iter()
+        .zip(&built.internals)
+        .take(2)
+    {
         let tree = SplatTree::parse(pack.file(&c.tree).unwrap()).unwrap();
         let features = FeatureTable::parse(pack.file(&c.features).unwrap()).unwrap();
-        let frames: Vec<Frame> = posed_frames(&features, &PoseLibrary::parse(pack.file(&c.poses).unwrap()).unwrap(), &[]);
+        let frames: Vec<Frame> = posed_frames(
+            &features,
+            &PoseLibrary::parse(pack.file(&c.poses).unwrap()).unwrap(),
+            &[],
+        );
         let centre_of = |i: usize| -> (Vec3, f32) {
             let n = tree.node(i);
             match n.kind {
-                NodeKind::Sub => (frames[n.region as usize].to_model(Vec3::new(n.alpha, n.beta, n.d)), n.radius),
+                NodeKind::Sub => (
+                    frames[n.region as usize].to_model(Vec3::new(n.alpha, n.beta, n.d)),
+                    n.radius,
+                ),
                 _ => {
                     let u = tree.upper(n.upper).unwrap();
                     (Vec3::from(u.centre), u.radius)
@@ -87,12 +140,23 @@ fn tree_invariants_hold_for_a_real_character() {
             let s = internals.tree.sample_of_node[i].expect("a leaf stands for a sample") as usize;
             seen[s] += 1;
             let f = &frames[n.region as usize];
-            let bound = 0.5 * quant::AB_STEP * ((f.a - f.c).length() + (f.b - f.c).length()) + 0.5 * tree.header.d_scale + 1e-4;
+            let bound = 0.5 * quant::AB_STEP * ((f.a - f.c).length() + (f.b - f.c).length())
+                + 0.5 * tree.header.d_scale
+                + 1e-4;
             let err = centre_of(i).0.distance(internals.samples[s].position);
             worst = worst.max(err / bound);
-            assert!(err <= bound, "{}: sample {s} reconstructs {err} away (bound {bound})", c.id);
+            assert!(
+                err <= bound,
+                "{}: sample {s} reconstructs {err} away (bound {bound})",
+                c.id
+            );
         }
-        assert!(seen.iter().all(|&k| k == 1), "{}: some sample is reached {} times", c.id, seen.iter().max().unwrap());
+        assert!(
+            seen.iter().all(|&k| k == 1),
+            "{}: some sample is reached {} times",
+            c.id,
+            seen.iter().max().unwrap()
+        );
         assert_eq!(seen.len() as u32, tree.header.sample_count);
         // Children inside parents, breadth-first order, at most 4 children.
         let first = tree.first_children();
@@ -108,10 +172,18 @@ fn tree_invariants_hold_for_a_real_character() {
             let (pc, pr) = centre_of(i);
             for k in 0..n.children as usize {
                 let child = first[i] as usize + k;
-                assert!(child > i && level_of[child] == level_of[i] + 1, "{}: node {child} is not on the level after {i}", c.id);
+                assert!(
+                    child > i && level_of[child] == level_of[i] + 1,
+                    "{}: node {child} is not on the level after {i}",
+                    c.id
+                );
                 let (cc, cr) = centre_of(child);
                 let reach = pc.distance(cc) + cr;
-                assert!(reach <= pr * (1.0 + 1e-4) + 1e-5, "{}: child {child} ({reach}) pokes out of parent {i} (radius {pr})", c.id);
+                assert!(
+                    reach <= pr * (1.0 + 1e-4) + 1e-5,
+                    "{}: child {child} ({reach}) pokes out of parent {i} (radius {pr})",
+                    c.id
+                );
             }
         }
         assert!(worst > 0.0, "reconstruction error was never measured");
@@ -141,9 +213,17 @@ fn pack_round_trips_and_tar_lists_it() {
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("demo.lpk");
     std::fs::write(&path, &built.bytes).unwrap();
-    let out = std::process::Command::new("tar").arg("tf").arg(&path).output().unwrap();
+    let out = std::process::Command::new("tar")
+        .arg("tf")
+        .arg(&path)
+        .output()
+        .unwrap();
     assert!(out.status.success());
-    let listed: Vec<String> = String::from_utf8(out.stdout).unwrap().lines().map(str::to_owned).collect();
+    let listed: Vec<String> = String::from_utf8(out.stdout)
+        .unwrap()
+        .lines()
+        .map(str::to_owned)
+        .collect();
     assert_eq!(listed[0], "manifest.json");
     assert_eq!(listed[1], "manifest.json.minisig");
     assert_eq!(listed.len(), built.manifest.files.len() + 2);
@@ -165,7 +245,12 @@ fn every_damaged_byte_fails_verification() {
         // there is by design not detectable; a whole-byte change is.
         let pack = Pack::open(&built.bytes).unwrap();
         let range = pack.file_range(lianpu_format::pack::SIGNATURE).unwrap();
-        let line = pack.signature_text().unwrap().iter().position(|&b| b == b'\n').unwrap();
+        let line = pack
+            .signature_text()
+            .unwrap()
+            .iter()
+            .position(|&b| b == b'\n')
+            .unwrap();
         range.start..range.start + line
     };
     let mut bytes = built.bytes.clone();
@@ -175,7 +260,11 @@ fn every_damaged_byte_fails_verification() {
                 continue;
             }
             bytes[i] ^= mask;
-            assert!(verify(&bytes, &keys.public).is_err(), "flipping byte {i} with {mask:#x} of {} went unnoticed", bytes.len());
+            assert!(
+                verify(&bytes, &keys.public).is_err(),
+                "flipping byte {i} with {mask:#x} of {} went unnoticed",
+                bytes.len()
+            );
             bytes[i] ^= mask;
         }
     }
@@ -185,7 +274,10 @@ fn every_damaged_byte_fails_verification() {
 fn truncated_pack_is_refused() {
     let built = build_with(&demo_sources(), 2000, None).unwrap();
     let len = built.bytes.len();
-    for cut in (0..len).step_by(4099).chain([len - 1, len - 512, len - 1024, 512, 1]) {
+    for cut in (0..len)
+        .step_by(4099)
+        .chain([len - 1, len - 512, len - 1024, 512, 1])
+    {
         match Pack::open(&built.bytes[..cut]).and_then(|p| p.validate_contents()) {
             Err(e) => assert!(!e.to_string().is_empty()),
             Ok(()) => panic!("a pack cut to {cut} of {len} bytes was accepted"),
@@ -205,7 +297,10 @@ fn wrong_key_and_unsigned_pack_are_refused() {
     let unsigned = build_with(&src, 60, None).unwrap();
     let err = verify(&unsigned.bytes, &signer.public).unwrap_err();
     assert!(matches!(err, PackError::Unsigned), "{err}");
-    assert_eq!(err.to_string(), "the pack is not signed (no manifest.json.minisig)");
+    assert_eq!(
+        err.to_string(),
+        "the pack is not signed (no manifest.json.minisig)"
+    );
 }
 
 #[test]
@@ -213,11 +308,19 @@ fn residuals_bring_deformation_error_down() {
     let built = build_with(&demo_sources(), 5000, None).unwrap();
     let report = &built.report.characters[0];
     for p in &report.poses {
-        assert!(p.max_error_with_residuals_mm <= 0.25, "{}: {} mm left after residuals", p.name, p.max_error_with_residuals_mm);
+        assert!(
+            p.max_error_with_residuals_mm <= 0.25,
+            "{}: {} mm left after residuals",
+            p.name,
+            p.max_error_with_residuals_mm
+        );
         assert!(p.max_error_with_residuals_mm <= p.max_error_mm + 1e-6);
     }
     let jaw = report.poses.iter().find(|p| p.name == "big_aah").unwrap();
-    assert!(jaw.residuals > 0 && jaw.max_error_mm > 0.5, "big_aah should need residuals: {jaw:?}");
+    assert!(
+        jaw.residuals > 0 && jaw.max_error_mm > 0.5,
+        "big_aah should need residuals: {jaw:?}"
+    );
 }
 
 #[test]
@@ -226,18 +329,40 @@ fn facs_table_agrees_with_the_thesis_where_it_is_clear() {
     let poses = &built.report.characters[0].poses;
     let moves = |name: &str| poses.iter().find(|p| p.name == name).unwrap().moves.clone();
     let blink = moves("blink_left");
-    assert!(blink.contains(&"upper_eyelid_left") && blink.contains(&"lower_eyelid_left"), "{blink:?}");
-    assert!(!blink.iter().any(|u| u.ends_with("_right")), "blink_left moves the right side: {blink:?}");
+    assert!(
+        blink.contains(&"upper_eyelid_left") && blink.contains(&"lower_eyelid_left"),
+        "{blink:?}"
+    );
+    assert!(
+        !blink.iter().any(|u| u.ends_with("_right")),
+        "blink_left moves the right side: {blink:?}"
+    );
     let look = moves("look_left");
-    assert!(look.contains(&"eyeball_left") && look.contains(&"eyeball_right"), "{look:?}");
+    assert!(
+        look.contains(&"eyeball_left") && look.contains(&"eyeball_right"),
+        "{look:?}"
+    );
     let jaw = moves("aah");
-    assert!(jaw.contains(&"lower_lip") && jaw.contains(&"chin") && jaw.contains(&"lower_teeth") && jaw.contains(&"tongue"), "{jaw:?}");
+    assert!(
+        jaw.contains(&"lower_lip")
+            && jaw.contains(&"chin")
+            && jaw.contains(&"lower_teeth")
+            && jaw.contains(&"tongue"),
+        "{jaw:?}"
+    );
     for u in ["upper_teeth", "lower_teeth", "tongue", "lower_lip", "chin"] {
         assert!(!blink.contains(&u), "blink_left moves {u}: {blink:?}");
     }
     for e in ["anger", "surprise", "smile_open"] {
         let m = moves(e);
-        for u in ["forehead", "eyebrow_left", "eyebrow_right", "cheek_left", "upper_lip", "lower_lip"] {
+        for u in [
+            "forehead",
+            "eyebrow_left",
+            "eyebrow_right",
+            "cheek_left",
+            "upper_lip",
+            "lower_lip",
+        ] {
             assert!(m.contains(&u), "{e} does not move {u}: {m:?}");
         }
     }

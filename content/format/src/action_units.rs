@@ -27,7 +27,10 @@ pub const ACTION_UNITS: [&str; 23] = [
 ];
 
 pub fn index_of(name: &str) -> Option<u8> {
-    ACTION_UNITS.iter().position(|&n| n == name).map(|i| i as u8)
+    ACTION_UNITS
+        .iter()
+        .position(|&n| n == name)
+        .map(|i| i as u8)
 }
 
 /// Names of the units set in a bit mask (bit i = unit i).

@@ -113,7 +113,10 @@ impl<'a> Bytes<'a> {
 pub fn table_len(count: u32, size: usize, what: &'static str) -> Result<usize, FormatError> {
     (count as usize)
         .checked_mul(size)
-        .ok_or(FormatError::TooLarge { what, count: count as u64 })
+        .ok_or(FormatError::TooLarge {
+            what,
+            count: count as u64,
+        })
 }
 
 /// The sub-slice `[offset, offset + len)` of `data`, checked.
@@ -192,14 +195,21 @@ pub fn put_name(out: &mut Vec<u8>, name: &str, size: usize) {
     out.resize(out.len() + size - bytes.len(), 0);
 }
 
-pub fn read_name(b: &mut Bytes<'_>, size: usize, what: &'static str) -> Result<String, FormatError> {
+pub fn read_name(
+    b: &mut Bytes<'_>,
+    size: usize,
+    what: &'static str,
+) -> Result<String, FormatError> {
     let field = b.take(size, what)?;
     let raw = field.rest();
-    let end = raw.iter().position(|&c| c == 0).ok_or(FormatError::Invalid {
-        what,
-        offset: field.offset(),
-        reason: "name is not NUL-terminated".into(),
-    })?;
+    let end = raw
+        .iter()
+        .position(|&c| c == 0)
+        .ok_or(FormatError::Invalid {
+            what,
+            offset: field.offset(),
+            reason: "name is not NUL-terminated".into(),
+        })?;
     if raw[end..].iter().any(|&c| c != 0) {
         return Err(FormatError::Invalid {
             what,

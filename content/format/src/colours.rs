@@ -35,30 +35,62 @@ impl<'a> ColourColumn<'a> {
         let mut b = Bytes::new(data);
         let magic: [u8; 4] = b.array("colour magic")?;
         if magic != MAGIC {
-            return Err(FormatError::BadMagic { what: "colour scheme", found: magic });
+            return Err(FormatError::BadMagic {
+                what: "colour scheme",
+                found: magic,
+            });
         }
         let version = b.u16("colour version")?;
         if version != VERSION {
-            return Err(FormatError::Version { what: "colour scheme", found: version, supported: VERSION });
+            return Err(FormatError::Version {
+                what: "colour scheme",
+                found: version,
+                supported: VERSION,
+            });
         }
         if b.u16("colour header length")? as usize != HEADER_LEN {
-            return Err(FormatError::invalid("colour header length", 6, format!("expected {HEADER_LEN}")));
+            return Err(FormatError::invalid(
+                "colour header length",
+                6,
+                format!("expected {HEADER_LEN}"),
+            ));
         }
         let count = b.u32("colour count")? as usize;
         b.reserved(4, "colour reserved")?;
         let id = b.u64("colour tree id")?;
         b.reserved(HEADER_LEN - 24, "colour reserved")?;
         if id != tree_id {
-            return Err(FormatError::invalid("colour tree id", 16, format!("column is for tree {id:016x}, not {tree_id:016x}")));
+            return Err(FormatError::invalid(
+                "colour tree id",
+                16,
+                format!("column is for tree {id:016x}, not {tree_id:016x}"),
+            ));
         }
         if count != node_count {
-            return Err(FormatError::invalid("colour count", 8, format!("{count} colours for {node_count} nodes")));
+            return Err(FormatError::invalid(
+                "colour count",
+                8,
+                format!("{count} colours for {node_count} nodes"),
+            ));
         }
-        let body = b.take(count.checked_mul(4).ok_or(FormatError::TooLarge { what: "colours", count: count as u64 })?, "colours")?;
+        let body = b.take(
+            count.checked_mul(4).ok_or(FormatError::TooLarge {
+                what: "colours",
+                count: count as u64,
+            })?,
+            "colours",
+        )?;
         if !b.is_empty() {
-            return Err(FormatError::invalid("colour file length", b.offset(), format!("{} bytes after the colours", b.len())));
+            return Err(FormatError::invalid(
+                "colour file length",
+                b.offset(),
+                format!("{} bytes after the colours", b.len()),
+            ));
         }
-        Ok(ColourColumn { tree_id, rgba: body.rest() })
+        Ok(ColourColumn {
+            tree_id,
+            rgba: body.rest(),
+        })
     }
 
     pub fn len(&self) -> usize {
@@ -70,7 +102,9 @@ impl<'a> ColourColumn<'a> {
     }
 
     pub fn get(&self, i: usize) -> Option<[u8; 4]> {
-        self.rgba.get(i * 4..i * 4 + 4).map(|c| [c[0], c[1], c[2], c[3]])
+        self.rgba
+            .get(i * 4..i * 4 + 4)
+            .map(|c| [c[0], c[1], c[2], c[3]])
     }
 
     pub fn bytes(&self) -> &'a [u8] {

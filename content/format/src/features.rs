@@ -120,14 +120,25 @@ impl FeatureTable {
         let mut b = Bytes::new(data);
         let magic: [u8; 4] = b.array("feature magic")?;
         if magic != MAGIC {
-            return Err(FormatError::BadMagic { what: "feature table", found: magic });
+            return Err(FormatError::BadMagic {
+                what: "feature table",
+                found: magic,
+            });
         }
         let version = b.u16("feature version")?;
         if version != VERSION {
-            return Err(FormatError::Version { what: "feature table", found: version, supported: VERSION });
+            return Err(FormatError::Version {
+                what: "feature table",
+                found: version,
+                supported: VERSION,
+            });
         }
         if b.u16("feature header length")? as usize != HEADER_LEN {
-            return Err(FormatError::invalid("feature header length", 6, format!("expected {HEADER_LEN}")));
+            return Err(FormatError::invalid(
+                "feature header length",
+                6,
+                format!("expected {HEADER_LEN}"),
+            ));
         }
         let ffp_count = b.u32("feature point count")?;
         let ffr_count = b.u32("feature region count")?;
@@ -136,32 +147,72 @@ impl FeatureTable {
         let ffp_off = b.u32("feature point offset")?;
         let ffr_off = b.u32("feature region offset")?;
         if au_count as usize != ACTION_UNITS.len() {
-            return Err(FormatError::invalid("action unit count", 16, format!("{au_count}, version 1 has {}", ACTION_UNITS.len())));
+            return Err(FormatError::invalid(
+                "action unit count",
+                16,
+                format!("{au_count}, version 1 has {}", ACTION_UNITS.len()),
+            ));
         }
-        if ffp_count > MAX_FFP || ffp_count < 3 {
-            return Err(FormatError::invalid("feature point count", 8, format!("{ffp_count}, must be 3 to {MAX_FFP}")));
+        if !(3..=MAX_FFP).contains(&ffp_count) {
+            return Err(FormatError::invalid(
+                "feature point count",
+                8,
+                format!("{ffp_count}, must be 3 to {MAX_FFP}"),
+            ));
         }
         if ffr_count == 0 || ffr_count > 0xFFFF {
-            return Err(FormatError::invalid("feature region count", 12, format!("{ffr_count}, must be 1 to 65535")));
+            return Err(FormatError::invalid(
+                "feature region count",
+                12,
+                format!("{ffr_count}, must be 1 to 65535"),
+            ));
         }
-        let mut aus = slice_at(data, au_off, table_len(au_count, NAME_LEN, "action units")?, "action units")?;
+        let mut aus = slice_at(
+            data,
+            au_off,
+            table_len(au_count, NAME_LEN, "action units")?,
+            "action units",
+        )?;
         let mut action_units = Vec::with_capacity(au_count as usize);
         for _ in 0..au_count {
             action_units.push(read_name(&mut aus, NAME_LEN, "action unit name")?);
         }
-        let mut ps = slice_at(data, ffp_off, table_len(ffp_count, FFP_LEN, "feature points")?, "feature points")?;
+        let mut ps = slice_at(
+            data,
+            ffp_off,
+            table_len(ffp_count, FFP_LEN, "feature points")?,
+            "feature points",
+        )?;
         let mut points = Vec::with_capacity(ffp_count as usize);
         for _ in 0..ffp_count {
-            points.push(FeaturePoint { position: ps.vec3("feature point position")?, normal: ps.vec3("feature point normal")? });
+            points.push(FeaturePoint {
+                position: ps.vec3("feature point position")?,
+                normal: ps.vec3("feature point normal")?,
+            });
         }
-        let mut rs = slice_at(data, ffr_off, table_len(ffr_count, FFR_LEN, "feature regions")?, "feature regions")?;
+        let mut rs = slice_at(
+            data,
+            ffr_off,
+            table_len(ffr_count, FFR_LEN, "feature regions")?,
+            "feature regions",
+        )?;
         let mut regions = Vec::with_capacity(ffr_count as usize);
         for r in 0..ffr_count {
             let at = rs.offset();
-            let pts = [rs.u16("region point")?, rs.u16("region point")?, rs.u16("region point")?];
+            let pts = [
+                rs.u16("region point")?,
+                rs.u16("region point")?,
+                rs.u16("region point")?,
+            ];
             let action_unit = rs.u8("region action unit")?;
             let part_raw = rs.u8("region part")?;
-            let bad = |reason: String| Err(FormatError::invalid("feature region", at, format!("region {r}: {reason}")));
+            let bad = |reason: String| {
+                Err(FormatError::invalid(
+                    "feature region",
+                    at,
+                    format!("region {r}: {reason}"),
+                ))
+            };
             if pts.iter().any(|&p| p as u32 >= ffp_count) {
                 return bad(format!("points {pts:?} outside {ffp_count} feature points"));
             }
@@ -174,11 +225,26 @@ impl FeatureTable {
             let Some(part) = Part::from_u8(part_raw) else {
                 return bad(format!("unknown part {part_raw}"));
             };
-            regions.push(FeatureRegion { points: pts, action_unit, part });
+            regions.push(FeatureRegion {
+                points: pts,
+                action_unit,
+                part,
+            });
         }
         if rs.offset() != data.len() {
-            return Err(FormatError::invalid("feature table length", rs.offset(), format!("{} bytes after the regions", data.len() as i64 - rs.offset() as i64)));
+            return Err(FormatError::invalid(
+                "feature table length",
+                rs.offset(),
+                format!(
+                    "{} bytes after the regions",
+                    data.len() as i64 - rs.offset() as i64
+                ),
+            ));
         }
-        Ok(FeatureTable { points, regions, action_units })
+        Ok(FeatureTable {
+            points,
+            regions,
+            action_units,
+        })
     }
 }

@@ -115,7 +115,11 @@ pub enum PackError {
     #[error("{path}: in the pack but not listed in the manifest")]
     Unlisted { path: String },
     #[error("{path}: {actual} bytes, the manifest says {expected}")]
-    Size { path: String, expected: u64, actual: u64 },
+    Size {
+        path: String,
+        expected: u64,
+        actual: u64,
+    },
     #[error("{path}: content does not match its SHA-256 in the manifest (corrupt or altered)")]
     Digest { path: String },
     #[error("the pack is not signed (no {SIGNATURE})")]
@@ -140,15 +144,23 @@ pub struct Pack<'a> {
 impl<'a> Pack<'a> {
     pub fn open(data: &'a [u8]) -> Result<Self, PackError> {
         let entries = read_container(data)?;
-        let manifest_bytes = entries.get(MANIFEST).map(|r| &data[r.clone()]).ok_or(PackError::NoManifest)?;
-        let manifest: Manifest = serde_json::from_slice(manifest_bytes).map_err(|e| PackError::Manifest(e.to_string()))?;
+        let manifest_bytes = entries
+            .get(MANIFEST)
+            .map(|r| &data[r.clone()])
+            .ok_or(PackError::NoManifest)?;
+        let manifest: Manifest = serde_json::from_slice(manifest_bytes)
+            .map_err(|e| PackError::Manifest(e.to_string()))?;
         if manifest.format != FORMAT_NAME || manifest.format_version != FORMAT_VERSION {
             return Err(PackError::Manifest(format!(
                 "format {} version {}, this reader knows {FORMAT_NAME} version {FORMAT_VERSION}",
                 manifest.format, manifest.format_version
             )));
         }
-        let pack = Pack { manifest, data, entries };
+        let pack = Pack {
+            manifest,
+            data,
+            entries,
+        };
         pack.check_files()?;
         Ok(pack)
     }
@@ -156,8 +168,14 @@ impl<'a> Pack<'a> {
     fn check_files(&self) -> Result<(), PackError> {
         let mut listed = BTreeMap::new();
         for f in &self.manifest.files {
-            if f.path == MANIFEST || f.path == SIGNATURE || listed.insert(f.path.as_str(), f).is_some() {
-                return Err(PackError::Manifest(format!("file {} is listed twice or reserved", f.path)));
+            if f.path == MANIFEST
+                || f.path == SIGNATURE
+                || listed.insert(f.path.as_str(), f).is_some()
+            {
+                return Err(PackError::Manifest(format!(
+                    "file {} is listed twice or reserved",
+                    f.path
+                )));
             }
         }
         for path in self.entries.keys() {
@@ -166,9 +184,15 @@ impl<'a> Pack<'a> {
             }
         }
         for (path, f) in listed {
-            let bytes = self.file(path).ok_or_else(|| PackError::Missing { path: path.into() })?;
+            let bytes = self
+                .file(path)
+                .ok_or_else(|| PackError::Missing { path: path.into() })?;
             if bytes.len() as u64 != f.size {
-                return Err(PackError::Size { path: path.into(), expected: f.size, actual: bytes.len() as u64 });
+                return Err(PackError::Size {
+                    path: path.into(),
+                    expected: f.size,
+                    actual: bytes.len() as u64,
+                });
             }
             if hex_sha256(bytes) != f.sha256 {
                 return Err(PackError::Digest { path: path.into() });
@@ -202,19 +226,33 @@ impl<'a> Pack<'a> {
         // minisign leaves the first ("untrusted") comment unsigned; holding
         // the file to plain ASCII still catches a damaged byte there.
         if !sig.is_ascii() {
-            return Err(PackError::Signature(format!("{SIGNATURE} is not plain text (damaged)")));
+            return Err(PackError::Signature(format!(
+                "{SIGNATURE} is not plain text (damaged)"
+            )));
         }
-        let sig = std::str::from_utf8(sig).map_err(|_| PackError::Signature("signature file is not text".into()))?;
+        let sig = std::str::from_utf8(sig)
+            .map_err(|_| PackError::Signature("signature file is not text".into()))?;
         check_signature_layout(sig)?;
-        let sig = minisign::SignatureBox::from_string(sig).map_err(|e| PackError::Signature(e.to_string()))?;
-        minisign::verify(&pk, &sig, Cursor::new(self.manifest_bytes()), true, false, false)
-            .map_err(|e| PackError::Signature(e.to_string()))
+        let sig = minisign::SignatureBox::from_string(sig)
+            .map_err(|e| PackError::Signature(e.to_string()))?;
+        minisign::verify(
+            &pk,
+            &sig,
+            Cursor::new(self.manifest_bytes()),
+            true,
+            false,
+            false,
+        )
+        .map_err(|e| PackError::Signature(e.to_string()))
     }
 
     /// Parses every file with its reader and checks that the pieces of each
     /// character fit together (counts, tree ids, pose indices).
     pub fn validate_contents(&self) -> Result<(), PackError> {
-        let get = |path: &str| self.file(path).ok_or_else(|| PackError::Missing { path: path.into() });
+        let get = |path: &str| {
+            self.file(path)
+                .ok_or_else(|| PackError::Missing { path: path.into() })
+        };
         let fmt = |path: &str| {
             let path = path.to_owned();
             move |source| PackError::Format { path, source }
@@ -222,22 +260,45 @@ impl<'a> Pack<'a> {
         let mut ids = std::collections::BTreeSet::new();
         for c in &self.manifest.characters {
             if !ids.insert(c.id.as_str()) {
-                return Err(PackError::Inconsistent(format!("character {} appears twice", c.id)));
+                return Err(PackError::Inconsistent(format!(
+                    "character {} appears twice",
+                    c.id
+                )));
             }
             let tree = SplatTree::parse(get(&c.tree)?).map_err(fmt(&c.tree))?;
             let features = FeatureTable::parse(get(&c.features)?).map_err(fmt(&c.features))?;
             let poses = PoseLibrary::parse(get(&c.poses)?).map_err(fmt(&c.poses))?;
             let h = tree.header;
-            let inconsistent = |what: String| Err(PackError::Inconsistent(format!("character {}: {what}", c.id)));
+            let inconsistent = |what: String| {
+                Err(PackError::Inconsistent(format!(
+                    "character {}: {what}",
+                    c.id
+                )))
+            };
             if h.region_count as usize != features.regions.len() {
-                return inconsistent(format!("tree has {} regions, feature table {}", h.region_count, features.regions.len()));
+                return inconsistent(format!(
+                    "tree has {} regions, feature table {}",
+                    h.region_count,
+                    features.regions.len()
+                ));
             }
-            if poses.point_count as usize != features.points.len() || poses.node_count != h.node_count {
-                return inconsistent("pose library does not match the feature table or tree".into());
+            if poses.point_count as usize != features.points.len()
+                || poses.node_count != h.node_count
+            {
+                return inconsistent(
+                    "pose library does not match the feature table or tree".into(),
+                );
             }
             for p in &poses.poses {
-                if let Some(r) = p.residuals.iter().find(|r| tree.node(r.node as usize).children != 0) {
-                    return inconsistent(format!("pose {} has a residual on node {}, which is not a sample", p.name, r.node));
+                if let Some(r) = p
+                    .residuals
+                    .iter()
+                    .find(|r| tree.node(r.node as usize).children != 0)
+                {
+                    return inconsistent(format!(
+                        "pose {} has a residual on node {}, which is not a sample",
+                        p.name, r.node
+                    ));
                 }
             }
             if (c.nodes, c.samples, c.levels) != (h.node_count, h.sample_count, h.level_count) {
@@ -247,27 +308,46 @@ impl<'a> Pack<'a> {
                 return inconsistent("no colour scheme".into());
             }
             for s in &c.schemes {
-                ColourColumn::parse(get(&s.file)?, h.tree_id, tree.node_count()).map_err(fmt(&s.file))?;
+                ColourColumn::parse(get(&s.file)?, h.tree_id, tree.node_count())
+                    .map_err(fmt(&s.file))?;
             }
             for clip in &c.clips {
                 let t = Track::parse(get(&clip.track)?).map_err(fmt(&clip.track))?;
                 if t.pose_count as usize != poses.poses.len() {
-                    return inconsistent(format!("clip {} was compiled against {} poses, the library has {}", clip.id, t.pose_count, poses.poses.len()));
+                    return inconsistent(format!(
+                        "clip {} was compiled against {} poses, the library has {}",
+                        clip.id,
+                        t.pose_count,
+                        poses.poses.len()
+                    ));
                 }
                 if t.audio != clip.audio || (!t.audio.is_empty() && self.file(&t.audio).is_none()) {
-                    return inconsistent(format!("clip {} refers to audio {:?} that the pack lacks", clip.id, t.audio));
+                    return inconsistent(format!(
+                        "clip {} refers to audio {:?} that the pack lacks",
+                        clip.id, t.audio
+                    ));
                 }
                 if t.duration_ms() != clip.duration_ms {
-                    return inconsistent(format!("clip {} lasts {} ms, the manifest says {}", clip.id, t.duration_ms(), clip.duration_ms));
+                    return inconsistent(format!(
+                        "clip {} lasts {} ms, the manifest says {}",
+                        clip.id,
+                        t.duration_ms(),
+                        clip.duration_ms
+                    ));
                 }
             }
         }
         for a in &self.manifest.attract {
             let found = self.manifest.characters.iter().any(|c| {
-                c.id == a.character && c.schemes.iter().any(|s| s.id == a.scheme) && c.clips.iter().any(|k| k.id == a.clip)
+                c.id == a.character
+                    && c.schemes.iter().any(|s| s.id == a.scheme)
+                    && c.clips.iter().any(|k| k.id == a.clip)
             });
             if !found {
-                return Err(PackError::Inconsistent(format!("attract entry {}/{}/{} names something the pack lacks", a.character, a.scheme, a.clip)));
+                return Err(PackError::Inconsistent(format!(
+                    "attract entry {}/{}/{} names something the pack lacks",
+                    a.character, a.scheme, a.clip
+                )));
             }
         }
         Ok(())
@@ -284,7 +364,10 @@ fn check_signature_layout(sig: &str) -> Result<(), PackError> {
         return bad("it does not end with a newline");
     };
     let lines: Vec<&str> = body.split('\n').collect();
-    if lines.len() != 4 || !lines[0].starts_with("untrusted comment: ") || !lines[2].starts_with("trusted comment: ") {
+    if lines.len() != 4
+        || !lines[0].starts_with("untrusted comment: ")
+        || !lines[2].starts_with("trusted comment: ")
+    {
         return bad("it is not the four lines of a minisign signature");
     }
     for (line, len) in [(lines[1], 74), (lines[3], 64)] {
@@ -317,8 +400,11 @@ pub fn parse_public_key(text: &str) -> Result<minisign::PublicKey, String> {
 /// must be zero, so that no flipped byte anywhere goes unnoticed.
 fn read_container(data: &[u8]) -> Result<BTreeMap<String, Range<usize>>, PackError> {
     let bad = |m: String| PackError::Container(m);
-    if data.len() < 2 * BLOCK || data.len() % BLOCK != 0 {
-        return Err(bad(format!("{} bytes is not a whole number of 512-byte tar blocks", data.len())));
+    if data.len() < 2 * BLOCK || !data.len().is_multiple_of(BLOCK) {
+        return Err(bad(format!(
+            "{} bytes is not a whole number of 512-byte tar blocks",
+            data.len()
+        )));
     }
     let mut archive = tar::Archive::new(Cursor::new(data));
     let mut entries = BTreeMap::new();
@@ -330,14 +416,32 @@ fn read_container(data: &[u8]) -> Result<BTreeMap<String, Range<usize>>, PackErr
         let data_at = entry.raw_file_position() as usize;
         let size = entry.size() as usize;
         if entry.header().entry_type() != tar::EntryType::Regular {
-            return Err(bad(format!("entry at byte {header_at} is not a regular file")));
+            return Err(bad(format!(
+                "entry at byte {header_at} is not a regular file"
+            )));
         }
         let path = entry.path_bytes();
-        let path = std::str::from_utf8(&path).map_err(|_| bad(format!("entry at byte {header_at} has a name that is not UTF-8")))?.to_owned();
-        if path.is_empty() || path.starts_with('/') || path.split('/').any(|p| p.is_empty() || p == "." || p == "..") {
-            return Err(bad(format!("entry name {path:?} is not a plain relative path")));
+        let path = std::str::from_utf8(&path)
+            .map_err(|_| {
+                bad(format!(
+                    "entry at byte {header_at} has a name that is not UTF-8"
+                ))
+            })?
+            .to_owned();
+        if path.is_empty()
+            || path.starts_with('/')
+            || path
+                .split('/')
+                .any(|p| p.is_empty() || p == "." || p == "..")
+        {
+            return Err(bad(format!(
+                "entry name {path:?} is not a plain relative path"
+            )));
         }
-        let end = data_at.checked_add(size).filter(|&e| e <= data.len()).ok_or_else(|| bad(format!("{path}: content runs past the end")))?;
+        let end = data_at
+            .checked_add(size)
+            .filter(|&e| e <= data.len())
+            .ok_or_else(|| bad(format!("{path}: content runs past the end")))?;
         if header_at + BLOCK != data_at {
             return Err(bad(format!("{path}: extended headers are not allowed")));
         }
@@ -353,15 +457,23 @@ fn read_container(data: &[u8]) -> Result<BTreeMap<String, Range<usize>>, PackErr
             return Err(bad("entries overlap".into()));
         }
         if let Some(i) = data[at..r.start].iter().position(|&b| b != 0) {
-            return Err(bad(format!("unexpected non-zero byte at {} between entries", at + i)));
+            return Err(bad(format!(
+                "unexpected non-zero byte at {} between entries",
+                at + i
+            )));
         }
         at = r.end;
     }
     if let Some(i) = data[at..].iter().position(|&b| b != 0) {
-        return Err(bad(format!("unexpected non-zero byte at {} after the last entry", at + i)));
+        return Err(bad(format!(
+            "unexpected non-zero byte at {} after the last entry",
+            at + i
+        )));
     }
     if data.len() - at.next_multiple_of(BLOCK) < 2 * BLOCK {
-        return Err(bad("the archive's end marker is missing (truncated?)".into()));
+        return Err(bad(
+            "the archive's end marker is missing (truncated?)".into()
+        ));
     }
     Ok(entries)
 }

@@ -23,7 +23,9 @@ pub enum PoseCategory {
 
 impl PoseCategory {
     pub fn from_u8(v: u8) -> Option<Self> {
-        [Self::Expression, Self::Modifier, Self::Phoneme, Self::Other].get(v as usize).copied()
+        [Self::Expression, Self::Modifier, Self::Phoneme, Self::Other]
+            .get(v as usize)
+            .copied()
     }
 
     pub fn name(self) -> &'static str {
@@ -117,14 +119,25 @@ impl PoseLibrary {
         let mut b = Bytes::new(data);
         let magic: [u8; 4] = b.array("pose magic")?;
         if magic != MAGIC {
-            return Err(FormatError::BadMagic { what: "pose library", found: magic });
+            return Err(FormatError::BadMagic {
+                what: "pose library",
+                found: magic,
+            });
         }
         let version = b.u16("pose version")?;
         if version != VERSION {
-            return Err(FormatError::Version { what: "pose library", found: version, supported: VERSION });
+            return Err(FormatError::Version {
+                what: "pose library",
+                found: version,
+                supported: VERSION,
+            });
         }
         if b.u16("pose header length")? as usize != HEADER_LEN {
-            return Err(FormatError::invalid("pose header length", 6, format!("expected {HEADER_LEN}")));
+            return Err(FormatError::invalid(
+                "pose header length",
+                6,
+                format!("expected {HEADER_LEN}"),
+            ));
         }
         let count = b.u32("pose count")?;
         let point_count = b.u32("pose point count")?;
@@ -133,9 +146,16 @@ impl PoseLibrary {
         let residual_ab_scale = b.f32("residual alpha-beta scale")?;
         b.reserved(HEADER_LEN - 28, "pose header reserved")?;
         if residual_d_scale <= 0.0 || residual_ab_scale <= 0.0 {
-            return Err(FormatError::invalid("residual d scale", 20, "must be positive".into()));
+            return Err(FormatError::invalid(
+                "residual d scale",
+                20,
+                "must be positive".into(),
+            ));
         }
-        let mut dir = b.take(table_len(count, ENTRY_LEN, "pose directory")?, "pose directory")?;
+        let mut dir = b.take(
+            table_len(count, ENTRY_LEN, "pose directory")?,
+            "pose directory",
+        )?;
         let mut poses = Vec::with_capacity(count as usize);
         let mut end = dir.offset() + dir.len();
         for i in 0..count {
@@ -148,44 +168,92 @@ impl PoseLibrary {
             let disp_count = dir.u32("displacement count")?;
             let res_off = dir.u32("residual offset")?;
             let res_count = dir.u32("residual count")?;
-            let bad = |reason: String| Err(FormatError::invalid("pose entry", at, format!("pose {i} ({name}): {reason}")));
+            let bad = |reason: String| {
+                Err(FormatError::invalid(
+                    "pose entry",
+                    at,
+                    format!("pose {i} ({name}): {reason}"),
+                ))
+            };
             let Some(category) = PoseCategory::from_u8(cat) else {
                 return bad(format!("unknown category {cat}"));
             };
             if action_units >> crate::action_units::ACTION_UNITS.len() != 0 {
-                return bad(format!("action unit mask {action_units:#x} names unknown units"));
+                return bad(format!(
+                    "action unit mask {action_units:#x} names unknown units"
+                ));
             }
             if poses.iter().any(|p: &Pose| p.name == name) {
                 return bad("name repeats an earlier pose".into());
             }
-            let mut ds = slice_at(data, disp_off, table_len(disp_count, DISP_LEN, "displacements")?, "displacements")?;
+            let mut ds = slice_at(
+                data,
+                disp_off,
+                table_len(disp_count, DISP_LEN, "displacements")?,
+                "displacements",
+            )?;
             let mut displacements = Vec::with_capacity(disp_count as usize);
             for _ in 0..disp_count {
                 let point = ds.u32("displacement point")?;
                 let delta = ds.vec3("displacement")?;
-                if point >= point_count || displacements.last().is_some_and(|d: &Displacement| d.point >= point) {
-                    return bad(format!("displacement of point {point} is out of range or out of order"));
+                if point >= point_count
+                    || displacements
+                        .last()
+                        .is_some_and(|d: &Displacement| d.point >= point)
+                {
+                    return bad(format!(
+                        "displacement of point {point} is out of range or out of order"
+                    ));
                 }
                 displacements.push(Displacement { point, delta });
             }
-            let mut rs = slice_at(data, res_off, table_len(res_count, RESIDUAL_LEN, "residuals")?, "residuals")?;
+            let mut rs = slice_at(
+                data,
+                res_off,
+                table_len(res_count, RESIDUAL_LEN, "residuals")?,
+                "residuals",
+            )?;
             let mut residuals = Vec::with_capacity(res_count as usize);
             for _ in 0..res_count {
                 let node = rs.u32("residual node")?;
-                let r = Residual { node, d_alpha: rs.i16("residual")?, d_beta: rs.i16("residual")?, d_d: rs.i16("residual")? };
+                let r = Residual {
+                    node,
+                    d_alpha: rs.i16("residual")?,
+                    d_beta: rs.i16("residual")?,
+                    d_d: rs.i16("residual")?,
+                };
                 rs.reserved(2, "residual reserved")?;
-                if node >= node_count || residuals.last().is_some_and(|p: &Residual| p.node >= node) {
-                    return bad(format!("residual for node {node} is out of range or out of order"));
+                if node >= node_count || residuals.last().is_some_and(|p: &Residual| p.node >= node)
+                {
+                    return bad(format!(
+                        "residual for node {node} is out of range or out of order"
+                    ));
                 }
                 residuals.push(r);
             }
             end = end.max(ds.offset()).max(rs.offset());
-            poses.push(Pose { name, category, action_units, displacements, residuals });
+            poses.push(Pose {
+                name,
+                category,
+                action_units,
+                displacements,
+                residuals,
+            });
         }
         if end != data.len() {
-            return Err(FormatError::invalid("pose library length", end, format!("file is {} bytes, its tables end at {end}", data.len())));
+            return Err(FormatError::invalid(
+                "pose library length",
+                end,
+                format!("file is {} bytes, its tables end at {end}", data.len()),
+            ));
         }
-        Ok(PoseLibrary { point_count, node_count, residual_ab_scale, residual_d_scale, poses })
+        Ok(PoseLibrary {
+            point_count,
+            node_count,
+            residual_ab_scale,
+            residual_d_scale,
+            poses,
+        })
     }
 
     pub fn find(&self, name: &str) -> Option<usize> {

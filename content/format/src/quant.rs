@@ -97,7 +97,6 @@ impl SignumNonZero for f32 {
     }
 }
 
-
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -23,7 +23,12 @@ pub enum Easing {
 }
 
 impl Easing {
-    pub const ALL: [Easing; 4] = [Easing::Linear, Easing::Cosine, Easing::EaseIn, Easing::EaseOut];
+    pub const ALL: [Easing; 4] = [
+        Easing::Linear,
+        Easing::Cosine,
+        Easing::EaseIn,
+        Easing::EaseOut,
+    ];
 
     pub fn from_u8(v: u8) -> Option<Self> {
         Self::ALL.get(v as usize).copied()
@@ -90,7 +95,11 @@ impl Track {
             (off, s.len() as u32)
         };
         let audio = string(&self.audio);
-        let captions: Vec<_> = self.keys.iter().map(|k| (string(&k.caption_zh), string(&k.caption_en))).collect();
+        let captions: Vec<_> = self
+            .keys
+            .iter()
+            .map(|k| (string(&k.caption_zh), string(&k.caption_en)))
+            .collect();
         let weight_count: usize = self.keys.iter().map(|k| k.weights.len()).sum();
         let keys_off = HEADER_LEN;
         let weights_off = keys_off + self.keys.len() * KEY_LEN;
@@ -139,14 +148,25 @@ impl Track {
         let mut b = Bytes::new(data);
         let magic: [u8; 4] = b.array("track magic")?;
         if magic != MAGIC {
-            return Err(FormatError::BadMagic { what: "FAP track", found: magic });
+            return Err(FormatError::BadMagic {
+                what: "FAP track",
+                found: magic,
+            });
         }
         let version = b.u16("track version")?;
         if version != VERSION {
-            return Err(FormatError::Version { what: "FAP track", found: version, supported: VERSION });
+            return Err(FormatError::Version {
+                what: "FAP track",
+                found: version,
+                supported: VERSION,
+            });
         }
         if b.u16("track header length")? as usize != HEADER_LEN {
-            return Err(FormatError::invalid("track header length", 6, format!("expected {HEADER_LEN}")));
+            return Err(FormatError::invalid(
+                "track header length",
+                6,
+                format!("expected {HEADER_LEN}"),
+            ));
         }
         let key_count = b.u32("key count")?;
         let weight_count = b.u32("weight count")?;
@@ -156,19 +176,29 @@ impl Track {
         let audio_ref = (b.u32("audio offset")?, b.u32("audio length")?);
         b.reserved(HEADER_LEN - 36, "track header reserved")?;
         if duration > MAX_DURATION_MS {
-            return Err(FormatError::invalid("track duration", 24, format!("{duration} ms is over an hour")));
+            return Err(FormatError::invalid(
+                "track duration",
+                24,
+                format!("{duration} ms is over an hour"),
+            ));
         }
         let mut keys_b = b.take(table_len(key_count, KEY_LEN, "keys")?, "keys")?;
         let weights_b = b.take(table_len(weight_count, WEIGHT_LEN, "weights")?, "weights")?;
         let strings = b.take(string_len as usize, "strings")?;
         if !b.is_empty() {
-            return Err(FormatError::invalid("track length", b.offset(), format!("{} bytes after the strings", b.len())));
+            return Err(FormatError::invalid(
+                "track length",
+                b.offset(),
+                format!("{} bytes after the strings", b.len()),
+            ));
         }
         let text = |(off, len): (u32, u32), what: &'static str| -> Result<String, FormatError> {
             let s = slice_at(strings.rest(), off, len as usize, what)?;
             std::str::from_utf8(s.rest())
                 .map(str::to_owned)
-                .map_err(|_| FormatError::invalid(what, strings.offset() + off as usize, "not UTF-8".into()))
+                .map_err(|_| {
+                    FormatError::invalid(what, strings.offset() + off as usize, "not UTF-8".into())
+                })
         };
         let audio = text(audio_ref, "audio reference")?;
         let mut keys = Vec::with_capacity(key_count as usize);
@@ -184,11 +214,25 @@ impl Track {
             keys_b.reserved(2, "key reserved")?;
             let wfirst = keys_b.u32("key first weight")?;
             let wcount = keys_b.u32("key weight count")?;
-            let zh = text((keys_b.u32("caption")?, keys_b.u32("caption")?), "Chinese caption")?;
-            let en = text((keys_b.u32("caption")?, keys_b.u32("caption")?), "English caption")?;
-            let bad = |reason: String| Err(FormatError::invalid("track key", at, format!("key {i}: {reason}")));
+            let zh = text(
+                (keys_b.u32("caption")?, keys_b.u32("caption")?),
+                "Chinese caption",
+            )?;
+            let en = text(
+                (keys_b.u32("caption")?, keys_b.u32("caption")?),
+                "English caption",
+            )?;
+            let bad = |reason: String| {
+                Err(FormatError::invalid(
+                    "track key",
+                    at,
+                    format!("key {i}: {reason}"),
+                ))
+            };
             if start_ms as u64 != clock {
-                return bad(format!("starts at {start_ms} ms, the previous key ends at {clock} ms"));
+                return bad(format!(
+                    "starts at {start_ms} ms, the previous key ends at {clock} ms"
+                ));
             }
             clock += duration_ms as u64;
             if flags & !FLAG_STILL != 0 {
@@ -201,10 +245,17 @@ impl Track {
                 return bad(format!("head rotation {rotation:?} beyond 180 degrees"));
             }
             if wfirst != next_weight || wcount > weight_count - wfirst.min(weight_count) {
-                return bad(format!("weights {wfirst}..+{wcount} do not follow on from the previous key"));
+                return bad(format!(
+                    "weights {wfirst}..+{wcount} do not follow on from the previous key"
+                ));
             }
             next_weight += wcount;
-            let mut wb = slice_at(weights_b.rest(), wfirst * WEIGHT_LEN as u32, wcount as usize * WEIGHT_LEN, "weights")?;
+            let mut wb = slice_at(
+                weights_b.rest(),
+                wfirst * WEIGHT_LEN as u32,
+                wcount as usize * WEIGHT_LEN,
+                "weights",
+            )?;
             let mut weights = Vec::with_capacity(wcount as usize);
             for _ in 0..wcount {
                 let pose = wb.u16("weight pose")?;
@@ -215,11 +266,24 @@ impl Track {
                 }
                 weights.push((pose, w));
             }
-            keys.push(Key { start_ms, duration_ms, rotation, still: flags & FLAG_STILL != 0, easing, weights, caption_zh: zh, caption_en: en });
+            keys.push(Key {
+                start_ms,
+                duration_ms,
+                rotation,
+                still: flags & FLAG_STILL != 0,
+                easing,
+                weights,
+                caption_zh: zh,
+                caption_en: en,
+            });
         }
         if next_weight != weight_count || clock != duration as u64 {
             return Err(FormatError::invalid("track totals", 8, format!("keys use {next_weight} of {weight_count} weights and last {clock} ms of {duration}")));
         }
-        Ok(Track { pose_count, audio, keys })
+        Ok(Track {
+            pose_count,
+            audio,
+            keys,
+        })
     }
 }

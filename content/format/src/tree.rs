@@ -184,7 +184,10 @@ pub struct SplatTree<'a> {
 
 impl std::fmt::Debug for SplatTree<'_> {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("SplatTree").field("header", &self.header).field("levels", &self.level_starts.len()).finish()
+        f.debug_struct("SplatTree")
+            .field("header", &self.header)
+            .field("levels", &self.level_starts.len())
+            .finish()
     }
 }
 
@@ -335,17 +338,32 @@ impl<'a> SplatTree<'a> {
     fn validate_structure(&self) -> Result<(), FormatError> {
         let h = &self.header;
         if self.level_starts[0] != 0 {
-            return Err(FormatError::invalid("level table", h.level_offset as usize, "level 0 must start at node 0".into()));
+            return Err(FormatError::invalid(
+                "level table",
+                h.level_offset as usize,
+                "level 0 must start at node 0".into(),
+            ));
         }
         if self.level_range(0).len() != 1 {
-            return Err(FormatError::invalid("level table", h.level_offset as usize, "level 0 must hold exactly the root".into()));
+            return Err(FormatError::invalid(
+                "level table",
+                h.level_offset as usize,
+                "level 0 must hold exactly the root".into(),
+            ));
         }
         for l in 1..h.level_count as usize {
-            if self.level_starts[l] <= self.level_starts[l - 1] || self.level_starts[l] >= h.node_count {
+            if self.level_starts[l] <= self.level_starts[l - 1]
+                || self.level_starts[l] >= h.node_count
+            {
                 return Err(FormatError::invalid(
                     "level table",
                     h.level_offset as usize + 4 * l,
-                    format!("level {l} starts at {}, not after level {} and inside {} nodes", self.level_starts[l], l - 1, h.node_count),
+                    format!(
+                        "level {l} starts at {}, not after level {} and inside {} nodes",
+                        self.level_starts[l],
+                        l - 1,
+                        h.node_count
+                    ),
                 ));
             }
         }
@@ -361,14 +379,24 @@ impl<'a> SplatTree<'a> {
                 return Err(FormatError::invalid(
                     "tree levels",
                     self.node_offset(range.start),
-                    format!("level {l} holds {} nodes but its parents have {} children", range.len(), parent_of_next.len()),
+                    format!(
+                        "level {l} holds {} nodes but its parents have {} children",
+                        range.len(),
+                        parent_of_next.len()
+                    ),
                 ));
             }
             let mut children_next = Vec::new();
             for (i, (pkind, pregion)) in range.clone().zip(parent_of_next.iter().copied()) {
                 let n = self.raw_node(i)?;
                 let at = self.node_offset(i);
-                let bad = |reason: String| Err(FormatError::invalid("tree node", at, format!("node {i}: {reason}")));
+                let bad = |reason: String| {
+                    Err(FormatError::invalid(
+                        "tree node",
+                        at,
+                        format!("node {i}: {reason}"),
+                    ))
+                };
                 if n.children > MAX_CHILDREN {
                     return bad(format!("{} children, at most {MAX_CHILDREN}", n.children));
                 }
@@ -376,7 +404,10 @@ impl<'a> SplatTree<'a> {
                     (NodeKind::Cluster, NodeKind::Cluster | NodeKind::Region) => {}
                     (NodeKind::Region | NodeKind::Sub, NodeKind::Sub) => {
                         if n.region != pregion {
-                            return bad(format!("region {} differs from its parent's {pregion}", n.region));
+                            return bad(format!(
+                                "region {} differs from its parent's {pregion}",
+                                n.region
+                            ));
                         }
                     }
                     (p, c) => return bad(format!("a {c:?} node under a {p:?} node")),
@@ -399,7 +430,10 @@ impl<'a> SplatTree<'a> {
                             _ => (n.region as u32) < h.region_count && u.region == n.region,
                         };
                         if !region_ok {
-                            return bad(format!("region {} (upper table says {})", n.region, u.region));
+                            return bad(format!(
+                                "region {} (upper table says {})",
+                                n.region, u.region
+                            ));
                         }
                         if n.kind == NodeKind::Region {
                             regions_seen += 1;
@@ -416,9 +450,14 @@ impl<'a> SplatTree<'a> {
             parent_of_next = children_next;
         }
         if !parent_of_next.is_empty() {
-            return Err(FormatError::invalid("tree levels", self.node_offset(h.node_count as usize - 1), "the last level has children".into()));
+            return Err(FormatError::invalid(
+                "tree levels",
+                self.node_offset(h.node_count as usize - 1),
+                "the last level has children".into(),
+            ));
         }
-        if next_upper != h.upper_count || leaves != h.sample_count || regions_seen > h.region_count {
+        if next_upper != h.upper_count || leaves != h.sample_count || regions_seen > h.region_count
+        {
             return Err(FormatError::invalid(
                 "tree counts",
                 8,
@@ -457,16 +496,27 @@ impl<'a> SplatTree<'a> {
     fn raw_node(&self, i: usize) -> Result<Node, FormatError> {
         let rec = self.nodes.rest();
         let at = i * NODE_LEN;
-        let word = |k: usize| u32::from_le_bytes(rec[at + 4 * k..at + 4 * k + 4].try_into().unwrap());
+        let word =
+            |k: usize| u32::from_le_bytes(rec[at + 4 * k..at + 4 * k + 4].try_into().unwrap());
         let (w0, w1, w2) = (word(0), word(1), word(2));
         let kind = match (w2 >> 27) & 3 {
             0 => NodeKind::Cluster,
             1 => NodeKind::Region,
             2 => NodeKind::Sub,
-            k => return Err(FormatError::invalid("node kind", self.node_offset(i) + 8, format!("node {i}: unknown kind {k}"))),
+            k => {
+                return Err(FormatError::invalid(
+                    "node kind",
+                    self.node_offset(i) + 8,
+                    format!("node {i}: unknown kind {k}"),
+                ))
+            }
         };
         if w2 >> 29 != 0 {
-            return Err(FormatError::invalid("node reserved bits", self.node_offset(i) + 8, format!("node {i}")));
+            return Err(FormatError::invalid(
+                "node reserved bits",
+                self.node_offset(i) + 8,
+                format!("node {i}"),
+            ));
         }
         let children = ((w2 >> 24) & 7) as u8;
         let region = (w2 & 0xffff) as u16;
@@ -485,7 +535,11 @@ impl<'a> SplatTree<'a> {
             },
             _ => {
                 if w1 != 0 || rq != 0 {
-                    return Err(FormatError::invalid("upper node", self.node_offset(i), format!("node {i}: unused fields are not zero")));
+                    return Err(FormatError::invalid(
+                        "upper node",
+                        self.node_offset(i),
+                        format!("node {i}: unused fields are not zero"),
+                    ));
                 }
                 Node {
                     kind,
@@ -509,7 +563,11 @@ impl<'a> SplatTree<'a> {
 
     pub fn upper(&self, i: u32) -> Result<UpperNode, FormatError> {
         if i >= self.header.upper_count {
-            return Err(FormatError::invalid("upper index", 0, format!("{i} of {}", self.header.upper_count)));
+            return Err(FormatError::invalid(
+                "upper index",
+                0,
+                format!("{i} of {}", self.header.upper_count),
+            ));
         }
         let mut b = self.upper;
         b.take(i as usize * UPPER_LEN, "upper table")?;
@@ -520,7 +578,11 @@ impl<'a> SplatTree<'a> {
         b.reserved(1, "upper reserved")?;
         let region = b.u16("upper region")?;
         if radius < 0.0 {
-            return Err(FormatError::invalid("upper radius", b.offset(), format!("upper node {i} has radius {radius}")));
+            return Err(FormatError::invalid(
+                "upper radius",
+                b.offset(),
+                format!("upper node {i} has radius {radius}"),
+            ));
         }
         Ok(UpperNode {
             centre,

@@ -22,7 +22,13 @@ fn sub(region: u16, children: u8, a: f32, b: f32) -> NodeRecord {
 
 /// root -> two regions -> (2 leaves | one inner node -> 3 leaves)
 fn small_tree() -> TreeData {
-    let upper = |region: u16| UpperNode { centre: [0.0, 0.0, 1.0], radius: 2.0, normal: [0.0, 0.0, 1.0], action_unit: 0, region };
+    let upper = |region: u16| UpperNode {
+        centre: [0.0, 0.0, 1.0],
+        radius: 2.0,
+        normal: [0.0, 0.0, 1.0],
+        action_unit: 0,
+        region,
+    };
     TreeData {
         tree_id: 0x1234_5678_9abc_def0,
         region_count: 2,
@@ -31,9 +37,24 @@ fn small_tree() -> TreeData {
         level_starts: vec![0, 1, 3, 7],
         upper: vec![upper(NO_REGION), upper(0), upper(1)],
         nodes: vec![
-            NodeRecord::Upper { kind: NodeKind::Cluster, upper: 0, region: NO_REGION, children: 2 },
-            NodeRecord::Upper { kind: NodeKind::Region, upper: 1, region: 0, children: 2 },
-            NodeRecord::Upper { kind: NodeKind::Region, upper: 2, region: 1, children: 2 },
+            NodeRecord::Upper {
+                kind: NodeKind::Cluster,
+                upper: 0,
+                region: NO_REGION,
+                children: 2,
+            },
+            NodeRecord::Upper {
+                kind: NodeKind::Region,
+                upper: 1,
+                region: 0,
+                children: 2,
+            },
+            NodeRecord::Upper {
+                kind: NodeKind::Region,
+                upper: 2,
+                region: 1,
+                children: 2,
+            },
             sub(0, 0, 0.2, 0.3),
             sub(0, 0, 0.6, 0.1),
             sub(1, 0, 0.3, 0.3),
@@ -46,14 +67,28 @@ fn small_tree() -> TreeData {
 }
 
 fn features() -> FeatureTable {
-    let p = |x: f32, y: f32| FeaturePoint { position: [x, y, 0.0], normal: [0.0, 0.0, 1.0] };
+    let p = |x: f32, y: f32| FeaturePoint {
+        position: [x, y, 0.0],
+        normal: [0.0, 0.0, 1.0],
+    };
     FeatureTable {
         points: vec![p(0.0, 0.0), p(1.0, 0.0), p(0.0, 1.0), p(1.0, 1.0)],
         regions: vec![
-            FeatureRegion { points: [0, 1, 2], action_unit: 0, part: Part::Skin },
-            FeatureRegion { points: [1, 3, 2], action_unit: 21, part: Part::LowerTeeth },
+            FeatureRegion {
+                points: [0, 1, 2],
+                action_unit: 0,
+                part: Part::Skin,
+            },
+            FeatureRegion {
+                points: [1, 3, 2],
+                action_unit: 21,
+                part: Part::LowerTeeth,
+            },
         ],
-        action_units: lianpu_format::action_units::ACTION_UNITS.iter().map(|s| s.to_string()).collect(),
+        action_units: lianpu_format::action_units::ACTION_UNITS
+            .iter()
+            .map(|s| s.to_string())
+            .collect(),
     }
 }
 
@@ -64,8 +99,34 @@ fn poses() -> PoseLibrary {
         residual_ab_scale: 1e-4,
         residual_d_scale: 1e-5,
         poses: vec![
-            Pose { name: "smile".into(), category: PoseCategory::Expression, action_units: 0b101, displacements: vec![Displacement { point: 1, delta: [0.1, 0.0, 0.0] }, Displacement { point: 3, delta: [0.0, 0.2, 0.0] }], residuals: vec![Residual { node: 4, d_alpha: 5, d_beta: -3, d_d: 100 }] },
-            Pose { name: "aah".into(), category: PoseCategory::Phoneme, action_units: 1 << 21, displacements: vec![], residuals: vec![] },
+            Pose {
+                name: "smile".into(),
+                category: PoseCategory::Expression,
+                action_units: 0b101,
+                displacements: vec![
+                    Displacement {
+                        point: 1,
+                        delta: [0.1, 0.0, 0.0],
+                    },
+                    Displacement {
+                        point: 3,
+                        delta: [0.0, 0.2, 0.0],
+                    },
+                ],
+                residuals: vec![Residual {
+                    node: 4,
+                    d_alpha: 5,
+                    d_beta: -3,
+                    d_d: 100,
+                }],
+            },
+            Pose {
+                name: "aah".into(),
+                category: PoseCategory::Phoneme,
+                action_units: 1 << 21,
+                displacements: vec![],
+                residuals: vec![],
+            },
         ],
     }
 }
@@ -75,8 +136,26 @@ fn track() -> Track {
         pose_count: 2,
         audio: "characters/x/audio/a.wav".into(),
         keys: vec![
-            Key { start_ms: 0, duration_ms: 500, rotation: [0.0, 10.0, 0.0], still: false, easing: Easing::Cosine, weights: vec![(0, 1.0)], caption_zh: "你好".into(), caption_en: "Hello".into() },
-            Key { start_ms: 500, duration_ms: 250, rotation: [0.0; 3], still: true, easing: Easing::Linear, weights: vec![(0, 0.5), (1, 0.5)], caption_zh: String::new(), caption_en: String::new() },
+            Key {
+                start_ms: 0,
+                duration_ms: 500,
+                rotation: [0.0, 10.0, 0.0],
+                still: false,
+                easing: Easing::Cosine,
+                weights: vec![(0, 1.0)],
+                caption_zh: "你好".into(),
+                caption_en: "Hello".into(),
+            },
+            Key {
+                start_ms: 500,
+                duration_ms: 250,
+                rotation: [0.0; 3],
+                still: true,
+                easing: Easing::Linear,
+                weights: vec![(0, 0.5), (1, 0.5)],
+                caption_zh: String::new(),
+                caption_en: String::new(),
+            },
         ],
     }
 }
@@ -93,31 +172,54 @@ fn round_trips() {
     assert!((tree.node(3).alpha - 0.2).abs() <= quant::AB_STEP);
     assert_eq!(tree.complete_levels(t.len()), 4);
     assert_eq!(tree.complete_levels(t.len() - 1), 3);
-    assert_eq!(FeatureTable::parse(&features().encode()).unwrap(), features());
+    assert_eq!(
+        FeatureTable::parse(&features().encode()).unwrap(),
+        features()
+    );
     assert_eq!(PoseLibrary::parse(&poses().encode()).unwrap(), poses());
     assert_eq!(Track::parse(&track().encode()).unwrap(), track());
     let col = colours::encode(tree.header.tree_id, &[[1, 2, 3, 255]; 10]);
-    assert_eq!(ColourColumn::parse(&col, tree.header.tree_id, 10).unwrap().get(9), Some([1, 2, 3, 255]));
-    assert!(ColourColumn::parse(&col, 99, 10).is_err(), "a column for another tree was accepted");
+    assert_eq!(
+        ColourColumn::parse(&col, tree.header.tree_id, 10)
+            .unwrap()
+            .get(9),
+        Some([1, 2, 3, 255])
+    );
+    assert!(
+        ColourColumn::parse(&col, 99, 10).is_err(),
+        "a column for another tree was accepted"
+    );
 }
 
 #[test]
 fn structural_lies_are_caught() {
     let mut t = small_tree();
     t.nodes[6] = sub(1, 2, 0.5, 0.2); // children no longer add up to the next level
-    assert!(SplatTree::parse(&t.encode()).unwrap_err().to_string().contains("children"));
+    assert!(SplatTree::parse(&t.encode())
+        .unwrap_err()
+        .to_string()
+        .contains("children"));
     let mut t = small_tree();
     t.nodes[4] = sub(1, 0, 0.6, 0.1); // a sample in the wrong region
-    assert!(SplatTree::parse(&t.encode()).unwrap_err().to_string().contains("region"));
+    assert!(SplatTree::parse(&t.encode())
+        .unwrap_err()
+        .to_string()
+        .contains("region"));
     let mut f = features();
     f.regions[0].points = [0, 0, 2];
     assert!(FeatureTable::parse(&f.encode()).is_err());
     let mut p = poses();
     p.poses[0].displacements.reverse();
-    assert!(PoseLibrary::parse(&p.encode()).unwrap_err().to_string().contains("out of order"));
+    assert!(PoseLibrary::parse(&p.encode())
+        .unwrap_err()
+        .to_string()
+        .contains("out of order"));
     let mut k = track();
     k.keys[1].start_ms = 400;
-    assert!(Track::parse(&k.encode()).unwrap_err().to_string().contains("previous key ends"));
+    assert!(Track::parse(&k.encode())
+        .unwrap_err()
+        .to_string()
+        .contains("previous key ends"));
 }
 
 /// A small deterministic generator, so a failure repeats.
@@ -170,8 +272,12 @@ fn hammer(name: &str, valid: &[u8], parse: impl Fn(&[u8])) {
 #[test]
 fn damaged_files_never_panic() {
     hammer("tree", &small_tree().encode(), walk_tree);
-    hammer("features", &features().encode(), |d| drop(FeatureTable::parse(d)));
+    hammer("features", &features().encode(), |d| {
+        drop(FeatureTable::parse(d))
+    });
     hammer("poses", &poses().encode(), |d| drop(PoseLibrary::parse(d)));
     hammer("track", &track().encode(), |d| drop(Track::parse(d)));
-    hammer("colours", &colours::encode(7, &[[9; 4]; 10]), |d| drop(ColourColumn::parse(d, 7, 10)));
+    hammer("colours", &colours::encode(7, &[[9; 4]; 10]), |d| {
+        drop(ColourColumn::parse(d, 7, 10))
+    });
 }

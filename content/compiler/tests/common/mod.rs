@@ -25,11 +25,22 @@ pub struct Keys {
 pub fn keys() -> Keys {
     let (public, secret_text) = signing::keygen(None).expect("keygen");
     let secret = SecretKey::from_text(&secret_text, None).expect("fresh key opens");
-    Keys { public, secret_text, secret }
+    Keys {
+        public,
+        secret_text,
+        secret,
+    }
 }
 
-pub fn build_with(sources: &Path, samples: usize, key: Option<&SecretKey>) -> Result<Built, lianpu_content::error::SourceError> {
-    let opts = Options { samples: Some(samples), ..Options::default() };
+pub fn build_with(
+    sources: &Path,
+    samples: usize,
+    key: Option<&SecretKey>,
+) -> Result<Built, lianpu_content::error::SourceError> {
+    let opts = Options {
+        samples: Some(samples),
+        ..Options::default()
+    };
     build::build(sources, &opts, key, &Progress::hidden())
 }
 
