@@ -1,0 +1,43 @@
+#!/usr/bin/env bash
+# Every test of the project, on a fresh Debian 12 machine: installs what the
+# tests need when it is missing, then runs formatting and lint checks, a
+# short fuzz run of every reader, and the whole cargo test suite (last, so
+# its summary closes the output). `--quick` skips the fuzz run.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+
+quick=0
+[ "${1:-}" = "--quick" ] && quick=1
+
+apt_packages=(minisign tar)
+missing=()
+for p in "${apt_packages[@]}"; do
+    dpkg -s "$p" >/dev/null 2>&1 || missing+=("$p")
+done
+if [ ${#missing[@]} -gt 0 ]; then
+    echo "installing ${missing[*]}"
+    sudo=""
+    [ "$(id -u)" -eq 0 ] || sudo=sudo
+    $sudo apt-get update -qq
+    $sudo env DEBIAN_FRONTEND=noninteractive apt-get install -y -qq "${missing[@]}"
+fi
+if ! command -v cargo >/dev/null; then
+    echo "cargo is missing: install Rust with rustup (https://rustup.rs), then run this again" >&2
+    exit 1
+fi
+rustup component list --installed 2>/dev/null | grep -q rustfmt || rustup component add rustfmt clippy
+
+echo "== cargo fmt --check"
+cargo fmt --all --check
+echo "== cargo clippy"
+cargo clippy --workspace --all-targets -q -- -D warnings
+
+if [ $quick -eq 0 ]; then
+    echo "== fuzz smoke (${FUZZ_SECONDS:-15}s per reader)"
+    command -v cargo-fuzz >/dev/null || cargo install cargo-fuzz --locked -q
+    cargo build --release -q -p lianpu-content
+    FUZZ_SECONDS=${FUZZ_SECONDS:-15} bash content/fuzz/run-smoke.sh "$PWD/target/release/lianpu-content"
+fi
+
+echo "== cargo test"
+cargo test --workspace
