@@ -226,7 +226,11 @@ fn run(cli: Cli) -> Result<()> {
             let (pk, sk) = signing::keygen(password(&password_env)?)?;
             packing::write_atomic(&secret, sk.as_bytes())?;
             packing::write_atomic(&public, pk.as_bytes())?;
-            println!("wrote {} and {}", public.display(), secret.display());
+            say(
+                cli.json,
+                serde_json::json!({"public": public, "secret": secret}),
+                &format!("wrote {} and {}", public.display(), secret.display()),
+            );
         }
         Command::Sign {
             pack,
@@ -257,7 +261,11 @@ fn run(cli: Cli) -> Result<()> {
             let out = packing::tar_bytes(p.manifest_bytes(), Some(&sig), &files, mtime)?;
             let dest = output.unwrap_or(pack);
             packing::write_atomic(&dest, &out)?;
-            println!("signed {} (signature over {MANIFEST})", dest.display());
+            say(
+                cli.json,
+                serde_json::json!({"signed": dest}),
+                &format!("signed {} (signature over {MANIFEST})", dest.display()),
+            );
         }
         Command::Preview {
             pack,
@@ -283,10 +291,22 @@ fn run(cli: Cli) -> Result<()> {
                 preview::render(&bytes, &view).with_context(|| format!("{}", pack.display()))?;
             let png = pix.encode_png().context("cannot encode the PNG")?;
             packing::write_atomic(&output, &png)?;
-            println!("wrote {}", output.display());
+            say(
+                cli.json,
+                serde_json::json!({"wrote": output, "width": pix.width(), "height": pix.height()}),
+                &format!("wrote {}", output.display()),
+            );
         }
     }
     Ok(())
+}
+
+fn say(json: bool, value: serde_json::Value, text: &str) {
+    if json {
+        println!("{value}");
+    } else {
+        println!("{text}");
+    }
 }
 
 fn main() -> ExitCode {

@@ -252,3 +252,54 @@ fn failed_build_leaves_no_partial_pack() {
     assert_eq!(std::fs::read(&out).unwrap(), b"the pack from last week");
     assert_eq!(std::fs::read_dir(out_dir.path()).unwrap().count(), 1);
 }
+
+#[test]
+fn a_ply_mesh_builds_like_the_obj() {
+    let dir = tempfile::tempdir().unwrap();
+    let n = 6;
+    let mut ply = String::new();
+    let (mut verts, mut faces) = (Vec::new(), Vec::new());
+    for j in 0..=n {
+        for i in 0..=n {
+            let (u, v) = (i as f32 / n as f32, j as f32 / n as f32);
+            let (x, y) = (u * 10.0 - 5.0, v * 10.0 - 5.0);
+            verts.push(format!("{x} {y} {} {u} {v}", 2.0 - 0.05 * (x * x + y * y)));
+        }
+    }
+    for j in 0..n {
+        for i in 0..n {
+            let a = j * (n + 1) + i;
+            faces.push(format!("4 {a} {} {} {}", a + 1, a + n + 2, a + n + 1));
+        }
+    }
+    ply += &format!("ply\nformat ascii 1.0\nelement vertex {}\nproperty float x\nproperty float y\nproperty float z\nproperty float u\nproperty float v\n", verts.len());
+    ply += &format!(
+        "element face {}\nproperty list uchar int vertex_indices\nend_header\n{}\n{}\n",
+        faces.len(),
+        verts.join("\n"),
+        faces.join("\n")
+    );
+    let src = tiny_sources(dir.path(), "");
+    write(dir.path(), "mesh.ply", &ply);
+    edit_file(
+        &dir.path().join("character.toml"),
+        "rig = \"mesh.obj\"",
+        "rig = \"mesh.ply\"",
+    );
+    let built = build_with(&src, 200, None).unwrap();
+    assert!(
+        built.report.characters[0].samples >= 150,
+        "{:?}",
+        built.report.characters[0].samples
+    );
+    write(
+        dir.path(),
+        "mesh.ply",
+        "ply\nformat ascii 1.0\nelement vertex 1\nproperty float x\nend_header\n1\n",
+    );
+    let e = build_err(&src);
+    assert!(
+        e.contains("mesh.ply") && e.contains("PLY") || e.contains("vertex 0"),
+        "{e}"
+    );
+}
