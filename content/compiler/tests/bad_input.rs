@@ -299,7 +299,7 @@ fn a_ply_mesh_builds_like_the_obj() {
     );
     let e = build_err(&src);
     assert!(
-        e.contains("mesh.ply") && e.contains("PLY") || e.contains("vertex 0"),
+        e.contains("mesh.ply") && (e.contains("PLY") || e.contains("vertex 0")),
         "{e}"
     );
 }
