@@ -220,7 +220,7 @@ pub fn compile(
 
     progress.step(&format!("{}: compiling {} poses", src.id, pose_defs.len()));
     let (library, pose_reports) = compile_poses(
-        &rig, &neutral, &regions, &units, &samples, &bindings, &tree, &pose_defs, opts,
+        &rig, &regions, &units, &samples, &bindings, &tree, &pose_defs, &posed, opts,
     );
 
     let features = FeatureTable {
@@ -417,6 +417,7 @@ fn bind(
 
 /// A key pose applied to the whole rig: vertex positions and region frames.
 pub struct PosedShape {
+    pub displacement: Vec<Vec3>,
     pub positions: Vec<Vec3>,
     pub frames: Vec<Frame>,
 }
@@ -439,7 +440,11 @@ fn pose_shapes(
                     Frame::new(a, b, c)
                 })
                 .collect();
-            PosedShape { positions, frames }
+            PosedShape {
+                displacement: d,
+                positions,
+                frames,
+            }
         })
         .collect()
 }
@@ -447,13 +452,13 @@ fn pose_shapes(
 #[allow(clippy::too_many_arguments)]
 fn compile_poses(
     rig: &Rig,
-    neutral: &[Vec3],
     regions: &Regions,
     units: &[u8],
     samples: &[Sample],
     bindings: &[Binding],
     tree: &BuiltTree,
     defs: &[PoseDef],
+    shapes: &[PosedShape],
     opts: &Options,
 ) -> (PoseLibrary, Vec<PoseReport>) {
     let mm = 1.0 / rig.units_per_mm;
@@ -466,9 +471,9 @@ fn compile_poses(
         report: PoseReport,
     }
     let mut raws = Vec::new();
-    for def in defs {
-        let d = fap::displacement(rig, neutral, def);
-        let posed: Vec<Vec3> = neutral.iter().zip(&d).map(|(p, q)| *p + *q).collect();
+    for (def, shape) in defs.iter().zip(shapes) {
+        let posed = &shape.positions;
+        let d = &shape.displacement;
         let disp: Vec<Displacement> = regions
             .points
             .iter()
@@ -489,18 +494,11 @@ fn compile_poses(
                 mask |= 1 << units[r];
             }
         }
-        let posed_frames: Vec<Frame> = regions
-            .regions
-            .iter()
-            .map(|(t, _)| {
-                let [a, b, c] = t.map(|p| posed[regions.points[p as usize] as usize]);
-                Frame::new(a, b, c)
-            })
-            .collect();
+        let posed_frames = &shape.frames;
         let (mut max, mut max_skin, mut sum2) = (0.0f32, 0.0f32, 0.0f64);
         let mut res = Vec::new();
         for (si, (s, b)) in samples.iter().zip(bindings).enumerate() {
-            let truth = samples::position_on(rig, &posed, s);
+            let truth = samples::position_on(rig, posed, s);
             let f = &posed_frames[b.region as usize];
             let err = f.to_model(b.local).distance(truth) * mm;
             max = max.max(err);
@@ -541,7 +539,7 @@ fn compile_poses(
     let residual_ab_scale = (ab_max * 1.01 / 32767.0).max(1e-7);
     let mut poses = Vec::new();
     let mut reports = Vec::new();
-    for (raw, def) in raws.into_iter().zip(defs) {
+    for ((raw, def), shape) in raws.into_iter().zip(defs).zip(shapes) {
         let mut residuals: Vec<Residual> = raw
             .res
             .iter()
@@ -564,12 +562,10 @@ fn compile_poses(
         if !residuals.is_empty() {
             report.max_error_with_residuals_mm = residual_error(
                 rig,
-                neutral,
-                regions,
                 samples,
                 bindings,
                 tree,
-                def,
+                shape,
                 &residuals,
                 [residual_ab_scale, residual_d_scale],
             );
@@ -597,27 +593,20 @@ fn compile_poses(
 #[allow(clippy::too_many_arguments)]
 fn residual_error(
     rig: &Rig,
-    neutral: &[Vec3],
-    regions: &Regions,
     samples: &[Sample],
     bindings: &[Binding],
     tree: &BuiltTree,
-    def: &PoseDef,
+    shape: &PosedShape,
     residuals: &[Residual],
     [ab_scale, d_scale]: [f32; 2],
 ) -> f32 {
-    let d = fap::displacement(rig, neutral, def);
-    let posed: Vec<Vec3> = neutral.iter().zip(&d).map(|(p, q)| *p + *q).collect();
     let mut max = 0.0f32;
     for r in residuals {
         let Some(s) = tree.sample_of_node[r.node as usize] else {
             continue;
         };
         let (sample, b) = (&samples[s as usize], &bindings[s as usize]);
-        let [a, bb, c] = regions.regions[b.region as usize]
-            .0
-            .map(|p| posed[regions.points[p as usize] as usize]);
-        let f = Frame::new(a, bb, c);
+        let f = &shape.frames[b.region as usize];
         let local = b.local
             + Vec3::new(
                 r.d_alpha as f32 * ab_scale,
@@ -626,7 +615,7 @@ fn residual_error(
             );
         max = max.max(
             f.to_model(local)
-                .distance(samples::position_on(rig, &posed, sample))
+                .distance(samples::position_on(rig, &shape.positions, sample))
                 / rig.units_per_mm,
         );
     }

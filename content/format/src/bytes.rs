@@ -33,6 +33,37 @@ impl<'a> Bytes<'a> {
         self.data
     }
 
+    /// The 8 bytes that open every Lianpu file: magic, version, header length.
+    pub fn file_header(
+        &mut self,
+        magic: [u8; 4],
+        version: u16,
+        header_len: usize,
+        what: &'static str,
+    ) -> Result<(), FormatError> {
+        let found: [u8; 4] = self.array("magic")?;
+        if found != magic {
+            return Err(FormatError::BadMagic { what, found });
+        }
+        let v = self.u16("version")?;
+        if v != version {
+            return Err(FormatError::Version {
+                what,
+                found: v,
+                supported: version,
+            });
+        }
+        let len = self.u16("header length")?;
+        if len as usize != header_len {
+            return Err(FormatError::invalid(
+                "header length",
+                6,
+                format!("{what}: {len}, expected {header_len}"),
+            ));
+        }
+        Ok(())
+    }
+
     /// Splits off the next `len` bytes as a sub-reader.
     pub fn take(&mut self, len: usize, what: &'static str) -> Result<Bytes<'a>, FormatError> {
         if len > self.data.len() {

@@ -33,28 +33,7 @@ impl<'a> ColourColumn<'a> {
     /// with `node_count` nodes.
     pub fn parse(data: &'a [u8], tree_id: u64, node_count: usize) -> Result<Self, FormatError> {
         let mut b = Bytes::new(data);
-        let magic: [u8; 4] = b.array("colour magic")?;
-        if magic != MAGIC {
-            return Err(FormatError::BadMagic {
-                what: "colour scheme",
-                found: magic,
-            });
-        }
-        let version = b.u16("colour version")?;
-        if version != VERSION {
-            return Err(FormatError::Version {
-                what: "colour scheme",
-                found: version,
-                supported: VERSION,
-            });
-        }
-        if b.u16("colour header length")? as usize != HEADER_LEN {
-            return Err(FormatError::invalid(
-                "colour header length",
-                6,
-                format!("expected {HEADER_LEN}"),
-            ));
-        }
+        b.file_header(MAGIC, VERSION, HEADER_LEN, "colour scheme")?;
         let count = b.u32("colour count")? as usize;
         b.reserved(4, "colour reserved")?;
         let id = b.u64("colour tree id")?;

@@ -118,28 +118,7 @@ impl FeatureTable {
 
     pub fn parse(data: &[u8]) -> Result<Self, FormatError> {
         let mut b = Bytes::new(data);
-        let magic: [u8; 4] = b.array("feature magic")?;
-        if magic != MAGIC {
-            return Err(FormatError::BadMagic {
-                what: "feature table",
-                found: magic,
-            });
-        }
-        let version = b.u16("feature version")?;
-        if version != VERSION {
-            return Err(FormatError::Version {
-                what: "feature table",
-                found: version,
-                supported: VERSION,
-            });
-        }
-        if b.u16("feature header length")? as usize != HEADER_LEN {
-            return Err(FormatError::invalid(
-                "feature header length",
-                6,
-                format!("expected {HEADER_LEN}"),
-            ));
-        }
+        b.file_header(MAGIC, VERSION, HEADER_LEN, "feature table")?;
         let ffp_count = b.u32("feature point count")?;
         let ffr_count = b.u32("feature region count")?;
         let au_count = b.u32("action unit count")?;

@@ -117,28 +117,7 @@ impl PoseLibrary {
 
     pub fn parse(data: &[u8]) -> Result<Self, FormatError> {
         let mut b = Bytes::new(data);
-        let magic: [u8; 4] = b.array("pose magic")?;
-        if magic != MAGIC {
-            return Err(FormatError::BadMagic {
-                what: "pose library",
-                found: magic,
-            });
-        }
-        let version = b.u16("pose version")?;
-        if version != VERSION {
-            return Err(FormatError::Version {
-                what: "pose library",
-                found: version,
-                supported: VERSION,
-            });
-        }
-        if b.u16("pose header length")? as usize != HEADER_LEN {
-            return Err(FormatError::invalid(
-                "pose header length",
-                6,
-                format!("expected {HEADER_LEN}"),
-            ));
-        }
+        b.file_header(MAGIC, VERSION, HEADER_LEN, "pose library")?;
         let count = b.u32("pose count")?;
         let point_count = b.u32("pose point count")?;
         let node_count = b.u32("pose node count")?;

@@ -146,28 +146,7 @@ impl Track {
 
     pub fn parse(data: &[u8]) -> Result<Self, FormatError> {
         let mut b = Bytes::new(data);
-        let magic: [u8; 4] = b.array("track magic")?;
-        if magic != MAGIC {
-            return Err(FormatError::BadMagic {
-                what: "FAP track",
-                found: magic,
-            });
-        }
-        let version = b.u16("track version")?;
-        if version != VERSION {
-            return Err(FormatError::Version {
-                what: "FAP track",
-                found: version,
-                supported: VERSION,
-            });
-        }
-        if b.u16("track header length")? as usize != HEADER_LEN {
-            return Err(FormatError::invalid(
-                "track header length",
-                6,
-                format!("expected {HEADER_LEN}"),
-            ));
-        }
+        b.file_header(MAGIC, VERSION, HEADER_LEN, "FAP track")?;
         let key_count = b.u32("key count")?;
         let weight_count = b.u32("weight count")?;
         let string_len = b.u32("string bytes")?;

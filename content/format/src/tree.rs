@@ -194,29 +194,7 @@ impl std::fmt::Debug for SplatTree<'_> {
 impl<'a> SplatTree<'a> {
     pub fn parse_header(data: &'a [u8]) -> Result<TreeHeader, FormatError> {
         let mut b = Bytes::new(data);
-        let magic: [u8; 4] = b.array("tree magic")?;
-        if magic != MAGIC {
-            return Err(FormatError::BadMagic {
-                what: "splat tree",
-                found: magic,
-            });
-        }
-        let version = b.u16("tree version")?;
-        if version != VERSION {
-            return Err(FormatError::Version {
-                what: "splat tree",
-                found: version,
-                supported: VERSION,
-            });
-        }
-        let header_len = b.u16("tree header length")?;
-        if header_len as usize != HEADER_LEN {
-            return Err(FormatError::invalid(
-                "tree header length",
-                6,
-                format!("{header_len}, expected {HEADER_LEN}"),
-            ));
-        }
+        b.file_header(MAGIC, VERSION, HEADER_LEN, "splat tree")?;
         let node_count = b.u32("node count")?;
         let upper_count = b.u32("upper node count")?;
         let level_count = b.u32("level count")?;
