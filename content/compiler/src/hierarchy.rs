@@ -47,6 +47,8 @@ struct Builder<'a> {
     bindings: &'a [Binding],
 }
 
+const MAX_GEOMETRIC_LEVELS: u32 = 4;
+
 const SUB_TRI: [Vec2; 3] = [
     Vec2::new(1.0, 0.0),
     Vec2::new(0.0, 1.0),
@@ -82,14 +84,37 @@ impl Builder<'_> {
     }
 
     /// Children of a node covering sub-triangle `tri` of a region.
-    fn split(&mut self, region: u16, ids: &[u32], tri: [Vec2; 3], depth: u32) -> Vec<u32> {
+    /// `depth` counts subdivision steps, `level` the nodes made below the
+    /// region: past `MAX_GEOMETRIC_LEVELS` (uneven splits of clustered
+    /// samples) the samples are split into balanced quarters instead, so the
+    /// tree stays shallow.
+    fn split(
+        &mut self,
+        region: u16,
+        ids: &[u32],
+        tri: [Vec2; 3],
+        depth: u32,
+        level: u32,
+    ) -> Vec<u32> {
         if ids.len() <= 4 {
             return ids.iter().map(|&s| self.leaf(region, s)).collect();
         }
-        let groups: Vec<(Vec<u32>, [Vec2; 3])> = if depth >= 24 {
-            // Samples too close to tell apart in (alpha, beta): chunk them.
-            ids.chunks(ids.len().div_ceil(4))
-                .map(|c| (c.to_vec(), tri))
+        let ab = |s: u32| {
+            let l = self.bindings[s as usize].local;
+            Vec2::new(l.x, l.y)
+        };
+        let groups: Vec<(Vec<u32>, [Vec2; 3])> = if depth >= 24 || level >= MAX_GEOMETRIC_LEVELS {
+            let mut sorted = ids.to_vec();
+            sorted.sort_by(|&a, &b| ab(a).x.total_cmp(&ab(b).x).then(a.cmp(&b)));
+            let back = sorted.split_off(sorted.len() / 2);
+            [sorted, back]
+                .into_iter()
+                .flat_map(|mut half| {
+                    half.sort_by(|&a, &b| ab(a).y.total_cmp(&ab(b).y).then(a.cmp(&b)));
+                    let top = half.split_off(half.len() / 2);
+                    [(half, tri), (top, tri)]
+                })
+                .filter(|g| !g.0.is_empty())
                 .collect()
         } else {
             let m01 = 0.5 * (tri[0] + tri[1]);
@@ -105,8 +130,11 @@ impl Builder<'_> {
             let mut groups: Vec<(Vec<u32>, [Vec2; 3])> =
                 subs.iter().map(|&t| (Vec::new(), t)).collect();
             for &s in ids {
-                let l = self.bindings[s as usize].local;
-                let p = Vec2::new(l.x, l.y);
+                // Samples bound outside the triangle go with its nearest edge.
+                let mut p = ab(s).max(Vec2::ZERO);
+                if p.x + p.y > 1.0 {
+                    p /= p.x + p.y;
+                }
                 let k = (0..4)
                     .min_by(|&a, &b| {
                         centroids[a]
@@ -121,7 +149,7 @@ impl Builder<'_> {
         };
         if groups.len() == 1 {
             let (g, t) = groups.into_iter().next().unwrap_or_default();
-            return self.split(region, &g, t, depth + 1);
+            return self.split(region, &g, t, depth + 1, level);
         }
         groups
             .into_iter()
@@ -129,7 +157,7 @@ impl Builder<'_> {
                 if g.len() == 1 {
                     self.leaf(region, g[0])
                 } else {
-                    let children = self.split(region, &g, t, depth + 1);
+                    let children = self.split(region, &g, t, depth + 1, level + 1);
                     self.push(NodeKind::Sub, region, NO_UNIT, children, None)
                 }
             })
@@ -313,7 +341,7 @@ pub fn build(
         if ids.is_empty() {
             continue;
         }
-        let children = bld.split(r as u16, ids, SUB_TRI, 0);
+        let children = bld.split(r as u16, ids, SUB_TRI, 0, 0);
         let node = bld.push(NodeKind::Region, r as u16, units[r], children, None);
         bld.fit(node);
         by_unit[units[r] as usize].push(node);
