@@ -207,10 +207,13 @@ pub fn compile(
     progress.step(&format!("{}: sampling {target} points", src.id));
     let samples = samples::generate(&rig, &neutral, &normals, target);
 
-    progress.step(&format!("{}: binding {} samples", src.id, samples.len()));
+    progress.counted(
+        &format!("{}: binding samples", src.id),
+        samples.len() as u64,
+    );
     let bind_start = Instant::now();
     let posed = pose_shapes(&rig, &neutral, &regions, &pose_defs);
-    let (bindings, unbound_inside) = bind(&rig, &regions, &frames, &samples, &posed)
+    let (bindings, unbound_inside) = bind(&rig, &regions, &frames, &samples, &posed, progress)
         .map_err(|m| SourceError::new(&rig_path, "binding", m))?;
     let bind_seconds = bind_start.elapsed().as_secs_f64();
 
@@ -362,6 +365,7 @@ fn bind(
     frames: &[Frame],
     samples: &[Sample],
     posed: &[PosedShape],
+    progress: &Progress,
 ) -> std::result::Result<(Vec<Binding>, usize), String> {
     let mut binders: HashMap<Part, Binder> = HashMap::new();
     for part in Part::ALL {
@@ -380,6 +384,9 @@ fn bind(
     let mut out = Vec::with_capacity(samples.len());
     let mut outside = 0;
     for (i, s) in samples.iter().enumerate() {
+        if i % 4096 == 4095 {
+            progress.advance(4096);
+        }
         let part = rig.vertices[rig.triangles[s.triangle as usize][0] as usize].part;
         let candidates = binders
             .get(&part)

@@ -44,7 +44,35 @@ impl Progress {
     pub fn step(&self, msg: &str) {
         tracing::debug!("{msg}");
         if let Some(b) = &self.bar {
+            b.set_style(
+                indicatif::ProgressStyle::with_template("{spinner} [{elapsed_precise}] {msg}")
+                    .expect("static template"),
+            );
+            b.set_length(0);
             b.set_message(msg.to_owned());
+        }
+    }
+
+    /// A step that counts up to `total` (samples bound, say).
+    pub fn counted(&self, msg: &str, total: u64) {
+        tracing::debug!("{msg}");
+        if let Some(b) = &self.bar {
+            b.set_style(
+                indicatif::ProgressStyle::with_template(
+                    "{spinner} [{elapsed_precise}] {msg} [{bar:30}] {pos}/{len} ({eta} left)",
+                )
+                .expect("static template")
+                .progress_chars("=> "),
+            );
+            b.set_length(total);
+            b.set_position(0);
+            b.set_message(msg.to_owned());
+        }
+    }
+
+    pub fn advance(&self, n: u64) {
+        if let Some(b) = &self.bar {
+            b.inc(n);
         }
     }
 
