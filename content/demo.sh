@@ -9,6 +9,11 @@ if ! command -v cargo >/dev/null; then
     echo "cargo is missing: install Rust with rustup (https://rustup.rs), then run this again" >&2
     exit 1
 fi
+if ! command -v python3 >/dev/null; then
+    sudo=""
+    [ "$(id -u)" -eq 0 ] || sudo=sudo
+    $sudo apt-get update -qq && $sudo env DEBIAN_FRONTEND=noninteractive apt-get install -y -qq python3
+fi
 out=${LIANPU_DEMO_OUT:-target/demo}
 mkdir -p "$out"
 cargo build --release -q -p lianpu-content
