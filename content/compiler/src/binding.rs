@@ -4,65 +4,7 @@
 use glam::Vec3;
 use rstar::{PointDistance, RTree, RTreeObject, AABB};
 
-/// One region's triangle in some pose, with its affine frame.
-#[derive(Clone, Copy, Debug)]
-pub struct Frame {
-    pub a: Vec3,
-    pub b: Vec3,
-    pub c: Vec3,
-    pub n: Vec3,
-}
-
-impl Frame {
-    pub fn new(a: Vec3, b: Vec3, c: Vec3) -> Frame {
-        Frame {
-            a,
-            b,
-            c,
-            n: (a - c).cross(b - c).normalize_or_zero(),
-        }
-    }
-
-    /// In f64: thin regions make the 2x2 solve ill-conditioned, and the
-    /// stored coordinates must map back onto the sample.
-    pub fn to_local(&self, p: Vec3) -> Vec3 {
-        let (p, a, b, c, n) = (
-            p.as_dvec3(),
-            self.a.as_dvec3(),
-            self.b.as_dvec3(),
-            self.c.as_dvec3(),
-            self.n.as_dvec3(),
-        );
-        let d = (p - c).dot(n);
-        let q = p - d * n - c;
-        let (e1, e2) = (a - c, b - c);
-        let (g11, g12, g22) = (e1.dot(e1), e1.dot(e2), e2.dot(e2));
-        let det = g11 * g22 - g12 * g12;
-        let (r1, r2) = (q.dot(e1), q.dot(e2));
-        let alpha = (g22 * r1 - g12 * r2) / det;
-        let beta = (g11 * r2 - g12 * r1) / det;
-        Vec3::new(alpha as f32, beta as f32, d as f32)
-    }
-
-    pub fn to_model(&self, l: Vec3) -> Vec3 {
-        l.x * self.a + l.y * self.b + (1.0 - l.x - l.y) * self.c + l.z * self.n
-    }
-
-    /// Largest singular value of the linear part of the map from `self` to
-    /// `other`: how much a sphere may grow under the deformation.
-    pub fn stretch_to(&self, other: &Frame) -> f32 {
-        let m_from = glam::Mat3::from_cols(self.a - self.c, self.b - self.c, self.n);
-        let m_to = glam::Mat3::from_cols(other.a - other.c, other.b - other.c, other.n);
-        let l = m_to * m_from.inverse();
-        let ata = l.transpose() * l;
-        // Power iteration is plenty for a 3x3 symmetric matrix.
-        let mut v = Vec3::ONE.normalize();
-        for _ in 0..32 {
-            v = (ata * v).normalize_or_zero();
-        }
-        (ata * v).length().sqrt()
-    }
-}
+pub use lianpu_anim::frame::Frame;
 
 struct RegionTri {
     region: u32,

@@ -24,26 +24,12 @@ pub struct View<'a> {
 pub fn posed_frames(
     features: &FeatureTable,
     poses: &PoseLibrary,
-    weights: &[(usize, f32)],
+    weights: &[(u16, f32)],
 ) -> Vec<Frame> {
-    let mut pts: Vec<Vec3> = features
-        .points
-        .iter()
-        .map(|p| Vec3::from(p.position))
-        .collect();
-    for &(i, w) in weights {
-        for d in &poses.poses[i].displacements {
-            pts[d.point as usize] += Vec3::from(d.delta) * w;
-        }
-    }
-    features
-        .regions
-        .iter()
-        .map(|r| {
-            let [a, b, c] = r.points.map(|p| pts[p as usize]);
-            Frame::new(a, b, c)
-        })
-        .collect()
+    lianpu_anim::pose::frames(
+        features,
+        &lianpu_anim::pose::points(features, poses, weights),
+    )
 }
 
 /// Model-space centre of a Sub node.
@@ -88,6 +74,7 @@ pub fn render(bytes: &[u8], view: &View) -> Result<Pixmap, PackError> {
         Some(p) => vec![(
             poses
                 .find(p)
+                .map(|i| i as u16)
                 .ok_or_else(|| bad(format!("character {} has no pose {p:?}", c.id)))?,
             1.0,
         )],

@@ -1,0 +1,248 @@
+//! The animation maths on a real character from the demo pack.
+
+use std::sync::OnceLock;
+
+use glam::Vec3;
+use lianpu_anim::clip;
+use lianpu_anim::cut::{cut, sphere_outside, Camera};
+use lianpu_anim::pose::{self, Deformed};
+use lianpu_format::features::FeatureTable;
+use lianpu_format::pack::Pack;
+use lianpu_format::poses::PoseLibrary;
+use lianpu_format::track::Track;
+use lianpu_format::tree::SplatTree;
+
+fn demo_pack() -> &'static [u8] {
+    static PACK: OnceLock<Vec<u8>> = OnceLock::new();
+    PACK.get_or_init(|| {
+        let sources =
+            std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../content/sources");
+        let opts = lianpu_content::character::Options {
+            samples: Some(20_000),
+            ..Default::default()
+        };
+        lianpu_content::build::build(&sources, &opts, None, &lianpu_content::Progress::hidden())
+            .unwrap()
+            .bytes
+    })
+}
+
+struct Face<'a> {
+    tree: SplatTree<'a>,
+    features: FeatureTable,
+    poses: PoseLibrary,
+    first: Vec<u32>,
+    parent: Vec<u32>,
+}
+
+fn face(pack: &Pack<'static>, id: &str) -> Face<'static> {
+    let c = pack
+        .manifest
+        .characters
+        .iter()
+        .find(|c| c.id == id)
+        .unwrap();
+    let tree = SplatTree::parse(pack.file(&c.tree).unwrap()).unwrap();
+    let first = tree.first_children();
+    let mut parent = vec![0u32; tree.node_count()];
+    for i in 0..tree.node_count() {
+        for k in 0..tree.node(i).children as u32 {
+            parent[(first[i] + k) as usize] = i as u32;
+        }
+    }
+    Face {
+        features: FeatureTable::parse(pack.file(&c.features).unwrap()).unwrap(),
+        poses: PoseLibrary::parse(pack.file(&c.poses).unwrap()).unwrap(),
+        tree,
+        first,
+        parent,
+    }
+}
+
+fn pose_index(f: &Face, name: &str) -> u16 {
+    f.poses.find(name).unwrap() as u16
+}
+
+fn deformed(f: &Face, weights: &[(u16, f32)]) -> Vec<(Vec3, f32)> {
+    let neutral = pose::frames(&f.features, &pose::points(&f.features, &f.poses, &[]));
+    let d = Deformed::new(&f.features, &f.poses, &neutral, weights).with_residual_reach(&f.tree);
+    pose::spheres(&f.tree, &d)
+}
+
+fn front_camera(distance: f32) -> Camera {
+    Camera::looking_at(
+        Vec3::new(0.0, 1.0, distance),
+        Vec3::new(0.0, 1.0, 0.0),
+        35.0,
+        320,
+        240,
+        1.0,
+        500.0,
+    )
+}
+
+/// Every leaf's path from the root stops exactly once: at a culled node or
+/// at the one drawn node on it.
+fn assert_proper(f: &Face, spheres: &[(Vec3, f32)], camera: &Camera, drawn: &[u32]) {
+    let planes = camera.planes();
+    let mut is_drawn = vec![false; f.tree.node_count()];
+    for &n in drawn {
+        assert!(!is_drawn[n as usize], "node {n} drawn twice");
+        is_drawn[n as usize] = true;
+    }
+    for leaf in 0..f.tree.node_count() {
+        if f.tree.node(leaf).children != 0 {
+            continue;
+        }
+        let mut path = vec![leaf as u32];
+        while *path.last().unwrap() != 0 {
+            path.push(f.parent[*path.last().unwrap() as usize]);
+        }
+        path.reverse();
+        let stop = path.iter().position(|&n| {
+            is_drawn[n as usize]
+                || sphere_outside(&planes, spheres[n as usize].0, spheres[n as usize].1)
+        });
+        let stop =
+            stop.unwrap_or_else(|| panic!("leaf {leaf}: nothing on its path is drawn or culled"));
+        let drawn_on_path = path.iter().filter(|&&n| is_drawn[n as usize]).count();
+        assert_eq!(
+            drawn_on_path, is_drawn[path[stop] as usize] as usize,
+            "leaf {leaf}: {drawn_on_path} drawn nodes on its path"
+        );
+    }
+}
+
+#[test]
+fn cut_is_proper_and_refines_with_the_threshold() {
+    let pack = Pack::open(demo_pack()).unwrap();
+    let f = face(&pack, "guan-yu");
+    for weights in [
+        vec![],
+        vec![(pose_index(&f, "big_aah"), 1.0)],
+        vec![
+            (pose_index(&f, "smile_open"), 0.7),
+            (pose_index(&f, "look_left"), 1.0),
+        ],
+    ] {
+        let spheres = deformed(&f, &weights);
+        let camera = front_camera(90.0);
+        let mut last = 0;
+        for threshold in [16.0, 4.0, 1.0, 0.0] {
+            let c = cut(&f.tree, &f.first, &spheres, &camera, threshold);
+            assert_proper(&f, &spheres, &camera, &c.nodes);
+            assert!(
+                c.nodes.len() > last,
+                "threshold {threshold} px drew {} nodes, coarser drew {last}",
+                c.nodes.len()
+            );
+            last = c.nodes.len();
+        }
+        assert_eq!(
+            last, f.tree.header.sample_count as usize,
+            "at 0 px the whole face in view draws every sample"
+        );
+    }
+}
+
+#[test]
+fn a_close_up_culls_most_of_the_face() {
+    let pack = Pack::open(demo_pack()).unwrap();
+    let f = face(&pack, "guan-yu");
+    let spheres = deformed(&f, &[]);
+    // Nose tip at about (0, 0.4, 13); look at it from 8 cm with a narrow lens.
+    let camera = Camera::looking_at(
+        Vec3::new(0.0, 0.4, 21.0),
+        Vec3::new(0.0, 0.4, 13.0),
+        20.0,
+        320,
+        240,
+        0.5,
+        200.0,
+    );
+    let c = cut(&f.tree, &f.first, &spheres, &camera, 0.0);
+    assert_proper(&f, &spheres, &camera, &c.nodes);
+    let share = c.nodes.len() as f64 / f.tree.header.sample_count as f64;
+    assert!(
+        share < 0.3,
+        "the close-up still draws {:.0}% of the samples",
+        share * 100.0
+    );
+    assert!(c.culled > 0);
+}
+
+#[test]
+fn deformed_children_stay_inside_their_parents() {
+    let pack = Pack::open(demo_pack()).unwrap();
+    let f = face(&pack, "cao-cao");
+    let spheres = deformed(
+        &f,
+        &[
+            (pose_index(&f, "surprise"), 1.0),
+            (pose_index(&f, "aah"), 0.5),
+        ],
+    );
+    for i in 1..f.tree.node_count() {
+        let (pc, pr) = spheres[f.parent[i] as usize];
+        let (cc, cr) = spheres[i];
+        assert!(
+            pc.distance(cc) + cr <= pr * (1.0 + 1e-4) + 1e-5,
+            "node {i} pokes out of its parent"
+        );
+    }
+}
+
+#[test]
+fn independent_poses_combine_exactly() {
+    let pack = Pack::open(demo_pack()).unwrap();
+    let f = face(&pack, "guan-yu");
+    let (l, r) = (pose_index(&f, "blink_left"), pose_index(&f, "blink_right"));
+    let neutral = pose::points(&f.features, &f.poses, &[]);
+    let left = pose::points(&f.features, &f.poses, &[(l, 1.0)]);
+    let right = pose::points(&f.features, &f.poses, &[(r, 1.0)]);
+    let both = pose::points(&f.features, &f.poses, &[(l, 1.0), (r, 1.0)]);
+    let mut moved_both_ways = 0;
+    for i in 0..neutral.len() {
+        let expect = neutral[i] + (left[i] - neutral[i]) + (right[i] - neutral[i]);
+        assert!(both[i].distance(expect) < 1e-5);
+        if left[i].distance(neutral[i]) > 0.05 && right[i].distance(neutral[i]) > 0.05 {
+            moved_both_ways += 1;
+        }
+    }
+    // The two blinks move disjoint sets of points (by more than half a mm).
+    assert_eq!(moved_both_ways, 0);
+    // Half a pose moves each point half as far.
+    let half = pose::points(&f.features, &f.poses, &[(l, 0.5)]);
+    for i in 0..neutral.len() {
+        assert!((half[i] - neutral[i]).distance(0.5 * (left[i] - neutral[i])) < 1e-5);
+    }
+}
+
+#[test]
+fn reference_clip_plays_by_the_clock() {
+    let pack = Pack::open(demo_pack()).unwrap();
+    let c = pack
+        .manifest
+        .characters
+        .iter()
+        .find(|c| c.id == "guan-yu")
+        .unwrap();
+    let clip = c.clips.iter().find(|k| k.id == "ref-5").unwrap();
+    let track = Track::parse(pack.file(&clip.track).unwrap()).unwrap();
+    let f = face(&pack, "guan-yu");
+    let smile = pose_index(&f, "smile_closed");
+    // Half-way through the first action (0.5 s, cosine easing): half a smile.
+    let s = clip::sample(&track, 250.0);
+    assert_eq!(s.key, Some(0));
+    assert_eq!(s.state.weights.len(), 1);
+    assert!((s.state.weights[0].1 - 0.5).abs() < 1e-4 && s.state.weights[0].0 == smile);
+    assert_eq!(s.caption, Some(("吾乃关羽", "I am Guan Yu")));
+    // The last action returns to neutral, reached at the end.
+    let end = clip::sample(&track, 2700.0);
+    assert_eq!(end.key, None);
+    assert!(
+        end.state.weights.is_empty() && end.state.rotation == [0.0; 3],
+        "{:?}",
+        end.state
+    );
+}
