@@ -48,13 +48,17 @@ impl Camera {
         [r3 + r0, r3 - r0, r3 + r1, r3 - r1, r2, r3 - r2].map(|p| p / p.truncate().length())
     }
 
-    /// Projected diameter in pixels; infinite when the eye is inside.
+    /// Projected diameter in pixels, measured at the sphere's nearest depth
+    /// (`z - r`), infinite when the eye is inside. A child sphere inside its
+    /// parent is never nearer nor larger, so this size never grows from
+    /// parent to child: a per-node test "small enough, and my parent was
+    /// not" then gives a proper cut, as the recursion does.
     pub fn projected_px(&self, centre: Vec3, radius: f32) -> f32 {
         let z = -self.view.transform_point3(centre).z;
         if z <= radius {
             return f32::INFINITY;
         }
-        2.0 * radius * self.focal_px / z
+        2.0 * radius * self.focal_px / (z - radius)
     }
 }
 

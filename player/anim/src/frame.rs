@@ -64,20 +64,28 @@ impl Frame {
     }
 }
 
+/// Largest singular value of `m`, from the largest eigenvalue of `mᵀm` in
+/// closed form (Smith, 1961), in f64 and rounded up a little: radii scaled
+/// by it must never come out short.
 pub fn largest_singular_value(m: Mat3) -> f32 {
-    let ata = m.transpose() * m;
-    // Power iteration from three starts: plenty for a 3x3 symmetric matrix,
-    // and no start is orthogonal to the top eigenvector for all three.
-    let mut best = 0.0f32;
-    for start in [Vec3::X, Vec3::Y, Vec3::Z] {
-        let mut v = start;
-        for _ in 0..24 {
-            v = (ata * v).normalize_or_zero();
-        }
-        best = best.max((ata * v).length().sqrt());
-    }
-    if best.is_finite() {
-        best
+    let m = m.as_dmat3();
+    let a = m.transpose() * m;
+    let (a00, a11, a22) = (a.x_axis.x, a.y_axis.y, a.z_axis.z);
+    let (a01, a02, a12) = (a.y_axis.x, a.z_axis.x, a.z_axis.y);
+    let p1 = a01 * a01 + a02 * a02 + a12 * a12;
+    let top = if p1 == 0.0 {
+        a00.max(a11).max(a22)
+    } else {
+        let q = (a00 + a11 + a22) / 3.0;
+        let p2 = (a00 - q).powi(2) + (a11 - q).powi(2) + (a22 - q).powi(2) + 2.0 * p1;
+        let p = (p2 / 6.0).sqrt();
+        let b = (a - glam::DMat3::from_diagonal(glam::DVec3::splat(q))) * (1.0 / p);
+        let r = (b.determinant() / 2.0).clamp(-1.0, 1.0);
+        q + 2.0 * p * (r.acos() / 3.0).cos()
+    };
+    let s = (top.max(0.0).sqrt() * (1.0 + 1e-5)) as f32;
+    if s.is_finite() {
+        s
     } else {
         f32::INFINITY
     }

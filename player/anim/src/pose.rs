@@ -118,10 +118,13 @@ impl Deformed {
     }
 }
 
-/// Deformed bounding spheres of every node: sub nodes from their region's
-/// frame, region and cluster nodes refitted from their children so that
-/// every child stays inside its parent. The CPU reference does this for the
-/// whole tree; the player's GPU path does the sub nodes in its compute pass.
+/// Deformed bounding spheres of every node, as the GPU path computes them:
+/// a sub node's centre follows its region's frame (plus its residual) and
+/// its radius grows by the region's stretch (the largest singular value of
+/// the affine map keeps an affine image of a child sphere inside the image
+/// of its parent) plus, for inner nodes, the reach of the region's
+/// residuals; region and cluster nodes are refitted from their children on
+/// the CPU (a few thousand a frame).
 pub fn spheres(tree: &SplatTree, def: &Deformed) -> Vec<(Vec3, f32)> {
     let n = tree.node_count();
     let first = tree.first_children();
@@ -129,16 +132,21 @@ pub fn spheres(tree: &SplatTree, def: &Deformed) -> Vec<(Vec3, f32)> {
     for i in (0..n).rev() {
         let node = tree.node(i);
         out[i] = match node.kind {
-            NodeKind::Sub if node.children == 0 => def.sub_sphere(i as u32, &node),
+            NodeKind::Sub => {
+                let (c, r) = def.sub_sphere(i as u32, &node);
+                let reach = if node.children > 0 {
+                    def.residual_reach[node.region as usize]
+                } else {
+                    0.0
+                };
+                (c, r + reach)
+            }
             _ => {
                 let kids = first[i] as usize..first[i] as usize + node.children as usize;
                 let (lo, hi) = kids.clone().fold((Vec3::MAX, Vec3::MIN), |(lo, hi), k| {
                     (lo.min(out[k].0 - out[k].1), hi.max(out[k].0 + out[k].1))
                 });
-                let centre = match node.kind {
-                    NodeKind::Sub => def.sub_sphere(i as u32, &node).0,
-                    _ => 0.5 * (lo + hi),
-                };
+                let centre = 0.5 * (lo + hi);
                 let radius = kids
                     .map(|k| centre.distance(out[k].0) + out[k].1)
                     .fold(0.0, f32::max);

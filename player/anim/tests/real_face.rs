@@ -187,7 +187,10 @@ fn deformed_children_stay_inside_their_parents() {
         let (cc, cr) = spheres[i];
         assert!(
             pc.distance(cc) + cr <= pr * (1.0 + 1e-4) + 1e-5,
-            "node {i} pokes out of its parent"
+            "node {i} ({:?}) pokes out of its parent ({:?}, radius {pr}) by {}",
+            f.tree.node(i).kind,
+            f.tree.node(f.parent[i] as usize).kind,
+            pc.distance(cc) + cr - pr
         );
     }
 }
@@ -245,4 +248,45 @@ fn reference_clip_plays_by_the_clock() {
         "{:?}",
         end.state
     );
+}
+
+#[test]
+fn projected_size_never_grows_from_parent_to_child() {
+    let pack = Pack::open(demo_pack()).unwrap();
+    let f = face(&pack, "sun-wukong");
+    let spheres = deformed(&f, &[(pose_index(&f, "big_aah"), 1.0)]);
+    let camera = Camera::looking_at(
+        Vec3::new(8.0, 2.0, 30.0),
+        Vec3::new(0.0, 0.0, 8.0),
+        40.0,
+        640,
+        480,
+        0.5,
+        300.0,
+    );
+    // So a per-node test (the GPU's) selects the same cut as the recursion.
+    let threshold = 3.0;
+    let c = cut(&f.tree, &f.first, &spheres, &camera, threshold);
+    let planes = camera.planes();
+    let mut per_node = Vec::new();
+    for i in 0..f.tree.node_count() {
+        let (pc, pr) = spheres[f.parent[i] as usize];
+        let (cc, cr) = spheres[i];
+        let size = camera.projected_px(cc, cr);
+        assert!(
+            size <= camera.projected_px(pc, pr) * (1.0 + 1e-4) || i == 0,
+            "node {i} looks larger than its parent"
+        );
+        let small = |n: usize| {
+            f.tree.node(n).children == 0
+                || camera.projected_px(spheres[n].0, spheres[n].1) < threshold
+        };
+        let parent_small = i != 0 && camera.projected_px(pc, pr) < threshold;
+        if !sphere_outside(&planes, cc, cr) && small(i) && !parent_small {
+            per_node.push(i as u32);
+        }
+    }
+    let mut recursive = c.nodes.clone();
+    recursive.sort_unstable();
+    assert_eq!(per_node, recursive);
 }
