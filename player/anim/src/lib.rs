@@ -8,4 +8,5 @@ pub mod blend;
 pub mod clip;
 pub mod cut;
 pub mod frame;
+pub mod lod;
 pub mod pose;

@@ -1,0 +1,184 @@
+//! Holding the frame rate (QSplat's controller): after every frame, coarsen
+//! the level-of-detail threshold fast when the frame was late, refine it
+//! slowly when there was time to spare, and never draw more splats than a
+//! hard budget. Animation time is never slowed to catch up.
+
+#[derive(Clone, Copy, Debug)]
+pub struct LodConfig {
+    /// The frame interval to hold, seconds (1/60 for 60 frames per second).
+    pub interval: f32,
+    /// Threshold bounds in pixels: finest and coarsest allowed.
+    pub min_px: f32,
+    pub max_px: f32,
+    /// Refine when a frame took less than this share of the interval.
+    pub refine_below: f32,
+    /// Per-frame refinement step (threshold divided by it).
+    pub refine_step: f32,
+    pub splat_budget: u32,
+}
+
+impl LodConfig {
+    pub fn for_rate(frames_per_second: f32, splat_budget: u32) -> LodConfig {
+        LodConfig {
+            interval: 1.0 / frames_per_second,
+            min_px: 0.5,
+            max_px: 64.0,
+            refine_below: 0.75,
+            refine_step: 1.02,
+            splat_budget,
+        }
+    }
+}
+
+#[derive(Clone, Debug)]
+pub struct LodController {
+    pub config: LodConfig,
+    threshold_px: f32,
+}
+
+impl LodController {
+    pub fn new(config: LodConfig, start_px: f32) -> LodController {
+        LodController {
+            threshold_px: start_px.clamp(config.min_px, config.max_px),
+            config,
+        }
+    }
+
+    pub fn threshold_px(&self) -> f32 {
+        self.threshold_px
+    }
+
+    /// Feeds back one frame: how long it took to render, and how many
+    /// splats it drew. Returns the threshold for the next frame.
+    pub fn update(&mut self, frame_seconds: f32, splats: u32) -> f32 {
+        let c = self.config;
+        let load = frame_seconds / c.interval;
+        if splats > c.splat_budget {
+            // Splat count grows about as 1 / threshold^2.
+            self.threshold_px *= (splats as f32 / c.splat_budget as f32).sqrt().max(1.05);
+        } else if load > 1.0 {
+            self.threshold_px *= load.sqrt().clamp(1.05, 2.0);
+        } else if load < c.refine_below {
+            self.threshold_px /= c.refine_step;
+        }
+        self.threshold_px = self.threshold_px.clamp(c.min_px, c.max_px);
+        self.threshold_px
+    }
+}
+
+/// Frame-time figures over a run: what the player records and reports.
+#[derive(Clone, Debug, Default)]
+pub struct FrameStats {
+    frames: Vec<f32>,
+    splats: Vec<u32>,
+    misses: usize,
+}
+
+impl FrameStats {
+    /// A frame that took longer than `interval` missed its deadline.
+    pub fn record(&mut self, frame_seconds: f32, splats: u32, interval: f32) {
+        self.frames.push(frame_seconds);
+        self.splats.push(splats);
+        if frame_seconds > interval {
+            self.misses += 1;
+        }
+    }
+
+    pub fn frames(&self) -> usize {
+        self.frames.len()
+    }
+
+    pub fn deadline_misses(&self) -> usize {
+        self.misses
+    }
+
+    /// The q-quantile (0.5 median, 0.99 p99) of frame times, seconds.
+    pub fn frame_quantile(&self, q: f64) -> Option<f32> {
+        quantile(&self.frames, q)
+    }
+
+    pub fn splat_quantile(&self, q: f64) -> Option<u32> {
+        let v: Vec<f32> = self.splats.iter().map(|&s| s as f32).collect();
+        quantile(&v, q).map(|x| x as u32)
+    }
+}
+
+fn quantile(v: &[f32], q: f64) -> Option<f32> {
+    if v.is_empty() {
+        return None;
+    }
+    let mut s = v.to_vec();
+    s.sort_by(f32::total_cmp);
+    let i = ((s.len() - 1) as f64 * q.clamp(0.0, 1.0)).round() as usize;
+    Some(s[i])
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A renderer whose frame time is fill-bound: splats ~ k / threshold^2,
+    /// each costing `cost` seconds.
+    fn frame(threshold: f32, k: f32, cost: f32) -> (f32, u32) {
+        let splats = (k / (threshold * threshold)).min(4.0e6);
+        (splats * cost, splats as u32)
+    }
+
+    fn run(ctl: &mut LodController, stats: &mut FrameStats, frames: usize, k: f32, cost: f32) {
+        for _ in 0..frames {
+            let (t, s) = frame(ctl.threshold_px(), k, cost);
+            stats.record(t, s, ctl.config.interval);
+            ctl.update(t, s);
+        }
+    }
+
+    #[test]
+    fn holds_the_rate_then_refines_when_the_load_drops() {
+        let mut ctl = LodController::new(LodConfig::for_rate(20.0, 2_000_000), 0.5);
+        // 1 M splats at 1 px cost 0.2 s: five times too slow at the start.
+        let mut settle = FrameStats::default();
+        run(&mut ctl, &mut settle, 40, 1.0e6, 2.0e-7);
+        let mut held = FrameStats::default();
+        run(&mut ctl, &mut held, 400, 1.0e6, 2.0e-7);
+        assert!(
+            held.deadline_misses() * 100 < held.frames() * 5,
+            "{} misses in {} frames",
+            held.deadline_misses(),
+            held.frames()
+        );
+        assert!(
+            held.frame_quantile(0.5).unwrap() > 0.5 * ctl.config.interval,
+            "the controller gave away too much detail"
+        );
+        let coarse = ctl.threshold_px();
+        // The load drops (a lighter scene): detail comes back.
+        run(&mut ctl, &mut FrameStats::default(), 400, 1.0e5, 2.0e-7);
+        assert!(
+            ctl.threshold_px() < coarse * 0.5,
+            "threshold stayed at {} (was {coarse})",
+            ctl.threshold_px()
+        );
+    }
+
+    #[test]
+    fn the_splat_budget_is_hard() {
+        let mut ctl = LodController::new(LodConfig::for_rate(60.0, 100_000), 0.5);
+        let mut stats = FrameStats::default();
+        // Cheap splats (never late), but far too many of them.
+        run(&mut ctl, &mut stats, 200, 1.0e6, 1.0e-12);
+        let (_, s) = frame(ctl.threshold_px(), 1.0e6, 1.0e-12);
+        assert!(s <= 110_000, "{s} splats over a budget of 100,000");
+    }
+
+    #[test]
+    fn quantiles() {
+        let mut s = FrameStats::default();
+        for i in 1..=100 {
+            s.record(i as f32 / 1000.0, i, 0.05);
+        }
+        assert_eq!(s.frame_quantile(0.5), Some(0.051));
+        assert_eq!(s.frame_quantile(0.99), Some(0.099));
+        assert_eq!(s.deadline_misses(), 50);
+        assert_eq!(s.splat_quantile(1.0), Some(100));
+    }
+}
