@@ -54,6 +54,13 @@ pub fn generate(rig: &Rig, pos: &[Vec3], normals: &[Vec3], target: usize) -> Vec
         }
     }
     let target_area = hi.exp();
+    if count(&areas, target_area) as f64 > 1.5 * target as f64 {
+        tracing::warn!(
+            "{} samples asked for, but every one of the rig's {} triangles gets at least one",
+            target,
+            areas.len()
+        );
+    }
     let mut out = Vec::with_capacity(count(&areas, target_area) as usize);
     for (ti, level) in levels(&areas, target_area).enumerate() {
         let corners = [Vec3::X, Vec3::Y, Vec3::Z];
