@@ -27,6 +27,10 @@ if ! command -v cargo >/dev/null; then
 fi
 rustup component list --installed 2>/dev/null | grep -q rustfmt || rustup component add rustfmt clippy
 
+echo "== the panel protocol on the firmware's target (thumbv6m-none-eabi, no_std)"
+rustup target list --installed 2>/dev/null | grep -q thumbv6m-none-eabi || rustup target add thumbv6m-none-eabi
+cargo build -q -p lianpu-panel-protocol --target thumbv6m-none-eabi
+
 echo "== cargo fmt --check"
 cargo fmt --all --check
 echo "== cargo clippy"

@@ -1,0 +1,22 @@
+//! The Lianpu control panel's protocol and logic, shared by the RP2040
+//! firmware and the player. `no_std`, no allocation, no hardware: every part
+//! runs under plain `cargo test` on the host. `../PROTOCOL.md` specifies the
+//! bytes.
+
+#![no_std]
+
+pub mod debounce;
+pub mod frame;
+pub mod gestures;
+pub mod hid;
+pub mod leds;
+pub mod message;
+
+/// The protocol version this crate speaks. A peer with another major
+/// version is refused politely; minor versions only add messages, which an
+/// older peer ignores.
+pub const PROTOCOL_MAJOR: u8 = 1;
+pub const PROTOCOL_MINOR: u8 = 0;
+
+/// Buttons a panel may have (the HID bitmap is 16 bits).
+pub const MAX_BUTTONS: usize = 16;
