@@ -198,7 +198,7 @@ fn bouncy(edges: &[(u32, bool)], bounce: u32, t: u32) -> bool {
         if t >= at + bounce {
             level = to;
         } else if t >= at {
-            level = if (t - at) % 2 == 0 { to } else { !to };
+            level = if (t - at).is_multiple_of(2) { to } else { !to };
         }
     }
     level
@@ -255,7 +255,7 @@ fn a_hundred_presses_a_second_on_every_button() {
         assert_eq!(s, raw, "at {t} ms");
     }
     assert!((11_900..=12_000).contains(&presses), "{presses} presses");
-    assert!((presses as i32 - releases as i32).abs() <= 12);
+    assert!((presses - releases as i32).abs() <= 12);
 }
 
 #[test]
