@@ -255,7 +255,7 @@ fn a_hundred_presses_a_second_on_every_button() {
         assert_eq!(s, raw, "at {t} ms");
     }
     assert!((11_900..=12_000).contains(&presses), "{presses} presses");
-    assert!((presses - releases as i32).abs() <= 12);
+    assert!((presses - releases).abs() <= 12);
 }
 
 #[test]
