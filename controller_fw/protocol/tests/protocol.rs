@@ -235,7 +235,7 @@ fn a_hundred_presses_a_second_on_every_button() {
     // apart so that no more than three change in the same scan.
     let mut d = Debouncer::new(DebounceConfig::default());
     let mut g = Gestures::new(GestureConfig::default());
-    let (mut presses, mut releases) = (0, 0);
+    let (mut presses, mut releases) = (0i32, 0i32);
     for t in 0..10_000u32 {
         let mut raw = 0u16;
         for b in 0..12u32 {
