@@ -91,6 +91,13 @@ impl Deformed {
         }
     }
 
+    /// Drops the residuals (a renderer that does not apply them).
+    pub fn without_residuals(mut self) -> Deformed {
+        self.residual.clear();
+        self.residual_reach.iter_mut().for_each(|r| *r = 0.0);
+        self
+    }
+
     /// Fills `residual_reach` from the tree, so region spheres can still
     /// bound samples that residuals move.
     pub fn with_residual_reach(mut self, tree: &SplatTree) -> Deformed {
@@ -118,41 +125,75 @@ impl Deformed {
     }
 }
 
+/// Deformed spheres of the upper nodes (indexed like the upper table): a
+/// region's neutral sphere carried by its affine map, radius times stretch
+/// plus residual reach (it bounds every sample below, whatever the
+/// subdivision); clusters refitted from their children. This is the CPU's
+/// share of every frame on both the CPU and the GPU path.
+pub fn upper_spheres(tree: &SplatTree, def: &Deformed, neutral: &[Frame]) -> Vec<(Vec3, f32)> {
+    let n = tree.node_count();
+    let first = tree.first_children();
+    let upper_count = tree.header.upper_count as usize;
+    let mut out = vec![(Vec3::ZERO, 0.0f32); upper_count];
+    // Children come after their parents in breadth-first order, and every
+    // cluster's children are upper nodes: walking backwards fits each
+    // cluster after its children.
+    for i in (0..n).rev() {
+        let node = tree.node(i);
+        match node.kind {
+            NodeKind::Sub => {}
+            NodeKind::Region => {
+                let u = tree.upper(node.upper).expect("validated at parse");
+                let r = node.region as usize;
+                let (from, to) = (&neutral[r], &def.frames[r]);
+                let centre = to.to_model(from.to_local(Vec3::from(u.centre)));
+                out[node.upper as usize] =
+                    (centre, u.radius * def.stretch[r] + def.residual_reach[r]);
+            }
+            NodeKind::Cluster => {
+                let kids: Vec<(Vec3, f32)> = (first[i]..first[i] + node.children as u32)
+                    .map(|k| out[tree.node(k as usize).upper as usize])
+                    .collect();
+                let (lo, hi) = kids
+                    .iter()
+                    .fold((Vec3::MAX, Vec3::MIN), |(lo, hi), &(c, r)| {
+                        (lo.min(c - r), hi.max(c + r))
+                    });
+                let centre = 0.5 * (lo + hi);
+                let radius = kids
+                    .iter()
+                    .map(|&(c, r)| centre.distance(c) + r)
+                    .fold(0.0, f32::max);
+                out[node.upper as usize] = (centre, radius * (1.0 + 1e-6));
+            }
+        }
+    }
+    out
+}
+
 /// Deformed bounding spheres of every node, as the GPU path computes them:
 /// a sub node's centre follows its region's frame (plus its residual) and
 /// its radius grows by the region's stretch (the largest singular value of
 /// the affine map keeps an affine image of a child sphere inside the image
 /// of its parent) plus, for inner nodes, the reach of the region's
-/// residuals; region and cluster nodes are refitted from their children on
-/// the CPU (a few thousand a frame).
-pub fn spheres(tree: &SplatTree, def: &Deformed) -> Vec<(Vec3, f32)> {
-    let n = tree.node_count();
-    let first = tree.first_children();
-    let mut out = vec![(Vec3::ZERO, 0.0f32); n];
-    for i in (0..n).rev() {
-        let node = tree.node(i);
-        out[i] = match node.kind {
-            NodeKind::Sub => {
-                let (c, r) = def.sub_sphere(i as u32, &node);
-                let reach = if node.children > 0 {
-                    def.residual_reach[node.region as usize]
-                } else {
-                    0.0
-                };
-                (c, r + reach)
+/// residuals; region and cluster nodes as `upper_spheres`.
+pub fn spheres(tree: &SplatTree, def: &Deformed, neutral: &[Frame]) -> Vec<(Vec3, f32)> {
+    let upper = upper_spheres(tree, def, neutral);
+    (0..tree.node_count())
+        .map(|i| {
+            let node = tree.node(i);
+            match node.kind {
+                NodeKind::Sub => {
+                    let (c, r) = def.sub_sphere(i as u32, &node);
+                    let reach = if node.children > 0 {
+                        def.residual_reach[node.region as usize]
+                    } else {
+                        0.0
+                    };
+                    (c, r + reach)
+                }
+                _ => upper[node.upper as usize],
             }
-            _ => {
-                let kids = first[i] as usize..first[i] as usize + node.children as usize;
-                let (lo, hi) = kids.clone().fold((Vec3::MAX, Vec3::MIN), |(lo, hi), k| {
-                    (lo.min(out[k].0 - out[k].1), hi.max(out[k].0 + out[k].1))
-                });
-                let centre = 0.5 * (lo + hi);
-                let radius = kids
-                    .map(|k| centre.distance(out[k].0) + out[k].1)
-                    .fold(0.0, f32::max);
-                (centre, radius * (1.0 + 1e-6))
-            }
-        };
-    }
-    out
+        })
+        .collect()
 }
