@@ -9,7 +9,8 @@ cd "$(dirname "$0")/.."
 quick=0
 [ "${1:-}" = "--quick" ] && quick=1
 
-apt_packages=(minisign tar)
+# minisign: signature interop tests; Mesa's lavapipe: the GPU tests' software Vulkan.
+apt_packages=(minisign tar mesa-vulkan-drivers libvulkan1)
 missing=()
 for p in "${apt_packages[@]}"; do
     dpkg -s "$p" >/dev/null 2>&1 || missing+=("$p")

@@ -1,0 +1,148 @@
+// One pass over every node: deform it by its region's frame, cull it
+// against the view frustum, and append it to the splat list when it is
+// small enough (or a leaf) and its parent was not. Projected size never
+// grows from parent to child (see lianpu_anim::cut), so this per-node test
+// selects exactly the cut of the recursive QSplat traversal.
+
+struct Uniforms {
+    view_proj: mat4x4<f32>,
+    view: mat4x4<f32>,
+    planes: array<vec4<f32>, 6>,
+    focal_px: f32,
+    threshold_px: f32,
+    d_scale: f32,
+    radius_min: f32,
+    node_count: u32,
+    splat_capacity: u32,
+    _pad0: u32,
+    _pad1: u32,
+}
+
+struct Region {
+    a: vec4<f32>, // xyz corner A, w stretch
+    b: vec4<f32>, // xyz corner B, w residual reach
+    c: vec4<f32>,
+    n: vec4<f32>,
+}
+
+struct Upper {
+    sphere: vec4<f32>,
+    normal: vec4<f32>,
+}
+
+struct Splat {
+    sphere: vec4<f32>,
+    normal: vec4<f32>,
+    node: u32,
+    colour: u32,
+    _pad0: u32,
+    _pad1: u32,
+}
+
+struct DrawArgs {
+    vertex_count: u32,
+    instance_count: atomic<u32>,
+    first_vertex: u32,
+    first_instance: u32,
+}
+
+@group(0) @binding(0) var<uniform> u: Uniforms;
+@group(0) @binding(1) var<storage, read> cut_nodes: array<u32>;
+@group(0) @binding(2) var<storage, read> cut_parents: array<u32>;
+@group(0) @binding(3) var<storage, read> cut_regions: array<Region>;
+@group(0) @binding(4) var<storage, read> cut_upper: array<Upper>;
+@group(0) @binding(5) var<storage, read> cut_colours: array<u32>;
+@group(0) @binding(6) var<storage, read_write> cut_splats: array<Splat>;
+@group(0) @binding(7) var<storage, read_write> cut_draw: DrawArgs;
+
+fn oct_decode(q: u32) -> vec3<f32> {
+    let x = f32(q & 0xffu) / 255.0 * 2.0 - 1.0;
+    let y = f32((q >> 8u) & 0xffu) / 255.0 * 2.0 - 1.0;
+    let z = 1.0 - abs(x) - abs(y);
+    var v = vec3<f32>(x, y, z);
+    if (z < 0.0) {
+        let sx = select(-1.0, 1.0, x >= 0.0);
+        let sy = select(-1.0, 1.0, y >= 0.0);
+        v = vec3<f32>((1.0 - abs(y)) * sx, (1.0 - abs(x)) * sy, z);
+    }
+    return normalize(v);
+}
+
+struct Node {
+    sphere: vec4<f32>,
+    normal: vec3<f32>,
+    children: u32,
+}
+
+fn node_at(i: u32) -> Node {
+    let w0 = cut_nodes[3u * i];
+    let w1 = cut_nodes[3u * i + 1u];
+    let w2 = cut_nodes[3u * i + 2u];
+    let kind = (w2 >> 27u) & 3u;
+    var out: Node;
+    out.children = (w2 >> 24u) & 7u;
+    if (kind != 2u) {
+        let up = cut_upper[w0];
+        out.sphere = up.sphere;
+        out.normal = up.normal.xyz;
+        return out;
+    }
+    let r = cut_regions[w2 & 0xffffu];
+    let alpha = -1.0 + f32(w0 & 0xffffu) * (3.0 / 65535.0);
+    let beta = -1.0 + f32(w0 >> 16u) * (3.0 / 65535.0);
+    let d = f32(bitcast<i32>(w1 << 16u) >> 16u) * u.d_scale;
+    let centre = alpha * r.a.xyz + beta * r.b.xyz + (1.0 - alpha - beta) * r.c.xyz + d * r.n.xyz;
+    var radius = u.radius_min * exp2(f32((w2 >> 16u) & 0xffu) / 16.0) * r.a.w;
+    if (out.children > 0u) {
+        radius += r.b.w;
+    }
+    out.sphere = vec4<f32>(centre, radius);
+    out.normal = oct_decode(w1 >> 16u);
+    return out;
+}
+
+fn outside(s: vec4<f32>) -> bool {
+    for (var k = 0u; k < 6u; k++) {
+        let p = u.planes[k];
+        if (dot(p.xyz, s.xyz) + p.w < -s.w) {
+            return true;
+        }
+    }
+    return false;
+}
+
+fn projected_px(s: vec4<f32>) -> f32 {
+    let z = -(u.view * vec4<f32>(s.xyz, 1.0)).z;
+    if (z <= s.w) {
+        return 1e30;
+    }
+    return 2.0 * s.w * u.focal_px / (z - s.w);
+}
+
+@compute @workgroup_size(64)
+fn cut(@builtin(global_invocation_id) gid: vec3<u32>) {
+    // Two dimensions: one holds at most 65535 workgroups of 64.
+    let i = gid.x + gid.y * 4194240u;
+    if (i >= u.node_count) {
+        return;
+    }
+    let n = node_at(i);
+    if (outside(n.sphere)) {
+        return;
+    }
+    let small = n.children == 0u || projected_px(n.sphere) < u.threshold_px;
+    if (!small) {
+        return;
+    }
+    if (i != 0u) {
+        let p = node_at(cut_parents[i]);
+        if (projected_px(p.sphere) < u.threshold_px) {
+            return;
+        }
+    }
+    let slot = atomicAdd(&cut_draw.instance_count, 1u);
+    if (slot >= u.splat_capacity) {
+        return;
+    }
+    cut_splats[slot] = Splat(n.sphere, vec4<f32>(n.normal, 0.0), i, cut_colours[i], 0u, 0u);
+}

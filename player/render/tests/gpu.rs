@@ -1,0 +1,234 @@
+//! The real pipeline on the machine's GPU (Mesa's software Vulkan driver,
+//! lavapipe, in CI): the GPU cut against the CPU reference, and pictures
+//! read back.
+
+use std::sync::OnceLock;
+
+use glam::Vec3;
+use lianpu_anim::cut::{cut, Camera};
+use lianpu_anim::frame::Frame;
+use lianpu_anim::pose::{self, Deformed};
+use lianpu_format::colours::ColourColumn;
+use lianpu_format::features::FeatureTable;
+use lianpu_format::pack::Pack;
+use lianpu_format::poses::PoseLibrary;
+use lianpu_format::tree::SplatTree;
+use lianpu_render::{Face, Gpu, Target};
+
+fn demo_pack() -> &'static [u8] {
+    static PACK: OnceLock<Vec<u8>> = OnceLock::new();
+    PACK.get_or_init(|| {
+        let sources =
+            std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../content/sources");
+        let opts = lianpu_content::character::Options {
+            samples: Some(20_000),
+            ..Default::default()
+        };
+        lianpu_content::build::build(&sources, &opts, None, &lianpu_content::Progress::hidden())
+            .unwrap()
+            .bytes
+    })
+}
+
+struct Character {
+    tree: SplatTree<'static>,
+    features: FeatureTable,
+    poses: PoseLibrary,
+    neutral: Vec<Frame>,
+    pack: Pack<'static>,
+    id: String,
+}
+
+fn character(id: &str) -> Character {
+    let pack = Pack::open(demo_pack()).unwrap();
+    let c = pack
+        .manifest
+        .characters
+        .iter()
+        .find(|c| c.id == id)
+        .unwrap()
+        .clone();
+    let tree = SplatTree::parse(pack.file(&c.tree).unwrap()).unwrap();
+    let features = FeatureTable::parse(pack.file(&c.features).unwrap()).unwrap();
+    let poses = PoseLibrary::parse(pack.file(&c.poses).unwrap()).unwrap();
+    let neutral = pose::frames(&features, &pose::points(&features, &poses, &[]));
+    Character {
+        tree,
+        features,
+        poses,
+        neutral,
+        pack,
+        id: id.into(),
+    }
+}
+
+impl Character {
+    fn colours(&self, scheme: &str) -> ColourColumn<'static> {
+        let c = self
+            .pack
+            .manifest
+            .characters
+            .iter()
+            .find(|c| c.id == self.id)
+            .unwrap();
+        let s = c.schemes.iter().find(|s| s.id == scheme).unwrap();
+        ColourColumn::parse(
+            self.pack.file(&s.file).unwrap(),
+            self.tree.header.tree_id,
+            self.tree.node_count(),
+        )
+        .unwrap()
+    }
+
+    fn deformed(&self, weights: &[(&str, f32)]) -> Deformed {
+        let w: Vec<(u16, f32)> = weights
+            .iter()
+            .map(|&(n, w)| (self.poses.find(n).unwrap() as u16, w))
+            .collect();
+        // The GPU path does not apply residuals yet; compare like with like.
+        Deformed::new(&self.features, &self.poses, &self.neutral, &w).without_residuals()
+    }
+}
+
+fn gpu() -> Gpu {
+    Gpu::new().expect("a GPU adapter (CI installs mesa-vulkan-drivers)")
+}
+
+#[test]
+fn gpu_cut_equals_cpu_cut() {
+    let gpu = gpu();
+    eprintln!("adapter: {:?}", gpu.adapter_info.name);
+    let ch = character("guan-yu");
+    let face = Face::new(&gpu, &ch.tree, &ch.colours("classic"));
+    let target = Target::new(&gpu, 160, 120);
+    let first = ch.tree.first_children();
+    let views = [
+        Camera::looking_at(
+            Vec3::new(0.0, 1.0, 80.0),
+            Vec3::new(0.0, 1.0, 0.0),
+            35.0,
+            160,
+            120,
+            1.0,
+            500.0,
+        ),
+        Camera::looking_at(
+            Vec3::new(30.0, 5.0, 40.0),
+            Vec3::new(0.0, 0.0, 5.0),
+            35.0,
+            160,
+            120,
+            1.0,
+            500.0,
+        ),
+        Camera::looking_at(
+            Vec3::new(0.0, 0.4, 21.0),
+            Vec3::new(0.0, 0.4, 13.0),
+            20.0,
+            160,
+            120,
+            0.5,
+            200.0,
+        ),
+    ];
+    let poses: [&[(&str, f32)]; 3] = [
+        &[],
+        &[("big_aah", 1.0)],
+        &[("smile_open", 0.6), ("look_left", 1.0)],
+    ];
+    for (v, camera) in views.iter().enumerate() {
+        for weights in poses {
+            let def = ch.deformed(weights);
+            face.set_pose(&gpu, &ch.tree, &def, &ch.neutral);
+            for threshold in [6.0, 1.5] {
+                face.render(&gpu, camera, threshold, &target);
+                let mut on_gpu = face.read_cut(&gpu).unwrap();
+                on_gpu.sort_unstable();
+                let spheres = pose::spheres(&ch.tree, &def, &ch.neutral);
+                let mut on_cpu = cut(&ch.tree, &first, &spheres, camera, threshold).nodes;
+                on_cpu.sort_unstable();
+                let differ = on_gpu.len().abs_diff(on_cpu.len())
+                    + on_gpu
+                        .iter()
+                        .filter(|n| on_cpu.binary_search(n).is_err())
+                        .count();
+                assert!(!on_cpu.is_empty());
+                assert_eq!(
+                    differ,
+                    0,
+                    "view {v}, pose {weights:?}, {threshold} px: GPU drew {} nodes, CPU {}",
+                    on_gpu.len(),
+                    on_cpu.len()
+                );
+            }
+        }
+    }
+}
+
+fn coverage(rgba: &[u8]) -> f64 {
+    let lit = rgba
+        .chunks_exact(4)
+        .filter(|p| p[0] as u32 + p[1] as u32 + p[2] as u32 > 150)
+        .count();
+    lit as f64 / (rgba.len() / 4) as f64
+}
+
+#[test]
+fn a_face_appears_and_a_scheme_switch_repaints_it() {
+    let gpu = gpu();
+    let ch = character("guan-yu");
+    let camera = Camera::looking_at(
+        Vec3::new(0.0, 1.0, 70.0),
+        Vec3::new(0.0, 1.0, 0.0),
+        35.0,
+        200,
+        200,
+        1.0,
+        500.0,
+    );
+    let target = Target::new(&gpu, 200, 200);
+    let def = ch.deformed(&[]);
+    let mut pictures = Vec::new();
+    for scheme in ["classic", "gold"] {
+        let face = Face::new(&gpu, &ch.tree, &ch.colours(scheme));
+        face.set_pose(&gpu, &ch.tree, &def, &ch.neutral);
+        face.render(&gpu, &camera, 1.0, &target);
+        pictures.push(target.read_rgba(&gpu).unwrap());
+    }
+    let (red, gold) = (&pictures[0], &pictures[1]);
+    if let Ok(dir) = std::env::var("LIANPU_TEST_PICTURES") {
+        for (name, rgba) in [("classic", red), ("gold", gold)] {
+            let file = std::fs::File::create(format!("{dir}/guan-yu-{name}.png")).unwrap();
+            let mut enc = png::Encoder::new(std::io::BufWriter::new(file), 200, 200);
+            enc.set_color(png::ColorType::Rgba);
+            enc.write_header().unwrap().write_image_data(rgba).unwrap();
+        }
+    }
+    let cov = coverage(red);
+    assert!(
+        cov > 0.1 && cov < 0.8,
+        "the face covers {:.0}% of the picture",
+        cov * 100.0
+    );
+    // Same shape, other paint: where one picture shows red paint, the other
+    // shows gold.
+    let is_red = |p: &[u8]| p[0] > 80 && p[0] as u32 > 2 * p[1] as u32;
+    let is_gold = |p: &[u8]| p[0] > 80 && p[1] as u32 * 10 > p[0] as u32 * 6 && p[2] < p[1];
+    let reddish: Vec<usize> = (0..red.len() / 4)
+        .filter(|&i| is_red(&red[4 * i..4 * i + 4]))
+        .collect();
+    assert!(
+        reddish.len() > red.len() / 4 / 10,
+        "{} red pixels",
+        reddish.len()
+    );
+    let repainted = reddish
+        .iter()
+        .filter(|&&i| is_gold(&gold[4 * i..4 * i + 4]))
+        .count();
+    assert!(
+        repainted * 10 >= reddish.len() * 8,
+        "{repainted} of {} red pixels turned gold",
+        reddish.len()
+    );
+}
