@@ -28,6 +28,12 @@ if ! command -v cargo >/dev/null; then
 fi
 rustup component list --installed 2>/dev/null | grep -q rustfmt || rustup component add rustfmt clippy
 
+# Mesa's Vulkan loader wants a runtime directory; CI shells have none.
+if [ -z "${XDG_RUNTIME_DIR:-}" ]; then
+    export XDG_RUNTIME_DIR="/tmp/xdg-runtime-$(id -u)"
+    mkdir -p -m 700 "$XDG_RUNTIME_DIR"
+fi
+
 echo "== the panel protocol on the firmware's target (thumbv6m-none-eabi, no_std)"
 rustup target list --installed 2>/dev/null | grep -q thumbv6m-none-eabi || rustup target add thumbv6m-none-eabi
 cargo build -q -p lianpu-panel-protocol --target thumbv6m-none-eabi

@@ -18,6 +18,7 @@ if [ $# -ge 1 ]; then
     cp "$tmp/characters/cao-cao/poses.lppl" corpus/poses/
     cp "$tmp"/characters/cao-cao/clips/*.lptk corpus/track/
     cp "$tmp/characters/cao-cao/schemes/classic.lpcs" corpus/colours/
+    "$1" build seed/pack.toml -o corpus/pack/seed.lpk >/dev/null
 fi
 for t in tree features poses track colours pack; do
     mkdir -p "corpus/$t"
