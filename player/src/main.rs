@@ -149,7 +149,7 @@ fn run(cli: Cli) -> Result<()> {
                 gpu.adapter_info.backend
             );
             let face = Face::new(&gpu, &tree, &colours);
-            face.set_pose(&gpu, &tree, &def, &neutral);
+            face.set_pose(&gpu, &def, &neutral);
             // Frame the whole head; a head rotation turns the camera the other way.
             let root = tree.upper(0)?;
             let (centre, radius) = (Vec3::from(root.centre), root.radius);

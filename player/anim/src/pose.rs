@@ -125,48 +125,96 @@ impl Deformed {
     }
 }
 
+/// The upper nodes (clusters and regions) alone, gathered once per tree so
+/// that a frame touches only them, not every node.
+pub struct UpperTree {
+    entries: Vec<UpperEntry>,
+    /// Upper-table indices of the clusters' children, in order.
+    children: Vec<u32>,
+}
+
+enum UpperEntry {
+    Region {
+        region: usize,
+        centre: Vec3,
+        radius: f32,
+    },
+    Cluster {
+        children: std::ops::Range<usize>,
+    },
+}
+
+impl UpperTree {
+    pub fn new(tree: &SplatTree) -> UpperTree {
+        let first = tree.first_children();
+        let mut entries = Vec::with_capacity(tree.header.upper_count as usize);
+        let mut children = Vec::new();
+        for (i, &first_child) in first.iter().enumerate() {
+            let node = tree.node(i);
+            match node.kind {
+                NodeKind::Sub => {}
+                NodeKind::Region => {
+                    let u = tree.upper(node.upper).expect("validated at parse");
+                    entries.push(UpperEntry::Region {
+                        region: node.region as usize,
+                        centre: Vec3::from(u.centre),
+                        radius: u.radius,
+                    });
+                }
+                NodeKind::Cluster => {
+                    let start = children.len();
+                    children.extend(
+                        (first_child..first_child + node.children as u32)
+                            .map(|k| tree.node(k as usize).upper),
+                    );
+                    entries.push(UpperEntry::Cluster {
+                        children: start..children.len(),
+                    });
+                }
+            }
+        }
+        UpperTree { entries, children }
+    }
+}
+
 /// Deformed spheres of the upper nodes (indexed like the upper table): a
 /// region's neutral sphere carried by its affine map, radius times stretch
 /// plus residual reach (it bounds every sample below, whatever the
 /// subdivision); clusters refitted from their children. This is the CPU's
 /// share of every frame on both the CPU and the GPU path.
-pub fn upper_spheres(tree: &SplatTree, def: &Deformed, neutral: &[Frame]) -> Vec<(Vec3, f32)> {
-    let n = tree.node_count();
-    let first = tree.first_children();
-    let upper_count = tree.header.upper_count as usize;
-    let mut out = vec![(Vec3::ZERO, 0.0f32); upper_count];
-    // Children come after their parents in breadth-first order, and every
-    // cluster's children are upper nodes: walking backwards fits each
-    // cluster after its children.
-    for i in (0..n).rev() {
-        let node = tree.node(i);
-        match node.kind {
-            NodeKind::Sub => {}
-            NodeKind::Region => {
-                let u = tree.upper(node.upper).expect("validated at parse");
-                let r = node.region as usize;
+pub fn upper_spheres(upper: &UpperTree, def: &Deformed, neutral: &[Frame]) -> Vec<(Vec3, f32)> {
+    let mut out = vec![(Vec3::ZERO, 0.0f32); upper.entries.len()];
+    // Upper indices follow breadth-first order, so a cluster's children
+    // have larger indices: walking backwards fits each cluster after them.
+    for (i, entry) in upper.entries.iter().enumerate().rev() {
+        out[i] = match entry {
+            &UpperEntry::Region {
+                region: r,
+                centre,
+                radius,
+            } => {
                 let (from, to) = (&neutral[r], &def.frames[r]);
-                let centre = to.to_model(from.to_local(Vec3::from(u.centre)));
-                out[node.upper as usize] =
-                    (centre, u.radius * def.stretch[r] + def.residual_reach[r]);
+                (
+                    to.to_model(from.to_local(centre)),
+                    radius * def.stretch[r] + def.residual_reach[r],
+                )
             }
-            NodeKind::Cluster => {
-                let kids: Vec<(Vec3, f32)> = (first[i]..first[i] + node.children as u32)
-                    .map(|k| out[tree.node(k as usize).upper as usize])
-                    .collect();
-                let (lo, hi) = kids
-                    .iter()
-                    .fold((Vec3::MAX, Vec3::MIN), |(lo, hi), &(c, r)| {
-                        (lo.min(c - r), hi.max(c + r))
-                    });
+            UpperEntry::Cluster { children } => {
+                let kids = || {
+                    upper.children[children.clone()]
+                        .iter()
+                        .map(|&k| out[k as usize])
+                };
+                let (lo, hi) = kids().fold((Vec3::MAX, Vec3::MIN), |(lo, hi), (c, r)| {
+                    (lo.min(c - r), hi.max(c + r))
+                });
                 let centre = 0.5 * (lo + hi);
-                let radius = kids
-                    .iter()
-                    .map(|&(c, r)| centre.distance(c) + r)
+                let radius = kids()
+                    .map(|(c, r)| centre.distance(c) + r)
                     .fold(0.0, f32::max);
-                out[node.upper as usize] = (centre, radius * (1.0 + 1e-6));
+                (centre, radius * (1.0 + 1e-6))
             }
-        }
+        };
     }
     out
 }
@@ -178,7 +226,7 @@ pub fn upper_spheres(tree: &SplatTree, def: &Deformed, neutral: &[Frame]) -> Vec
 /// of its parent) plus, for inner nodes, the reach of the region's
 /// residuals; region and cluster nodes as `upper_spheres`.
 pub fn spheres(tree: &SplatTree, def: &Deformed, neutral: &[Frame]) -> Vec<(Vec3, f32)> {
-    let upper = upper_spheres(tree, def, neutral);
+    let upper = upper_spheres(&UpperTree::new(tree), def, neutral);
     (0..tree.node_count())
         .map(|i| {
             let node = tree.node(i);

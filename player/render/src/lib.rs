@@ -101,6 +101,7 @@ pub struct Face {
     radius_min: f32,
     splat_capacity: u32,
     upper_normals: Vec<[f32; 3]>,
+    upper_tree: lianpu_anim::pose::UpperTree,
     cut_uniforms: wgpu::Buffer,
     draw_uniforms: wgpu::Buffer,
     regions: wgpu::Buffer,
@@ -318,6 +319,7 @@ impl Face {
             radius_min: tree.header.radius_min,
             splat_capacity,
             upper_normals,
+            upper_tree: lianpu_anim::pose::UpperTree::new(tree),
             cut_uniforms,
             draw_uniforms,
             regions,
@@ -333,7 +335,7 @@ impl Face {
 
     /// Uploads this frame's feature level: region frames with stretch and
     /// residual reach, and the upper spheres.
-    pub fn set_pose(&self, gpu: &Gpu, tree: &SplatTree, def: &Deformed, neutral: &[Frame]) {
+    pub fn set_pose(&self, gpu: &Gpu, def: &Deformed, neutral: &[Frame]) {
         let regions: Vec<RegionGpu> = def
             .frames
             .iter()
@@ -345,7 +347,7 @@ impl Face {
                 n: f.n.extend(0.0).to_array(),
             })
             .collect();
-        let upper: Vec<UpperGpu> = lianpu_anim::pose::upper_spheres(tree, def, neutral)
+        let upper: Vec<UpperGpu> = lianpu_anim::pose::upper_spheres(&self.upper_tree, def, neutral)
             .iter()
             .zip(&self.upper_normals)
             .map(|(&(c, r), n)| UpperGpu {

@@ -139,7 +139,7 @@ fn gpu_cut_equals_cpu_cut() {
     for (v, camera) in views.iter().enumerate() {
         for weights in poses {
             let def = ch.deformed(weights);
-            face.set_pose(&gpu, &ch.tree, &def, &ch.neutral);
+            face.set_pose(&gpu, &def, &ch.neutral);
             for threshold in [6.0, 1.5] {
                 face.render(&gpu, camera, threshold, &target);
                 let mut on_gpu = face.read_cut(&gpu).unwrap();
@@ -191,7 +191,7 @@ fn a_face_appears_and_a_scheme_switch_repaints_it() {
     let mut pictures = Vec::new();
     for scheme in ["classic", "gold"] {
         let face = Face::new(&gpu, &ch.tree, &ch.colours(scheme));
-        face.set_pose(&gpu, &ch.tree, &def, &ch.neutral);
+        face.set_pose(&gpu, &def, &ch.neutral);
         face.render(&gpu, &camera, 1.0, &target);
         pictures.push(target.read_rgba(&gpu).unwrap());
     }
