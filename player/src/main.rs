@@ -1,20 +1,13 @@
-//! `lianpu-player`: so far the offscreen half of the kiosk player. `render`
-//! draws one character of a pack through the real GPU pipeline (the same
-//! one the kiosk will use) into a PNG.
+//! `lianpu-player`: the kiosk player. `render` and `contact-sheet` draw
+//! through the same GPU pipeline as the kiosk, into PNGs.
 
 use std::path::PathBuf;
 
 use anyhow::{bail, Context, Result};
 use clap::{Parser, Subcommand};
-use glam::{Mat3, Vec3};
-use lianpu_anim::cut::Camera;
-use lianpu_anim::pose::{self, Deformed};
-use lianpu_format::colours::ColourColumn;
-use lianpu_format::features::FeatureTable;
-use lianpu_format::pack::Pack;
-use lianpu_format::poses::PoseLibrary;
-use lianpu_format::tree::SplatTree;
-use lianpu_render::{Face, Gpu, Target};
+use lianpu_player::library::{Character, LoadedPack};
+use lianpu_player::offscreen::{self, Shot};
+use lianpu_render::{Face, Gpu, Renderer, Shape, Target, OFFSCREEN_FORMAT};
 
 #[derive(Parser)]
 #[command(name = "lianpu-player", version, about = "The Lianpu kiosk player")]
@@ -23,17 +16,37 @@ struct Cli {
     command: Command,
 }
 
+#[derive(clap::Args)]
+struct PackArgs {
+    #[arg(long)]
+    pack: PathBuf,
+    /// minisign public key: refuse a pack it did not sign.
+    #[arg(long)]
+    key: Option<PathBuf>,
+}
+
+impl PackArgs {
+    fn open(&self) -> Result<LoadedPack> {
+        let key = match &self.key {
+            Some(k) => Some(
+                std::fs::read_to_string(k)
+                    .with_context(|| format!("cannot read {}", k.display()))?,
+            ),
+            None => None,
+        };
+        Ok(LoadedPack::open(&self.pack, key.as_deref())?)
+    }
+}
+
 #[derive(Subcommand)]
 enum Command {
     /// Draw one character into a PNG through the GPU pipeline.
     Render {
-        #[arg(long)]
-        pack: PathBuf,
-        /// minisign public key: refuse a pack it did not sign.
-        #[arg(long)]
-        key: Option<PathBuf>,
+        #[command(flatten)]
+        pack: PackArgs,
         #[arg(long)]
         character: String,
+        /// A scheme id, or `LEFT/RIGHT` for a split face made at run time.
         #[arg(long)]
         scheme: String,
         /// A pose, or a blend: `smile_open=0.6,aah=0.4`.
@@ -42,12 +55,28 @@ enum Command {
         /// Head rotation X,Y,Z in degrees.
         #[arg(long, value_delimiter = ',', default_values_t = [0.0, 0.0, 0.0])]
         rotate: Vec<f32>,
+        /// 1 frames the whole head; larger values close in on its centre.
+        #[arg(long, default_value_t = 1.0)]
+        zoom: f32,
+        /// square, round, quad, triangle, gaussian or sphere.
+        #[arg(long, default_value = "round")]
+        shape: Shape,
         /// Picture size, WIDTHxHEIGHT.
         #[arg(long, default_value = "640x480")]
         size: String,
         /// Level-of-detail threshold: splats smaller than this many pixels.
         #[arg(long, default_value_t = 1.0)]
         threshold: f32,
+        #[arg(short, long)]
+        output: PathBuf,
+    },
+    /// Every character by scheme and pose on one labelled sheet, to approve a pack.
+    ContactSheet {
+        #[command(flatten)]
+        pack: PackArgs,
+        /// Pixels per picture (square).
+        #[arg(long, default_value_t = 240)]
+        cell: u32,
         #[arg(short, long)]
         output: PathBuf,
     },
@@ -64,118 +93,78 @@ fn parse_size(s: &str) -> Result<(u32, u32)> {
     Ok((w, h))
 }
 
-fn parse_pose(s: &str, poses: &PoseLibrary) -> Result<Vec<(u16, f32)>> {
-    s.split(',')
-        .map(|part| {
-            let (name, w) = match part.split_once('=') {
-                Some((n, w)) => (
-                    n,
-                    w.parse::<f32>().with_context(|| format!("weight of {n}"))?,
-                ),
-                None => (part, 1.0),
-            };
-            let i = poses.find(name.trim()).with_context(|| {
-                format!(
-                    "no pose {name:?}; the poses are {}",
-                    poses
-                        .poses
-                        .iter()
-                        .map(|p| p.name.as_str())
-                        .collect::<Vec<_>>()
-                        .join(", ")
-                )
-            })?;
-            Ok((i as u16, w))
-        })
-        .collect()
+fn offscreen_gpu() -> Result<(Gpu, Renderer)> {
+    let gpu = Gpu::new()?;
+    tracing::info!(
+        "GPU: {} ({:?})",
+        gpu.adapter_info.name,
+        gpu.adapter_info.backend
+    );
+    let renderer = Renderer::new(&gpu, OFFSCREEN_FORMAT);
+    Ok((gpu, renderer))
 }
 
 fn run(cli: Cli) -> Result<()> {
     match cli.command {
         Command::Render {
             pack,
-            key,
             character,
             scheme,
             pose,
             rotate,
+            zoom,
+            shape,
             size,
             threshold,
             output,
         } => {
-            if rotate.len() != 3 {
-                bail!("--rotate takes three angles, X,Y,Z in degrees");
-            }
+            let rotation: [f32; 3] = rotate
+                .try_into()
+                .ok()
+                .context("--rotate takes three angles, X,Y,Z in degrees")?;
             let (w, h) = parse_size(&size)?;
-            let bytes =
-                std::fs::read(&pack).with_context(|| format!("cannot read {}", pack.display()))?;
-            let p = Pack::open(&bytes).with_context(|| format!("{}", pack.display()))?;
-            p.validate_contents()
-                .with_context(|| format!("{}", pack.display()))?;
-            if let Some(key) = key {
-                let pk = std::fs::read_to_string(&key)
-                    .with_context(|| format!("cannot read {}", key.display()))?;
-                p.verify_signature(&pk)
-                    .with_context(|| format!("{}", pack.display()))?;
-            }
-            let c = p
-                .manifest
-                .characters
-                .iter()
-                .find(|c| c.id == character)
-                .with_context(|| format!("no character {character:?} in this pack"))?;
-            let s = c
-                .schemes
-                .iter()
-                .find(|s| s.id == scheme)
-                .with_context(|| format!("character {character} has no scheme {scheme:?}"))?;
-            let file = |path: &str| p.file(path).with_context(|| format!("{path} is missing"));
-            let tree = SplatTree::parse(file(&c.tree)?)?;
-            let features = FeatureTable::parse(file(&c.features)?)?;
-            let poses = PoseLibrary::parse(file(&c.poses)?)?;
-            let colours =
-                ColourColumn::parse(file(&s.file)?, tree.header.tree_id, tree.node_count())?;
+            let loaded = pack.open()?;
+            let ch = Character::load(&loaded, &character)?;
+            let colours = ch.colours(&loaded, &scheme)?;
             let weights = match &pose {
-                Some(s) => parse_pose(s, &poses)?,
+                Some(p) => ch.parse_pose(p).map_err(anyhow::Error::msg)?,
                 None => Vec::new(),
             };
-            let neutral = pose::frames(&features, &pose::points(&features, &poses, &[]));
-            let def = Deformed::new(&features, &poses, &neutral, &weights).without_residuals();
-
-            let gpu = Gpu::new()?;
-            tracing::info!(
-                "GPU: {} ({:?})",
-                gpu.adapter_info.name,
-                gpu.adapter_info.backend
-            );
-            let face = Face::new(&gpu, &tree, &colours);
-            face.set_pose(&gpu, &def, &neutral);
-            // Frame the whole head; a head rotation turns the camera the other way.
-            let root = tree.upper(0)?;
-            let (centre, radius) = (Vec3::from(root.centre), root.radius);
-            let fov = 30.0f32;
-            let distance = radius / (0.5 * fov.to_radians()).sin() * 1.05;
-            let turn = (Mat3::from_rotation_z(rotate[2].to_radians())
-                * Mat3::from_rotation_y(rotate[1].to_radians())
-                * Mat3::from_rotation_x(rotate[0].to_radians()))
-            .transpose();
-            let eye = centre + turn * Vec3::new(0.0, 0.0, distance);
-            let camera =
-                Camera::looking_at(eye, centre, fov, w, h, distance * 0.05, distance * 4.0);
-            let target = Target::new(&gpu, w, h);
-            face.render(&gpu, &camera, threshold, &target);
-            let rgba = target.read_rgba(&gpu)?;
-            let drawn = face.read_cut(&gpu)?.len();
-            let file = std::fs::File::create(&output)
-                .with_context(|| format!("cannot write {}", output.display()))?;
-            let mut enc = png::Encoder::new(std::io::BufWriter::new(file), w, h);
-            enc.set_color(png::ColorType::Rgba);
-            enc.write_header()?.write_image_data(&rgba)?;
+            let (gpu, renderer) = offscreen_gpu()?;
+            let tree = loaded.tree(&ch.entry)?;
+            let face = Face::new(&gpu, &renderer, &tree, &colours);
+            let target = Target::new(&gpu, &renderer, w, h);
+            let shot = Shot {
+                weights,
+                rotation,
+                zoom,
+                shape,
+                threshold_px: threshold,
+            };
+            let (rgba, drawn) = offscreen::render(&gpu, &renderer, &face, &ch, &shot, &target)?;
+            offscreen::write_png(&output, w, h, &rgba)?;
             println!(
-                "wrote {} ({w}x{h}, {drawn} splats of {} nodes, on {})",
+                "wrote {} ({w}x{h}, {drawn} {shape} splats of {} nodes, on {})",
                 output.display(),
                 tree.node_count(),
                 gpu.adapter_info.name
+            );
+        }
+        Command::ContactSheet { pack, cell, output } => {
+            if !(64..=1024).contains(&cell) {
+                bail!("--cell {cell}: must be 64 to 1024 pixels");
+            }
+            let loaded = pack.open()?;
+            let (gpu, renderer) = offscreen_gpu()?;
+            let (canvas, fig) = offscreen::contact_sheet(&gpu, &renderer, &loaded, cell)?;
+            offscreen::write_png(&output, canvas.width, canvas.height, &canvas.rgba)?;
+            println!(
+                "wrote {} ({}x{}, {} characters, {} pictures)",
+                output.display(),
+                fig.width,
+                fig.height,
+                fig.characters,
+                fig.pictures
             );
         }
     }

@@ -10,3 +10,4 @@ pub mod cut;
 pub mod frame;
 pub mod lod;
 pub mod pose;
+pub mod split;

@@ -12,10 +12,14 @@ struct Uniforms {
     threshold_px: f32,
     d_scale: f32,
     radius_min: f32,
+    // Nodes uploaded so far (streaming): the last uploaded level, from
+    // `leaf_from`, stands in for leaves until its children arrive.
     node_count: u32,
     splat_capacity: u32,
-    _pad0: u32,
-    _pad1: u32,
+    leaf_from: u32,
+    // Bit 0: no frustum culling; bit 1: no level of detail (the benchmark's
+    // draw-everything path).
+    flags: u32,
 }
 
 struct Region {
@@ -30,13 +34,13 @@ struct Upper {
     normal: vec4<f32>,
 }
 
+// 32 bytes, so that 4 M splats fit one 128 MiB binding.
 struct Splat {
     sphere: vec4<f32>,
-    normal: vec4<f32>,
-    node: u32,
+    normal: u32, // pack4x8snorm
     colour: u32,
-    _pad0: u32,
-    _pad1: u32,
+    node: u32,
+    _pad: u32,
 }
 
 struct DrawArgs {
@@ -80,7 +84,7 @@ fn node_at(i: u32) -> Node {
     let w2 = cut_nodes[3u * i + 2u];
     let kind = (w2 >> 27u) & 3u;
     var out: Node;
-    out.children = (w2 >> 24u) & 7u;
+    out.children = select((w2 >> 24u) & 7u, 0u, i >= u.leaf_from);
     if (kind != 2u) {
         let up = cut_upper[w0];
         out.sphere = up.sphere;
@@ -127,7 +131,13 @@ fn cut(@builtin(global_invocation_id) gid: vec3<u32>) {
         return;
     }
     let n = node_at(i);
-    if (outside(n.sphere)) {
+    if ((u.flags & 1u) == 0u && outside(n.sphere)) {
+        return;
+    }
+    if ((u.flags & 2u) != 0u) {
+        if (n.children == 0u) {
+            append(i, n);
+        }
         return;
     }
     let small = n.children == 0u || projected_px(n.sphere) < u.threshold_px;
@@ -140,9 +150,13 @@ fn cut(@builtin(global_invocation_id) gid: vec3<u32>) {
             return;
         }
     }
+    append(i, n);
+}
+
+fn append(i: u32, n: Node) {
     let slot = atomicAdd(&cut_draw.instance_count, 1u);
     if (slot >= u.splat_capacity) {
         return;
     }
-    cut_splats[slot] = Splat(n.sphere, vec4<f32>(n.normal, 0.0), i, cut_colours[i], 0u, 0u);
+    cut_splats[slot] = Splat(n.sphere, pack4x8snorm(vec4<f32>(n.normal, 0.0)), cut_colours[i], i, 0u);
 }

@@ -1,61 +1,201 @@
-// Draws each splat as a camera-facing quad (never a clamped point), round,
-// lit from its normal, depth-tested.
+// Draws the splat list as camera-facing (or, for `quad`, surface-aligned)
+// quads: never clamped points, so large splats stay large. Opaque shapes
+// are depth-tested and need no sort; the Gaussian is drawn in three passes
+// (a depth pass, an additive accumulation of colour and weight near the
+// front surface, then a per-pixel division) so that overlaps do not
+// brighten and nothing is sorted.
 
 struct Uniforms {
     view_proj: mat4x4<f32>,
     right: vec4<f32>,
     up: vec4<f32>,
+    // Unit vector from the scene towards the eye.
+    toward: vec4<f32>,
     light: vec4<f32>,
+    background: vec4<f32>,
+    shape: u32,
+    splat_capacity: u32,
+    _pad0: u32,
+    _pad1: u32,
 }
 
 struct Splat {
     sphere: vec4<f32>,
-    normal: vec4<f32>,
-    node: u32,
+    normal: u32,
     colour: u32,
-    _pad0: u32,
-    _pad1: u32,
+    node: u32,
+    _pad: u32,
 }
+
+const SQUARE: u32 = 0u;
+const ROUND: u32 = 1u;
+const QUAD: u32 = 2u;
+const TRIANGLE: u32 = 3u;
+const GAUSSIAN: u32 = 4u;
+const SPHERE: u32 = 5u;
+
+// The Gaussian's footprint reaches past the sample's sphere so neighbours
+// blend; the weight at the sphere's edge is exp(-GAUSS_K).
+const GAUSS_REACH: f32 = 1.6;
+const GAUSS_K: f32 = 1.2;
 
 @group(0) @binding(0) var<uniform> draw_u: Uniforms;
 @group(0) @binding(1) var<storage, read> draw_splats: array<Splat>;
 
 struct VsOut {
     @builtin(position) position: vec4<f32>,
+    // Position in the splat, in units of its radius.
     @location(0) corner: vec2<f32>,
     @location(1) colour: vec3<f32>,
+    @location(2) @interpolate(flat) centre: vec4<f32>,
+    @location(3) shade: f32,
 }
 
-// Colour columns hold sRGB; the target is an sRGB format, which encodes on
-// write, so shade in linear light.
+// Colour columns hold sRGB; targets are sRGB formats that encode on write
+// (or linear float for the accumulation), so shade in linear light.
 fn srgb_to_linear(c: vec3<f32>) -> vec3<f32> {
     let lo = c / 12.92;
     let hi = pow((c + 0.055) / 1.055, vec3<f32>(2.4));
     return select(hi, lo, c <= vec3<f32>(0.04045));
 }
 
-@vertex
-fn vs(@builtin(vertex_index) v: u32, @builtin(instance_index) inst: u32) -> VsOut {
-    var corners = array<vec2<f32>, 6>(
+fn lambert(n: vec3<f32>) -> f32 {
+    return 0.35 + 0.65 * max(dot(n, draw_u.light.xyz), 0.0);
+}
+
+fn splat_vertex(v: u32, inst: u32, scale: f32, push_back: f32) -> VsOut {
+    var out: VsOut;
+    if (inst >= draw_u.splat_capacity) {
+        out.position = vec4<f32>(0.0, 0.0, -1.0, 1.0);
+        return out;
+    }
+    var square = array<vec2<f32>, 6>(
         vec2<f32>(-1.0, -1.0), vec2<f32>(1.0, -1.0), vec2<f32>(1.0, 1.0),
         vec2<f32>(-1.0, -1.0), vec2<f32>(1.0, 1.0), vec2<f32>(-1.0, 1.0),
     );
+    // The equilateral triangle around the unit circle; its second half
+    // repeats a vertex, so it draws nothing.
+    var triangle = array<vec2<f32>, 6>(
+        vec2<f32>(-1.7320508, -1.0), vec2<f32>(1.7320508, -1.0), vec2<f32>(0.0, 2.0),
+        vec2<f32>(0.0, 2.0), vec2<f32>(0.0, 2.0), vec2<f32>(0.0, 2.0),
+    );
     let s = draw_splats[inst];
-    let c = corners[v];
-    let world = s.sphere.xyz + (c.x * draw_u.right.xyz + c.y * draw_u.up.xyz) * s.sphere.w;
-    let rgb = srgb_to_linear(unpack4x8unorm(s.colour).rgb);
-    let shade = 0.35 + 0.65 * max(dot(normalize(s.normal.xyz), draw_u.light.xyz), 0.0);
-    var out: VsOut;
+    let normal = normalize(unpack4x8snorm(s.normal).xyz + vec3<f32>(0.0, 0.0, 1e-4));
+    var c = square[v] * scale;
+    if (draw_u.shape == TRIANGLE) {
+        c = triangle[v];
+    }
+    var axis_u = draw_u.right.xyz;
+    var axis_v = draw_u.up.xyz;
+    if (draw_u.shape == QUAD) {
+        // In the surface's tangent plane: a quad seen at a grazing angle
+        // narrows, as the surface does.
+        let helper = select(vec3<f32>(0.0, 1.0, 0.0), vec3<f32>(1.0, 0.0, 0.0), abs(normal.y) > 0.9);
+        axis_u = normalize(cross(helper, normal));
+        axis_v = cross(normal, axis_u);
+    }
+    let r = s.sphere.w;
+    let world = s.sphere.xyz + (c.x * axis_u + c.y * axis_v) * r - draw_u.toward.xyz * (push_back * r);
     out.position = draw_u.view_proj * vec4<f32>(world, 1.0);
     out.corner = c;
-    out.colour = rgb * shade;
+    out.colour = srgb_to_linear(unpack4x8unorm(s.colour).rgb);
+    out.shade = lambert(normal);
+    out.centre = s.sphere;
     return out;
+}
+
+@vertex
+fn vs(@builtin(vertex_index) v: u32, @builtin(instance_index) inst: u32) -> VsOut {
+    return splat_vertex(v, inst, 1.0, 0.0);
 }
 
 @fragment
 fn fs(in: VsOut) -> @location(0) vec4<f32> {
+    if (draw_u.shape == ROUND && dot(in.corner, in.corner) > 1.0) {
+        discard;
+    }
+    if (draw_u.shape == TRIANGLE) {
+        // Inside the triangle whose incircle is the unit circle.
+        let c = in.corner;
+        if (c.y < -1.0 || 0.8660254 * c.x + 0.5 * c.y > 1.0 || -0.8660254 * c.x + 0.5 * c.y > 1.0) {
+            discard;
+        }
+    }
+    return vec4<f32>(in.colour * in.shade, 1.0);
+}
+
+struct SphereOut {
+    @location(0) colour: vec4<f32>,
+    @builtin(frag_depth) depth: f32,
+}
+
+// A shaded sphere: the quad's pixel finds the sphere's front surface, its
+// normal (lit per pixel, with a highlight) and its true depth, so
+// neighbouring spheres intersect as solids do.
+@fragment
+fn fs_sphere(in: VsOut) -> SphereOut {
+    let d2 = dot(in.corner, in.corner);
+    if (d2 > 1.0) {
+        discard;
+    }
+    let z = sqrt(1.0 - d2);
+    let n = in.corner.x * draw_u.right.xyz + in.corner.y * draw_u.up.xyz + z * draw_u.toward.xyz;
+    let world = in.centre.xyz + n * in.centre.w;
+    let clip = draw_u.view_proj * vec4<f32>(world, 1.0);
+    let half = normalize(draw_u.light.xyz + draw_u.toward.xyz);
+    let highlight = 0.25 * pow(max(dot(n, half), 0.0), 24.0);
+    var out: SphereOut;
+    out.colour = vec4<f32>(in.colour * lambert(n) + vec3<f32>(highlight), 1.0);
+    out.depth = clip.z / clip.w;
+    return out;
+}
+
+// Gaussian pass 1: the front surface's depth, pushed back by one radius so
+// that splats on the same surface pass the next pass's test.
+@vertex
+fn vs_gauss_depth(@builtin(vertex_index) v: u32, @builtin(instance_index) inst: u32) -> VsOut {
+    return splat_vertex(v, inst, 1.0, 1.0);
+}
+
+@fragment
+fn fs_gauss_depth(in: VsOut) {
     if (dot(in.corner, in.corner) > 1.0) {
         discard;
     }
-    return vec4<f32>(in.colour, 1.0);
+}
+
+// Gaussian pass 2: additive (weight * colour, weight).
+@vertex
+fn vs_gauss(@builtin(vertex_index) v: u32, @builtin(instance_index) inst: u32) -> VsOut {
+    return splat_vertex(v, inst, GAUSS_REACH, 0.0);
+}
+
+@fragment
+fn fs_gauss(in: VsOut) -> @location(0) vec4<f32> {
+    let w = exp(-GAUSS_K * dot(in.corner, in.corner));
+    if (w < 0.02) {
+        discard;
+    }
+    return vec4<f32>(in.colour * in.shade * w, w);
+}
+
+// Gaussian pass 3: divide by the summed weight, fading to the background
+// where the weight is low (the silhouette).
+@group(1) @binding(0) var accum: texture_2d<f32>;
+
+@vertex
+fn vs_full(@builtin(vertex_index) v: u32) -> @builtin(position) vec4<f32> {
+    let xy = vec2<f32>(f32((v << 1u) & 2u), f32(v & 2u)) * 2.0 - 1.0;
+    return vec4<f32>(xy, 0.0, 1.0);
+}
+
+@fragment
+fn fs_normalise(@builtin(position) p: vec4<f32>) -> @location(0) vec4<f32> {
+    let a = textureLoad(accum, vec2<i32>(p.xy), 0);
+    let bg = draw_u.background.rgb;
+    if (a.a <= 1e-5) {
+        return vec4<f32>(bg, 1.0);
+    }
+    let cover = clamp(a.a / 0.5, 0.0, 1.0);
+    return vec4<f32>(mix(bg, a.rgb / a.a, cover), 1.0);
 }

@@ -13,7 +13,7 @@ use lianpu_format::features::FeatureTable;
 use lianpu_format::pack::Pack;
 use lianpu_format::poses::PoseLibrary;
 use lianpu_format::tree::SplatTree;
-use lianpu_render::{Face, Gpu, Target};
+use lianpu_render::{Cut, Face, Gpu, Renderer, Shape, Target, View, OFFSCREEN_FORMAT};
 
 fn demo_pack() -> &'static [u8] {
     static PACK: OnceLock<Vec<u8>> = OnceLock::new();
@@ -98,9 +98,10 @@ fn gpu() -> Gpu {
 fn gpu_cut_equals_cpu_cut() {
     let gpu = gpu();
     eprintln!("adapter: {:?}", gpu.adapter_info.name);
+    let renderer = Renderer::new(&gpu, OFFSCREEN_FORMAT);
     let ch = character("guan-yu");
-    let face = Face::new(&gpu, &ch.tree, &ch.colours("classic"));
-    let target = Target::new(&gpu, 160, 120);
+    let face = Face::new(&gpu, &renderer, &ch.tree, ch.colours("classic").bytes());
+    let target = Target::new(&gpu, &renderer, 160, 120);
     let first = ch.tree.first_children();
     let views = [
         Camera::looking_at(
@@ -141,7 +142,12 @@ fn gpu_cut_equals_cpu_cut() {
             let def = ch.deformed(weights);
             face.set_pose(&gpu, &def, &ch.neutral);
             for threshold in [6.0, 1.5] {
-                face.render(&gpu, camera, threshold, &target);
+                let view = View {
+                    camera,
+                    cut: Cut::Lod(threshold),
+                    shape: Shape::Round,
+                };
+                renderer.render_to(&gpu, &face, &view, &target);
                 let mut on_gpu = face.read_cut(&gpu).unwrap();
                 on_gpu.sort_unstable();
                 let spheres = pose::spheres(&ch.tree, &def, &ch.neutral);
@@ -186,13 +192,21 @@ fn a_face_appears_and_a_scheme_switch_repaints_it() {
         1.0,
         500.0,
     );
-    let target = Target::new(&gpu, 200, 200);
+    let renderer = Renderer::new(&gpu, OFFSCREEN_FORMAT);
+    let target = Target::new(&gpu, &renderer, 200, 200);
     let def = ch.deformed(&[]);
     let mut pictures = Vec::new();
+    let face = Face::new(&gpu, &renderer, &ch.tree, ch.colours("classic").bytes());
+    face.set_pose(&gpu, &def, &ch.neutral);
     for scheme in ["classic", "gold"] {
-        let face = Face::new(&gpu, &ch.tree, &ch.colours(scheme));
-        face.set_pose(&gpu, &def, &ch.neutral);
-        face.render(&gpu, &camera, 1.0, &target);
+        // The switch is one upload of the colour column, seen next frame.
+        face.set_colours(&gpu, ch.colours(scheme).bytes());
+        let view = View {
+            camera: &camera,
+            cut: Cut::Lod(1.0),
+            shape: Shape::Round,
+        };
+        renderer.render_to(&gpu, &face, &view, &target);
         pictures.push(target.read_rgba(&gpu).unwrap());
     }
     let (red, gold) = (&pictures[0], &pictures[1]);

@@ -1,0 +1,425 @@
+//! One character's tree on the GPU: node records, parents, colours, the
+//! per-frame region frames and upper spheres, and the splat list the cut
+//! appends to. A face can be uploaded whole, or streamed: the coarse levels
+//! first (a picture at once), the rest a slice per frame from the pack's
+//! memory map, so switching character never stalls a frame.
+
+use std::ops::Range;
+use std::sync::Arc;
+
+use bytemuck::{Pod, Zeroable};
+use lianpu_anim::frame::Frame;
+use lianpu_anim::pose::{Deformed, UpperTree};
+use lianpu_format::tree::{NodeKind, SplatTree};
+use wgpu::util::DeviceExt;
+
+use crate::gpu::Gpu;
+use crate::renderer::Renderer;
+use crate::RenderError;
+
+#[repr(C)]
+#[derive(Clone, Copy, Pod, Zeroable)]
+pub(crate) struct CutUniforms {
+    pub view_proj: [[f32; 4]; 4],
+    pub view: [[f32; 4]; 4],
+    pub planes: [[f32; 4]; 6],
+    pub focal_px: f32,
+    pub threshold_px: f32,
+    pub d_scale: f32,
+    pub radius_min: f32,
+    pub node_count: u32,
+    pub splat_capacity: u32,
+    pub leaf_from: u32,
+    pub flags: u32,
+}
+
+#[repr(C)]
+#[derive(Clone, Copy, Pod, Zeroable)]
+struct RegionGpu {
+    a: [f32; 4],
+    b: [f32; 4],
+    c: [f32; 4],
+    n: [f32; 4],
+}
+
+#[repr(C)]
+#[derive(Clone, Copy, Pod, Zeroable)]
+struct UpperGpu {
+    sphere: [f32; 4],
+    normal: [f32; 4],
+}
+
+/// One drawn splat as the cut writes it (and as the CPU reference path
+/// uploads it): 32 bytes, so 4 M of them fit a 128 MiB binding.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Pod, Zeroable)]
+pub struct Splat {
+    pub sphere: [f32; 4],
+    /// Normal as four signed 8-bit components (WGSL `pack4x8snorm`).
+    pub normal: u32,
+    /// sRGB colour and alpha, as the colour column stores it.
+    pub colour: u32,
+    pub node: u32,
+    pub _pad: u32,
+}
+
+pub(crate) const SPLAT_BYTES: u64 = std::mem::size_of::<Splat>() as u64;
+pub(crate) const DRAW_ARGS: [u32; 4] = [6, 0, 0, 0];
+
+/// Bytes of a pack kept alive while its face streams from them.
+pub type Source = Arc<dyn AsRef<[u8]> + Send + Sync>;
+
+struct Pending {
+    source: Source,
+    /// Where the node records lie in `source`.
+    nodes: Range<usize>,
+    parents: Vec<u32>,
+    next_level: usize,
+}
+
+pub struct Face {
+    pub(crate) node_count: u32,
+    pub(crate) d_scale: f32,
+    pub(crate) radius_min: f32,
+    pub(crate) splat_capacity: u32,
+    /// Nodes on the GPU so far, and where their last level starts.
+    pub(crate) loaded: u32,
+    pub(crate) leaf_from: u32,
+    levels: Vec<Range<usize>>,
+    pending: Option<Pending>,
+    upper_normals: Vec<[f32; 3]>,
+    upper_tree: UpperTree,
+    nodes: wgpu::Buffer,
+    parents: wgpu::Buffer,
+    colours: wgpu::Buffer,
+    pub(crate) cut_uniforms: wgpu::Buffer,
+    pub(crate) draw_uniforms: wgpu::Buffer,
+    regions: wgpu::Buffer,
+    upper: wgpu::Buffer,
+    pub(crate) splats: wgpu::Buffer,
+    pub(crate) draw_args: wgpu::Buffer,
+    pub(crate) cut_bind: wgpu::BindGroup,
+    pub(crate) draw_bind: wgpu::BindGroup,
+}
+
+fn buffer(
+    device: &wgpu::Device,
+    label: &str,
+    size: u64,
+    usage: wgpu::BufferUsages,
+) -> wgpu::Buffer {
+    device.create_buffer(&wgpu::BufferDescriptor {
+        label: Some(label),
+        size: size.max(16),
+        usage,
+        mapped_at_creation: false,
+    })
+}
+
+/// The range `inner` occupies inside `outer`, when it lies there.
+fn range_in(outer: &[u8], inner: &[u8]) -> Option<Range<usize>> {
+    let start = (inner.as_ptr() as usize).checked_sub(outer.as_ptr() as usize)?;
+    (start + inner.len() <= outer.len()).then_some(start..start + inner.len())
+}
+
+impl Face {
+    /// Uploads the whole tree now.
+    pub fn new(gpu: &Gpu, renderer: &Renderer, tree: &SplatTree, colours: &[u8]) -> Face {
+        let mut face = Face::create(gpu, renderer, tree, colours);
+        let parents = parents(tree);
+        face.upload(gpu, tree.node_bytes(), &parents, face.levels.len());
+        face
+    }
+
+    /// Uploads the coarse levels (at least `first_nodes` nodes' worth, in
+    /// whole levels) now and keeps `source`, which must hold `tree`'s
+    /// bytes, to stream the rest with [`Face::stream`].
+    pub fn streaming(
+        gpu: &Gpu,
+        renderer: &Renderer,
+        tree: &SplatTree,
+        colours: &[u8],
+        source: Source,
+        first_nodes: usize,
+    ) -> Result<Face, RenderError> {
+        let nodes = range_in((*source).as_ref(), tree.node_bytes()).ok_or_else(|| {
+            RenderError::Stream("the tree does not lie in the bytes given to stream it from".into())
+        })?;
+        let mut face = Face::create(gpu, renderer, tree, colours);
+        face.pending = Some(Pending {
+            source,
+            nodes,
+            parents: parents(tree),
+            next_level: 0,
+        });
+        face.stream(gpu, first_nodes);
+        Ok(face)
+    }
+
+    /// Uploads whole levels until about `max_nodes` more nodes are on the
+    /// GPU (always at least one level). Returns true when the tree is
+    /// complete.
+    pub fn stream(&mut self, gpu: &Gpu, max_nodes: usize) -> bool {
+        let Some(p) = self.pending.take() else {
+            return true;
+        };
+        let start = p.next_level;
+        let mut end = start;
+        let first = self.levels.get(start).map_or(0, |r| r.start);
+        while end < self.levels.len() && (end == start || self.levels[end].end - first <= max_nodes)
+        {
+            end += 1;
+        }
+        let bytes = &(*p.source).as_ref()[p.nodes.clone()];
+        self.upload(gpu, bytes, &p.parents, end);
+        if end < self.levels.len() {
+            self.pending = Some(Pending {
+                next_level: end,
+                ..p
+            });
+            false
+        } else {
+            true
+        }
+    }
+
+    pub fn is_complete(&self) -> bool {
+        self.pending.is_none()
+    }
+
+    /// Nodes on the GPU so far, of the whole tree.
+    pub fn loaded(&self) -> (u32, u32) {
+        (self.loaded, self.node_count)
+    }
+
+    fn create(gpu: &Gpu, renderer: &Renderer, tree: &SplatTree, colours: &[u8]) -> Face {
+        let device = &gpu.device;
+        let n = tree.node_count();
+        let upper_normals: Vec<[f32; 3]> = (0..tree.header.upper_count)
+            .map(|i| tree.upper(i).map(|u| u.normal).unwrap_or([0.0, 0.0, 1.0]))
+            .collect();
+        // Per-sample buffers must fit one storage binding (128 MiB on lavapipe, less elsewhere).
+        let max_binding = device.limits().max_storage_buffer_binding_size;
+        let splat_capacity = (n as u64).min(max_binding / SPLAT_BYTES) as u32;
+        let storage = wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST;
+        let nodes = buffer(device, "cut_nodes", tree.node_bytes().len() as u64, storage);
+        let parents = buffer(device, "cut_parents", 4 * n as u64, storage);
+        let colour_buf = buffer(device, "cut_colours", 4 * n as u64, storage);
+        let regions = buffer(
+            device,
+            "cut_regions",
+            (tree.header.region_count.max(1) as usize * std::mem::size_of::<RegionGpu>()) as u64,
+            storage,
+        );
+        let upper = buffer(
+            device,
+            "cut_upper",
+            (tree.header.upper_count as usize * std::mem::size_of::<UpperGpu>()) as u64,
+            storage,
+        );
+        let splats = buffer(
+            device,
+            "cut_splats",
+            splat_capacity as u64 * SPLAT_BYTES,
+            storage | wgpu::BufferUsages::COPY_SRC,
+        );
+        let draw_args = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+            label: Some("cut_draw"),
+            contents: bytemuck::cast_slice(&DRAW_ARGS),
+            usage: wgpu::BufferUsages::STORAGE
+                | wgpu::BufferUsages::INDIRECT
+                | wgpu::BufferUsages::COPY_DST
+                | wgpu::BufferUsages::COPY_SRC,
+        });
+        let uniform = wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST;
+        let cut_uniforms = buffer(
+            device,
+            "cut_uniforms",
+            std::mem::size_of::<CutUniforms>() as u64,
+            uniform,
+        );
+        let draw_uniforms = buffer(
+            device,
+            "draw_uniforms",
+            std::mem::size_of::<crate::renderer::DrawUniforms>() as u64,
+            uniform,
+        );
+        let bind = |layout: &wgpu::BindGroupLayout, label: &str, buffers: &[&wgpu::Buffer]| {
+            device.create_bind_group(&wgpu::BindGroupDescriptor {
+                label: Some(label),
+                layout,
+                entries: &buffers
+                    .iter()
+                    .enumerate()
+                    .map(|(i, b)| wgpu::BindGroupEntry {
+                        binding: i as u32,
+                        resource: b.as_entire_binding(),
+                    })
+                    .collect::<Vec<_>>(),
+            })
+        };
+        let cut_bind = bind(
+            &renderer.cut_layout,
+            "cut",
+            &[
+                &cut_uniforms,
+                &nodes,
+                &parents,
+                &regions,
+                &upper,
+                &colour_buf,
+                &splats,
+                &draw_args,
+            ],
+        );
+        let draw_bind = bind(&renderer.draw_layout, "draw", &[&draw_uniforms, &splats]);
+        let face = Face {
+            node_count: n as u32,
+            d_scale: tree.header.d_scale,
+            radius_min: tree.header.radius_min,
+            splat_capacity,
+            loaded: 0,
+            leaf_from: 0,
+            levels: (0..tree.level_count())
+                .map(|l| tree.level_range(l))
+                .collect(),
+            pending: None,
+            upper_normals,
+            upper_tree: UpperTree::new(tree),
+            nodes,
+            parents,
+            colours: colour_buf,
+            cut_uniforms,
+            draw_uniforms,
+            regions,
+            upper,
+            splats,
+            draw_args,
+            cut_bind,
+            draw_bind,
+        };
+        face.set_colours(gpu, colours);
+        face
+    }
+
+    /// Uploads levels from the first not yet loaded up to `end_level`.
+    fn upload(&mut self, gpu: &Gpu, node_bytes: &[u8], parents: &[u32], end_level: usize) {
+        let from = self.loaded as usize;
+        let to = self.levels[end_level - 1].end;
+        gpu.queue.write_buffer(
+            &self.nodes,
+            (from * 12) as u64,
+            &node_bytes[from * 12..to * 12],
+        );
+        gpu.queue.write_buffer(
+            &self.parents,
+            (from * 4) as u64,
+            bytemuck::cast_slice(&parents[from..to]),
+        );
+        self.loaded = to as u32;
+        self.leaf_from = if end_level == self.levels.len() {
+            u32::MAX
+        } else {
+            self.levels[end_level - 1].start as u32
+        };
+    }
+
+    /// Replaces the colour column (4 bytes per node): a scheme switch, or
+    /// a split face made with `lianpu_anim::split`. Takes effect next frame.
+    pub fn set_colours(&self, gpu: &Gpu, colours: &[u8]) {
+        let n = (self.node_count as usize * 4).min(colours.len());
+        gpu.queue.write_buffer(&self.colours, 0, &colours[..n]);
+    }
+
+    /// Uploads this frame's feature level: region frames with stretch and
+    /// residual reach, and the upper spheres.
+    pub fn set_pose(&self, gpu: &Gpu, def: &Deformed, neutral: &[Frame]) {
+        let regions: Vec<RegionGpu> = def
+            .frames
+            .iter()
+            .enumerate()
+            .map(|(r, f)| RegionGpu {
+                a: f.a.extend(def.stretch[r]).to_array(),
+                b: f.b.extend(def.residual_reach[r]).to_array(),
+                c: f.c.extend(0.0).to_array(),
+                n: f.n.extend(0.0).to_array(),
+            })
+            .collect();
+        let upper: Vec<UpperGpu> = lianpu_anim::pose::upper_spheres(&self.upper_tree, def, neutral)
+            .iter()
+            .zip(&self.upper_normals)
+            .map(|(&(c, r), n)| UpperGpu {
+                sphere: c.extend(r).to_array(),
+                normal: [n[0], n[1], n[2], 0.0],
+            })
+            .collect();
+        gpu.queue
+            .write_buffer(&self.regions, 0, bytemuck::cast_slice(&regions));
+        gpu.queue
+            .write_buffer(&self.upper, 0, bytemuck::cast_slice(&upper));
+    }
+
+    /// The CPU reference path's splats, drawn by the next
+    /// `Cut::Uploaded` frame instead of the GPU's own cut.
+    pub fn upload_splats(&self, gpu: &Gpu, splats: &[Splat]) {
+        let n = splats.len().min(self.splat_capacity as usize);
+        gpu.queue
+            .write_buffer(&self.splats, 0, bytemuck::cast_slice(&splats[..n]));
+        gpu.queue.write_buffer(
+            &self.draw_args,
+            0,
+            bytemuck::cast_slice(&[6u32, n as u32, 0, 0]),
+        );
+    }
+
+    /// The nodes the last frame drew (for tests and tools: a read-back).
+    pub fn read_cut(&self, gpu: &Gpu) -> Result<Vec<u32>, RenderError> {
+        Ok(self.read_splats(gpu)?.iter().map(|s| s.node).collect())
+    }
+
+    /// The splats the last frame drew (a read-back, outside any frame).
+    pub fn read_splats(&self, gpu: &Gpu) -> Result<Vec<Splat>, RenderError> {
+        let args = crate::read_buffer(gpu, &self.draw_args, 16)?;
+        let count =
+            u32::from_le_bytes(args[4..8].try_into().expect("4 bytes")).min(self.splat_capacity);
+        if count == 0 {
+            return Ok(Vec::new());
+        }
+        let bytes = crate::read_buffer(gpu, &self.splats, count as u64 * SPLAT_BYTES)?;
+        Ok(bytemuck::pod_collect_to_vec(&bytes))
+    }
+}
+
+/// Each node's parent (the root's is 0), from the child counts.
+fn parents(tree: &SplatTree) -> Vec<u32> {
+    let n = tree.node_count();
+    let mut parents = vec![0u32; n];
+    let mut next = 1usize;
+    for i in 0..n {
+        let k = tree.node(i).children as usize;
+        parents[next..next + k].fill(i as u32);
+        next += k;
+    }
+    parents
+}
+
+/// What the CPU reference path uploads for node `i` at `sphere`.
+pub fn splat_for(tree: &SplatTree, i: u32, sphere: (glam::Vec3, f32), colours: &[u8]) -> Splat {
+    let node = tree.node(i as usize);
+    let normal = match node.kind {
+        NodeKind::Sub => node.normal,
+        _ => tree
+            .upper(node.upper)
+            .map(|u| u.normal)
+            .unwrap_or([0.0, 0.0, 1.0]),
+    };
+    let snorm = |x: f32| ((x.clamp(-1.0, 1.0) * 127.0).round() as i8) as u8 as u32;
+    let c = 4 * i as usize;
+    Splat {
+        sphere: sphere.0.extend(sphere.1).to_array(),
+        normal: snorm(normal[0]) | snorm(normal[1]) << 8 | snorm(normal[2]) << 16,
+        colour: u32::from_le_bytes(colours[c..c + 4].try_into().expect("4 bytes")),
+        node: i,
+        _pad: 0,
+    }
+}

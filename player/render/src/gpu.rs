@@ -1,0 +1,111 @@
+//! The device and queue, and what happens when they fail: uncaptured
+//! errors are logged and counted instead of aborting, and a lost device is
+//! flagged so the player can build a new one and go on.
+
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::Arc;
+
+use crate::RenderError;
+
+#[derive(Default)]
+struct Health {
+    lost: AtomicBool,
+    errors: AtomicU64,
+}
+
+pub struct Gpu {
+    pub instance: wgpu::Instance,
+    pub adapter: wgpu::Adapter,
+    pub device: wgpu::Device,
+    pub queue: wgpu::Queue,
+    pub adapter_info: wgpu::AdapterInfo,
+    health: Arc<Health>,
+}
+
+/// Vulkan, Metal or DX12 (GL lacks what the cut needs and its probe only
+/// logs errors); `WGPU_BACKEND` still overrides.
+pub fn instance_descriptor(
+    display: Option<Box<dyn wgpu::wgt::WgpuHasDisplayHandle>>,
+) -> wgpu::InstanceDescriptor {
+    let mut d = wgpu::InstanceDescriptor::new_without_display_handle();
+    d.backends = wgpu::Backends::PRIMARY;
+    if let Some(display) = display {
+        d = d.with_display_handle(display);
+    }
+    d.with_env()
+}
+
+impl Gpu {
+    /// A device for offscreen work (tests, tools, benchmarks).
+    pub fn new() -> Result<Gpu, RenderError> {
+        let instance = wgpu::Instance::new(instance_descriptor(None));
+        Gpu::with_instance(instance, None)
+    }
+
+    /// A device on `instance` that can present to `surface` when given.
+    pub fn with_instance(
+        instance: wgpu::Instance,
+        surface: Option<&wgpu::Surface<'_>>,
+    ) -> Result<Gpu, RenderError> {
+        let adapter = pollster::block_on(instance.request_adapter(&wgpu::RequestAdapterOptions {
+            compatible_surface: surface,
+            ..Default::default()
+        }))
+        .map_err(|e| RenderError::NoAdapter(e.to_string()))?;
+        let info = adapter.get_info();
+        let needed =
+            wgpu::DownlevelFlags::COMPUTE_SHADERS | wgpu::DownlevelFlags::INDIRECT_EXECUTION;
+        let has = adapter.get_downlevel_capabilities().flags;
+        if !has.contains(needed) {
+            return Err(RenderError::MissingFeature(format!(
+                "{} lacks {:?}",
+                info.name,
+                needed - has
+            )));
+        }
+        let (device, queue) = pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor {
+            label: Some("lianpu"),
+            required_limits: adapter.limits(),
+            ..Default::default()
+        }))
+        .map_err(|e| RenderError::Device(e.to_string()))?;
+        let health = Arc::new(Health::default());
+        let h = health.clone();
+        device.on_uncaptured_error(Arc::new(move |e: wgpu::Error| {
+            h.errors.fetch_add(1, Ordering::Relaxed);
+            tracing::error!("GPU error: {e}");
+        }));
+        let h = health.clone();
+        device.set_device_lost_callback(move |reason, message| {
+            h.lost.store(true, Ordering::Relaxed);
+            tracing::error!("GPU device lost ({reason:?}): {message}");
+        });
+        Ok(Gpu {
+            instance,
+            adapter,
+            device,
+            queue,
+            adapter_info: info,
+            health,
+        })
+    }
+
+    /// The device is gone (driver reset, GPU removed): rebuild everything
+    /// on a new `Gpu`.
+    pub fn is_lost(&self) -> bool {
+        self.health.lost.load(Ordering::Relaxed)
+    }
+
+    /// GPU validation or out-of-memory errors so far (each is logged).
+    pub fn error_count(&self) -> u64 {
+        self.health.errors.load(Ordering::Relaxed)
+    }
+
+    /// Waits for the GPU to finish all submitted work.
+    pub fn wait(&self) -> Result<(), RenderError> {
+        self.device
+            .poll(wgpu::PollType::wait_indefinitely())
+            .map(|_| ())
+            .map_err(|e| RenderError::Readback(e.to_string()))
+    }
+}

@@ -1,0 +1,423 @@
+//! The pipelines (one compute cut, a draw per splat shape, the Gaussian's
+//! three passes) for one colour format, and the encoding of a frame.
+
+use bytemuck::{Pod, Zeroable};
+use glam::{Mat4, Vec3};
+use lianpu_anim::cut::Camera;
+
+use crate::face::{CutUniforms, Face, DRAW_ARGS};
+use crate::gpu::Gpu;
+use crate::shape::Shape;
+use crate::target::Attachments;
+
+pub const DEPTH_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Depth32Float;
+pub const ACCUM_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Rgba16Float;
+/// The offscreen colour format (tests, tools, benchmarks).
+pub const OFFSCREEN_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Rgba8UnormSrgb;
+
+#[repr(C)]
+#[derive(Clone, Copy, Pod, Zeroable)]
+pub(crate) struct DrawUniforms {
+    view_proj: [[f32; 4]; 4],
+    right: [f32; 4],
+    up: [f32; 4],
+    toward: [f32; 4],
+    light: [f32; 4],
+    background: [f32; 4],
+    shape: u32,
+    splat_capacity: u32,
+    _pad: [u32; 2],
+}
+
+/// Which splats a frame draws.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Cut {
+    /// The GPU's own cut: frustum culling and level of detail, splats
+    /// smaller than this many pixels across.
+    Lod(f32),
+    /// Every leaf, no culling (the benchmark's draw-everything path).
+    Everything,
+    /// What `Face::upload_splats` put there (the CPU reference path).
+    Uploaded,
+}
+
+/// What one frame shows of a face.
+#[derive(Clone, Copy, Debug)]
+pub struct View<'a> {
+    pub camera: &'a Camera,
+    pub cut: Cut,
+    pub shape: Shape,
+}
+
+/// Linear-light background (a very dark blue-grey, as the exhibit's walls).
+pub const BACKGROUND: [f64; 3] = [0.01, 0.01, 0.012];
+
+pub struct Renderer {
+    pub colour_format: wgpu::TextureFormat,
+    pub(crate) cut_layout: wgpu::BindGroupLayout,
+    pub(crate) draw_layout: wgpu::BindGroupLayout,
+    pub(crate) accum_layout: wgpu::BindGroupLayout,
+    cut: wgpu::ComputePipeline,
+    opaque: wgpu::RenderPipeline,
+    sphere: wgpu::RenderPipeline,
+    gauss_depth: wgpu::RenderPipeline,
+    gauss_accum: wgpu::RenderPipeline,
+    normalise: wgpu::RenderPipeline,
+}
+
+fn entry(
+    binding: u32,
+    visibility: wgpu::ShaderStages,
+    ty: wgpu::BufferBindingType,
+) -> wgpu::BindGroupLayoutEntry {
+    wgpu::BindGroupLayoutEntry {
+        binding,
+        visibility,
+        ty: wgpu::BindingType::Buffer {
+            ty,
+            has_dynamic_offset: false,
+            min_binding_size: None,
+        },
+        count: None,
+    }
+}
+
+fn depth(write: bool, compare: wgpu::CompareFunction) -> Option<wgpu::DepthStencilState> {
+    Some(wgpu::DepthStencilState {
+        format: DEPTH_FORMAT,
+        depth_write_enabled: Some(write),
+        depth_compare: Some(compare),
+        stencil: Default::default(),
+        bias: Default::default(),
+    })
+}
+
+impl Renderer {
+    pub fn new(gpu: &Gpu, colour_format: wgpu::TextureFormat) -> Renderer {
+        let device = &gpu.device;
+        use wgpu::BufferBindingType::{Storage, Uniform};
+        let c = wgpu::ShaderStages::COMPUTE;
+        let ro = Storage { read_only: true };
+        let rw = Storage { read_only: false };
+        let cut_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+            label: Some("cut"),
+            entries: &[
+                entry(0, c, Uniform),
+                entry(1, c, ro),
+                entry(2, c, ro),
+                entry(3, c, ro),
+                entry(4, c, ro),
+                entry(5, c, ro),
+                entry(6, c, rw),
+                entry(7, c, rw),
+            ],
+        });
+        let vf = wgpu::ShaderStages::VERTEX_FRAGMENT;
+        let draw_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+            label: Some("draw"),
+            entries: &[
+                entry(0, vf, Uniform),
+                entry(1, wgpu::ShaderStages::VERTEX, ro),
+            ],
+        });
+        let accum_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+            label: Some("accum"),
+            entries: &[wgpu::BindGroupLayoutEntry {
+                binding: 0,
+                visibility: wgpu::ShaderStages::FRAGMENT,
+                ty: wgpu::BindingType::Texture {
+                    sample_type: wgpu::TextureSampleType::Float { filterable: false },
+                    view_dimension: wgpu::TextureViewDimension::D2,
+                    multisampled: false,
+                },
+                count: None,
+            }],
+        });
+        let layout = |groups: &[Option<&wgpu::BindGroupLayout>]| {
+            device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+                label: None,
+                bind_group_layouts: groups,
+                ..Default::default()
+            })
+        };
+        let cut_module = device.create_shader_module(wgpu::include_wgsl!("cut.wgsl"));
+        let cut = device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
+            label: Some("cut"),
+            layout: Some(&layout(&[Some(&cut_layout)])),
+            module: &cut_module,
+            entry_point: Some("cut"),
+            compilation_options: Default::default(),
+            cache: None,
+        });
+        let module = device.create_shader_module(wgpu::include_wgsl!("splat.wgsl"));
+        let splat_layout = layout(&[Some(&draw_layout)]);
+        let pipeline = |label: &str,
+                        vs: &str,
+                        fs: &str,
+                        target: Option<wgpu::ColorTargetState>,
+                        depth_stencil: Option<wgpu::DepthStencilState>,
+                        layout: &wgpu::PipelineLayout| {
+            device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
+                label: Some(label),
+                layout: Some(layout),
+                vertex: wgpu::VertexState {
+                    module: &module,
+                    entry_point: Some(vs),
+                    compilation_options: Default::default(),
+                    buffers: &[],
+                },
+                primitive: wgpu::PrimitiveState::default(),
+                depth_stencil,
+                multisample: Default::default(),
+                fragment: Some(wgpu::FragmentState {
+                    module: &module,
+                    entry_point: Some(fs),
+                    compilation_options: Default::default(),
+                    targets: &[target],
+                }),
+                multiview_mask: None,
+                cache: None,
+            })
+        };
+        use wgpu::CompareFunction::{Less, LessEqual};
+        let opaque = pipeline(
+            "opaque",
+            "vs",
+            "fs",
+            Some(colour_format.into()),
+            depth(true, Less),
+            &splat_layout,
+        );
+        let sphere = pipeline(
+            "sphere",
+            "vs",
+            "fs_sphere",
+            Some(colour_format.into()),
+            depth(true, Less),
+            &splat_layout,
+        );
+        let gauss_depth = device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
+            label: Some("gauss_depth"),
+            layout: Some(&splat_layout),
+            vertex: wgpu::VertexState {
+                module: &module,
+                entry_point: Some("vs_gauss_depth"),
+                compilation_options: Default::default(),
+                buffers: &[],
+            },
+            primitive: wgpu::PrimitiveState::default(),
+            depth_stencil: depth(true, Less),
+            multisample: Default::default(),
+            fragment: Some(wgpu::FragmentState {
+                module: &module,
+                entry_point: Some("fs_gauss_depth"),
+                compilation_options: Default::default(),
+                targets: &[],
+            }),
+            multiview_mask: None,
+            cache: None,
+        });
+        let additive = wgpu::BlendComponent {
+            src_factor: wgpu::BlendFactor::One,
+            dst_factor: wgpu::BlendFactor::One,
+            operation: wgpu::BlendOperation::Add,
+        };
+        let gauss_accum = pipeline(
+            "gauss_accum",
+            "vs_gauss",
+            "fs_gauss",
+            Some(wgpu::ColorTargetState {
+                format: ACCUM_FORMAT,
+                blend: Some(wgpu::BlendState {
+                    color: additive,
+                    alpha: additive,
+                }),
+                write_mask: wgpu::ColorWrites::ALL,
+            }),
+            depth(false, LessEqual),
+            &splat_layout,
+        );
+        let normalise = pipeline(
+            "normalise",
+            "vs_full",
+            "fs_normalise",
+            Some(colour_format.into()),
+            None,
+            &layout(&[Some(&draw_layout), Some(&accum_layout)]),
+        );
+        Renderer {
+            colour_format,
+            cut_layout,
+            draw_layout,
+            accum_layout,
+            cut,
+            opaque,
+            sphere,
+            gauss_depth,
+            gauss_accum,
+            normalise,
+        }
+    }
+
+    /// Encodes and submits one frame of `face` into `colour`: the cut
+    /// (unless `cut` is `Uploaded`), then the draw of `shape`. Nothing is
+    /// read back.
+    pub fn render(
+        &self,
+        gpu: &Gpu,
+        face: &Face,
+        view: &View,
+        colour: &wgpu::TextureView,
+        attachments: &Attachments,
+    ) {
+        let View { camera, cut, shape } = *view;
+        let (threshold_px, flags) = match cut {
+            Cut::Lod(t) => (t, 0),
+            Cut::Everything | Cut::Uploaded => (0.0, 3),
+        };
+        gpu.queue.write_buffer(
+            &face.cut_uniforms,
+            0,
+            bytemuck::bytes_of(&CutUniforms {
+                view_proj: camera.view_proj.to_cols_array_2d(),
+                view: camera.view.to_cols_array_2d(),
+                planes: camera.planes().map(|p| p.to_array()),
+                focal_px: camera.focal_px,
+                threshold_px,
+                d_scale: face.d_scale,
+                radius_min: face.radius_min,
+                node_count: face.loaded,
+                splat_capacity: face.splat_capacity,
+                leaf_from: face.leaf_from,
+                flags,
+            }),
+        );
+        let inv: Mat4 = camera.view.inverse();
+        let right = inv.transform_vector3(Vec3::X).normalize();
+        let up = inv.transform_vector3(Vec3::Y).normalize();
+        let toward = inv.transform_vector3(Vec3::Z).normalize();
+        let light = inv.transform_vector3(Vec3::new(-0.3, 0.4, 1.0)).normalize();
+        let bg = BACKGROUND.map(|c| c as f32);
+        gpu.queue.write_buffer(
+            &face.draw_uniforms,
+            0,
+            bytemuck::bytes_of(&DrawUniforms {
+                view_proj: camera.view_proj.to_cols_array_2d(),
+                right: right.extend(0.0).to_array(),
+                up: up.extend(0.0).to_array(),
+                toward: toward.extend(0.0).to_array(),
+                light: light.extend(0.0).to_array(),
+                background: [bg[0], bg[1], bg[2], 1.0],
+                shape: shape.code(),
+                splat_capacity: face.splat_capacity,
+                _pad: [0; 2],
+            }),
+        );
+        let mut enc = gpu
+            .device
+            .create_command_encoder(&wgpu::CommandEncoderDescriptor {
+                label: Some("frame"),
+            });
+        if cut != Cut::Uploaded {
+            gpu.queue
+                .write_buffer(&face.draw_args, 0, bytemuck::cast_slice(&DRAW_ARGS));
+            let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
+                label: Some("cut"),
+                timestamp_writes: None,
+            });
+            pass.set_pipeline(&self.cut);
+            pass.set_bind_group(0, &face.cut_bind, &[]);
+            let groups = face.loaded.div_ceil(64).max(1);
+            pass.dispatch_workgroups(groups.min(65535), groups.div_ceil(65535), 1);
+        }
+        let clear = wgpu::Color {
+            r: BACKGROUND[0],
+            g: BACKGROUND[1],
+            b: BACKGROUND[2],
+            a: 1.0,
+        };
+        let colour_attachment = |view, load| {
+            Some(wgpu::RenderPassColorAttachment {
+                view,
+                depth_slice: None,
+                resolve_target: None,
+                ops: wgpu::Operations {
+                    load,
+                    store: wgpu::StoreOp::Store,
+                },
+            })
+        };
+        let depth_attachment = |load, store| {
+            Some(wgpu::RenderPassDepthStencilAttachment {
+                view: &attachments.depth_view,
+                depth_ops: Some(wgpu::Operations { load, store }),
+                stencil_ops: None,
+            })
+        };
+        if shape == Shape::Gaussian {
+            {
+                let mut pass = enc.begin_render_pass(&wgpu::RenderPassDescriptor {
+                    label: Some("gauss_depth"),
+                    color_attachments: &[],
+                    depth_stencil_attachment: depth_attachment(
+                        wgpu::LoadOp::Clear(1.0),
+                        wgpu::StoreOp::Store,
+                    ),
+                    ..Default::default()
+                });
+                pass.set_pipeline(&self.gauss_depth);
+                pass.set_bind_group(0, &face.draw_bind, &[]);
+                pass.draw_indirect(&face.draw_args, 0);
+            }
+            {
+                let mut pass = enc.begin_render_pass(&wgpu::RenderPassDescriptor {
+                    label: Some("gauss_accum"),
+                    color_attachments: &[colour_attachment(
+                        &attachments.accum_view,
+                        wgpu::LoadOp::Clear(wgpu::Color::TRANSPARENT),
+                    )],
+                    depth_stencil_attachment: depth_attachment(
+                        wgpu::LoadOp::Load,
+                        wgpu::StoreOp::Discard,
+                    ),
+                    ..Default::default()
+                });
+                pass.set_pipeline(&self.gauss_accum);
+                pass.set_bind_group(0, &face.draw_bind, &[]);
+                pass.draw_indirect(&face.draw_args, 0);
+            }
+            let mut pass = enc.begin_render_pass(&wgpu::RenderPassDescriptor {
+                label: Some("normalise"),
+                color_attachments: &[colour_attachment(colour, wgpu::LoadOp::Clear(clear))],
+                ..Default::default()
+            });
+            pass.set_pipeline(&self.normalise);
+            pass.set_bind_group(0, &face.draw_bind, &[]);
+            pass.set_bind_group(1, &attachments.accum_bind, &[]);
+            pass.draw(0..3, 0..1);
+        } else {
+            let mut pass = enc.begin_render_pass(&wgpu::RenderPassDescriptor {
+                label: Some("draw"),
+                color_attachments: &[colour_attachment(colour, wgpu::LoadOp::Clear(clear))],
+                depth_stencil_attachment: depth_attachment(
+                    wgpu::LoadOp::Clear(1.0),
+                    wgpu::StoreOp::Discard,
+                ),
+                ..Default::default()
+            });
+            pass.set_pipeline(if shape == Shape::Sphere {
+                &self.sphere
+            } else {
+                &self.opaque
+            });
+            pass.set_bind_group(0, &face.draw_bind, &[]);
+            pass.draw_indirect(&face.draw_args, 0);
+        }
+        gpu.queue.submit([enc.finish()]);
+    }
+
+    /// `render` into an offscreen target.
+    pub fn render_to(&self, gpu: &Gpu, face: &Face, view: &View, target: &crate::Target) {
+        self.render(gpu, face, view, &target.colour_view, &target.attachments);
+    }
+}

@@ -1,0 +1,154 @@
+//! Where a frame is drawn: the per-size attachments every frame needs
+//! (depth, and the Gaussian's accumulation), and an offscreen colour
+//! texture that can be read back for tests, tools and benchmarks.
+
+use crate::gpu::Gpu;
+use crate::renderer::{Renderer, ACCUM_FORMAT, DEPTH_FORMAT};
+use crate::RenderError;
+
+/// Depth and accumulation textures of one size, shared by every shape.
+pub struct Attachments {
+    pub width: u32,
+    pub height: u32,
+    pub(crate) depth_view: wgpu::TextureView,
+    pub(crate) accum_view: wgpu::TextureView,
+    pub(crate) accum_bind: wgpu::BindGroup,
+}
+
+fn texture(
+    gpu: &Gpu,
+    width: u32,
+    height: u32,
+    format: wgpu::TextureFormat,
+    usage: wgpu::TextureUsages,
+) -> wgpu::Texture {
+    gpu.device.create_texture(&wgpu::TextureDescriptor {
+        label: Some("target"),
+        size: wgpu::Extent3d {
+            width,
+            height,
+            depth_or_array_layers: 1,
+        },
+        mip_level_count: 1,
+        sample_count: 1,
+        dimension: wgpu::TextureDimension::D2,
+        format,
+        usage,
+        view_formats: &[],
+    })
+}
+
+impl Attachments {
+    pub fn new(gpu: &Gpu, renderer: &Renderer, width: u32, height: u32) -> Attachments {
+        let depth = texture(
+            gpu,
+            width,
+            height,
+            DEPTH_FORMAT,
+            wgpu::TextureUsages::RENDER_ATTACHMENT,
+        );
+        let accum = texture(
+            gpu,
+            width,
+            height,
+            ACCUM_FORMAT,
+            wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::TEXTURE_BINDING,
+        );
+        let accum_view = accum.create_view(&Default::default());
+        let accum_bind = gpu.device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some("accum"),
+            layout: &renderer.accum_layout,
+            entries: &[wgpu::BindGroupEntry {
+                binding: 0,
+                resource: wgpu::BindingResource::TextureView(&accum_view),
+            }],
+        });
+        Attachments {
+            width,
+            height,
+            depth_view: depth.create_view(&Default::default()),
+            accum_view,
+            accum_bind,
+        }
+    }
+}
+
+/// An offscreen picture: colour in the renderer's format plus attachments.
+pub struct Target {
+    pub width: u32,
+    pub height: u32,
+    colour: wgpu::Texture,
+    pub colour_view: wgpu::TextureView,
+    pub attachments: Attachments,
+}
+
+impl Target {
+    pub fn new(gpu: &Gpu, renderer: &Renderer, width: u32, height: u32) -> Target {
+        let colour = texture(
+            gpu,
+            width,
+            height,
+            renderer.colour_format,
+            wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::COPY_SRC,
+        );
+        Target {
+            width,
+            height,
+            colour_view: colour.create_view(&Default::default()),
+            colour,
+            attachments: Attachments::new(gpu, renderer, width, height),
+        }
+    }
+
+    /// The picture as tightly packed RGBA8 rows.
+    pub fn read_rgba(&self, gpu: &Gpu) -> Result<Vec<u8>, RenderError> {
+        let row = (self.width * 4).next_multiple_of(wgpu::COPY_BYTES_PER_ROW_ALIGNMENT);
+        let staging = gpu.device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("picture"),
+            size: (row * self.height) as u64,
+            usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        });
+        let mut enc = gpu.device.create_command_encoder(&Default::default());
+        enc.copy_texture_to_buffer(
+            wgpu::TexelCopyTextureInfo {
+                texture: &self.colour,
+                mip_level: 0,
+                origin: wgpu::Origin3d::ZERO,
+                aspect: wgpu::TextureAspect::All,
+            },
+            wgpu::TexelCopyBufferInfo {
+                buffer: &staging,
+                layout: wgpu::TexelCopyBufferLayout {
+                    offset: 0,
+                    bytes_per_row: Some(row),
+                    rows_per_image: Some(self.height),
+                },
+            },
+            wgpu::Extent3d {
+                width: self.width,
+                height: self.height,
+                depth_or_array_layers: 1,
+            },
+        );
+        gpu.queue.submit([enc.finish()]);
+        let raw = crate::map_read(gpu, &staging)?;
+        let bgra = matches!(
+            self.colour.format(),
+            wgpu::TextureFormat::Bgra8Unorm | wgpu::TextureFormat::Bgra8UnormSrgb
+        );
+        Ok(raw
+            .chunks_exact(row as usize)
+            .flat_map(|r| r[..(self.width * 4) as usize].to_vec())
+            .collect::<Vec<u8>>()
+            .chunks_exact(4)
+            .flat_map(|p| {
+                if bgra {
+                    [p[2], p[1], p[0], p[3]]
+                } else {
+                    [p[0], p[1], p[2], p[3]]
+                }
+            })
+            .collect())
+    }
+}

@@ -1,0 +1,7 @@
+//! The Lianpu kiosk player's library: packs as the player holds them,
+//! camera framing, offscreen pictures and the benchmark. The binary
+//! (`main.rs`) is the thin edge: arguments, logging, exit codes.
+
+pub mod library;
+pub mod offscreen;
+pub mod scene;
