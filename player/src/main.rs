@@ -5,6 +5,7 @@ use std::path::PathBuf;
 
 use anyhow::{bail, Context, Result};
 use clap::{Parser, Subcommand};
+use lianpu_player::bench;
 use lianpu_player::library::{Character, LoadedPack};
 use lianpu_player::offscreen::{self, Shot};
 use lianpu_render::{Face, Gpu, Renderer, Shape, Target, OFFSCREEN_FORMAT};
@@ -79,6 +80,31 @@ enum Command {
         cell: u32,
         #[arg(short, long)]
         output: PathBuf,
+    },
+    /// Frame-time figures of the GPU, CPU-reference and draw-everything paths.
+    Bench {
+        /// Packs to measure (one per sample count); the first character of each.
+        #[arg(long, required = true)]
+        pack: Vec<PathBuf>,
+        #[arg(long)]
+        key: Option<PathBuf>,
+        /// Timed frames per path and scene (after two warm-up frames).
+        #[arg(long, default_value_t = 30)]
+        frames: usize,
+        /// Stop a path after this many seconds (at least three frames).
+        #[arg(long, default_value_t = 8.0)]
+        max_seconds: f32,
+        #[arg(long, default_value_t = 1.0)]
+        threshold: f32,
+        /// Only the scenes whose name contains this (e.g. 1280x720).
+        #[arg(long)]
+        scenes: Option<String>,
+        /// Also run the LOD controller at this rate (1280x720, first pack).
+        #[arg(long)]
+        controller_fps: Option<f32>,
+        /// Write the figures as JSON here (the table goes to stdout).
+        #[arg(long)]
+        json: Option<PathBuf>,
     },
 }
 
@@ -166,6 +192,86 @@ fn run(cli: Cli) -> Result<()> {
                 fig.characters,
                 fig.pictures
             );
+        }
+        Command::Bench {
+            pack,
+            key,
+            frames,
+            max_seconds,
+            threshold,
+            scenes,
+            controller_fps,
+            json,
+        } => {
+            let (gpu, renderer) = offscreen_gpu()?;
+            println!(
+                "lianpu-player bench on {} ({:?}), {} CPU threads",
+                gpu.adapter_info.name,
+                gpu.adapter_info.backend,
+                std::thread::available_parallelism().map_or(1, |n| n.get())
+            );
+            let settings = bench::Settings {
+                frames,
+                max_seconds,
+                threshold_px: threshold,
+                shape: Shape::Round,
+            };
+            let chosen: Vec<bench::Scene> = bench::SCENES
+                .iter()
+                .filter(|s| scenes.as_deref().is_none_or(|f| s.name.contains(f)))
+                .cloned()
+                .collect();
+            println!("{}", bench::table_header());
+            let mut all = Vec::new();
+            let mut controller = None;
+            for (i, path) in pack.iter().enumerate() {
+                let loaded = PackArgs {
+                    pack: path.clone(),
+                    key: key.clone(),
+                }
+                .open()?;
+                let id = loaded.manifest.characters[0].id.clone();
+                let ch = Character::load(&loaded, &id)?;
+                all.extend(bench::run_scenes(
+                    &gpu,
+                    &renderer,
+                    &loaded,
+                    &ch,
+                    &chosen,
+                    &settings,
+                    |f| println!("{}", bench::table_row(f)),
+                )?);
+                if let (0, Some(fps)) = (i, controller_fps) {
+                    let c = bench::run_controller(
+                        &gpu,
+                        &renderer,
+                        &loaded,
+                        &ch,
+                        (1280, 720),
+                        fps,
+                        (2.0, 6.0),
+                    )?;
+                    controller = Some(c);
+                }
+            }
+            if let Some(c) = &controller {
+                println!(
+                    "LOD controller at {} fps, {}x{}, {} samples: {} frames after {} s settling, {} misses ({:.1}%), median {:.1} ms, p99 {:.1} ms, {} splats, threshold {:.2} px; load halved: threshold {:.2} px",
+                    c.target_fps, c.width, c.height, c.samples, c.frames, c.settle_seconds,
+                    c.deadline_misses, c.miss_percent, c.median_ms, c.p99_ms, c.median_splats,
+                    c.threshold_held_px, c.threshold_after_drop_px
+                );
+            }
+            if let Some(json) = json {
+                let doc = serde_json::json!({
+                    "adapter": gpu.adapter_info.name,
+                    "backend": format!("{:?}", gpu.adapter_info.backend),
+                    "scenes": all,
+                    "controller": controller,
+                });
+                std::fs::write(&json, serde_json::to_string_pretty(&doc)?)
+                    .with_context(|| format!("cannot write {}", json.display()))?;
+            }
         }
     }
     Ok(())

@@ -1,0 +1,352 @@
+//! `lianpu-player bench`: fixed scenes drawn three ways in the same run:
+//! the GPU path (the kiosk's: one compute cut, one indirect draw), the CPU
+//! reference path (the QSplat recursion on the CPU, its splats uploaded
+//! and drawn by the same draw) and a draw-everything path (every leaf, no
+//! culling, no level of detail). Each frame is timed from the start of its
+//! CPU work to the GPU finishing it. Figures, not a test.
+
+use std::time::Instant;
+
+use anyhow::Result;
+use lianpu_anim::clip;
+use lianpu_anim::cut::cut;
+use lianpu_anim::lod::{FrameStats, LodConfig, LodController};
+use lianpu_anim::pose::{self, Deformed};
+use lianpu_render::{splat_for, Cut, Face, Gpu, Renderer, Shape, Target, View};
+use serde::Serialize;
+
+use crate::library::{Character, LoadedPack};
+use crate::scene;
+
+#[derive(Clone, Debug)]
+pub struct Scene {
+    pub name: &'static str,
+    pub width: u32,
+    pub height: u32,
+    pub zoom: f32,
+}
+
+pub const SCENES: [Scene; 3] = [
+    Scene {
+        name: "whole face 1280x720",
+        width: 1280,
+        height: 720,
+        zoom: 1.0,
+    },
+    Scene {
+        name: "whole face 1920x1080",
+        width: 1920,
+        height: 1080,
+        zoom: 1.0,
+    },
+    Scene {
+        name: "close-up 1280x720",
+        width: 1280,
+        height: 720,
+        zoom: 6.0,
+    },
+];
+
+#[derive(Clone, Copy, Debug)]
+pub struct Settings {
+    pub frames: usize,
+    /// Stop a path after this long (at least 3 frames), so the slow paths
+    /// at 4 M samples finish on a software rasteriser.
+    pub max_seconds: f32,
+    pub threshold_px: f32,
+    pub shape: Shape,
+}
+
+#[derive(Debug, Serialize)]
+pub struct PathFigures {
+    pub frames: usize,
+    pub median_ms: f32,
+    pub p99_ms: f32,
+    pub splats: u32,
+}
+
+#[derive(Debug, Serialize)]
+pub struct SceneFigures {
+    pub scene: String,
+    pub character: String,
+    pub samples: u32,
+    pub nodes: u32,
+    pub gpu: PathFigures,
+    pub cpu: PathFigures,
+    pub everything: PathFigures,
+    /// Share of the samples the GPU path did not draw (culled or merged
+    /// into coarser splats).
+    pub cull_ratio: f32,
+}
+
+#[derive(Debug, Serialize)]
+pub struct ControllerFigures {
+    pub character: String,
+    pub samples: u32,
+    pub width: u32,
+    pub height: u32,
+    pub target_fps: f32,
+    pub settle_seconds: f32,
+    pub frames: usize,
+    pub deadline_misses: usize,
+    pub miss_percent: f32,
+    pub median_ms: f32,
+    pub p99_ms: f32,
+    pub median_splats: u32,
+    pub threshold_held_px: f32,
+    /// The threshold after the load dropped (the face framed smaller).
+    pub threshold_after_drop_px: f32,
+}
+
+struct Bench<'a> {
+    gpu: &'a Gpu,
+    renderer: &'a Renderer,
+    pack: &'a LoadedPack,
+    character: &'a Character,
+    face: Face,
+    colours: Vec<u8>,
+}
+
+impl Bench<'_> {
+    /// The pose `frame` frames into the character's first clip, at 60 Hz.
+    fn pose(&self, frame: usize) -> (Deformed, [f32; 3]) {
+        let c = self.character;
+        let (weights, rotation) = match c.tracks.first() {
+            Some((_, track)) => {
+                let s = clip::sample(track, frame as f64 * 1000.0 / 60.0);
+                (s.state.weights, s.state.rotation)
+            }
+            None => (Vec::new(), [0.0; 3]),
+        };
+        (
+            Deformed::new(&c.features, &c.poses, &c.neutral, &weights).without_residuals(),
+            rotation,
+        )
+    }
+
+    fn run_path(
+        &self,
+        scene: &Scene,
+        target: &Target,
+        settings: &Settings,
+        path: Cut,
+    ) -> Result<PathFigures> {
+        let tree = self.pack.tree(&self.character.entry)?;
+        let first = tree.first_children();
+        let mut stats = FrameStats::default();
+        let started = Instant::now();
+        let mut last_splats = 0;
+        for frame in 0..settings.frames + 2 {
+            let t0 = Instant::now();
+            let (def, rotation) = self.pose(frame);
+            let camera = scene::framing(
+                self.character.bounds,
+                rotation,
+                scene.zoom,
+                scene.width,
+                scene.height,
+            );
+            let cut_kind = match path {
+                Cut::Uploaded => {
+                    let spheres = pose::spheres(&tree, &def, &self.character.neutral);
+                    let c = cut(&tree, &first, &spheres, &camera, settings.threshold_px);
+                    let splats: Vec<_> = c
+                        .nodes
+                        .iter()
+                        .map(|&i| splat_for(&tree, i, spheres[i as usize], &self.colours))
+                        .collect();
+                    last_splats = splats.len() as u32;
+                    self.face.upload_splats(self.gpu, &splats);
+                    Cut::Uploaded
+                }
+                other => {
+                    self.face.set_pose(self.gpu, &def, &self.character.neutral);
+                    other
+                }
+            };
+            let view = View {
+                camera: &camera,
+                cut: cut_kind,
+                shape: settings.shape,
+            };
+            self.renderer.render_to(self.gpu, &self.face, &view, target);
+            self.gpu.wait()?;
+            // Two warm-up frames (pipeline compilation, first uploads).
+            if frame >= 2 {
+                stats.record(t0.elapsed().as_secs_f32(), 0, f32::INFINITY);
+            }
+            if frame >= 4 && started.elapsed().as_secs_f32() > settings.max_seconds {
+                break;
+            }
+        }
+        if path != Cut::Uploaded {
+            // Outside the timed frames: how many splats the last one drew.
+            last_splats = self.face.read_cut(self.gpu)?.len() as u32;
+        }
+        Ok(PathFigures {
+            frames: stats.frames(),
+            median_ms: stats.frame_quantile(0.5).unwrap_or(0.0) * 1000.0,
+            p99_ms: stats.frame_quantile(0.99).unwrap_or(0.0) * 1000.0,
+            splats: last_splats,
+        })
+    }
+}
+
+pub fn run_scenes(
+    gpu: &Gpu,
+    renderer: &Renderer,
+    pack: &LoadedPack,
+    character: &Character,
+    scenes: &[Scene],
+    settings: &Settings,
+    mut report: impl FnMut(&SceneFigures),
+) -> Result<Vec<SceneFigures>> {
+    let tree = pack.tree(&character.entry)?;
+    let colours = character.colours(pack, &character.entry.schemes[0].id)?;
+    let bench = Bench {
+        gpu,
+        renderer,
+        pack,
+        character,
+        face: Face::new(gpu, renderer, &tree, &colours),
+        colours,
+    };
+    let mut out = Vec::new();
+    for scene in scenes {
+        let target = Target::new(gpu, renderer, scene.width, scene.height);
+        let gpu_path = bench.run_path(scene, &target, settings, Cut::Lod(settings.threshold_px))?;
+        let cpu_path = bench.run_path(scene, &target, settings, Cut::Uploaded)?;
+        let everything = bench.run_path(scene, &target, settings, Cut::Everything)?;
+        let samples = tree.header.sample_count;
+        let figures = SceneFigures {
+            scene: scene.name.into(),
+            character: character.entry.id.clone(),
+            samples,
+            nodes: tree.header.node_count,
+            cull_ratio: 1.0 - gpu_path.splats as f32 / samples as f32,
+            gpu: gpu_path,
+            cpu: cpu_path,
+            everything,
+        };
+        report(&figures);
+        out.push(figures);
+    }
+    Ok(out)
+}
+
+/// The LOD controller holding `fps` on the GPU path: `settle` seconds to
+/// settle, `measure` seconds measured, then the load drops (the face
+/// framed at half size) for `measure` seconds more.
+pub fn run_controller(
+    gpu: &Gpu,
+    renderer: &Renderer,
+    pack: &LoadedPack,
+    character: &Character,
+    (width, height): (u32, u32),
+    fps: f32,
+    (settle, measure): (f32, f32),
+) -> Result<ControllerFigures> {
+    let tree = pack.tree(&character.entry)?;
+    let colours = character.colours(pack, &character.entry.schemes[0].id)?;
+    let bench = Bench {
+        gpu,
+        renderer,
+        pack,
+        character,
+        face: Face::new(gpu, renderer, &tree, &colours),
+        colours,
+    };
+    let target = Target::new(gpu, renderer, width, height);
+    let mut lod = LodController::new(LodConfig::for_rate(fps, 4_000_000), 0.5);
+    let interval = 1.0 / fps;
+    let mut held = FrameStats::default();
+    let mut frame = 0;
+    let mut threshold_held = 0.0;
+    let mut phase_start = Instant::now();
+    // 0: settling, 1: measured, 2: lighter load.
+    let mut phase = 0;
+    let mut splats_seen = 0u32;
+    loop {
+        let zoom = if phase == 2 { 0.5 } else { 1.0 };
+        let t0 = Instant::now();
+        let (def, rotation) = bench.pose(frame);
+        let camera = scene::framing(character.bounds, rotation, zoom, width, height);
+        bench.face.set_pose(gpu, &def, &character.neutral);
+        let view = View {
+            camera: &camera,
+            cut: Cut::Lod(lod.threshold_px()),
+            shape: Shape::Round,
+        };
+        renderer.render_to(gpu, &bench.face, &view, &target);
+        gpu.wait()?;
+        let took = t0.elapsed().as_secs_f32();
+        // The kiosk reads no splat count back inside a frame, so the
+        // controller works from time alone; the count is sampled here,
+        // outside the timing, every tenth frame.
+        if frame % 10 == 0 {
+            splats_seen = bench.face.read_cut(gpu)?.len() as u32;
+        }
+        if phase == 1 {
+            held.record(took, splats_seen, interval);
+        }
+        lod.update(took, splats_seen);
+        frame += 1;
+        let elapsed = phase_start.elapsed().as_secs_f32();
+        match phase {
+            0 if elapsed > settle => {
+                phase = 1;
+                phase_start = Instant::now();
+            }
+            1 if elapsed > measure => {
+                threshold_held = lod.threshold_px();
+                phase = 2;
+                phase_start = Instant::now();
+            }
+            2 if elapsed > measure => break,
+            _ => {}
+        }
+    }
+    Ok(ControllerFigures {
+        character: character.entry.id.clone(),
+        samples: tree.header.sample_count,
+        width,
+        height,
+        target_fps: fps,
+        settle_seconds: settle,
+        frames: held.frames(),
+        deadline_misses: held.deadline_misses(),
+        miss_percent: 100.0 * held.deadline_misses() as f32 / held.frames().max(1) as f32,
+        median_ms: held.frame_quantile(0.5).unwrap_or(0.0) * 1000.0,
+        p99_ms: held.frame_quantile(0.99).unwrap_or(0.0) * 1000.0,
+        median_splats: held.splat_quantile(0.5).unwrap_or(0),
+        threshold_held_px: threshold_held,
+        threshold_after_drop_px: lod.threshold_px(),
+    })
+}
+
+pub fn table_header() -> String {
+    format!(
+        "{:<22} {:>9} {:>22} {:>22} {:>22} {:>9} {:>6}",
+        "scene",
+        "samples",
+        "GPU ms med/p99",
+        "CPU ref ms med/p99",
+        "everything ms med/p99",
+        "splats",
+        "cull"
+    )
+}
+
+pub fn table_row(f: &SceneFigures) -> String {
+    let p = |p: &PathFigures| format!("{:.1}/{:.1} ({})", p.median_ms, p.p99_ms, p.frames);
+    format!(
+        "{:<22} {:>9} {:>22} {:>22} {:>22} {:>9} {:>5.0}%",
+        f.scene,
+        f.samples,
+        p(&f.gpu),
+        p(&f.cpu),
+        p(&f.everything),
+        f.gpu.splats,
+        f.cull_ratio * 100.0
+    )
+}
