@@ -62,6 +62,20 @@ impl Camera {
     }
 }
 
+/// Samples facing away from the eye by more than this (the cosine of the
+/// angle past edge-on) are hidden behind the front surface. The margin
+/// covers normals that deformation turns (they are stored neutral).
+pub const BACK_FACING_COS: f32 = -0.25;
+
+impl Camera {
+    /// A sample at `centre` with `normal` (unit) faces away from the eye.
+    pub fn faces_away(&self, centre: Vec3, normal: Vec3) -> bool {
+        let p = self.view.transform_point3(centre);
+        let n = self.view.transform_vector3(normal);
+        n.dot(-p) < BACK_FACING_COS * p.length()
+    }
+}
+
 pub fn sphere_outside(planes: &[Vec4; 6], centre: Vec3, radius: f32) -> bool {
     planes
         .iter()
@@ -96,6 +110,10 @@ pub fn cut(
             continue;
         }
         let n = tree.node(i as usize);
+        if n.children == 0 && camera.faces_away(c, Vec3::from(n.normal)) {
+            out.culled += 1;
+            continue;
+        }
         if n.children == 0 || camera.projected_px(c, r) < threshold_px {
             out.nodes.push(i);
             continue;

@@ -99,9 +99,15 @@ fn assert_proper(f: &Face, spheres: &[(Vec3, f32)], camera: &Camera, drawn: &[u3
             path.push(f.parent[*path.last().unwrap() as usize]);
         }
         path.reverse();
+        let back = |n: u32| {
+            let node = f.tree.node(n as usize);
+            node.children == 0
+                && camera.faces_away(spheres[n as usize].0, glam::Vec3::from(node.normal))
+        };
         let stop = path.iter().position(|&n| {
             is_drawn[n as usize]
                 || sphere_outside(&planes, spheres[n as usize].0, spheres[n as usize].1)
+                || back(n)
         });
         let stop =
             stop.unwrap_or_else(|| panic!("leaf {leaf}: nothing on its path is drawn or culled"));
@@ -138,9 +144,20 @@ fn cut_is_proper_and_refines_with_the_threshold() {
             );
             last = c.nodes.len();
         }
+        let facing = (0..f.tree.node_count())
+            .filter(|&i| {
+                let n = f.tree.node(i);
+                n.children == 0 && !camera.faces_away(spheres[i].0, glam::Vec3::from(n.normal))
+            })
+            .count();
         assert_eq!(
-            last, f.tree.header.sample_count as usize,
-            "at 0 px the whole face in view draws every sample"
+            last, facing,
+            "at 0 px the whole face in view draws every sample that faces the eye"
+        );
+        assert!(
+            facing * 10 < f.tree.header.sample_count as usize * 8,
+            "only {facing} of {} samples face away from the front",
+            f.tree.header.sample_count
         );
     }
 }
@@ -282,7 +299,9 @@ fn projected_size_never_grows_from_parent_to_child() {
                 || camera.projected_px(spheres[n].0, spheres[n].1) < threshold
         };
         let parent_small = i != 0 && camera.projected_px(pc, pr) < threshold;
-        if !sphere_outside(&planes, cc, cr) && small(i) && !parent_small {
+        let node = f.tree.node(i);
+        let back = node.children == 0 && camera.faces_away(cc, glam::Vec3::from(node.normal));
+        if !sphere_outside(&planes, cc, cr) && !back && small(i) && !parent_small {
             per_node.push(i as u32);
         }
     }

@@ -1,8 +1,12 @@
-// One pass over every node: deform it by its region's frame, cull it
-// against the view frustum, and append it to the splat list when it is
-// small enough (or a leaf) and its parent was not. Projected size never
-// grows from parent to child (see lianpu_anim::cut), so this per-node test
-// selects exactly the cut of the recursive QSplat traversal.
+// The cut, level by level, in one compute pass: each `visit` dispatch takes
+// the frontier (nodes whose parents were too large on screen), deforms
+// each node by its region's frame, culls it against the view frustum, and
+// either appends it to the splat list (a leaf, or small enough) or puts its
+// children on the next frontier; a one-thread `advance` dispatch then turns
+// the next frontier's count into the following dispatch's size. This is
+// the recursive QSplat traversal, breadth first, so the cut is proper by
+// construction and the work follows the nodes visited, not the tree's
+// size. Nothing is read back.
 
 struct Uniforms {
     view_proj: mat4x4<f32>,
@@ -52,12 +56,27 @@ struct DrawArgs {
 
 @group(0) @binding(0) var<uniform> u: Uniforms;
 @group(0) @binding(1) var<storage, read> cut_nodes: array<u32>;
-@group(0) @binding(2) var<storage, read> cut_parents: array<u32>;
+@group(0) @binding(2) var<storage, read> cut_first_child: array<u32>;
 @group(0) @binding(3) var<storage, read> cut_regions: array<Region>;
 @group(0) @binding(4) var<storage, read> cut_upper: array<Upper>;
 @group(0) @binding(5) var<storage, read> cut_colours: array<u32>;
 @group(0) @binding(6) var<storage, read_write> cut_splats: array<Splat>;
 @group(0) @binding(7) var<storage, read_write> cut_draw: DrawArgs;
+
+struct Frontier {
+    // Nodes on the frontier being visited, and on the next one.
+    count: u32,
+    next_count: atomic<u32>,
+    capacity: u32,
+    _pad: u32,
+}
+
+@group(0) @binding(8) var<storage, read_write> cut_frontier: Frontier;
+@group(1) @binding(0) var<storage, read> frontier_in: array<u32>;
+@group(1) @binding(1) var<storage, read_write> frontier_out: array<u32>;
+// Only `advance` binds the indirect arguments: a dispatch may not read a
+// buffer as arguments while it is bound for writing.
+@group(1) @binding(2) var<storage, read_write> visit_groups: array<u32, 3>;
 
 fn oct_decode(q: u32) -> vec3<f32> {
     let x = f32(q & 0xffu) / 255.0 * 2.0 - 1.0;
@@ -115,6 +134,13 @@ fn outside(s: vec4<f32>) -> bool {
     return false;
 }
 
+// As lianpu_anim::cut::Camera::faces_away (BACK_FACING_COS there).
+fn faces_away(n: Node) -> bool {
+    let p = (u.view * vec4<f32>(n.sphere.xyz, 1.0)).xyz;
+    let m = (u.view * vec4<f32>(n.normal, 0.0)).xyz;
+    return dot(m, -p) < -0.25 * length(p);
+}
+
 fn projected_px(s: vec4<f32>) -> f32 {
     let z = -(u.view * vec4<f32>(s.xyz, 1.0)).z;
     if (z <= s.w) {
@@ -124,33 +150,46 @@ fn projected_px(s: vec4<f32>) -> f32 {
 }
 
 @compute @workgroup_size(64)
-fn cut(@builtin(global_invocation_id) gid: vec3<u32>) {
-    // Two dimensions: one holds at most 65535 workgroups of 64.
-    let i = gid.x + gid.y * 4194240u;
-    if (i >= u.node_count) {
+fn visit(
+    @builtin(global_invocation_id) gid: vec3<u32>,
+    @builtin(num_workgroups) groups: vec3<u32>,
+) {
+    let k = gid.x + gid.y * groups.x * 64u;
+    if (k >= cut_frontier.count) {
         return;
     }
+    let i = frontier_in[k];
     let n = node_at(i);
     if ((u.flags & 1u) == 0u && outside(n.sphere)) {
         return;
     }
-    if ((u.flags & 2u) != 0u) {
-        if (n.children == 0u) {
-            append(i, n);
-        }
+    let everything = (u.flags & 2u) != 0u;
+    if ((u.flags & 1u) == 0u && n.children == 0u && faces_away(n)) {
         return;
     }
-    let small = n.children == 0u || projected_px(n.sphere) < u.threshold_px;
-    if (!small) {
+    if (n.children == 0u || (!everything && projected_px(n.sphere) < u.threshold_px)) {
+        append(i, n);
         return;
     }
-    if (i != 0u) {
-        let p = node_at(cut_parents[i]);
-        if (projected_px(p.sphere) < u.threshold_px) {
-            return;
+    let at = atomicAdd(&cut_frontier.next_count, n.children);
+    let first = cut_first_child[i];
+    for (var c = 0u; c < n.children; c++) {
+        if (at + c < cut_frontier.capacity) {
+            frontier_out[at + c] = first + c;
         }
     }
-    append(i, n);
+}
+
+// One thread: the next frontier becomes the one to visit.
+@compute @workgroup_size(1)
+fn advance() {
+    let count = min(atomicLoad(&cut_frontier.next_count), cut_frontier.capacity);
+    atomicStore(&cut_frontier.next_count, 0u);
+    cut_frontier.count = count;
+    let groups = (count + 63u) / 64u;
+    visit_groups[0] = min(groups, 65535u);
+    visit_groups[1] = (groups + 65534u) / 65535u;
+    visit_groups[2] = 1u;
 }
 
 fn append(i: u32, n: Node) {

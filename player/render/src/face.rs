@@ -73,8 +73,18 @@ struct Pending {
     source: Source,
     /// Where the node records lie in `source`.
     nodes: Range<usize>,
-    parents: Vec<u32>,
+    first_children: Vec<u32>,
     next_level: usize,
+}
+
+/// The frontier state the cut's dispatches share (see cut.wgsl).
+#[repr(C)]
+#[derive(Clone, Copy, Pod, Zeroable)]
+pub(crate) struct FrontierState {
+    pub count: u32,
+    pub next_count: u32,
+    pub capacity: u32,
+    pub _pad: u32,
 }
 
 pub struct Face {
@@ -85,13 +95,20 @@ pub struct Face {
     /// Nodes on the GPU so far, and where their last level starts.
     pub(crate) loaded: u32,
     pub(crate) leaf_from: u32,
-    levels: Vec<Range<usize>>,
+    pub(crate) levels: Vec<Range<usize>>,
     pending: Option<Pending>,
+    pub(crate) frontier_capacity: u32,
     upper_normals: Vec<[f32; 3]>,
     upper_tree: UpperTree,
     nodes: wgpu::Buffer,
-    parents: wgpu::Buffer,
+    first_child: wgpu::Buffer,
     colours: wgpu::Buffer,
+    pub(crate) frontier_state: wgpu::Buffer,
+    pub(crate) frontier_a: wgpu::Buffer,
+    /// Frontier bind groups: A to B, and B to A.
+    pub(crate) frontier_binds: [wgpu::BindGroup; 2],
+    pub(crate) visit_groups: wgpu::Buffer,
+    pub(crate) advance_bind: wgpu::BindGroup,
     pub(crate) cut_uniforms: wgpu::Buffer,
     pub(crate) draw_uniforms: wgpu::Buffer,
     regions: wgpu::Buffer,
@@ -126,8 +143,8 @@ impl Face {
     /// Uploads the whole tree now.
     pub fn new(gpu: &Gpu, renderer: &Renderer, tree: &SplatTree, colours: &[u8]) -> Face {
         let mut face = Face::create(gpu, renderer, tree, colours);
-        let parents = parents(tree);
-        face.upload(gpu, tree.node_bytes(), &parents, face.levels.len());
+        let first = tree.first_children();
+        face.upload(gpu, tree.node_bytes(), &first, face.levels.len());
         face
     }
 
@@ -149,7 +166,7 @@ impl Face {
         face.pending = Some(Pending {
             source,
             nodes,
-            parents: parents(tree),
+            first_children: tree.first_children(),
             next_level: 0,
         });
         face.stream(gpu, first_nodes);
@@ -171,7 +188,7 @@ impl Face {
             end += 1;
         }
         let bytes = &(*p.source).as_ref()[p.nodes.clone()];
-        self.upload(gpu, bytes, &p.parents, end);
+        self.upload(gpu, bytes, &p.first_children, end);
         if end < self.levels.len() {
             self.pending = Some(Pending {
                 next_level: end,
@@ -203,7 +220,32 @@ impl Face {
         let splat_capacity = (n as u64).min(max_binding / SPLAT_BYTES) as u32;
         let storage = wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST;
         let nodes = buffer(device, "cut_nodes", tree.node_bytes().len() as u64, storage);
-        let parents = buffer(device, "cut_parents", 4 * n as u64, storage);
+        let first_child = buffer(device, "cut_first_child", 4 * n as u64, storage);
+        let levels: Vec<Range<usize>> = (0..tree.level_count())
+            .map(|l| tree.level_range(l))
+            .collect();
+        // A frontier holds part of one level, and the splat list at most
+        // what a binding holds.
+        let frontier_capacity = levels
+            .iter()
+            .map(|l| l.len() as u64)
+            .max()
+            .unwrap_or(1)
+            .min(max_binding / 4) as u32;
+        let frontier_state = buffer(
+            device,
+            "cut_frontier",
+            std::mem::size_of::<FrontierState>() as u64,
+            storage,
+        );
+        let visit_groups = buffer(
+            device,
+            "cut_visit_groups",
+            12,
+            storage | wgpu::BufferUsages::INDIRECT,
+        );
+        let frontier_a = buffer(device, "frontier_a", 4 * frontier_capacity as u64, storage);
+        let frontier_b = buffer(device, "frontier_b", 4 * frontier_capacity as u64, storage);
         let colour_buf = buffer(device, "cut_colours", 4 * n as u64, storage);
         let regions = buffer(
             device,
@@ -264,14 +306,35 @@ impl Face {
             &[
                 &cut_uniforms,
                 &nodes,
-                &parents,
+                &first_child,
                 &regions,
                 &upper,
                 &colour_buf,
                 &splats,
                 &draw_args,
+                &frontier_state,
             ],
         );
+        let frontier_binds = [
+            bind(
+                &renderer.frontier_layout,
+                "frontier_ab",
+                &[&frontier_a, &frontier_b],
+            ),
+            bind(
+                &renderer.frontier_layout,
+                "frontier_ba",
+                &[&frontier_b, &frontier_a],
+            ),
+        ];
+        let advance_bind = device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some("advance"),
+            layout: &renderer.advance_layout,
+            entries: &[wgpu::BindGroupEntry {
+                binding: 2,
+                resource: visit_groups.as_entire_binding(),
+            }],
+        });
         let draw_bind = bind(&renderer.draw_layout, "draw", &[&draw_uniforms, &splats]);
         let face = Face {
             node_count: n as u32,
@@ -280,15 +343,19 @@ impl Face {
             splat_capacity,
             loaded: 0,
             leaf_from: 0,
-            levels: (0..tree.level_count())
-                .map(|l| tree.level_range(l))
-                .collect(),
+            levels,
             pending: None,
+            frontier_capacity,
             upper_normals,
             upper_tree: UpperTree::new(tree),
             nodes,
-            parents,
+            first_child,
             colours: colour_buf,
+            frontier_state,
+            frontier_a,
+            frontier_binds,
+            visit_groups,
+            advance_bind,
             cut_uniforms,
             draw_uniforms,
             regions,
@@ -303,7 +370,7 @@ impl Face {
     }
 
     /// Uploads levels from the first not yet loaded up to `end_level`.
-    fn upload(&mut self, gpu: &Gpu, node_bytes: &[u8], parents: &[u32], end_level: usize) {
+    fn upload(&mut self, gpu: &Gpu, node_bytes: &[u8], first_children: &[u32], end_level: usize) {
         let from = self.loaded as usize;
         let to = self.levels[end_level - 1].end;
         gpu.queue.write_buffer(
@@ -312,9 +379,9 @@ impl Face {
             &node_bytes[from * 12..to * 12],
         );
         gpu.queue.write_buffer(
-            &self.parents,
+            &self.first_child,
             (from * 4) as u64,
-            bytemuck::cast_slice(&parents[from..to]),
+            bytemuck::cast_slice(&first_children[from..to]),
         );
         self.loaded = to as u32;
         self.leaf_from = if end_level == self.levels.len() {
@@ -388,19 +455,6 @@ impl Face {
         let bytes = crate::read_buffer(gpu, &self.splats, count as u64 * SPLAT_BYTES)?;
         Ok(bytemuck::pod_collect_to_vec(&bytes))
     }
-}
-
-/// Each node's parent (the root's is 0), from the child counts.
-fn parents(tree: &SplatTree) -> Vec<u32> {
-    let n = tree.node_count();
-    let mut parents = vec![0u32; n];
-    let mut next = 1usize;
-    for i in 0..n {
-        let k = tree.node(i).children as usize;
-        parents[next..next + k].fill(i as u32);
-        next += k;
-    }
-    parents
 }
 
 /// What the CPU reference path uploads for node `i` at `sphere`.

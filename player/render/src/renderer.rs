@@ -5,7 +5,7 @@ use bytemuck::{Pod, Zeroable};
 use glam::{Mat4, Vec3};
 use lianpu_anim::cut::Camera;
 
-use crate::face::{CutUniforms, Face, DRAW_ARGS};
+use crate::face::{CutUniforms, Face, FrontierState, DRAW_ARGS};
 use crate::gpu::Gpu;
 use crate::shape::Shape;
 use crate::target::Attachments;
@@ -57,7 +57,10 @@ pub struct Renderer {
     pub(crate) cut_layout: wgpu::BindGroupLayout,
     pub(crate) draw_layout: wgpu::BindGroupLayout,
     pub(crate) accum_layout: wgpu::BindGroupLayout,
-    cut: wgpu::ComputePipeline,
+    pub(crate) frontier_layout: wgpu::BindGroupLayout,
+    pub(crate) advance_layout: wgpu::BindGroupLayout,
+    visit: wgpu::ComputePipeline,
+    advance: wgpu::ComputePipeline,
     opaque: wgpu::RenderPipeline,
     sphere: wgpu::RenderPipeline,
     gauss_depth: wgpu::RenderPipeline,
@@ -110,7 +113,16 @@ impl Renderer {
                 entry(5, c, ro),
                 entry(6, c, rw),
                 entry(7, c, rw),
+                entry(8, c, rw),
             ],
+        });
+        let frontier_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+            label: Some("frontier"),
+            entries: &[entry(0, c, ro), entry(1, c, rw)],
+        });
+        let advance_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+            label: Some("advance"),
+            entries: &[entry(2, c, rw)],
         });
         let vf = wgpu::ShaderStages::VERTEX_FRAGMENT;
         let draw_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
@@ -141,14 +153,18 @@ impl Renderer {
             })
         };
         let cut_module = device.create_shader_module(wgpu::include_wgsl!("cut.wgsl"));
-        let cut = device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
-            label: Some("cut"),
-            layout: Some(&layout(&[Some(&cut_layout)])),
-            module: &cut_module,
-            entry_point: Some("cut"),
-            compilation_options: Default::default(),
-            cache: None,
-        });
+        let compute = |entry: &str, second: &wgpu::BindGroupLayout| {
+            device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
+                label: Some(entry),
+                layout: Some(&layout(&[Some(&cut_layout), Some(second)])),
+                module: &cut_module,
+                entry_point: Some(entry),
+                compilation_options: Default::default(),
+                cache: None,
+            })
+        };
+        let visit = compute("visit", &frontier_layout);
+        let advance = compute("advance", &advance_layout);
         let module = device.create_shader_module(wgpu::include_wgsl!("splat.wgsl"));
         let splat_layout = layout(&[Some(&draw_layout)]);
         let pipeline = |label: &str,
@@ -250,7 +266,10 @@ impl Renderer {
             cut_layout,
             draw_layout,
             accum_layout,
-            cut,
+            frontier_layout,
+            advance_layout,
+            visit,
+            advance,
             opaque,
             sphere,
             gauss_depth,
@@ -321,14 +340,39 @@ impl Renderer {
         if cut != Cut::Uploaded {
             gpu.queue
                 .write_buffer(&face.draw_args, 0, bytemuck::cast_slice(&DRAW_ARGS));
+            // The frontier starts at the root.
+            gpu.queue
+                .write_buffer(&face.frontier_a, 0, bytemuck::bytes_of(&0u32));
+            gpu.queue.write_buffer(
+                &face.frontier_state,
+                0,
+                bytemuck::bytes_of(&FrontierState {
+                    count: 1,
+                    next_count: 0,
+                    capacity: face.frontier_capacity,
+                    _pad: 0,
+                }),
+            );
+            gpu.queue
+                .write_buffer(&face.visit_groups, 0, bytemuck::cast_slice(&[1u32, 1, 1]));
             let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
                 label: Some("cut"),
                 timestamp_writes: None,
             });
-            pass.set_pipeline(&self.cut);
             pass.set_bind_group(0, &face.cut_bind, &[]);
-            let groups = face.loaded.div_ceil(64).max(1);
-            pass.dispatch_workgroups(groups.min(65535), groups.div_ceil(65535), 1);
+            let loaded_levels = face
+                .levels
+                .iter()
+                .take_while(|l| l.start < face.loaded as usize)
+                .count();
+            for level in 0..loaded_levels {
+                pass.set_pipeline(&self.visit);
+                pass.set_bind_group(1, &face.frontier_binds[level % 2], &[]);
+                pass.dispatch_workgroups_indirect(&face.visit_groups, 0);
+                pass.set_pipeline(&self.advance);
+                pass.set_bind_group(1, &face.advance_bind, &[]);
+                pass.dispatch_workgroups(1, 1, 1);
+            }
         }
         let clear = wgpu::Color {
             r: BACKGROUND[0],
