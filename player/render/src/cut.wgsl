@@ -149,33 +149,68 @@ fn projected_px(s: vec4<f32>) -> f32 {
     return 2.0 * s.w * u.focal_px / (z - s.w);
 }
 
+// Appends are counted per workgroup first, so each workgroup makes one
+// global atomic add per list instead of one per node.
+var<workgroup> wg_splats: atomic<u32>;
+var<workgroup> wg_children: atomic<u32>;
+var<workgroup> wg_splat_base: u32;
+var<workgroup> wg_child_base: u32;
+
 @compute @workgroup_size(64)
 fn visit(
     @builtin(global_invocation_id) gid: vec3<u32>,
+    @builtin(local_invocation_index) lid: u32,
     @builtin(num_workgroups) groups: vec3<u32>,
 ) {
+    if (lid == 0u) {
+        atomicStore(&wg_splats, 0u);
+        atomicStore(&wg_children, 0u);
+    }
+    workgroupBarrier();
     let k = gid.x + gid.y * groups.x * 64u;
-    if (k >= cut_frontier.count) {
-        return;
+    // 0: nothing, 1: draw this node, 2: visit its children.
+    var action = 0u;
+    var i = 0u;
+    var n: Node;
+    if (k < cut_frontier.count) {
+        i = frontier_in[k];
+        n = node_at(i);
+        let cull = (u.flags & 1u) == 0u;
+        let everything = (u.flags & 2u) != 0u;
+        if (cull && outside(n.sphere)) {
+            action = 0u;
+        } else if (n.children == 0u) {
+            action = select(1u, 0u, cull && faces_away(n));
+        } else if (!everything && projected_px(n.sphere) < u.threshold_px) {
+            action = 1u;
+        } else {
+            action = 2u;
+        }
     }
-    let i = frontier_in[k];
-    let n = node_at(i);
-    if ((u.flags & 1u) == 0u && outside(n.sphere)) {
-        return;
+    var local = 0u;
+    if (action == 1u) {
+        local = atomicAdd(&wg_splats, 1u);
+    } else if (action == 2u) {
+        local = atomicAdd(&wg_children, n.children);
     }
-    let everything = (u.flags & 2u) != 0u;
-    if ((u.flags & 1u) == 0u && n.children == 0u && faces_away(n)) {
-        return;
+    workgroupBarrier();
+    if (lid == 0u) {
+        wg_splat_base = atomicAdd(&cut_draw.instance_count, atomicLoad(&wg_splats));
+        wg_child_base = atomicAdd(&cut_frontier.next_count, atomicLoad(&wg_children));
     }
-    if (n.children == 0u || (!everything && projected_px(n.sphere) < u.threshold_px)) {
-        append(i, n);
-        return;
-    }
-    let at = atomicAdd(&cut_frontier.next_count, n.children);
-    let first = cut_first_child[i];
-    for (var c = 0u; c < n.children; c++) {
-        if (at + c < cut_frontier.capacity) {
-            frontier_out[at + c] = first + c;
+    workgroupBarrier();
+    if (action == 1u) {
+        let slot = wg_splat_base + local;
+        if (slot < u.splat_capacity) {
+            cut_splats[slot] = Splat(n.sphere, pack4x8snorm(vec4<f32>(n.normal, 0.0)), cut_colours[i], i, 0u);
+        }
+    } else if (action == 2u) {
+        let at = wg_child_base + local;
+        let first = cut_first_child[i];
+        for (var c = 0u; c < n.children; c++) {
+            if (at + c < cut_frontier.capacity) {
+                frontier_out[at + c] = first + c;
+            }
         }
     }
 }
@@ -190,12 +225,4 @@ fn advance() {
     visit_groups[0] = min(groups, 65535u);
     visit_groups[1] = (groups + 65534u) / 65535u;
     visit_groups[2] = 1u;
-}
-
-fn append(i: u32, n: Node) {
-    let slot = atomicAdd(&cut_draw.instance_count, 1u);
-    if (slot >= u.splat_capacity) {
-        return;
-    }
-    cut_splats[slot] = Splat(n.sphere, pack4x8snorm(vec4<f32>(n.normal, 0.0)), cut_colours[i], i, 0u);
 }

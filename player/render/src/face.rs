@@ -64,7 +64,8 @@ pub struct Splat {
 }
 
 pub(crate) const SPLAT_BYTES: u64 = std::mem::size_of::<Splat>() as u64;
-pub(crate) const DRAW_ARGS: [u32; 4] = [6, 0, 0, 0];
+/// Four vertices (a strip) per splat instance.
+pub(crate) const DRAW_ARGS: [u32; 4] = [4, 0, 0, 0];
 
 /// Bytes of a pack kept alive while its face streams from them.
 pub type Source = Arc<dyn AsRef<[u8]> + Send + Sync>;
@@ -435,7 +436,7 @@ impl Face {
         gpu.queue.write_buffer(
             &self.draw_args,
             0,
-            bytemuck::cast_slice(&[6u32, n as u32, 0, 0]),
+            bytemuck::cast_slice(&[DRAW_ARGS[0], n as u32, 0, 0]),
         );
     }
 

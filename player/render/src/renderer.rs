@@ -182,7 +182,14 @@ impl Renderer {
                     compilation_options: Default::default(),
                     buffers: &[],
                 },
-                primitive: wgpu::PrimitiveState::default(),
+                primitive: wgpu::PrimitiveState {
+                    topology: if vs == "vs_full" {
+                        wgpu::PrimitiveTopology::TriangleList
+                    } else {
+                        wgpu::PrimitiveTopology::TriangleStrip
+                    },
+                    ..Default::default()
+                },
                 depth_stencil,
                 multisample: Default::default(),
                 fragment: Some(wgpu::FragmentState {
@@ -221,7 +228,10 @@ impl Renderer {
                 compilation_options: Default::default(),
                 buffers: &[],
             },
-            primitive: wgpu::PrimitiveState::default(),
+            primitive: wgpu::PrimitiveState {
+                topology: wgpu::PrimitiveTopology::TriangleStrip,
+                ..Default::default()
+            },
             depth_stencil: depth(true, Less),
             multisample: Default::default(),
             fragment: Some(wgpu::FragmentState {

@@ -69,21 +69,21 @@ fn splat_vertex(v: u32, inst: u32, scale: f32, push_back: f32) -> VsOut {
         out.position = vec4<f32>(0.0, 0.0, -1.0, 1.0);
         return out;
     }
-    var square = array<vec2<f32>, 6>(
-        vec2<f32>(-1.0, -1.0), vec2<f32>(1.0, -1.0), vec2<f32>(1.0, 1.0),
-        vec2<f32>(-1.0, -1.0), vec2<f32>(1.0, 1.0), vec2<f32>(-1.0, 1.0),
-    );
-    // The equilateral triangle around the unit circle; its second half
-    // repeats a vertex, so it draws nothing.
-    var triangle = array<vec2<f32>, 6>(
-        vec2<f32>(-1.7320508, -1.0), vec2<f32>(1.7320508, -1.0), vec2<f32>(0.0, 2.0),
-        vec2<f32>(0.0, 2.0), vec2<f32>(0.0, 2.0), vec2<f32>(0.0, 2.0),
-    );
+    // A four-vertex strip: (-1,-1), (1,-1), (-1,1), (1,1). The triangle
+    // shape uses the first three as the equilateral triangle around the
+    // unit circle and repeats the last, which draws nothing more.
+    var square = vec2<f32>(f32(v & 1u) * 2.0 - 1.0, f32(v >> 1u) * 2.0 - 1.0);
+    var triangle = vec2<f32>(0.0, 2.0);
+    if (v == 0u) {
+        triangle = vec2<f32>(-1.7320508, -1.0);
+    } else if (v == 1u) {
+        triangle = vec2<f32>(1.7320508, -1.0);
+    }
     let s = draw_splats[inst];
     let normal = normalize(unpack4x8snorm(s.normal).xyz + vec3<f32>(0.0, 0.0, 1e-4));
-    var c = square[v] * scale;
+    var c = square * scale;
     if (draw_u.shape == TRIANGLE) {
-        c = triangle[v];
+        c = triangle;
     }
     var axis_u = draw_u.right.xyz;
     var axis_v = draw_u.up.xyz;
