@@ -1,0 +1,162 @@
+use lianpu_kiosk::kiosk::{Request, PAUSE_MS};
+use lianpu_kiosk::*;
+use lianpu_panel_protocol::message::LedMode;
+
+fn catalogue() -> Catalogue {
+    let ch = |id: &str, schemes: &[&str], clips: &[(&str, u32)]| CharacterInfo {
+        id: id.into(),
+        schemes: schemes.iter().map(|s| s.to_string()).collect(),
+        clips: clips
+            .iter()
+            .map(|&(id, duration_ms)| ClipInfo {
+                id: id.into(),
+                duration_ms,
+            })
+            .collect(),
+    };
+    Catalogue::new(
+        vec![
+            ch("guan-yu", &["classic", "gold"], &[("a", 2000), ("b", 3000)]),
+            ch("bao-zheng", &["classic"], &[("c", 1000)]),
+            ch("empty", &[], &[]),
+        ],
+        &[
+            ("guan-yu".into(), "gold".into(), "b".into()),
+            ("nobody".into(), "x".into(), "y".into()),
+            ("bao-zheng".into(), "classic".into(), "c".into()),
+        ],
+    )
+    .unwrap()
+}
+
+#[test]
+fn the_catalogue_drops_what_names_nothing() {
+    let c = catalogue();
+    assert_eq!(
+        c.characters.len(),
+        2,
+        "a character with no clips cannot play"
+    );
+    assert_eq!(c.attract, vec![(0, 1, 1), (1, 0, 0)]);
+    let fallback = Catalogue::new(c.characters.clone(), &[]).unwrap();
+    assert_eq!(fallback.attract, vec![(0, 0, 0), (1, 0, 0)]);
+    assert!(Catalogue::new(vec![], &[]).is_none());
+}
+
+#[test]
+fn attract_plays_each_entry_for_its_clip_then_the_next() {
+    let mut k = Kiosk::new(catalogue(), 30_000, 0);
+    assert_eq!(k.mode(), Mode::Attract { entry: 0 });
+    assert_eq!(
+        (k.showing().character, k.showing().scheme, k.showing().clip),
+        (0, 1, 1)
+    );
+    k.tick(3000 + PAUSE_MS - 1);
+    assert_eq!(
+        k.mode(),
+        Mode::Attract { entry: 0 },
+        "clip b lasts 3 s plus the pause"
+    );
+    k.tick(3000 + PAUSE_MS);
+    assert_eq!(k.mode(), Mode::Attract { entry: 1 });
+    assert_eq!(k.showing().started_ms, 3000 + PAUSE_MS);
+    assert_eq!(k.clip_ms(5000), 5000 - 3000 - PAUSE_MS);
+    let t = 3000 + PAUSE_MS + 1000 + PAUSE_MS;
+    k.tick(t);
+    assert_eq!(k.mode(), Mode::Attract { entry: 0 }, "the loop wraps");
+}
+
+#[test]
+fn a_visitor_takes_over_and_the_loop_resumes_after_idle() {
+    let mut k = Kiosk::new(catalogue(), 30_000, 0);
+    assert_eq!(k.act(&Action::Character("bao-zheng".into()), 500), None);
+    assert_eq!(k.mode(), Mode::Visitor { last_input_ms: 500 });
+    assert_eq!(k.showing().character, 1);
+    assert_eq!(k.showing().started_ms, 500);
+    // The visitor's clip loops while they stay.
+    k.tick(500 + 1000 + PAUSE_MS);
+    assert_eq!(k.showing().started_ms, 500 + 1000 + PAUSE_MS);
+    assert!(matches!(k.mode(), Mode::Visitor { .. }));
+    k.tick(30_499);
+    assert!(matches!(k.mode(), Mode::Visitor { .. }));
+    k.tick(30_500);
+    assert_eq!(
+        k.mode(),
+        Mode::Attract { entry: 1 },
+        "resumes after the entry it was showing"
+    );
+}
+
+#[test]
+fn schemes_clips_and_characters_cycle() {
+    let mut k = Kiosk::new(catalogue(), 30_000, 0);
+    k.act(&Action::Character("guan-yu".into()), 10);
+    let s = k.showing();
+    assert_eq!(
+        (s.scheme, s.clip, s.started_ms),
+        (1, 1, 10),
+        "same character: restart its clip"
+    );
+    k.act(&Action::NextScheme, 20);
+    assert_eq!(k.showing().scheme, 0, "wraps");
+    assert_eq!(
+        k.showing().started_ms,
+        10,
+        "a scheme switch does not restart the clip"
+    );
+    k.act(&Action::NextClip, 30);
+    assert_eq!((k.showing().clip, k.showing().started_ms), (0, 30));
+    k.act(&Action::PreviousCharacter, 40);
+    assert_eq!(k.showing().character, 1);
+    k.act(&Action::NextCharacter, 50);
+    assert_eq!(k.showing().character, 0);
+    assert_eq!(k.act(&Action::NextShape, 60), Some(Request::NextShape));
+    assert_eq!(k.act(&Action::Staff, 70), Some(Request::Staff));
+    let before = k.showing();
+    k.act(&Action::Character("nobody".into()), 80);
+    assert_eq!(k.showing(), before, "an unknown id changes nothing");
+}
+
+#[test]
+fn leds_invite_then_show_the_choice() {
+    let config = KioskConfig::parse(
+        r#"buttons = ["character:guan-yu", "character:bao-zheng", "next-scheme", ""]"#,
+    )
+    .unwrap();
+    let mut k = Kiosk::new(catalogue(), 30_000, 0);
+    assert_eq!(
+        k.leds(&config.buttons),
+        vec![
+            (0, LedMode::Breathe),
+            (1, LedMode::Breathe),
+            (2, LedMode::On)
+        ]
+    );
+    k.act(&Action::Character("bao-zheng".into()), 1);
+    assert_eq!(
+        k.leds(&config.buttons),
+        vec![(0, LedMode::Off), (1, LedMode::On), (2, LedMode::On)]
+    );
+    assert_eq!(config.buttons.button_of("bao-zheng"), Some(1));
+}
+
+#[test]
+fn config_errors_name_the_button() {
+    let e = KioskConfig::parse(r#"buttons = ["next-scheme", "dance"]"#).unwrap_err();
+    assert!(
+        e.to_string().contains("button 1") && e.to_string().contains("dance"),
+        "{e}"
+    );
+    assert!(KioskConfig::parse("frames_per_second = 0").is_err());
+    assert!(
+        KioskConfig::parse("colour = 1").is_err(),
+        "unknown keys are refused"
+    );
+    let d = KioskConfig::default();
+    assert_eq!(d.buttons.on_long_press(4), Some(&Action::Staff));
+    assert_eq!(
+        d.buttons.on_press(0),
+        Some(&Action::Character("guan-yu".into()))
+    );
+    assert_eq!(d.idle_return_ms, 45_000);
+}
