@@ -6,3 +6,5 @@ pub mod bench;
 pub mod library;
 pub mod offscreen;
 pub mod scene;
+pub mod show;
+pub mod window;

@@ -135,6 +135,8 @@ pub struct Character {
     pub bounds: (Vec3, f32),
     /// Per node: on the viewer's left of the midline (for split faces).
     viewer_left: Vec<bool>,
+    tree_id: u64,
+    node_count: usize,
 }
 
 impl Character {
@@ -170,6 +172,8 @@ impl Character {
             tracks,
             bounds,
             viewer_left,
+            tree_id: tree.header.tree_id,
+            node_count: tree.node_count(),
         })
     }
 
@@ -206,13 +210,11 @@ impl Character {
                     list(self.entry.schemes.iter().map(|s| s.id.as_str())),
                 )
             })?;
-        let tree = pack.tree(&self.entry)?;
-        let column =
-            ColourColumn::parse(pack.file(&s.file)?, tree.header.tree_id, tree.node_count())
-                .map_err(|source| LoadError::Format {
-                    file: s.file.clone(),
-                    source,
-                })?;
+        let column = ColourColumn::parse(pack.file(&s.file)?, self.tree_id, self.node_count)
+            .map_err(|source| LoadError::Format {
+                file: s.file.clone(),
+                source,
+            })?;
         Ok(column.bytes().to_vec())
     }
 

@@ -5,9 +5,14 @@ use std::path::PathBuf;
 
 use anyhow::{bail, Context, Result};
 use clap::{Parser, Subcommand};
+use std::sync::Arc;
+
+use lianpu_kiosk::KioskConfig;
 use lianpu_player::bench;
 use lianpu_player::library::{Character, LoadedPack};
 use lianpu_player::offscreen::{self, Shot};
+use lianpu_player::show::ShowOptions;
+use lianpu_player::window::{self, PlayOptions};
 use lianpu_render::{Face, Gpu, Renderer, Shape, Target, OFFSCREEN_FORMAT};
 
 #[derive(Parser)]
@@ -81,6 +86,29 @@ enum Command {
         #[arg(short, long)]
         output: PathBuf,
     },
+    /// Run the exhibit: fullscreen, Fifo, the attract loop until a visitor presses.
+    Play {
+        #[command(flatten)]
+        pack: PackArgs,
+        /// Kiosk config (buttons, idle return, frame rate); the demo panel's when absent.
+        #[arg(long)]
+        config: Option<PathBuf>,
+        /// A window of WIDTHxHEIGHT instead of fullscreen (Escape quits).
+        #[arg(long)]
+        windowed: Option<String>,
+        /// Stop after this many frames.
+        #[arg(long)]
+        frames: Option<u64>,
+        /// square, round, quad, triangle, gaussian or sphere.
+        #[arg(long, default_value = "round")]
+        shape: Shape,
+        /// Hard cap on splats per frame.
+        #[arg(long, default_value_t = 4_000_000)]
+        splat_budget: u32,
+        /// Write the frame-time figures here as JSON when the player stops.
+        #[arg(long)]
+        report: Option<PathBuf>,
+    },
     /// Frame-time figures of the GPU, CPU-reference and draw-everything paths.
     Bench {
         /// Packs to measure (one per sample count); the first character of each.
@@ -99,6 +127,9 @@ enum Command {
         /// Only the scenes whose name contains this (e.g. 1280x720).
         #[arg(long)]
         scenes: Option<String>,
+        /// square, round, quad, triangle, gaussian or sphere.
+        #[arg(long, default_value = "round")]
+        shape: Shape,
         /// Also run the LOD controller at this rate (1280x720, first pack).
         #[arg(long)]
         controller_fps: Option<f32>,
@@ -193,6 +224,48 @@ fn run(cli: Cli) -> Result<()> {
                 fig.pictures
             );
         }
+        Command::Play {
+            pack,
+            config,
+            windowed,
+            frames,
+            shape,
+            splat_budget,
+            report,
+        } => {
+            let config = match &config {
+                Some(path) => KioskConfig::parse(
+                    &std::fs::read_to_string(path)
+                        .with_context(|| format!("cannot read {}", path.display()))?,
+                )
+                .with_context(|| format!("{}", path.display()))?,
+                None => KioskConfig::default(),
+            };
+            let windowed = windowed.as_deref().map(parse_size).transpose()?;
+            let loaded = Arc::new(pack.open()?);
+            let r = window::play(PlayOptions {
+                pack: loaded,
+                config,
+                show: ShowOptions {
+                    shape,
+                    splat_budget,
+                    ..ShowOptions::default()
+                },
+                allow_quit: windowed.is_some(),
+                windowed,
+                frames,
+                controls: None,
+            })?;
+            println!(
+                "{} frames at {}x{} on {} ({}): median {:.1} ms, p99 {:.1} ms, {} missed, {} splats, threshold {:.2} px",
+                r.frames, r.width, r.height, r.adapter, r.present_mode, r.median_ms, r.p99_ms,
+                r.deadline_misses, r.splats, r.threshold_px
+            );
+            if let Some(path) = report {
+                std::fs::write(&path, serde_json::to_string_pretty(&r)?)
+                    .with_context(|| format!("cannot write {}", path.display()))?;
+            }
+        }
         Command::Bench {
             pack,
             key,
@@ -200,6 +273,7 @@ fn run(cli: Cli) -> Result<()> {
             max_seconds,
             threshold,
             scenes,
+            shape,
             controller_fps,
             json,
         } => {
@@ -214,7 +288,7 @@ fn run(cli: Cli) -> Result<()> {
                 frames,
                 max_seconds,
                 threshold_px: threshold,
-                shape: Shape::Round,
+                shape,
             };
             let chosen: Vec<bench::Scene> = bench::SCENES
                 .iter()

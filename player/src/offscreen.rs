@@ -121,7 +121,7 @@ impl Canvas {
                             let py = y + gy as u32 * scale + sy;
                             if px < self.width && py < self.height {
                                 let i = ((py * self.width + px) * 4) as usize;
-                                self.rgba[i..i + 3].copy_from_slice(&rgb);
+                                self.rgba[i..i + 4].copy_from_slice(&[rgb[0], rgb[1], rgb[2], 255]);
                             }
                         }
                     }

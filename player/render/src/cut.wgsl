@@ -47,11 +47,18 @@ struct Splat {
     _pad: u32,
 }
 
+// One non-instanced draw of six vertices per splat (software rasterisers
+// run instanced draws an instance at a time); `advance` keeps the vertex
+// count in step with the splat count.
 struct DrawArgs {
     vertex_count: u32,
-    instance_count: atomic<u32>,
+    instance_count: u32,
     first_vertex: u32,
     first_instance: u32,
+    splats: atomic<u32>,
+    _pad0: u32,
+    _pad1: u32,
+    _pad2: u32,
 }
 
 @group(0) @binding(0) var<uniform> u: Uniforms;
@@ -195,7 +202,7 @@ fn visit(
     }
     workgroupBarrier();
     if (lid == 0u) {
-        wg_splat_base = atomicAdd(&cut_draw.instance_count, atomicLoad(&wg_splats));
+        wg_splat_base = atomicAdd(&cut_draw.splats, atomicLoad(&wg_splats));
         wg_child_base = atomicAdd(&cut_frontier.next_count, atomicLoad(&wg_children));
     }
     workgroupBarrier();
@@ -225,4 +232,6 @@ fn advance() {
     visit_groups[0] = min(groups, 65535u);
     visit_groups[1] = (groups + 65534u) / 65535u;
     visit_groups[2] = 1u;
+    cut_draw.vertex_count = 6u * min(atomicLoad(&cut_draw.splats), u.splat_capacity);
+    cut_draw.instance_count = 1u;
 }

@@ -64,8 +64,10 @@ pub struct Splat {
 }
 
 pub(crate) const SPLAT_BYTES: u64 = std::mem::size_of::<Splat>() as u64;
-/// Four vertices (a strip) per splat instance.
-pub(crate) const DRAW_ARGS: [u32; 4] = [4, 0, 0, 0];
+/// Draw arguments (vertex count, instance count, first vertex, first
+/// instance) then the cut's splat count, as cut.wgsl's `DrawArgs`.
+pub(crate) const DRAW_ARGS: [u32; 8] = [0, 1, 0, 0, 0, 0, 0, 0];
+pub(crate) const VERTICES_PER_SPLAT: u32 = 6;
 
 /// Bytes of a pack kept alive while its face streams from them.
 pub type Source = Arc<dyn AsRef<[u8]> + Send + Sync>;
@@ -88,7 +90,17 @@ pub(crate) struct FrontierState {
     pub _pad: u32,
 }
 
+/// Reads the splat count back without waiting: a copy of the draw
+/// arguments is mapped asynchronously and read a frame or more later.
+struct CountReader {
+    staging: wgpu::Buffer,
+    /// 0 idle, 1 copy submitted and mapping, 2 mapped (ready to read).
+    state: Arc<std::sync::atomic::AtomicU8>,
+    last: Option<u32>,
+}
+
 pub struct Face {
+    count_reader: CountReader,
     pub(crate) node_count: u32,
     pub(crate) d_scale: f32,
     pub(crate) radius_min: f32,
@@ -337,7 +349,18 @@ impl Face {
             }],
         });
         let draw_bind = bind(&renderer.draw_layout, "draw", &[&draw_uniforms, &splats]);
+        let count_reader = CountReader {
+            staging: device.create_buffer(&wgpu::BufferDescriptor {
+                label: Some("splat_count"),
+                size: 16,
+                usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+                mapped_at_creation: false,
+            }),
+            state: Arc::new(std::sync::atomic::AtomicU8::new(0)),
+            last: None,
+        };
         let face = Face {
+            count_reader,
             node_count: n as u32,
             d_scale: tree.header.d_scale,
             radius_min: tree.header.radius_min,
@@ -436,8 +459,41 @@ impl Face {
         gpu.queue.write_buffer(
             &self.draw_args,
             0,
-            bytemuck::cast_slice(&[DRAW_ARGS[0], n as u32, 0, 0]),
+            bytemuck::cast_slice(&[VERTICES_PER_SPLAT * n as u32, 1, 0, 0, n as u32, 0, 0, 0]),
         );
+    }
+
+    /// The splat count of a recent frame, without stalling: call once per
+    /// frame after `render`; it starts a read of this frame's count when
+    /// none is in flight and returns the latest that has arrived.
+    pub fn recent_splat_count(&mut self, gpu: &Gpu) -> Option<u32> {
+        use std::sync::atomic::Ordering;
+        let r = &mut self.count_reader;
+        match r.state.load(Ordering::Acquire) {
+            0 => {
+                let mut enc = gpu.device.create_command_encoder(&Default::default());
+                enc.copy_buffer_to_buffer(&self.draw_args, 16, &r.staging, 0, 16);
+                gpu.queue.submit([enc.finish()]);
+                r.state.store(1, Ordering::Release);
+                let state = r.state.clone();
+                r.staging
+                    .slice(..)
+                    .map_async(wgpu::MapMode::Read, move |res| {
+                        state.store(if res.is_ok() { 2 } else { 0 }, Ordering::Release);
+                    });
+            }
+            2 => {
+                if let Ok(view) = r.staging.slice(..).get_mapped_range() {
+                    let count = u32::from_le_bytes(view[0..4].try_into().expect("4 bytes"));
+                    r.last = Some(count.min(self.splat_capacity));
+                }
+                r.staging.unmap();
+                r.state.store(0, Ordering::Release);
+            }
+            _ => {}
+        }
+        let _ = gpu.device.poll(wgpu::PollType::Poll);
+        r.last
     }
 
     /// The nodes the last frame drew (for tests and tools: a read-back).
@@ -447,9 +503,9 @@ impl Face {
 
     /// The splats the last frame drew (a read-back, outside any frame).
     pub fn read_splats(&self, gpu: &Gpu) -> Result<Vec<Splat>, RenderError> {
-        let args = crate::read_buffer(gpu, &self.draw_args, 16)?;
+        let args = crate::read_buffer(gpu, &self.draw_args, 32)?;
         let count =
-            u32::from_le_bytes(args[4..8].try_into().expect("4 bytes")).min(self.splat_capacity);
+            u32::from_le_bytes(args[16..20].try_into().expect("4 bytes")).min(self.splat_capacity);
         if count == 0 {
             return Ok(Vec::new());
         }

@@ -7,12 +7,14 @@
 
 mod face;
 mod gpu;
+mod overlay;
 mod renderer;
 mod shape;
 mod target;
 
 pub use face::{splat_for, Face, Source, Splat};
 pub use gpu::{instance_descriptor, Gpu};
+pub use overlay::Overlay;
 pub use renderer::{Cut, Renderer, View, BACKGROUND, OFFSCREEN_FORMAT};
 pub use shape::Shape;
 pub use target::{Attachments, Target};

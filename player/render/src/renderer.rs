@@ -183,11 +183,7 @@ impl Renderer {
                     buffers: &[],
                 },
                 primitive: wgpu::PrimitiveState {
-                    topology: if vs == "vs_full" {
-                        wgpu::PrimitiveTopology::TriangleList
-                    } else {
-                        wgpu::PrimitiveTopology::TriangleStrip
-                    },
+                    topology: wgpu::PrimitiveTopology::TriangleList,
                     ..Default::default()
                 },
                 depth_stencil,
@@ -228,10 +224,7 @@ impl Renderer {
                 compilation_options: Default::default(),
                 buffers: &[],
             },
-            primitive: wgpu::PrimitiveState {
-                topology: wgpu::PrimitiveTopology::TriangleStrip,
-                ..Default::default()
-            },
+            primitive: wgpu::PrimitiveState::default(),
             depth_stencil: depth(true, Less),
             multisample: Default::default(),
             fragment: Some(wgpu::FragmentState {

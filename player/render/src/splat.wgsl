@@ -63,17 +63,20 @@ fn lambert(n: vec3<f32>) -> f32 {
     return 0.35 + 0.65 * max(dot(n, draw_u.light.xyz), 0.0);
 }
 
-fn splat_vertex(v: u32, inst: u32, scale: f32, push_back: f32) -> VsOut {
+fn splat_vertex(vertex: u32, scale: f32, push_back: f32) -> VsOut {
+    let inst = vertex / 6u;
+    // Two triangles, (0 1 2) (2 1 3), in the corner numbering below.
+    let v = (0x312210u >> ((vertex % 6u) * 4u)) & 0xfu;
     var out: VsOut;
     if (inst >= draw_u.splat_capacity) {
         out.position = vec4<f32>(0.0, 0.0, -1.0, 1.0);
         return out;
     }
-    // A four-vertex strip: (-1,-1), (1,-1), (-1,1), (1,1). The triangle
-    // shape uses the first three as the equilateral triangle around the
-    // unit circle and repeats the last, which draws nothing more.
+    // Corners 0 to 3: (-1,-1), (1,-1), (-1,1), (1,1). The triangle shape
+    // puts corners 0 to 2 on the equilateral triangle around the unit
+    // circle and corner 3 on corner 2, so the second triangle is empty.
     var square = vec2<f32>(f32(v & 1u) * 2.0 - 1.0, f32(v >> 1u) * 2.0 - 1.0);
-    var triangle = vec2<f32>(0.0, 2.0);
+    var triangle = vec2<f32>(0.0, 2.0); // corners 2 and 3
     if (v == 0u) {
         triangle = vec2<f32>(-1.7320508, -1.0);
     } else if (v == 1u) {
@@ -105,8 +108,8 @@ fn splat_vertex(v: u32, inst: u32, scale: f32, push_back: f32) -> VsOut {
 }
 
 @vertex
-fn vs(@builtin(vertex_index) v: u32, @builtin(instance_index) inst: u32) -> VsOut {
-    return splat_vertex(v, inst, 1.0, 0.0);
+fn vs(@builtin(vertex_index) v: u32) -> VsOut {
+    return splat_vertex(v, 1.0, 0.0);
 }
 
 @fragment
@@ -153,8 +156,8 @@ fn fs_sphere(in: VsOut) -> SphereOut {
 // Gaussian pass 1: the front surface's depth, pushed back by one radius so
 // that splats on the same surface pass the next pass's test.
 @vertex
-fn vs_gauss_depth(@builtin(vertex_index) v: u32, @builtin(instance_index) inst: u32) -> VsOut {
-    return splat_vertex(v, inst, 1.0, 1.0);
+fn vs_gauss_depth(@builtin(vertex_index) v: u32) -> VsOut {
+    return splat_vertex(v, 1.0, 1.0);
 }
 
 @fragment
@@ -166,8 +169,8 @@ fn fs_gauss_depth(in: VsOut) {
 
 // Gaussian pass 2: additive (weight * colour, weight).
 @vertex
-fn vs_gauss(@builtin(vertex_index) v: u32, @builtin(instance_index) inst: u32) -> VsOut {
-    return splat_vertex(v, inst, GAUSS_REACH, 0.0);
+fn vs_gauss(@builtin(vertex_index) v: u32) -> VsOut {
+    return splat_vertex(v, GAUSS_REACH, 0.0);
 }
 
 @fragment

@@ -1,0 +1,201 @@
+//! Text and pictures over the frame: captions for visitors, the status
+//! screen and error messages for staff. The CPU draws the picture (it
+//! changes a few times per clip, not per frame); the GPU blends it.
+
+use bytemuck::{Pod, Zeroable};
+
+use crate::gpu::Gpu;
+
+#[repr(C)]
+#[derive(Clone, Copy, Pod, Zeroable)]
+struct OverlayUniforms {
+    rect: [f32; 4],
+    size: [f32; 2],
+    _pad: [f32; 2],
+}
+
+pub struct Overlay {
+    pipeline: wgpu::RenderPipeline,
+    layout: wgpu::BindGroupLayout,
+    uniforms: wgpu::Buffer,
+    picture: Option<(wgpu::Texture, wgpu::BindGroup)>,
+}
+
+impl Overlay {
+    pub fn new(gpu: &Gpu, colour_format: wgpu::TextureFormat) -> Overlay {
+        let device = &gpu.device;
+        let layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+            label: Some("overlay"),
+            entries: &[
+                wgpu::BindGroupLayoutEntry {
+                    binding: 0,
+                    visibility: wgpu::ShaderStages::VERTEX_FRAGMENT,
+                    ty: wgpu::BindingType::Buffer {
+                        ty: wgpu::BufferBindingType::Uniform,
+                        has_dynamic_offset: false,
+                        min_binding_size: None,
+                    },
+                    count: None,
+                },
+                wgpu::BindGroupLayoutEntry {
+                    binding: 1,
+                    visibility: wgpu::ShaderStages::FRAGMENT,
+                    ty: wgpu::BindingType::Texture {
+                        sample_type: wgpu::TextureSampleType::Float { filterable: false },
+                        view_dimension: wgpu::TextureViewDimension::D2,
+                        multisampled: false,
+                    },
+                    count: None,
+                },
+            ],
+        });
+        let module = device.create_shader_module(wgpu::include_wgsl!("overlay.wgsl"));
+        let pipeline = device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
+            label: Some("overlay"),
+            layout: Some(
+                &device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+                    label: Some("overlay"),
+                    bind_group_layouts: &[Some(&layout)],
+                    ..Default::default()
+                }),
+            ),
+            vertex: wgpu::VertexState {
+                module: &module,
+                entry_point: Some("vs"),
+                compilation_options: Default::default(),
+                buffers: &[],
+            },
+            primitive: wgpu::PrimitiveState {
+                topology: wgpu::PrimitiveTopology::TriangleStrip,
+                ..Default::default()
+            },
+            depth_stencil: None,
+            multisample: Default::default(),
+            fragment: Some(wgpu::FragmentState {
+                module: &module,
+                entry_point: Some("fs"),
+                compilation_options: Default::default(),
+                targets: &[Some(wgpu::ColorTargetState {
+                    format: colour_format,
+                    blend: Some(wgpu::BlendState::ALPHA_BLENDING),
+                    write_mask: wgpu::ColorWrites::ALL,
+                })],
+            }),
+            multiview_mask: None,
+            cache: None,
+        });
+        let uniforms = gpu.device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("overlay"),
+            size: std::mem::size_of::<OverlayUniforms>() as u64,
+            usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        });
+        Overlay {
+            pipeline,
+            layout,
+            uniforms,
+            picture: None,
+        }
+    }
+
+    /// Shows `rgba` (sRGB, straight alpha; `width` x `height`) with its top
+    /// left corner at pixel (`x`, `y`) of a `target` sized frame; `None`
+    /// hides the overlay.
+    pub fn set(
+        &mut self,
+        gpu: &Gpu,
+        picture: Option<(&[u8], u32, u32)>,
+        (x, y): (i32, i32),
+        (target_w, target_h): (u32, u32),
+    ) {
+        let Some((rgba, width, height)) = picture else {
+            self.picture = None;
+            return;
+        };
+        let size = wgpu::Extent3d {
+            width: width.max(1),
+            height: height.max(1),
+            depth_or_array_layers: 1,
+        };
+        let texture = gpu.device.create_texture(&wgpu::TextureDescriptor {
+            label: Some("overlay"),
+            size,
+            mip_level_count: 1,
+            sample_count: 1,
+            dimension: wgpu::TextureDimension::D2,
+            format: wgpu::TextureFormat::Rgba8UnormSrgb,
+            usage: wgpu::TextureUsages::TEXTURE_BINDING | wgpu::TextureUsages::COPY_DST,
+            view_formats: &[],
+        });
+        gpu.queue.write_texture(
+            texture.as_image_copy(),
+            rgba,
+            wgpu::TexelCopyBufferLayout {
+                offset: 0,
+                bytes_per_row: Some(4 * width),
+                rows_per_image: Some(height),
+            },
+            size,
+        );
+        let (tw, th) = (target_w.max(1) as f32, target_h.max(1) as f32);
+        let ndc_x = |px: f32| px / tw * 2.0 - 1.0;
+        let ndc_y = |px: f32| 1.0 - px / th * 2.0;
+        gpu.queue.write_buffer(
+            &self.uniforms,
+            0,
+            bytemuck::bytes_of(&OverlayUniforms {
+                rect: [
+                    ndc_x(x as f32),
+                    ndc_y(y as f32 + height as f32),
+                    ndc_x(x as f32 + width as f32),
+                    ndc_y(y as f32),
+                ],
+                size: [width as f32, height as f32],
+                _pad: [0.0; 2],
+            }),
+        );
+        let view = texture.create_view(&Default::default());
+        let bind = gpu.device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some("overlay"),
+            layout: &self.layout,
+            entries: &[
+                wgpu::BindGroupEntry {
+                    binding: 0,
+                    resource: self.uniforms.as_entire_binding(),
+                },
+                wgpu::BindGroupEntry {
+                    binding: 1,
+                    resource: wgpu::BindingResource::TextureView(&view),
+                },
+            ],
+        });
+        self.picture = Some((texture, bind));
+    }
+
+    /// Blends the overlay onto `colour` (after the frame's draw).
+    pub fn draw(&self, gpu: &Gpu, colour: &wgpu::TextureView) {
+        let Some((_, bind)) = &self.picture else {
+            return;
+        };
+        let mut enc = gpu.device.create_command_encoder(&Default::default());
+        {
+            let mut pass = enc.begin_render_pass(&wgpu::RenderPassDescriptor {
+                label: Some("overlay"),
+                color_attachments: &[Some(wgpu::RenderPassColorAttachment {
+                    view: colour,
+                    depth_slice: None,
+                    resolve_target: None,
+                    ops: wgpu::Operations {
+                        load: wgpu::LoadOp::Load,
+                        store: wgpu::StoreOp::Store,
+                    },
+                })],
+                ..Default::default()
+            });
+            pass.set_pipeline(&self.pipeline);
+            pass.set_bind_group(0, bind, &[]);
+            pass.draw(0..4, 0..1);
+        }
+        gpu.queue.submit([enc.finish()]);
+    }
+}

@@ -1,0 +1,466 @@
+//! The exhibit as it runs, frame by frame, independent of where frames go
+//! (a window's surface, or a texture in tests and benchmarks): the kiosk
+//! state machine chooses what to show, a loader thread prepares the next
+//! character while the current one keeps playing, the face streams onto
+//! the GPU coarse levels first, the clip sampler gives the pose, the LOD
+//! controller holds the frame rate, and captions and staff messages are
+//! drawn over the face.
+
+use std::sync::mpsc::{self, Receiver};
+use std::sync::{Arc, Mutex};
+use std::time::Instant;
+
+use anyhow::{Context, Result};
+use lianpu_anim::clip;
+use lianpu_anim::lod::{FrameStats, LodConfig, LodController};
+use lianpu_anim::pose::Deformed;
+use lianpu_kiosk::kiosk::Request;
+use lianpu_kiosk::{Action, Catalogue, CharacterInfo, ClipInfo, Kiosk, KioskConfig, Showing};
+use lianpu_render::{Attachments, Cut, Face, Gpu, Overlay, Renderer, Shape, View};
+
+use crate::library::{Character, LoadError, LoadedPack};
+use crate::offscreen::Canvas;
+use crate::scene;
+
+/// Nodes uploaded before a new face is first drawn, and per frame after.
+const FIRST_NODES: usize = 32_768;
+const NODES_PER_FRAME: usize = 262_144;
+/// How long the staff screen and an error message stay up.
+const STAFF_MS: u64 = 20_000;
+const MESSAGE_MS: u64 = 30_000;
+const WARM_UP_FRAMES: u64 = 5;
+
+#[derive(Clone, Copy, Debug)]
+pub struct ShowOptions {
+    pub shape: Shape,
+    pub splat_budget: u32,
+    pub start_threshold_px: f32,
+    pub captions: bool,
+}
+
+impl Default for ShowOptions {
+    fn default() -> ShowOptions {
+        ShowOptions {
+            shape: Shape::Round,
+            splat_budget: 4_000_000,
+            start_threshold_px: 1.0,
+            captions: true,
+        }
+    }
+}
+
+struct Current {
+    index: usize,
+    character: Arc<Character>,
+    face: Face,
+    scheme: usize,
+}
+
+/// When a frame started, and how long it took once the GPU finished it.
+type FrameWork = (Instant, Option<f32>);
+
+/// What a frame did, for the caller's records.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct FrameInfo {
+    pub showing: Option<Showing>,
+    pub threshold_px: f32,
+    pub splats: Option<u32>,
+    /// Nodes of the current face on the GPU, of its total.
+    pub loaded: (u32, u32),
+}
+
+pub struct Show {
+    pack: Arc<LoadedPack>,
+    pub config: KioskConfig,
+    pub kiosk: Kiosk,
+    options: ShowOptions,
+    current: Current,
+    loading: Option<(usize, Receiver<Result<Character, LoadError>>)>,
+    lod: LodController,
+    /// Seconds from a frame's start to the GPU finishing it (the LOD
+    /// controller's input), written by the GPU's completion callback.
+    work: Arc<Mutex<Option<FrameWork>>>,
+    pub stats: FrameStats,
+    overlay: Overlay,
+    overlay_text: Vec<String>,
+    staff_until: u64,
+    messages: Vec<(u64, String)>,
+    splats: Option<u32>,
+    colour_format: wgpu::TextureFormat,
+    adapter: String,
+    frames_seen: u64,
+}
+
+fn catalogue(pack: &LoadedPack) -> Option<Catalogue> {
+    let characters = pack
+        .manifest
+        .characters
+        .iter()
+        .map(|c| CharacterInfo {
+            id: c.id.clone(),
+            schemes: c.schemes.iter().map(|s| s.id.clone()).collect(),
+            clips: c
+                .clips
+                .iter()
+                .map(|k| ClipInfo {
+                    id: k.id.clone(),
+                    duration_ms: k.duration_ms,
+                })
+                .collect(),
+        })
+        .collect();
+    let attract: Vec<(String, String, String)> = pack
+        .manifest
+        .attract
+        .iter()
+        .map(|a| (a.character.clone(), a.scheme.clone(), a.clip.clone()))
+        .collect();
+    Catalogue::new(characters, &attract)
+}
+
+impl Show {
+    pub fn new(
+        gpu: &Gpu,
+        renderer: &Renderer,
+        pack: Arc<LoadedPack>,
+        config: KioskConfig,
+        options: ShowOptions,
+        now_ms: u64,
+    ) -> Result<Show> {
+        let cat = catalogue(&pack).context("the pack has no character with a scheme and a clip")?;
+        let kiosk = Kiosk::new(cat, config.idle_return_ms, now_ms);
+        let showing = kiosk.showing();
+        let id = kiosk.catalogue.characters[showing.character].id.clone();
+        let character = Arc::new(Character::load(&pack, &id)?);
+        let current = Show::make_current(gpu, renderer, &pack, showing, character)?;
+        let lod = LodController::new(
+            LodConfig::for_rate(config.frames_per_second, options.splat_budget),
+            options.start_threshold_px,
+        );
+        Ok(Show {
+            pack,
+            config,
+            kiosk,
+            options,
+            current,
+            loading: None,
+            lod,
+            work: Arc::new(Mutex::new(None)),
+            stats: FrameStats::default(),
+            overlay: Overlay::new(gpu, renderer.colour_format),
+            overlay_text: Vec::new(),
+            staff_until: 0,
+            messages: Vec::new(),
+            splats: None,
+            colour_format: renderer.colour_format,
+            adapter: gpu.adapter_info.name.clone(),
+            frames_seen: 0,
+        })
+    }
+
+    fn make_current(
+        gpu: &Gpu,
+        renderer: &Renderer,
+        pack: &LoadedPack,
+        showing: Showing,
+        character: Arc<Character>,
+    ) -> Result<Current> {
+        let scheme = &character.entry.schemes[showing.scheme].id;
+        let colours = character.colours(pack, scheme)?;
+        let tree = pack.tree(&character.entry)?;
+        let face = Face::streaming(
+            gpu,
+            renderer,
+            &tree,
+            &colours,
+            pack.bytes.clone(),
+            FIRST_NODES,
+        )?;
+        Ok(Current {
+            index: showing.character,
+            character,
+            face,
+            scheme: showing.scheme,
+        })
+    }
+
+    /// Rebuilds everything on the GPU (after a lost device) on `gpu`.
+    pub fn rebuild(&mut self, gpu: &Gpu, renderer: &Renderer) -> Result<()> {
+        let showing = Showing {
+            character: self.current.index,
+            scheme: self.current.scheme,
+            ..self.kiosk.showing()
+        };
+        self.current = Show::make_current(
+            gpu,
+            renderer,
+            &self.pack,
+            showing,
+            self.current.character.clone(),
+        )?;
+        self.overlay = Overlay::new(gpu, renderer.colour_format);
+        self.overlay_text.clear();
+        self.colour_format = renderer.colour_format;
+        self.adapter = gpu.adapter_info.name.clone();
+        Ok(())
+    }
+
+    pub fn message(&mut self, now_ms: u64, text: String) {
+        tracing::warn!("{text}");
+        self.messages.push((now_ms, text));
+        if self.messages.len() > 4 {
+            self.messages.remove(0);
+        }
+    }
+
+    /// A visitor's or technician's action; returns a new shape when the
+    /// action asked for one.
+    pub fn act(&mut self, action: &Action, now_ms: u64) {
+        match self.kiosk.act(action, now_ms) {
+            Some(Request::NextShape) => {
+                self.options.shape = self.options.shape.next();
+                tracing::info!("splat shape: {}", self.options.shape);
+            }
+            Some(Request::Staff) => self.staff_until = now_ms + STAFF_MS,
+            None => {}
+        }
+    }
+
+    pub fn shape(&self) -> Shape {
+        self.options.shape
+    }
+
+    pub fn threshold_px(&self) -> f32 {
+        self.lod.threshold_px()
+    }
+
+    fn follow_kiosk(&mut self, gpu: &Gpu, renderer: &Renderer, now_ms: u64) {
+        let wanted = self.kiosk.showing();
+        if wanted.character != self.current.index {
+            if self.loading.as_ref().map(|(i, _)| *i) != Some(wanted.character) {
+                let (tx, rx) = mpsc::channel();
+                let pack = self.pack.clone();
+                let id = self.kiosk.catalogue.characters[wanted.character].id.clone();
+                std::thread::spawn(move || {
+                    let _ = tx.send(Character::load(&pack, &id));
+                });
+                self.loading = Some((wanted.character, rx));
+            }
+            let ready = match &self.loading {
+                Some((_, rx)) => rx.try_recv().ok(),
+                None => None,
+            };
+            match ready {
+                Some(Ok(character)) => {
+                    self.loading = None;
+                    match Show::make_current(gpu, renderer, &self.pack, wanted, Arc::new(character))
+                    {
+                        Ok(c) => self.current = c,
+                        Err(e) => {
+                            self.message(now_ms, format!("cannot show {}: {e:#}", wanted.character))
+                        }
+                    }
+                }
+                Some(Err(e)) => {
+                    self.loading = None;
+                    let id = self.kiosk.catalogue.characters[wanted.character].id.clone();
+                    self.message(now_ms, format!("cannot load {id}: {e}"));
+                    // Go on with what plays now: a visitor's choice reverts.
+                    self.kiosk.act(
+                        &Action::Character(self.current.character.entry.id.clone()),
+                        now_ms,
+                    );
+                }
+                None => {}
+            }
+        }
+        let wanted = self.kiosk.showing();
+        if wanted.character == self.current.index && wanted.scheme != self.current.scheme {
+            let scheme = self.current.character.entry.schemes[wanted.scheme]
+                .id
+                .clone();
+            match self.current.character.colours(&self.pack, &scheme) {
+                Ok(c) => {
+                    self.current.face.set_colours(gpu, &c);
+                    self.current.scheme = wanted.scheme;
+                }
+                Err(e) => self.message(now_ms, format!("cannot switch to {scheme}: {e}")),
+            }
+        }
+        if !self.current.face.is_complete() {
+            self.current.face.stream(gpu, NODES_PER_FRAME);
+        }
+    }
+
+    /// Records the time from the previous frame's presentation to this
+    /// one's: a frame later than one and a half intervals missed its
+    /// display refresh.
+    pub fn record_present(&mut self, seconds: f32) {
+        let interval = self.lod.config.interval;
+        self.stats
+            .record(seconds, self.splats.unwrap_or(0), interval * 1.5);
+    }
+
+    /// Draws the frame at `now_ms` (animation time, advanced by whole
+    /// display intervals) into `colour`.
+    pub fn frame(
+        &mut self,
+        gpu: &Gpu,
+        renderer: &Renderer,
+        colour: &wgpu::TextureView,
+        attachments: &Attachments,
+        now_ms: u64,
+    ) -> FrameInfo {
+        let started = Instant::now();
+        // Feed back the last frame the GPU finished.
+        let finished = self
+            .work
+            .lock()
+            .ok()
+            .and_then(|mut w| w.as_mut().and_then(|w| w.1.take()));
+        // The first frames compile pipelines and upload the tree: their
+        // time says nothing about the load.
+        if let Some(work) = finished.filter(|_| self.frames_seen > WARM_UP_FRAMES) {
+            tracing::trace!("frame work {:.1} ms", work * 1000.0);
+            self.lod.update(work, self.splats.unwrap_or(0));
+        }
+        self.frames_seen += 1;
+        self.kiosk.tick(now_ms);
+        self.follow_kiosk(gpu, renderer, now_ms);
+
+        let showing = self.kiosk.showing();
+        let ch = self.current.character.clone();
+        let (weights, rotation, caption) = match ch.tracks.get(showing.clip) {
+            Some((_, track)) if showing.character == self.current.index => {
+                let s = clip::sample(track, self.kiosk.clip_ms(now_ms) as f64);
+                (
+                    s.state.weights,
+                    s.state.rotation,
+                    s.caption.map(|(_, en)| en.to_string()),
+                )
+            }
+            _ => (Vec::new(), [0.0; 3], None),
+        };
+        let def = Deformed::new(&ch.features, &ch.poses, &ch.neutral, &weights).without_residuals();
+        self.current.face.set_pose(gpu, &def, &ch.neutral);
+        let camera = scene::framing(
+            ch.bounds,
+            rotation,
+            1.0,
+            attachments.width,
+            attachments.height,
+        );
+        let view = View {
+            camera: &camera,
+            cut: Cut::Lod(self.lod.threshold_px()),
+            shape: self.options.shape,
+        };
+        renderer.render(gpu, &self.current.face, &view, colour, attachments);
+        let work = self.work.clone();
+        *work.lock().expect("not poisoned") = Some((started, None));
+        gpu.queue.on_submitted_work_done(move || {
+            if let Ok(mut w) = work.lock() {
+                if let Some((t0, done)) = w.as_mut() {
+                    *done = Some(t0.elapsed().as_secs_f32());
+                }
+            }
+        });
+        self.update_overlay(
+            gpu,
+            now_ms,
+            caption,
+            (attachments.width, attachments.height),
+        );
+        self.overlay.draw(gpu, colour);
+        self.splats = self.current.face.recent_splat_count(gpu).or(self.splats);
+        FrameInfo {
+            showing: Some(showing),
+            threshold_px: self.lod.threshold_px(),
+            splats: self.splats,
+            loaded: self.current.face.loaded(),
+        }
+    }
+
+    fn update_overlay(
+        &mut self,
+        gpu: &Gpu,
+        now_ms: u64,
+        caption: Option<String>,
+        size: (u32, u32),
+    ) {
+        self.messages.retain(|(t, _)| now_ms < t + MESSAGE_MS);
+        let mut lines: Vec<String> = Vec::new();
+        if now_ms < self.staff_until {
+            let m = &self.pack.manifest;
+            lines.push(format!(
+                "LIANPU STAFF - {} {} (sequence {})",
+                m.name, m.version, m.sequence
+            ));
+            lines.push(format!("GPU {} - {:?}", self.adapter, self.colour_format));
+            lines.push(format!(
+                "frames {} - median {:.1} ms - p99 {:.1} ms - missed {}",
+                self.stats.frames(),
+                self.stats.frame_quantile(0.5).unwrap_or(0.0) * 1000.0,
+                self.stats.frame_quantile(0.99).unwrap_or(0.0) * 1000.0,
+                self.stats.deadline_misses()
+            ));
+            let (loaded, total) = self.current.face.loaded();
+            lines.push(format!(
+                "{} - {} splats - threshold {:.2} px - {loaded}/{total} nodes - {}",
+                self.current.character.entry.id,
+                self.splats.unwrap_or(0),
+                self.lod.threshold_px(),
+                self.options.shape
+            ));
+        }
+        lines.extend(self.messages.iter().map(|(_, m)| format!("! {m}")));
+        if self.options.captions {
+            if let Some(c) = caption.filter(|c| !c.is_empty()) {
+                lines.push(c);
+            }
+        }
+        if lines == self.overlay_text {
+            return;
+        }
+        self.overlay_text = lines.clone();
+        if lines.is_empty() {
+            self.overlay.set(gpu, None, (0, 0), size);
+            return;
+        }
+        let scale = if size.1 >= 720 {
+            3
+        } else if size.1 >= 360 {
+            2
+        } else {
+            1
+        };
+        let line_h = 10 * scale;
+        let width = lines
+            .iter()
+            .map(|l| l.chars().count() as u32)
+            .max()
+            .unwrap_or(0)
+            * 8
+            * scale
+            + 8 * scale;
+        let width = width.min(size.0);
+        let height = (lines.len() as u32 * line_h + 4 * scale).min(size.1);
+        let mut canvas = Canvas::new(width, height, [0, 0, 0]);
+        for px in canvas.rgba.chunks_exact_mut(4) {
+            px[3] = 160;
+        }
+        for (i, l) in lines.iter().enumerate() {
+            let colour = if l.starts_with('!') {
+                [255, 140, 120]
+            } else {
+                [240, 236, 220]
+            };
+            canvas.text(4 * scale, 2 * scale + i as u32 * line_h, scale, colour, l);
+        }
+        // Bottom centre, where captions belong.
+        let x = (size.0 as i32 - width as i32) / 2;
+        let y = size.1 as i32 - height as i32 - (size.1 as i32 / 20);
+        self.overlay
+            .set(gpu, Some((&canvas.rgba, width, height)), (x, y), size);
+    }
+}

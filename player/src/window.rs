@@ -1,0 +1,398 @@
+//! The kiosk's window: fullscreen (or a window for development), a wgpu
+//! surface presenting with Fifo (one frame per display refresh, never
+//! torn), the show drawn into it each refresh, keyboard and panel input,
+//! and recovery from a resized, lost or outdated surface and a lost GPU.
+
+use std::sync::mpsc::{Receiver, Sender};
+use std::sync::Arc;
+use std::time::Instant;
+
+use anyhow::{anyhow, Context, Result};
+use lianpu_kiosk::{Action, KioskConfig};
+use lianpu_panel_protocol::message::LedMode;
+use lianpu_render::{instance_descriptor, Attachments, Gpu, Renderer};
+use serde::Serialize;
+use winit::application::ApplicationHandler;
+use winit::event::{ElementState, WindowEvent};
+use winit::event_loop::{ActiveEventLoop, EventLoop, OwnedDisplayHandle};
+use winit::keyboard::{Key, NamedKey};
+use winit::window::{Fullscreen, Window, WindowId};
+
+use crate::library::LoadedPack;
+use crate::show::{Show, ShowOptions};
+
+/// Input from outside the window (the control panel's thread).
+#[derive(Clone, Debug, PartialEq)]
+pub enum Control {
+    Act(Action),
+    /// Something staff should see (a panel unplugged, garbled input).
+    Message(String),
+    /// Stamp of a press for the latency benchmark: the frame that shows
+    /// its effect reports it back.
+    Press {
+        id: u64,
+    },
+}
+
+pub struct Controls {
+    pub events: Receiver<Control>,
+    /// LED states to send to the panel when they change.
+    pub leds: Option<Sender<Vec<(u8, LedMode)>>>,
+    /// (press id, when the frame that shows it was presented).
+    pub presented: Option<Sender<(u64, Instant)>>,
+}
+
+pub struct PlayOptions {
+    pub pack: Arc<LoadedPack>,
+    pub config: KioskConfig,
+    pub show: ShowOptions,
+    /// A window of this size instead of fullscreen.
+    pub windowed: Option<(u32, u32)>,
+    /// Stop after this many frames (tests, measurements).
+    pub frames: Option<u64>,
+    /// Escape quits (development); a kiosk ignores it.
+    pub allow_quit: bool,
+    pub controls: Option<Controls>,
+}
+
+#[derive(Debug, Default, Serialize)]
+pub struct PlayReport {
+    pub adapter: String,
+    pub present_mode: String,
+    pub width: u32,
+    pub height: u32,
+    pub frames: u64,
+    pub median_ms: f32,
+    pub p99_ms: f32,
+    pub deadline_misses: usize,
+    pub splats: u32,
+    pub threshold_px: f32,
+    pub surface_recoveries: u32,
+    pub device_recoveries: u32,
+}
+
+struct Gfx {
+    window: Arc<Window>,
+    surface: wgpu::Surface<'static>,
+    gpu: Gpu,
+    renderer: Renderer,
+    config: wgpu::SurfaceConfiguration,
+    attachments: Attachments,
+}
+
+impl Gfx {
+    fn new(window: Arc<Window>, display: OwnedDisplayHandle) -> Result<Gfx> {
+        let instance = wgpu::Instance::new(instance_descriptor(Some(Box::new(display))));
+        let surface = instance
+            .create_surface(window.clone())
+            .map_err(|e| anyhow!("cannot draw into the window: {e}"))?;
+        let gpu = Gpu::with_instance(instance, Some(&surface))?;
+        let size = window.inner_size();
+        let caps = surface.get_capabilities(&gpu.adapter);
+        let format = caps
+            .formats
+            .iter()
+            .copied()
+            .find(|f| f.is_srgb())
+            .or_else(|| caps.formats.first().copied())
+            .context("the surface offers no format")?;
+        // Fifo is the one mode every surface must offer: frames wait for
+        // the display, so the frame rate is the display's and never tears.
+        let config = wgpu::SurfaceConfiguration {
+            usage: wgpu::TextureUsages::RENDER_ATTACHMENT,
+            format,
+            color_space: wgpu::SurfaceColorSpace::Auto,
+            width: size.width.max(1),
+            height: size.height.max(1),
+            present_mode: wgpu::PresentMode::Fifo,
+            desired_maximum_frame_latency: 2,
+            alpha_mode: caps.alpha_modes[0],
+            view_formats: vec![],
+        };
+        surface.configure(&gpu.device, &config);
+        let renderer = Renderer::new(&gpu, format);
+        let attachments = Attachments::new(&gpu, &renderer, config.width, config.height);
+        tracing::info!(
+            "drawing {}x{} {format:?} on {} ({:?}), Fifo",
+            config.width,
+            config.height,
+            gpu.adapter_info.name,
+            gpu.adapter_info.backend
+        );
+        Ok(Gfx {
+            window,
+            surface,
+            gpu,
+            renderer,
+            config,
+            attachments,
+        })
+    }
+
+    fn resize(&mut self, width: u32, height: u32) {
+        self.config.width = width.max(1);
+        self.config.height = height.max(1);
+        self.surface.configure(&self.gpu.device, &self.config);
+        self.attachments = Attachments::new(
+            &self.gpu,
+            &self.renderer,
+            self.config.width,
+            self.config.height,
+        );
+    }
+}
+
+struct App {
+    opts: PlayOptions,
+    gfx: Option<Gfx>,
+    show: Option<Show>,
+    start: Instant,
+    last_present: Option<Instant>,
+    report: PlayReport,
+    error: Option<anyhow::Error>,
+    last_leds: Vec<(u8, LedMode)>,
+    pending_presses: Vec<u64>,
+}
+
+impl App {
+    fn fail(&mut self, el: &ActiveEventLoop, e: anyhow::Error) {
+        self.error = Some(e);
+        el.exit();
+    }
+
+    /// Milliseconds of animation time: the monotonic clock, in whole
+    /// display intervals, so every presented frame advances by one
+    /// interval (or by several after a missed deadline).
+    fn now_ms(&self) -> u64 {
+        let interval = 1.0 / self.opts.config.frames_per_second as f64;
+        let ticks = (self.start.elapsed().as_secs_f64() / interval).round();
+        (ticks * interval * 1000.0) as u64
+    }
+
+    fn start_gfx(&mut self, el: &ActiveEventLoop) -> Result<()> {
+        let mut attrs = Window::default_attributes().with_title("Lianpu");
+        attrs = match self.opts.windowed {
+            Some((w, h)) => attrs.with_inner_size(winit::dpi::PhysicalSize::new(w, h)),
+            None => attrs.with_fullscreen(Some(Fullscreen::Borderless(None))),
+        };
+        let window = Arc::new(el.create_window(attrs).context("cannot open a window")?);
+        if self.opts.windowed.is_none() {
+            window.set_cursor_visible(false);
+        }
+        let gfx = Gfx::new(window, el.owned_display_handle())?;
+        match &mut self.show {
+            Some(show) => show.rebuild(&gfx.gpu, &gfx.renderer)?,
+            None => {
+                self.show = Some(Show::new(
+                    &gfx.gpu,
+                    &gfx.renderer,
+                    self.opts.pack.clone(),
+                    self.opts.config.clone(),
+                    self.opts.show,
+                    self.now_ms(),
+                )?)
+            }
+        }
+        self.gfx = Some(gfx);
+        Ok(())
+    }
+
+    fn key(&mut self, el: &ActiveEventLoop, key: &Key) {
+        let action = match key.as_ref() {
+            Key::Named(NamedKey::Escape) if self.opts.allow_quit => {
+                el.exit();
+                return;
+            }
+            Key::Named(NamedKey::ArrowRight) => Some(Action::NextCharacter),
+            Key::Named(NamedKey::ArrowLeft) => Some(Action::PreviousCharacter),
+            Key::Character(c) => match c {
+                "s" => Some(Action::NextScheme),
+                "c" => Some(Action::NextClip),
+                "r" => Some(Action::Replay),
+                "h" => Some(Action::NextShape),
+                "t" => Some(Action::Staff),
+                d => d.parse::<usize>().ok().and_then(|n| {
+                    let show = self.show.as_ref()?;
+                    let id = &show.kiosk.catalogue.characters.get(n.checked_sub(1)?)?.id;
+                    Some(Action::Character(id.clone()))
+                }),
+            },
+            _ => None,
+        };
+        let now = self.now_ms();
+        if let (Some(a), Some(show)) = (action, self.show.as_mut()) {
+            show.act(&a, now);
+        }
+    }
+
+    fn draw(&mut self, el: &ActiveEventLoop) {
+        let now = self.now_ms();
+        if self.gfx.as_ref().is_some_and(|g| g.gpu.is_lost()) {
+            tracing::error!("the GPU was lost; starting again on a new device");
+            self.report.device_recoveries += 1;
+            self.gfx = None;
+            if let Err(e) = self.start_gfx(el) {
+                return self.fail(el, e.context("recovering from a lost GPU"));
+            }
+        }
+        let (Some(gfx), Some(show)) = (self.gfx.as_mut(), self.show.as_mut()) else {
+            return;
+        };
+        if let Some(c) = &self.opts.controls {
+            while let Ok(event) = c.events.try_recv() {
+                match event {
+                    Control::Act(a) => show.act(&a, now),
+                    Control::Message(m) => show.message(now, m),
+                    Control::Press { id } => self.pending_presses.push(id),
+                }
+            }
+        }
+        let frame = match gfx.surface.get_current_texture() {
+            wgpu::CurrentSurfaceTexture::Success(t) => t,
+            wgpu::CurrentSurfaceTexture::Suboptimal(t) => {
+                self.report.surface_recoveries += 1;
+                t
+            }
+            wgpu::CurrentSurfaceTexture::Timeout | wgpu::CurrentSurfaceTexture::Occluded => return,
+            wgpu::CurrentSurfaceTexture::Outdated => {
+                self.report.surface_recoveries += 1;
+                let s = gfx.window.inner_size();
+                gfx.resize(s.width, s.height);
+                return;
+            }
+            wgpu::CurrentSurfaceTexture::Lost => {
+                self.report.surface_recoveries += 1;
+                tracing::warn!("the surface was lost; making a new one");
+                match gfx.gpu.instance.create_surface(gfx.window.clone()) {
+                    Ok(s) => {
+                        gfx.surface = s;
+                        let size = gfx.window.inner_size();
+                        gfx.resize(size.width, size.height);
+                    }
+                    Err(e) => tracing::error!("cannot make a new surface: {e}"),
+                }
+                return;
+            }
+            wgpu::CurrentSurfaceTexture::Validation => {
+                tracing::error!("the surface refused a frame (validation error)");
+                return;
+            }
+        };
+        let view = frame.texture.create_view(&Default::default());
+        let info = show.frame(&gfx.gpu, &gfx.renderer, &view, &gfx.attachments, now);
+        gfx.window.pre_present_notify();
+        gfx.gpu.queue.present(frame);
+        let presented = Instant::now();
+        if let Some(last) = self.last_present {
+            show.record_present((presented - last).as_secs_f32());
+        }
+        self.last_present = Some(presented);
+        // Fifo holds the rate on a real display; where presentation does
+        // not wait (a virtual display, a faster monitor), wait here for the
+        // next interval of the configured rate, polling the GPU meanwhile
+        // so the frame's completion time is seen when it happens.
+        let interval = 1.0 / self.opts.config.frames_per_second as f64;
+        let next = ((self.start.elapsed().as_secs_f64() / interval).floor() + 1.0) * interval;
+        let ahead = next - self.start.elapsed().as_secs_f64();
+        if ahead > 0.0005 {
+            let until = Instant::now() + std::time::Duration::from_secs_f64(ahead);
+            let _ = gfx.gpu.device.poll(wgpu::PollType::Wait {
+                submission_index: None,
+                timeout: Some(std::time::Duration::from_secs_f64(ahead)),
+            });
+            let left = until.saturating_duration_since(Instant::now());
+            std::thread::sleep(left);
+        }
+        self.report.frames += 1;
+        if let Some(c) = &self.opts.controls {
+            if let Some(tx) = &c.presented {
+                for id in self.pending_presses.drain(..) {
+                    let _ = tx.send((id, presented));
+                }
+            }
+            if let Some(tx) = &c.leds {
+                let leds = show.kiosk.leds(&show.config.buttons);
+                if leds != self.last_leds {
+                    let _ = tx.send(leds.clone());
+                    self.last_leds = leds;
+                }
+            }
+        }
+        self.report.splats = info.splats.unwrap_or(0);
+        self.report.threshold_px = info.threshold_px;
+        if self.opts.frames.is_some_and(|n| self.report.frames >= n) {
+            el.exit();
+        }
+    }
+}
+
+impl ApplicationHandler for App {
+    fn resumed(&mut self, el: &ActiveEventLoop) {
+        if self.gfx.is_none() {
+            if let Err(e) = self.start_gfx(el) {
+                self.fail(el, e);
+            }
+        }
+    }
+
+    fn window_event(&mut self, el: &ActiveEventLoop, _: WindowId, event: WindowEvent) {
+        match event {
+            WindowEvent::CloseRequested if self.opts.allow_quit => el.exit(),
+            WindowEvent::Resized(size) => {
+                if let Some(g) = self.gfx.as_mut() {
+                    g.resize(size.width, size.height);
+                }
+            }
+            WindowEvent::KeyboardInput { event, .. } if event.state == ElementState::Pressed => {
+                self.key(el, &event.logical_key)
+            }
+            WindowEvent::RedrawRequested => self.draw(el),
+            _ => {}
+        }
+    }
+
+    fn about_to_wait(&mut self, _: &ActiveEventLoop) {
+        if let Some(g) = &self.gfx {
+            g.window.request_redraw();
+        }
+    }
+}
+
+/// Runs the kiosk in a window until it is closed (or `frames` are shown).
+pub fn play(opts: PlayOptions) -> Result<PlayReport> {
+    let event_loop = EventLoop::new().map_err(|e| {
+        anyhow!(
+            "no display ({e}): the player needs X11 or Wayland; set DISPLAY or WAYLAND_DISPLAY, or run it under xvfb-run on a machine without one"
+        )
+    })?;
+    let mut app = App {
+        opts,
+        gfx: None,
+        show: None,
+        start: Instant::now(),
+        last_present: None,
+        report: PlayReport::default(),
+        error: None,
+        last_leds: Vec::new(),
+        pending_presses: Vec::new(),
+    };
+    event_loop
+        .run_app(&mut app)
+        .context("the window's event loop")?;
+    if let Some(e) = app.error {
+        return Err(e);
+    }
+    let mut r = app.report;
+    if let Some(show) = &app.show {
+        r.median_ms = show.stats.frame_quantile(0.5).unwrap_or(0.0) * 1000.0;
+        r.p99_ms = show.stats.frame_quantile(0.99).unwrap_or(0.0) * 1000.0;
+        r.deadline_misses = show.stats.deadline_misses();
+    }
+    if let Some(g) = &app.gfx {
+        r.adapter = g.gpu.adapter_info.name.clone();
+        r.present_mode = format!("{:?}", g.config.present_mode);
+        r.width = g.config.width;
+        r.height = g.config.height;
+    }
+    Ok(r)
+}
