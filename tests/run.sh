@@ -9,8 +9,9 @@ cd "$(dirname "$0")/.."
 quick=0
 [ "${1:-}" = "--quick" ] && quick=1
 
-# minisign: signature interop tests; Mesa's lavapipe: the GPU tests' software Vulkan.
-apt_packages=(minisign tar mesa-vulkan-drivers libvulkan1)
+# minisign: signature interop tests; Mesa's lavapipe: the GPU tests' software
+# Vulkan; Xvfb: the window test's X display.
+apt_packages=(minisign tar mesa-vulkan-drivers libvulkan1 xvfb xauth)
 missing=()
 for p in "${apt_packages[@]}"; do
     dpkg -s "$p" >/dev/null 2>&1 || missing+=("$p")

@@ -60,13 +60,16 @@ struct Current {
 type FrameWork = (Instant, Option<f32>);
 
 /// What a frame did, for the caller's records.
-#[derive(Clone, Copy, Debug, Default)]
+#[derive(Clone, Debug, Default)]
 pub struct FrameInfo {
     pub showing: Option<Showing>,
     pub threshold_px: f32,
     pub splats: Option<u32>,
     /// Nodes of the current face on the GPU, of its total.
     pub loaded: (u32, u32),
+    /// The character drawn (the previous one while the next loads).
+    pub drawn_character: usize,
+    pub caption: Option<String>,
 }
 
 pub struct Show {
@@ -368,7 +371,7 @@ impl Show {
         self.update_overlay(
             gpu,
             now_ms,
-            caption,
+            caption.clone(),
             (attachments.width, attachments.height),
         );
         self.overlay.draw(gpu, colour);
@@ -378,6 +381,8 @@ impl Show {
             threshold_px: self.lod.threshold_px(),
             splats: self.splats,
             loaded: self.current.face.loaded(),
+            drawn_character: self.current.index,
+            caption,
         }
     }
 

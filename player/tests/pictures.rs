@@ -1,0 +1,390 @@
+//! Pictures through the real pipeline on the machine's GPU (lavapipe in
+//! CI), read back and measured: golden images, scheme switches, culling,
+//! holes, the Gaussian's normalisation, streaming, split faces and a lost
+//! device.
+
+mod common;
+
+use common::*;
+use lianpu_player::offscreen::{self, Shot};
+use lianpu_render::{Face, Gpu, Renderer, Shape, Target, OFFSCREEN_FORMAT};
+
+const SIZE: u32 = 128;
+
+fn shot(
+    rig: &Rig,
+    face: &Face,
+    ch: &lianpu_player::library::Character,
+    shot: &Shot,
+    size: u32,
+) -> (Vec<u8>, usize) {
+    let target = Target::new(&rig.gpu, &rig.renderer, size, size);
+    offscreen::render(&rig.gpu, &rig.renderer, face, ch, shot, &target).unwrap()
+}
+
+fn read_png(path: &std::path::Path) -> Option<(u32, u32, Vec<u8>)> {
+    let decoder = png::Decoder::new(std::io::BufReader::new(std::fs::File::open(path).ok()?));
+    let mut reader = decoder.read_info().ok()?;
+    let mut buf = vec![0; reader.output_buffer_size()];
+    let info = reader.next_frame(&mut buf).ok()?;
+    buf.truncate(info.buffer_size());
+    Some((info.width, info.height, buf))
+}
+
+/// Compares with `tests/golden/NAME.png`; `LIANPU_BLESS=1` writes it
+/// instead (after a deliberate change to the renderer or the content).
+fn assert_golden(name: &str, rgba: &[u8]) {
+    let path =
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("tests/golden/{name}.png"));
+    if std::env::var_os("LIANPU_BLESS").is_some() {
+        offscreen::write_png(&path, SIZE, SIZE, rgba).unwrap();
+        return;
+    }
+    let (w, h, golden) = read_png(&path).unwrap_or_else(|| {
+        panic!(
+            "{} is missing: run with LIANPU_BLESS=1 to make it",
+            path.display()
+        )
+    });
+    assert_eq!((w, h), (SIZE, SIZE));
+    let mut far = 0usize;
+    let mut sum = 0u64;
+    for (a, b) in rgba.chunks_exact(4).zip(golden.chunks_exact(4)) {
+        let d = (0..3).map(|k| a[k].abs_diff(b[k]) as u64).max().unwrap();
+        sum += d;
+        if d > 48 {
+            far += 1;
+        }
+    }
+    let pixels = (SIZE * SIZE) as usize;
+    let mean = sum as f64 / pixels as f64;
+    keep_picture(&format!("golden-{name}"), SIZE, SIZE, rgba);
+    assert!(
+        mean < 2.0 && far * 100 < pixels,
+        "{name}: mean difference {mean:.2} levels, {far} pixels far off (golden {})",
+        path.display()
+    );
+}
+
+#[test]
+fn golden_pictures_of_neutral_and_posed_faces() {
+    let rig = rig();
+    type Case<'a> = (&'a str, &'a str, &'a str, &'a str, [f32; 3], Shape);
+    let cases: [Case; 4] = [
+        (
+            "guan-yu-neutral",
+            "guan-yu",
+            "classic",
+            "",
+            [0.0; 3],
+            Shape::Round,
+        ),
+        (
+            "guan-yu-big-aah-turned",
+            "guan-yu",
+            "classic",
+            "big_aah",
+            [0.0, 25.0, 0.0],
+            Shape::Round,
+        ),
+        (
+            "cao-cao-smile-gaussian",
+            "cao-cao",
+            "classic",
+            "smile_open=0.8",
+            [0.0; 3],
+            Shape::Gaussian,
+        ),
+        (
+            "sun-wukong-sphere",
+            "sun-wukong",
+            "classic",
+            "",
+            [-10.0, 0.0, 0.0],
+            Shape::Sphere,
+        ),
+    ];
+    for (name, id, scheme, pose, rotation, shape) in cases {
+        let ch = rig.character(id);
+        let face = rig.face(&ch, scheme);
+        let s = Shot {
+            weights: ch.parse_pose(pose).unwrap(),
+            rotation,
+            shape,
+            ..Shot::default()
+        };
+        let (rgba, _) = shot(&rig, &face, &ch, &s, SIZE);
+        assert_golden(name, &rgba);
+    }
+    assert_eq!(rig.gpu.error_count(), 0);
+}
+
+#[test]
+fn a_scheme_switch_changes_colours_where_the_paint_differs_and_nowhere_else() {
+    let rig = rig();
+    let ch = rig.character("guan-yu");
+    let classic = ch.colours(&rig.pack, "classic").unwrap();
+    // The compiled split face repaints one half: the other half keeps
+    // classic's paint.
+    let gold = ch.colours(&rig.pack, "split").unwrap();
+    // A third column that marks, per node, whether the two paints differ:
+    // drawn with the same geometry and light, it maps where they do.
+    let marks: Vec<u8> = classic
+        .chunks_exact(4)
+        .zip(gold.chunks_exact(4))
+        .flat_map(|(a, b)| {
+            if a == b {
+                [255, 255, 255, 255]
+            } else {
+                [0, 0, 255, 255]
+            }
+        })
+        .collect();
+    let face = rig.face(&ch, "classic");
+    let s = Shot::default();
+    let mut pictures = Vec::new();
+    for column in [&classic, &gold, &marks] {
+        face.set_colours(&rig.gpu, column);
+        pictures.push(shot(&rig, &face, &ch, &s, SIZE).0);
+    }
+    let (a, b, m) = (&pictures[0], &pictures[1], &pictures[2]);
+    let (mut same_paint, mut same_paint_changed, mut new_paint, mut new_paint_changed) =
+        (0, 0, 0, 0);
+    for i in 0..(SIZE * SIZE) as usize {
+        let px = |p: &Vec<u8>| [p[4 * i], p[4 * i + 1], p[4 * i + 2]];
+        let mark = px(m);
+        if !is_face(&mark) {
+            continue;
+        }
+        let changed = px(a).iter().zip(px(b)).any(|(x, y)| x.abs_diff(y) > 2);
+        if mark[0] > 20 {
+            same_paint += 1;
+            same_paint_changed += changed as usize;
+        } else {
+            new_paint += 1;
+            new_paint_changed += changed as usize;
+        }
+    }
+    assert!(
+        new_paint > 500 && same_paint > 100,
+        "{new_paint} repainted, {same_paint} unchanged pixels"
+    );
+    assert_eq!(
+        same_paint_changed, 0,
+        "pixels whose paint is the same in both schemes changed"
+    );
+    assert!(
+        new_paint_changed * 10 >= new_paint * 9,
+        "only {new_paint_changed} of {new_paint} repainted pixels changed"
+    );
+}
+
+#[test]
+fn a_close_up_culls_most_samples_and_shows_no_holes() {
+    let rig = rig();
+    let ch = rig.character("guan-yu");
+    let face = rig.face(&ch, "classic");
+    let whole = shot(&rig, &face, &ch, &Shot::default(), SIZE).1;
+    let samples = ch.entry.samples as usize;
+    for shape in Shape::ALL {
+        let s = Shot {
+            zoom: 6.0,
+            shape,
+            ..Shot::default()
+        };
+        let (rgba, drawn) = shot(&rig, &face, &ch, &s, SIZE);
+        keep_picture(&format!("close-up-{shape}"), SIZE, SIZE, &rgba);
+        assert!(
+            drawn > 0 && drawn * 2 < samples,
+            "{shape}: the close-up drew {drawn} of {samples} samples"
+        );
+        // The face fills the close-up; a hole is background framed by face
+        // on all four sides within a few pixels.
+        let face_px = |x: i32, y: i32| {
+            (0..SIZE as i32).contains(&x)
+                && (0..SIZE as i32).contains(&y)
+                && is_face(&rgba[4 * (y as usize * SIZE as usize + x as usize)..])
+        };
+        let (mut covered, mut holes) = (0, 0);
+        for y in 0..SIZE as i32 {
+            for x in 0..SIZE as i32 {
+                if face_px(x, y) {
+                    covered += 1;
+                    continue;
+                }
+                let framed = [(1, 0), (-1, 0), (0, 1), (0, -1)]
+                    .iter()
+                    .all(|&(dx, dy)| (1..=6).any(|k| face_px(x + dx * k, y + dy * k)));
+                holes += framed as usize;
+            }
+        }
+        assert!(
+            covered * 10 > (SIZE * SIZE) as usize * 8,
+            "{shape}: the close-up covers only {covered} pixels"
+        );
+        assert!(
+            holes * 500 < covered,
+            "{shape}: {holes} holes in {covered} face pixels"
+        );
+    }
+    assert!(whole > samples / 2, "the whole face drew only {whole}");
+    assert_eq!(rig.gpu.error_count(), 0);
+}
+
+fn mean_face_luminance(rgba: &[u8]) -> f64 {
+    let face: Vec<f64> = rgba
+        .chunks_exact(4)
+        .filter(|p| is_face(p))
+        .map(|p| 0.2126 * p[0] as f64 + 0.7152 * p[1] as f64 + 0.0722 * p[2] as f64)
+        .collect();
+    face.iter().sum::<f64>() / face.len().max(1) as f64
+}
+
+#[test]
+fn every_shape_draws_the_face_and_the_gaussian_does_not_brighten_overlaps() {
+    let rig = rig();
+    let ch = rig.character("bao-zheng");
+    let face = rig.face(&ch, "classic");
+    let mut by_shape = Vec::new();
+    for shape in Shape::ALL {
+        // A coarse threshold: large splats that overlap a lot.
+        let s = Shot {
+            shape,
+            threshold_px: 6.0,
+            ..Shot::default()
+        };
+        let (rgba, _) = shot(&rig, &face, &ch, &s, SIZE);
+        keep_picture(&format!("shape-{shape}"), SIZE, SIZE, &rgba);
+        by_shape.push((shape, coverage(&rgba), mean_face_luminance(&rgba)));
+    }
+    let (_, round_cov, round_lum) = by_shape[1];
+    for &(shape, cov, lum) in &by_shape {
+        assert!(
+            (cov - round_cov).abs() < 0.35 * round_cov,
+            "{shape} covers {cov:.3} of the picture, round {round_cov:.3}"
+        );
+        assert!(
+            lum > 0.5 * round_lum,
+            "{shape} is too dark: {lum:.1} against {round_lum:.1}"
+        );
+    }
+    // One grey for every node: where Gaussians overlap (everywhere inside
+    // the face), a normalised blend stays that grey; a plain sum would be
+    // several times brighter.
+    face.set_colours(
+        &rig.gpu,
+        &[128u8, 128, 128, 255].repeat(ch.entry.nodes as usize),
+    );
+    let lum = |shape| {
+        let s = Shot {
+            shape,
+            threshold_px: 6.0,
+            ..Shot::default()
+        };
+        mean_face_luminance(&shot(&rig, &face, &ch, &s, SIZE).0)
+    };
+    let (gauss, round) = (lum(Shape::Gaussian), lum(Shape::Round));
+    assert!(
+        gauss < round * 1.15 && gauss > round * 0.7,
+        "grey face: Gaussian {gauss:.1}, round {round:.1}"
+    );
+    assert_eq!(rig.gpu.error_count(), 0);
+}
+
+#[test]
+fn a_streamed_face_shows_its_coarse_levels_first_then_the_same_cut() {
+    let rig = rig();
+    let ch = rig.character("guan-yu");
+    let tree = rig.pack.tree(&ch.entry).unwrap();
+    let colours = ch.colours(&rig.pack, "classic").unwrap();
+    let whole = Face::new(&rig.gpu, &rig.renderer, &tree, &colours);
+    let (full_rgba, _) = shot(&rig, &whole, &ch, &Shot::default(), SIZE);
+    let mut cut_whole = whole.read_cut(&rig.gpu).unwrap();
+    cut_whole.sort_unstable();
+
+    let mut face = Face::streaming(
+        &rig.gpu,
+        &rig.renderer,
+        &tree,
+        &colours,
+        rig.pack.bytes.clone(),
+        2000,
+    )
+    .unwrap();
+    let (loaded, total) = face.loaded();
+    assert!(
+        loaded < total / 10,
+        "{loaded} of {total} nodes loaded up front"
+    );
+    let (coarse, drawn) = shot(&rig, &face, &ch, &Shot::default(), SIZE);
+    assert!(drawn > 0 && face.read_cut(&rig.gpu).unwrap().iter().all(|&n| n < loaded));
+    assert!(
+        coverage(&coarse) > 0.7 * coverage(&full_rgba),
+        "the coarse face covers {:.3}, the whole {:.3}",
+        coverage(&coarse),
+        coverage(&full_rgba)
+    );
+    let mut steps = 0;
+    while !face.stream(&rig.gpu, 20_000) {
+        steps += 1;
+        assert!(steps < 100);
+    }
+    assert!(steps > 1, "streamed in {steps} steps");
+    shot(&rig, &face, &ch, &Shot::default(), SIZE);
+    let mut cut = face.read_cut(&rig.gpu).unwrap();
+    cut.sort_unstable();
+    assert_eq!(cut, cut_whole, "once streamed, the cut is the whole tree's");
+}
+
+#[test]
+fn a_split_face_made_at_run_time_has_each_scheme_on_its_side() {
+    let rig = rig();
+    let ch = rig.character("guan-yu");
+    let face = rig.face(&ch, "classic/gold");
+    let (rgba, _) = shot(&rig, &face, &ch, &Shot::default(), SIZE);
+    keep_picture("split-classic-gold", SIZE, SIZE, &rgba);
+    let red = |p: &[u8]| p[0] > 80 && p[0] as u32 > 2 * p[1] as u32;
+    let gold = |p: &[u8]| p[0] > 80 && p[1] as u32 * 10 > p[0] as u32 * 6 && p[2] < p[1];
+    let count = |x0: u32, x1: u32, f: &dyn Fn(&[u8]) -> bool| {
+        (0..SIZE)
+            .flat_map(|y| (x0..x1).map(move |x| (y * SIZE + x) as usize * 4))
+            .filter(|&i| f(&rgba[i..i + 4]))
+            .count()
+    };
+    let half = SIZE / 2;
+    let (left_red, left_gold) = (count(0, half - 4, &red), count(0, half - 4, &gold));
+    let (right_red, right_gold) = (count(half + 4, SIZE, &red), count(half + 4, SIZE, &gold));
+    assert!(
+        left_red > 10 * left_gold.max(1),
+        "left: {left_red} red, {left_gold} gold"
+    );
+    assert!(
+        right_gold > 10 * right_red.max(1),
+        "right: {right_red} red, {right_gold} gold"
+    );
+    assert!(ch.colours(&rig.pack, "classic/nothing").is_err());
+}
+
+#[test]
+fn a_lost_device_is_reported_and_a_new_one_draws() {
+    let rig = rig();
+    assert!(!rig.gpu.is_lost());
+    rig.gpu.device.destroy();
+    let _ = rig.gpu.wait();
+    assert!(rig.gpu.is_lost(), "destroying the device reports it lost");
+    let gpu = Gpu::new().unwrap();
+    let renderer = Renderer::new(&gpu, OFFSCREEN_FORMAT);
+    let ch = rig.character("guan-yu");
+    let tree = rig.pack.tree(&ch.entry).unwrap();
+    let face = Face::new(
+        &gpu,
+        &renderer,
+        &tree,
+        &ch.colours(&rig.pack, "classic").unwrap(),
+    );
+    let target = Target::new(&gpu, &renderer, 64, 64);
+    let (rgba, drawn) =
+        offscreen::render(&gpu, &renderer, &face, &ch, &Shot::default(), &target).unwrap();
+    assert!(drawn > 0 && coverage(&rgba) > 0.05);
+    assert_eq!(gpu.error_count(), 0);
+}
