@@ -118,14 +118,11 @@ impl Bench<'_> {
             }
             None => (Vec::new(), [0.0; 3]),
         };
-        (
-            Deformed::new(&c.features, &c.poses, &c.neutral, &weights).without_residuals(),
-            rotation,
-        )
+        (c.deformed(&weights), rotation)
     }
 
     fn run_path(
-        &self,
+        &mut self,
         scene: &Scene,
         target: &Target,
         settings: &Settings,
@@ -203,7 +200,7 @@ pub fn run_scenes(
 ) -> Result<Vec<SceneFigures>> {
     let tree = pack.tree(&character.entry)?;
     let colours = character.colours(pack, &character.entry.schemes[0].id)?;
-    let bench = Bench {
+    let mut bench = Bench {
         gpu,
         renderer,
         pack,
@@ -248,7 +245,7 @@ pub fn run_controller(
 ) -> Result<ControllerFigures> {
     let tree = pack.tree(&character.entry)?;
     let colours = character.colours(pack, &character.entry.schemes[0].id)?;
-    let bench = Bench {
+    let mut bench = Bench {
         gpu,
         renderer,
         pack,

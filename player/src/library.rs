@@ -137,6 +137,8 @@ pub struct Character {
     viewer_left: Vec<bool>,
     tree_id: u64,
     node_count: usize,
+    /// Where the samples with residuals sit (to bound their motion).
+    pub residual_nodes: pose::ResidualNodes,
 }
 
 impl Character {
@@ -164,6 +166,7 @@ impl Character {
         let spheres = pose::spheres(&tree, &rest, &neutral);
         let bounds = spheres[0];
         let viewer_left = lianpu_anim::split::viewer_left(&spheres, bounds.0.x);
+        let residual_nodes = pose::ResidualNodes::new(&tree, &poses);
         Ok(Character {
             entry,
             features,
@@ -174,7 +177,14 @@ impl Character {
             viewer_left,
             tree_id: tree.header.tree_id,
             node_count: tree.node_count(),
+            residual_nodes,
         })
+    }
+
+    /// The deformed face at `weights`, residuals included.
+    pub fn deformed(&self, weights: &[(u16, f32)]) -> Deformed {
+        Deformed::new(&self.features, &self.poses, &self.neutral, weights)
+            .with_reach(&self.residual_nodes)
     }
 
     pub fn track(&self, clip: &str) -> Result<&Track, LoadError> {

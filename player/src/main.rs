@@ -189,7 +189,7 @@ fn run(cli: Cli) -> Result<()> {
             };
             let (gpu, renderer) = offscreen_gpu()?;
             let tree = loaded.tree(&ch.entry)?;
-            let face = Face::new(&gpu, &renderer, &tree, &colours);
+            let mut face = Face::new(&gpu, &renderer, &tree, &colours);
             let target = Target::new(&gpu, &renderer, w, h);
             let shot = Shot {
                 weights,
@@ -198,7 +198,7 @@ fn run(cli: Cli) -> Result<()> {
                 shape,
                 threshold_px: threshold,
             };
-            let (rgba, drawn) = offscreen::render(&gpu, &renderer, &face, &ch, &shot, &target)?;
+            let (rgba, drawn) = offscreen::render(&gpu, &renderer, &mut face, &ch, &shot, &target)?;
             offscreen::write_png(&output, w, h, &rgba)?;
             println!(
                 "wrote {} ({w}x{h}, {drawn} {shape} splats of {} nodes, on {})",

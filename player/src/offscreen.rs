@@ -5,7 +5,6 @@
 use std::path::Path;
 
 use anyhow::{Context, Result};
-use lianpu_anim::pose::Deformed;
 use lianpu_render::{Cut, Face, Gpu, Renderer, Shape, Target, View};
 
 use crate::library::{Character, LoadedPack};
@@ -38,18 +37,12 @@ impl Default for Shot {
 pub fn render(
     gpu: &Gpu,
     renderer: &Renderer,
-    face: &Face,
+    face: &mut Face,
     character: &Character,
     shot: &Shot,
     target: &Target,
 ) -> Result<(Vec<u8>, usize)> {
-    let def = Deformed::new(
-        &character.features,
-        &character.poses,
-        &character.neutral,
-        &shot.weights,
-    )
-    .without_residuals();
+    let def = character.deformed(&shot.weights);
     face.set_pose(gpu, &def, &character.neutral);
     let camera = scene::framing(
         character.bounds,
@@ -184,7 +177,7 @@ pub fn contact_sheet(
         );
         y += label_h;
         let tree = pack.tree(&character.entry)?;
-        let face = Face::new(
+        let mut face = Face::new(
             gpu,
             renderer,
             &tree,
@@ -205,7 +198,7 @@ pub fn contact_sheet(
                     weights,
                     ..Shot::default()
                 };
-                let (rgba, _) = render(gpu, renderer, &face, &character, &shot, &target)?;
+                let (rgba, _) = render(gpu, renderer, &mut face, &character, &shot, &target)?;
                 let x = col as u32 * cell;
                 canvas.blit(x, y, cell, cell, &rgba);
                 canvas.text(

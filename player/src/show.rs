@@ -13,7 +13,6 @@ use std::time::Instant;
 use anyhow::{Context, Result};
 use lianpu_anim::clip;
 use lianpu_anim::lod::{FrameStats, LodConfig, LodController};
-use lianpu_anim::pose::Deformed;
 use lianpu_kiosk::kiosk::Request;
 use lianpu_kiosk::{Action, Catalogue, CharacterInfo, ClipInfo, Kiosk, KioskConfig, Showing};
 use lianpu_render::{Attachments, Cut, Face, Gpu, Overlay, Renderer, Shape, View};
@@ -344,7 +343,7 @@ impl Show {
             }
             _ => (Vec::new(), [0.0; 3], None),
         };
-        let def = Deformed::new(&ch.features, &ch.poses, &ch.neutral, &weights).without_residuals();
+        let def = ch.deformed(&weights);
         self.current.face.set_pose(gpu, &def, &ch.neutral);
         let camera = scene::framing(
             ch.bounds,

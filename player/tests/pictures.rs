@@ -13,7 +13,7 @@ const SIZE: u32 = 128;
 
 fn shot(
     rig: &Rig,
-    face: &Face,
+    face: &mut Face,
     ch: &lianpu_player::library::Character,
     shot: &Shot,
     size: u32,
@@ -106,14 +106,14 @@ fn golden_pictures_of_neutral_and_posed_faces() {
     ];
     for (name, id, scheme, pose, rotation, shape) in cases {
         let ch = rig.character(id);
-        let face = rig.face(&ch, scheme);
+        let mut face = rig.face(&ch, scheme);
         let s = Shot {
             weights: ch.parse_pose(pose).unwrap(),
             rotation,
             shape,
             ..Shot::default()
         };
-        let (rgba, _) = shot(&rig, &face, &ch, &s, SIZE);
+        let (rgba, _) = shot(&rig, &mut face, &ch, &s, SIZE);
         assert_golden(name, &rgba);
     }
     assert_eq!(rig.gpu.error_count(), 0);
@@ -140,12 +140,12 @@ fn a_scheme_switch_changes_colours_where_the_paint_differs_and_nowhere_else() {
             }
         })
         .collect();
-    let face = rig.face(&ch, "classic");
+    let mut face = rig.face(&ch, "classic");
     let s = Shot::default();
     let mut pictures = Vec::new();
     for column in [&classic, &gold, &marks] {
         face.set_colours(&rig.gpu, column);
-        pictures.push(shot(&rig, &face, &ch, &s, SIZE).0);
+        pictures.push(shot(&rig, &mut face, &ch, &s, SIZE).0);
     }
     let (a, b, m) = (&pictures[0], &pictures[1], &pictures[2]);
     let (mut same_paint, mut same_paint_changed, mut new_paint, mut new_paint_changed) =
@@ -183,8 +183,8 @@ fn a_scheme_switch_changes_colours_where_the_paint_differs_and_nowhere_else() {
 fn a_close_up_culls_most_samples_and_shows_no_holes() {
     let rig = rig();
     let ch = rig.character("guan-yu");
-    let face = rig.face(&ch, "classic");
-    let whole = shot(&rig, &face, &ch, &Shot::default(), SIZE).1;
+    let mut face = rig.face(&ch, "classic");
+    let whole = shot(&rig, &mut face, &ch, &Shot::default(), SIZE).1;
     let samples = ch.entry.samples as usize;
     for shape in Shape::ALL {
         let s = Shot {
@@ -192,7 +192,7 @@ fn a_close_up_culls_most_samples_and_shows_no_holes() {
             shape,
             ..Shot::default()
         };
-        let (rgba, drawn) = shot(&rig, &face, &ch, &s, SIZE);
+        let (rgba, drawn) = shot(&rig, &mut face, &ch, &s, SIZE);
         keep_picture(&format!("close-up-{shape}"), SIZE, SIZE, &rgba);
         assert!(
             drawn > 0 && drawn * 2 < samples,
@@ -244,7 +244,7 @@ fn mean_face_luminance(rgba: &[u8]) -> f64 {
 fn every_shape_draws_the_face_and_the_gaussian_does_not_brighten_overlaps() {
     let rig = rig();
     let ch = rig.character("bao-zheng");
-    let face = rig.face(&ch, "classic");
+    let mut face = rig.face(&ch, "classic");
     let mut by_shape = Vec::new();
     for shape in Shape::ALL {
         // A coarse threshold: large splats that overlap a lot.
@@ -253,7 +253,7 @@ fn every_shape_draws_the_face_and_the_gaussian_does_not_brighten_overlaps() {
             threshold_px: 6.0,
             ..Shot::default()
         };
-        let (rgba, _) = shot(&rig, &face, &ch, &s, SIZE);
+        let (rgba, _) = shot(&rig, &mut face, &ch, &s, SIZE);
         keep_picture(&format!("shape-{shape}"), SIZE, SIZE, &rgba);
         by_shape.push((shape, coverage(&rgba), mean_face_luminance(&rgba)));
     }
@@ -275,13 +275,13 @@ fn every_shape_draws_the_face_and_the_gaussian_does_not_brighten_overlaps() {
         &rig.gpu,
         &[128u8, 128, 128, 255].repeat(ch.entry.nodes as usize),
     );
-    let lum = |shape| {
+    let mut lum = |shape| {
         let s = Shot {
             shape,
             threshold_px: 6.0,
             ..Shot::default()
         };
-        mean_face_luminance(&shot(&rig, &face, &ch, &s, SIZE).0)
+        mean_face_luminance(&shot(&rig, &mut face, &ch, &s, SIZE).0)
     };
     let (gauss, round) = (lum(Shape::Gaussian), lum(Shape::Round));
     assert!(
@@ -297,8 +297,8 @@ fn a_streamed_face_shows_its_coarse_levels_first_then_the_same_cut() {
     let ch = rig.character("guan-yu");
     let tree = rig.pack.tree(&ch.entry).unwrap();
     let colours = ch.colours(&rig.pack, "classic").unwrap();
-    let whole = Face::new(&rig.gpu, &rig.renderer, &tree, &colours);
-    let (full_rgba, _) = shot(&rig, &whole, &ch, &Shot::default(), SIZE);
+    let mut whole = Face::new(&rig.gpu, &rig.renderer, &tree, &colours);
+    let (full_rgba, _) = shot(&rig, &mut whole, &ch, &Shot::default(), SIZE);
     let mut cut_whole = whole.read_cut(&rig.gpu).unwrap();
     cut_whole.sort_unstable();
 
@@ -316,7 +316,7 @@ fn a_streamed_face_shows_its_coarse_levels_first_then_the_same_cut() {
         loaded < total / 10,
         "{loaded} of {total} nodes loaded up front"
     );
-    let (coarse, drawn) = shot(&rig, &face, &ch, &Shot::default(), SIZE);
+    let (coarse, drawn) = shot(&rig, &mut face, &ch, &Shot::default(), SIZE);
     assert!(drawn > 0 && face.read_cut(&rig.gpu).unwrap().iter().all(|&n| n < loaded));
     assert!(
         coverage(&coarse) > 0.7 * coverage(&full_rgba),
@@ -330,7 +330,7 @@ fn a_streamed_face_shows_its_coarse_levels_first_then_the_same_cut() {
         assert!(steps < 100);
     }
     assert!(steps > 1, "streamed in {steps} steps");
-    shot(&rig, &face, &ch, &Shot::default(), SIZE);
+    shot(&rig, &mut face, &ch, &Shot::default(), SIZE);
     let mut cut = face.read_cut(&rig.gpu).unwrap();
     cut.sort_unstable();
     assert_eq!(cut, cut_whole, "once streamed, the cut is the whole tree's");
@@ -340,8 +340,8 @@ fn a_streamed_face_shows_its_coarse_levels_first_then_the_same_cut() {
 fn a_split_face_made_at_run_time_has_each_scheme_on_its_side() {
     let rig = rig();
     let ch = rig.character("guan-yu");
-    let face = rig.face(&ch, "classic/gold");
-    let (rgba, _) = shot(&rig, &face, &ch, &Shot::default(), SIZE);
+    let mut face = rig.face(&ch, "classic/gold");
+    let (rgba, _) = shot(&rig, &mut face, &ch, &Shot::default(), SIZE);
     keep_picture("split-classic-gold", SIZE, SIZE, &rgba);
     let red = |p: &[u8]| p[0] > 80 && p[0] as u32 > 2 * p[1] as u32;
     let gold = |p: &[u8]| p[0] > 80 && p[1] as u32 * 10 > p[0] as u32 * 6 && p[2] < p[1];
@@ -376,7 +376,7 @@ fn a_lost_device_is_reported_and_a_new_one_draws() {
     let renderer = Renderer::new(&gpu, OFFSCREEN_FORMAT);
     let ch = rig.character("guan-yu");
     let tree = rig.pack.tree(&ch.entry).unwrap();
-    let face = Face::new(
+    let mut face = Face::new(
         &gpu,
         &renderer,
         &tree,
@@ -384,7 +384,7 @@ fn a_lost_device_is_reported_and_a_new_one_draws() {
     );
     let target = Target::new(&gpu, &renderer, 64, 64);
     let (rgba, drawn) =
-        offscreen::render(&gpu, &renderer, &face, &ch, &Shot::default(), &target).unwrap();
+        offscreen::render(&gpu, &renderer, &mut face, &ch, &Shot::default(), &target).unwrap();
     assert!(drawn > 0 && coverage(&rgba) > 0.05);
     assert_eq!(gpu.error_count(), 0);
 }

@@ -113,6 +113,29 @@ impl Deformed {
         self
     }
 
+    /// Fills `residual_reach` from the residual nodes' places (gathered
+    /// once per character), without the tree.
+    pub fn with_reach(mut self, nodes: &ResidualNodes) -> Deformed {
+        for (&node, delta) in &self.residual {
+            let Some(&(region, local)) = nodes.places.get(&node) else {
+                continue;
+            };
+            let f = &self.frames[region as usize];
+            let moved = f.to_model(local + *delta).distance(f.to_model(local));
+            let reach = &mut self.residual_reach[region as usize];
+            *reach = reach.max(moved);
+        }
+        self
+    }
+
+    /// This frame's residuals, (node, (alpha, beta, d) correction), sorted
+    /// by node: what the GPU looks samples up in.
+    pub fn residual_list(&self) -> Vec<(u32, Vec3)> {
+        let mut v: Vec<(u32, Vec3)> = self.residual.iter().map(|(&n, &d)| (n, d)).collect();
+        v.sort_unstable_by_key(|&(n, _)| n);
+        v
+    }
+
     /// Deformed centre and radius of a sub node (a sample or inner node
     /// below a region).
     pub fn sub_sphere(&self, index: u32, n: &Node) -> (Vec3, f32) {
@@ -122,6 +145,37 @@ impl Deformed {
         }
         let r = n.region as usize;
         (self.frames[r].to_model(l), n.radius * self.stretch[r])
+    }
+}
+
+/// Where each node that any pose has a residual for sits: its region and
+/// neutral local coordinates. Gathered once per character, so a frame can
+/// bound residual motion without walking the tree.
+#[derive(Clone, Debug, Default)]
+pub struct ResidualNodes {
+    places: std::collections::HashMap<u32, (u16, Vec3)>,
+}
+
+impl ResidualNodes {
+    pub fn new(tree: &SplatTree, poses: &PoseLibrary) -> ResidualNodes {
+        let mut places = std::collections::HashMap::new();
+        for p in &poses.poses {
+            for r in &p.residuals {
+                if (r.node as usize) < tree.node_count() {
+                    let n = tree.node(r.node as usize);
+                    places.insert(r.node, (n.region, Vec3::new(n.alpha, n.beta, n.d)));
+                }
+            }
+        }
+        ResidualNodes { places }
+    }
+
+    pub fn len(&self) -> usize {
+        self.places.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.places.is_empty()
     }
 }
 

@@ -24,6 +24,10 @@ struct Uniforms {
     // Bit 0: no frustum culling; bit 1: no level of detail (the benchmark's
     // draw-everything path).
     flags: u32,
+    residual_count: u32,
+    _pad0: u32,
+    _pad1: u32,
+    _pad2: u32,
 }
 
 struct Region {
@@ -81,6 +85,28 @@ struct Frontier {
 @group(0) @binding(8) var<storage, read_write> cut_frontier: Frontier;
 @group(1) @binding(0) var<storage, read> frontier_in: array<u32>;
 @group(1) @binding(1) var<storage, read_write> frontier_out: array<u32>;
+// This frame's residuals, sorted by node: x is the node (bits), yzw the
+// (alpha, beta, d) correction.
+@group(0) @binding(9) var<storage, read> cut_residuals: array<vec4<f32>>;
+
+fn residual_of(node: u32) -> vec3<f32> {
+    var lo = 0u;
+    var hi = u.residual_count;
+    while (lo < hi) {
+        let mid = (lo + hi) / 2u;
+        let k = bitcast<u32>(cut_residuals[mid].x);
+        if (k == node) {
+            return cut_residuals[mid].yzw;
+        }
+        if (k < node) {
+            lo = mid + 1u;
+        } else {
+            hi = mid;
+        }
+    }
+    return vec3<f32>(0.0);
+}
+
 // Only `advance` binds the indirect arguments: a dispatch may not read a
 // buffer as arguments while it is bound for writing.
 @group(1) @binding(2) var<storage, read_write> visit_groups: array<u32, 3>;
@@ -118,9 +144,17 @@ fn node_at(i: u32) -> Node {
         return out;
     }
     let r = cut_regions[w2 & 0xffffu];
-    let alpha = -1.0 + f32(w0 & 0xffffu) * (3.0 / 65535.0);
-    let beta = -1.0 + f32(w0 >> 16u) * (3.0 / 65535.0);
-    let d = f32(bitcast<i32>(w1 << 16u) >> 16u) * u.d_scale;
+    var alpha = -1.0 + f32(w0 & 0xffffu) * (3.0 / 65535.0);
+    var beta = -1.0 + f32(w0 >> 16u) * (3.0 / 65535.0);
+    var d = f32(bitcast<i32>(w1 << 16u) >> 16u) * u.d_scale;
+    // Only regions whose samples have residuals this frame look them up
+    // (their residual reach is positive).
+    if (r.b.w > 0.0 && ((w2 >> 24u) & 7u) == 0u) {
+        let delta = residual_of(i);
+        alpha += delta.x;
+        beta += delta.y;
+        d += delta.z;
+    }
     let centre = alpha * r.a.xyz + beta * r.b.xyz + (1.0 - alpha - beta) * r.c.xyz + d * r.n.xyz;
     var radius = u.radius_min * exp2(f32((w2 >> 16u) & 0xffu) / 16.0) * r.a.w;
     if (out.children > 0u) {

@@ -31,6 +31,8 @@ pub(crate) struct CutUniforms {
     pub splat_capacity: u32,
     pub leaf_from: u32,
     pub flags: u32,
+    pub residual_count: u32,
+    pub _pad: [u32; 3],
 }
 
 #[repr(C)]
@@ -129,6 +131,11 @@ pub struct Face {
     pub(crate) splats: wgpu::Buffer,
     pub(crate) draw_args: wgpu::Buffer,
     pub(crate) cut_bind: wgpu::BindGroup,
+    cut_layout: wgpu::BindGroupLayout,
+    cut_buffers: Vec<wgpu::Buffer>,
+    residuals: wgpu::Buffer,
+    residual_capacity: usize,
+    pub(crate) residual_count: u32,
     pub(crate) draw_bind: wgpu::BindGroup,
 }
 
@@ -143,6 +150,28 @@ fn buffer(
         size: size.max(16),
         usage,
         mapped_at_creation: false,
+    })
+}
+
+fn cut_bind_group(
+    device: &wgpu::Device,
+    layout: &wgpu::BindGroupLayout,
+    buffers: &[wgpu::Buffer],
+    residuals: &wgpu::Buffer,
+) -> wgpu::BindGroup {
+    let entries: Vec<wgpu::BindGroupEntry> = buffers
+        .iter()
+        .chain(std::iter::once(residuals))
+        .enumerate()
+        .map(|(i, b)| wgpu::BindGroupEntry {
+            binding: i as u32,
+            resource: b.as_entire_binding(),
+        })
+        .collect();
+    device.create_bind_group(&wgpu::BindGroupDescriptor {
+        label: Some("cut"),
+        layout,
+        entries: &entries,
     })
 }
 
@@ -313,21 +342,25 @@ impl Face {
                     .collect::<Vec<_>>(),
             })
         };
-        let cut_bind = bind(
-            &renderer.cut_layout,
-            "cut",
-            &[
-                &cut_uniforms,
-                &nodes,
-                &first_child,
-                &regions,
-                &upper,
-                &colour_buf,
-                &splats,
-                &draw_args,
-                &frontier_state,
-            ],
+        let residual_capacity = 1024;
+        let residuals = buffer(
+            device,
+            "cut_residuals",
+            16 * residual_capacity as u64,
+            storage,
         );
+        let cut_buffers = vec![
+            cut_uniforms.clone(),
+            nodes.clone(),
+            first_child.clone(),
+            regions.clone(),
+            upper.clone(),
+            colour_buf.clone(),
+            splats.clone(),
+            draw_args.clone(),
+            frontier_state.clone(),
+        ];
+        let cut_bind = cut_bind_group(device, &renderer.cut_layout, &cut_buffers, &residuals);
         let frontier_binds = [
             bind(
                 &renderer.frontier_layout,
@@ -387,6 +420,11 @@ impl Face {
             splats,
             draw_args,
             cut_bind,
+            cut_layout: renderer.cut_layout.clone(),
+            cut_buffers,
+            residuals,
+            residual_capacity,
+            residual_count: 0,
             draw_bind,
         };
         face.set_colours(gpu, colours);
@@ -424,7 +462,7 @@ impl Face {
 
     /// Uploads this frame's feature level: region frames with stretch and
     /// residual reach, and the upper spheres.
-    pub fn set_pose(&self, gpu: &Gpu, def: &Deformed, neutral: &[Frame]) {
+    pub fn set_pose(&mut self, gpu: &Gpu, def: &Deformed, neutral: &[Frame]) {
         let regions: Vec<RegionGpu> = def
             .frames
             .iter()
@@ -448,6 +486,33 @@ impl Face {
             .write_buffer(&self.regions, 0, bytemuck::cast_slice(&regions));
         gpu.queue
             .write_buffer(&self.upper, 0, bytemuck::cast_slice(&upper));
+        let list: Vec<[f32; 4]> = def
+            .residual_list()
+            .iter()
+            .map(|&(n, d)| [f32::from_bits(n), d.x, d.y, d.z])
+            .collect();
+        if list.len() > self.residual_capacity {
+            // Rare (a pose combination with more residual samples than
+            // before): a larger buffer and a new bind group.
+            self.residual_capacity = list.len().next_power_of_two();
+            self.residuals = buffer(
+                &gpu.device,
+                "cut_residuals",
+                16 * self.residual_capacity as u64,
+                wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST,
+            );
+            self.cut_bind = cut_bind_group(
+                &gpu.device,
+                &self.cut_layout,
+                &self.cut_buffers,
+                &self.residuals,
+            );
+        }
+        if !list.is_empty() {
+            gpu.queue
+                .write_buffer(&self.residuals, 0, bytemuck::cast_slice(&list));
+        }
+        self.residual_count = list.len() as u32;
     }
 
     /// The CPU reference path's splats, drawn by the next

@@ -114,6 +114,7 @@ impl Renderer {
                 entry(6, c, rw),
                 entry(7, c, rw),
                 entry(8, c, rw),
+                entry(9, c, ro),
             ],
         });
         let frontier_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
@@ -312,6 +313,8 @@ impl Renderer {
                 splat_capacity: face.splat_capacity,
                 leaf_from: face.leaf_from,
                 flags,
+                residual_count: face.residual_count,
+                _pad: [0; 3],
             }),
         );
         let inv: Mat4 = camera.view.inverse();

@@ -85,8 +85,8 @@ impl Character {
             .iter()
             .map(|&(n, w)| (self.poses.find(n).unwrap() as u16, w))
             .collect();
-        // The GPU path does not apply residuals yet; compare like with like.
-        Deformed::new(&self.features, &self.poses, &self.neutral, &w).without_residuals()
+        Deformed::new(&self.features, &self.poses, &self.neutral, &w)
+            .with_residual_reach(&self.tree)
     }
 }
 
@@ -100,7 +100,7 @@ fn gpu_cut_equals_cpu_cut() {
     eprintln!("adapter: {:?}", gpu.adapter_info.name);
     let renderer = Renderer::new(&gpu, OFFSCREEN_FORMAT);
     let ch = character("guan-yu");
-    let face = Face::new(&gpu, &renderer, &ch.tree, ch.colours("classic").bytes());
+    let mut face = Face::new(&gpu, &renderer, &ch.tree, ch.colours("classic").bytes());
     let target = Target::new(&gpu, &renderer, 160, 120);
     let first = ch.tree.first_children();
     let views = [
@@ -140,6 +140,12 @@ fn gpu_cut_equals_cpu_cut() {
     for (v, camera) in views.iter().enumerate() {
         for weights in poses {
             let def = ch.deformed(weights);
+            if !weights.is_empty() {
+                assert!(
+                    !def.residual_list().is_empty(),
+                    "{weights:?} moves samples by residuals, so the GPU's are tested"
+                );
+            }
             face.set_pose(&gpu, &def, &ch.neutral);
             for threshold in [6.0, 1.5] {
                 let view = View {
@@ -196,7 +202,7 @@ fn a_face_appears_and_a_scheme_switch_repaints_it() {
     let target = Target::new(&gpu, &renderer, 200, 200);
     let def = ch.deformed(&[]);
     let mut pictures = Vec::new();
-    let face = Face::new(&gpu, &renderer, &ch.tree, ch.colours("classic").bytes());
+    let mut face = Face::new(&gpu, &renderer, &ch.tree, ch.colours("classic").bytes());
     face.set_pose(&gpu, &def, &ch.neutral);
     for scheme in ["classic", "gold"] {
         // The switch is one upload of the colour column, seen next frame.
