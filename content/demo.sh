@@ -1,10 +1,13 @@
 #!/usr/bin/env bash
-# The demo: builds the built-in demo pack from content/sources, signs it with
-# the demo key, verifies it, prints its summary and draws every character in
-# every scheme to PNG (target/demo/) through the player's GPU pipeline (on
-# Mesa's software Vulkan where there is no GPU; the CPU preview if there is
-# no Vulkan at all). No hardware needed. The fullscreen kiosk with sound is
-# not built yet (issue 3); this is what showing the demo exhibit can do.
+# The demo exhibit: builds the built-in demo pack from content/sources, signs
+# it with the demo key, verifies it, draws the curator's contact sheet and
+# every character in every scheme to PNG (target/demo/) through the player's
+# GPU pipeline (Mesa's software Vulkan where there is no GPU; the CPU
+# preview if there is no Vulkan at all), then plays the exhibit in a window
+# when there is a display (keys: 1-4 character, s scheme, c clip, h splat
+# shape, t staff screen, arrows, Escape quits). No hardware needed.
+# LIANPU_DEMO_FULLSCREEN=1 plays it fullscreen as the kiosk does;
+# LIANPU_DEMO_FRAMES=N stops after N frames.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 if ! command -v cargo >/dev/null; then
@@ -17,6 +20,7 @@ if ! command -v python3 >/dev/null; then
     $sudo apt-get update -qq && $sudo env DEBIAN_FRONTEND=noninteractive apt-get install -y -qq python3
 fi
 if ! dpkg -s mesa-vulkan-drivers >/dev/null 2>&1 && command -v apt-get >/dev/null; then
+    # No GPU driver needed on a machine with one; this is the software fallback.
     sudo=""
     [ "$(id -u)" -eq 0 ] || sudo=sudo
     $sudo apt-get update -qq && $sudo env DEBIAN_FRONTEND=noninteractive apt-get install -y -qq mesa-vulkan-drivers libvulkan1 || true
@@ -47,4 +51,21 @@ PY
         "$bin" preview "$pack" --character "$character" --scheme "$scheme" "${pose_args[@]}" --size 512 -o "$png" >/dev/null
     fi
 done
-echo "demo pack: $pack; pictures: $out/*.png"
+if [ -z "${XDG_RUNTIME_DIR:-}" ]; then
+    export XDG_RUNTIME_DIR="/tmp/xdg-runtime-$(id -u)"
+    mkdir -p -m 700 "$XDG_RUNTIME_DIR"
+fi
+"$player" contact-sheet --pack "$pack" --key content/sources/keys/demo.pub --cell 200 -o "$out/contact-sheet.png" 2>/dev/null \
+    || echo "no GPU: no contact sheet"
+echo "demo pack: $pack; pictures: $out/*.png; contact sheet: $out/contact-sheet.png"
+frames=()
+[ -n "${LIANPU_DEMO_FRAMES:-}" ] && frames=(--frames "$LIANPU_DEMO_FRAMES")
+window=(--windowed 1280x720)
+[ -n "${LIANPU_DEMO_FULLSCREEN:-}" ] && window=()
+if [ -n "${DISPLAY:-}${WAYLAND_DISPLAY:-}" ]; then
+    echo "playing the exhibit (Escape quits)"
+    "$player" play --pack "$pack" --key content/sources/keys/demo.pub "${window[@]}" "${frames[@]}"
+else
+    echo "no display here (DISPLAY and WAYLAND_DISPLAY are unset): the exhibit did not start;"
+    echo "on a desktop this script opens it in a window; headless: xvfb-run -a bash content/demo.sh"
+fi

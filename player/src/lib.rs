@@ -5,6 +5,7 @@
 pub mod bench;
 pub mod library;
 pub mod offscreen;
+pub mod panel;
 pub mod scene;
 pub mod show;
 pub mod window;

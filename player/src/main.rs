@@ -108,6 +108,12 @@ enum Command {
         /// Write the frame-time figures here as JSON when the player stops.
         #[arg(long)]
         report: Option<PathBuf>,
+        /// The panel's serial port or udev symlink.
+        #[arg(long, default_value = "/dev/lianpu-panel")]
+        panel: PathBuf,
+        /// Do not look for the panel's HID interface.
+        #[arg(long)]
+        no_hid: bool,
     },
     /// Frame-time figures of the GPU, CPU-reference and draw-everything paths.
     Bench {
@@ -130,9 +136,12 @@ enum Command {
         /// square, round, quad, triangle, gaussian or sphere.
         #[arg(long, default_value = "round")]
         shape: Shape,
-        /// Also run the LOD controller at this rate (1280x720, first pack).
+        /// Also run the LOD controller at this rate (first pack).
         #[arg(long)]
         controller_fps: Option<f32>,
+        /// The LOD controller run's picture size.
+        #[arg(long, default_value = "1280x720")]
+        controller_size: String,
         /// Write the figures as JSON here (the table goes to stdout).
         #[arg(long)]
         json: Option<PathBuf>,
@@ -232,6 +241,8 @@ fn run(cli: Cli) -> Result<()> {
             shape,
             splat_budget,
             report,
+            panel,
+            no_hid,
         } => {
             let config = match &config {
                 Some(path) => KioskConfig::parse(
@@ -243,6 +254,17 @@ fn run(cli: Cli) -> Result<()> {
             };
             let windowed = windowed.as_deref().map(parse_size).transpose()?;
             let loaded = Arc::new(pack.open()?);
+            let (events_tx, events) = std::sync::mpsc::channel();
+            let (leds, leds_rx) = std::sync::mpsc::channel();
+            lianpu_player::panel::spawn(
+                lianpu_player::panel::PanelSource {
+                    serial: Some(panel),
+                    hid: !no_hid,
+                },
+                config.buttons.clone(),
+                events_tx,
+                leds_rx,
+            );
             let r = window::play(PlayOptions {
                 pack: loaded,
                 config,
@@ -254,7 +276,11 @@ fn run(cli: Cli) -> Result<()> {
                 allow_quit: windowed.is_some(),
                 windowed,
                 frames,
-                controls: None,
+                controls: Some(window::Controls {
+                    events,
+                    leds: Some(leds),
+                    presented: None,
+                }),
             })?;
             println!(
                 "{} frames at {}x{} on {} ({}): median {:.1} ms, p99 {:.1} ms, {} missed, {} splats, threshold {:.2} px",
@@ -275,8 +301,10 @@ fn run(cli: Cli) -> Result<()> {
             scenes,
             shape,
             controller_fps,
+            controller_size,
             json,
         } => {
+            let controller_size = parse_size(&controller_size)?;
             let (gpu, renderer) = offscreen_gpu()?;
             println!(
                 "lianpu-player bench on {} ({:?}), {} CPU threads",
@@ -321,7 +349,7 @@ fn run(cli: Cli) -> Result<()> {
                         &renderer,
                         &loaded,
                         &ch,
-                        (1280, 720),
+                        controller_size,
                         fps,
                         (2.0, 6.0),
                     )?;

@@ -11,6 +11,7 @@ pub mod gestures;
 pub mod hid;
 pub mod leds;
 pub mod message;
+pub mod panel;
 
 /// The protocol version this crate speaks. A peer with another major
 /// version is refused politely; minor versions only add messages, which an

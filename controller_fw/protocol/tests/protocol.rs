@@ -303,3 +303,79 @@ fn led_patterns() {
         .collect();
     assert_eq!(breathe, vec![0, 127, 255, 127, 0]);
 }
+
+mod panel_core {
+    use lianpu_panel_protocol::debounce::DebounceConfig;
+    use lianpu_panel_protocol::message::{LedMode, Message};
+    use lianpu_panel_protocol::panel::PanelCore;
+
+    #[test]
+    fn a_press_is_reported_at_once_with_a_sequence_and_heartbeats_follow() {
+        let mut p = PanelCore::new([1, 0, 0], 8, DebounceConfig::default());
+        let (out, report) = p.scan(0, 0);
+        assert!(report.is_none());
+        assert!(matches!(out[..], [Message::Heartbeat { .. }]) || out.is_empty());
+        let (out, report) = p.scan(0b100, 10);
+        assert_eq!(
+            out[0],
+            Message::Buttons {
+                bitmap: 0b100,
+                seq: 1,
+                panel_ms: 10
+            }
+        );
+        assert_eq!(report.unwrap().buttons, 0b100);
+        // Bounce inside the lock-out changes nothing.
+        let (out, report) = p.scan(0, 12);
+        assert!(out.is_empty() && report.is_none());
+        let (out, _) = p.scan(0, 20);
+        assert_eq!(
+            out[0],
+            Message::Buttons {
+                bitmap: 0,
+                seq: 2,
+                panel_ms: 20
+            }
+        );
+        // Lines beyond the panel's buttons are ignored.
+        let (out, _) = p.scan(0x8000, 30);
+        assert!(out.is_empty());
+        let (out, _) = p.scan(0, 600);
+        assert!(matches!(out[0], Message::Heartbeat { .. }));
+    }
+
+    #[test]
+    fn hello_leds_and_a_refused_host() {
+        let mut p = PanelCore::new([1, 2, 3], 7, DebounceConfig::default());
+        let reply = p.receive(&Message::HostHello { major: 1, minor: 4 });
+        assert!(matches!(
+            reply,
+            Some(Message::Hello {
+                buttons: 7,
+                firmware: [1, 2, 3],
+                ..
+            })
+        ));
+        p.receive(&Message::Leds {
+            mask: 0b11,
+            mode: LedMode::Breathe,
+            period_ms: 2000,
+        });
+        assert_eq!(p.led_mode(1), LedMode::Breathe);
+        assert_eq!(p.led_mode(2), LedMode::Off);
+        let lv = p.led_levels(500);
+        assert!(
+            lv[0] > 100 && lv[0] < 155,
+            "half way up a 2 s breath: {}",
+            lv[0]
+        );
+        assert_eq!(lv[2], 0);
+        p.receive(&Message::HostHello { major: 9, minor: 0 });
+        assert!(p.host_refused);
+        let (out, _) = p.scan(1, 1000);
+        assert!(
+            out.is_empty(),
+            "a panel refused by its host stays quiet on serial"
+        );
+    }
+}

@@ -34,12 +34,21 @@ impl LodConfig {
 pub struct LodController {
     pub config: LodConfig,
     threshold_px: f32,
+    /// The last coarsening step for lateness: (threshold before, frame
+    /// seconds before). Where filling pixels dominates (a software
+    /// rasteriser), larger splats can cost more than they save; when a
+    /// step made frames slower, the threshold before it becomes the cap.
+    last_coarsening: Option<(f32, f32)>,
+    /// The learned cap (at most `config.max_px`).
+    cap_px: f32,
 }
 
 impl LodController {
     pub fn new(config: LodConfig, start_px: f32) -> LodController {
         LodController {
             threshold_px: start_px.clamp(config.min_px, config.max_px),
+            last_coarsening: None,
+            cap_px: config.max_px,
             config,
         }
     }
@@ -48,20 +57,42 @@ impl LodController {
         self.threshold_px
     }
 
+    /// The coarsest threshold worth using, as learned so far.
+    pub fn cap_px(&self) -> f32 {
+        self.cap_px
+    }
+
     /// Feeds back one frame: how long it took to render, and how many
     /// splats it drew. Returns the threshold for the next frame.
     pub fn update(&mut self, frame_seconds: f32, splats: u32) -> f32 {
         let c = self.config;
         let load = frame_seconds / c.interval;
+        if let Some((before_px, before_s)) = self.last_coarsening.take() {
+            if frame_seconds > before_s * 1.05 && before_px < self.threshold_px {
+                self.cap_px = before_px.max(c.min_px);
+                self.threshold_px = before_px;
+            }
+        }
         if splats > c.splat_budget {
-            // Splat count grows about as 1 / threshold^2.
+            // Splat count grows about as 1 / threshold^2. The budget is
+            // hard: it overrides the learned cap.
             self.threshold_px *= (splats as f32 / c.splat_budget as f32).sqrt().max(1.05);
-        } else if load > 1.0 {
+            return self.clamp(c.max_px);
+        }
+        if load > 1.0 {
+            let from = self.threshold_px;
             self.threshold_px *= load.sqrt().clamp(1.05, 2.0);
+            if self.threshold_px.min(self.cap_px) > from {
+                self.last_coarsening = Some((from, frame_seconds));
+            }
         } else if load < c.refine_below {
             self.threshold_px /= c.refine_step;
         }
-        self.threshold_px = self.threshold_px.clamp(c.min_px, c.max_px);
+        self.clamp(self.cap_px)
+    }
+
+    fn clamp(&mut self, max_px: f32) -> f32 {
+        self.threshold_px = self.threshold_px.clamp(self.config.min_px, max_px);
         self.threshold_px
     }
 }
@@ -157,6 +188,26 @@ mod tests {
             ctl.threshold_px() < coarse * 0.5,
             "threshold stayed at {} (was {coarse})",
             ctl.threshold_px()
+        );
+    }
+
+    #[test]
+    fn coarsening_stops_where_it_no_longer_helps() {
+        // A fill-bound renderer: below 8 px the splat count costs, above
+        // it the size of the splats does.
+        let cost = |t: f32| 0.02 + 0.2 / (t * t) + 0.002 * t * t;
+        let mut ctl = LodController::new(LodConfig::for_rate(20.0, 4_000_000), 1.0);
+        for _ in 0..200 {
+            let t = ctl.threshold_px();
+            ctl.update(cost(t), 1000);
+        }
+        let t = ctl.threshold_px();
+        assert!(ctl.cap_px() < 64.0, "learned no cap");
+        assert!(
+            cost(t) < 2.0 * cost(3.2),
+            "settled at {t} px costing {} s; the best is {} s",
+            cost(t),
+            cost(3.2)
         );
     }
 
