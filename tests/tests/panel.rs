@@ -1,0 +1,209 @@
+//! The simulated panel and the player's panel thread over real
+//! pseudo-terminals through `serialport`: presses become kiosk actions,
+//! LEDs follow the kiosk, and the line survives garbage, torn and
+//! duplicated frames, unplugging mid-frame, floods of presses and a panel
+//! speaking a newer protocol. (HID is tested up to the OS boundary in
+//! `hid.rs`: there is no /dev/uhid here to make a virtual HID device.)
+
+use std::path::PathBuf;
+use std::sync::mpsc::{self, Receiver, Sender};
+use std::time::{Duration, Instant};
+
+use lianpu_kiosk::{Action, KioskConfig};
+use lianpu_panel_protocol::message::{LedMode, Message};
+use lianpu_player::panel::{self, PanelSource};
+use lianpu_player::window::Control;
+use lianpu_tests::SimPanel;
+
+fn link(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("lianpu-panel-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    dir.join(name)
+}
+
+struct Player {
+    events: Receiver<Control>,
+    leds: Sender<Vec<(u8, LedMode)>>,
+}
+
+fn player(link: &std::path::Path) -> Player {
+    let (tx, events) = mpsc::channel();
+    let (leds, leds_rx) = mpsc::channel();
+    panel::spawn(
+        PanelSource {
+            serial: Some(link.to_path_buf()),
+            hid: false,
+        },
+        KioskConfig::default().buttons,
+        tx,
+        leds_rx,
+    );
+    Player { events, leds }
+}
+
+impl Player {
+    /// Events until `until` holds for one (returned), or `timeout` passes.
+    fn wait_for(&self, timeout: Duration, until: impl Fn(&Control) -> bool) -> (Vec<Control>, Option<Control>) {
+        let end = Instant::now() + timeout;
+        let mut seen = Vec::new();
+        while let Some(left) = end.checked_duration_since(Instant::now()) {
+            match self.events.recv_timeout(left) {
+                Ok(c) if until(&c) => return (seen, Some(c)),
+                Ok(c) => seen.push(c),
+                Err(_) => break,
+            }
+        }
+        (seen, None)
+    }
+
+    fn actions_for(&self, d: Duration) -> Vec<Action> {
+        let end = Instant::now() + d;
+        let mut out = Vec::new();
+        while let Some(left) = end.checked_duration_since(Instant::now()) {
+            if let Ok(Control::Act(a)) = self.events.recv_timeout(left) {
+                out.push(a);
+            }
+        }
+        out
+    }
+}
+
+fn is_act(a: Action) -> impl Fn(&Control) -> bool {
+    move |c| *c == Control::Act(a.clone())
+}
+
+fn click(panel: &mut SimPanel, b: u8) {
+    panel.press(b);
+    std::thread::sleep(Duration::from_millis(30));
+    panel.release(b);
+    std::thread::sleep(Duration::from_millis(30));
+}
+
+#[test]
+fn a_press_becomes_an_action_and_leds_follow_the_kiosk() {
+    let l = link("basic");
+    let mut sim = SimPanel::start(&l).unwrap();
+    let p = player(&l);
+    std::thread::sleep(Duration::from_millis(300));
+    let t0 = Instant::now();
+    sim.press(1);
+    let (_, got) = p.wait_for(Duration::from_secs(2), is_act(Action::Character("bao-zheng".into())));
+    assert!(got.is_some(), "button 1 did not select bao-zheng");
+    eprintln!("press to action: {:?}", t0.elapsed());
+    sim.release(1);
+    // A long press on the scheme button opens the staff screen.
+    sim.press(4);
+    let (before, got) = p.wait_for(Duration::from_secs(3), is_act(Action::Staff));
+    assert!(got.is_some(), "no staff action after a long press: {before:?}");
+    assert!(before.contains(&Control::Act(Action::NextScheme)));
+    sim.release(4);
+    p.leds.send(vec![(0, LedMode::Off), (1, LedMode::On), (2, LedMode::Breathe)]).unwrap();
+    let end = Instant::now() + Duration::from_secs(2);
+    while sim.led(2) != Some(LedMode::Breathe) && Instant::now() < end {
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    assert_eq!((sim.led(0), sim.led(1), sim.led(2)), (Some(LedMode::Off), Some(LedMode::On), Some(LedMode::Breathe)));
+    let seen = sim.seen.lock().unwrap();
+    assert!(matches!(seen.messages.first(), Some(Message::HostHello { major: 1, .. })), "{:?}", seen.messages.first());
+}
+
+#[test]
+fn a_megabyte_of_garbage_torn_and_duplicated_frames_leave_the_line_working() {
+    let l = link("garbage");
+    let mut sim = SimPanel::start(&l).unwrap();
+    let p = player(&l);
+    std::thread::sleep(Duration::from_millis(300));
+    // 1 MiB from a fixed-seed generator (xorshift), zeros included.
+    let mut x = 0x9E37_79B9_7F4A_7C15u64;
+    let garbage: Vec<u8> = (0..1 << 20)
+        .map(|_| {
+            x ^= x << 13;
+            x ^= x >> 7;
+            x ^= x << 17;
+            (x >> 24) as u8
+        })
+        .collect();
+    sim.send_raw(garbage);
+    let (_, warned) = p.wait_for(Duration::from_secs(20), |c| matches!(c, Control::Message(m) if m.contains("garbled")));
+    assert!(warned.is_some(), "no word about the garbage");
+    std::thread::sleep(Duration::from_millis(500));
+    click(&mut sim, 2);
+    let (_, got) = p.wait_for(Duration::from_secs(5), is_act(Action::Character("cao-cao".into())));
+    assert!(got.is_some(), "a press after the garbage was lost");
+
+    // A frame torn in two writes, then the same frame again.
+    let mut buf = [0u8; lianpu_panel_protocol::frame::MAX_FRAME];
+    let n = lianpu_panel_protocol::frame::encode(&Message::Buttons { bitmap: 1 << 3, seq: 200, panel_ms: 1 }, &mut buf);
+    sim.send_raw(buf[..n / 2].to_vec());
+    std::thread::sleep(Duration::from_millis(50));
+    sim.send_raw(buf[n / 2..n].to_vec());
+    sim.send_raw(buf[..n].to_vec());
+    let acts = p.actions_for(Duration::from_millis(500));
+    assert_eq!(acts, vec![Action::Character("sun-wukong".into())], "a torn frame, then its duplicate");
+}
+
+#[test]
+fn unplugged_mid_frame_and_plugged_back_it_works_within_a_second() {
+    let l = link("unplug");
+    let mut sim = SimPanel::start(&l).unwrap();
+    let p = player(&l);
+    std::thread::sleep(Duration::from_millis(300));
+    let mut buf = [0u8; lianpu_panel_protocol::frame::MAX_FRAME];
+    let n = lianpu_panel_protocol::frame::encode(&Message::Buttons { bitmap: 1, seq: 77, panel_ms: 1 }, &mut buf);
+    sim.send_raw(buf[..n / 2].to_vec());
+    std::thread::sleep(Duration::from_millis(20));
+    sim.unplug();
+    let (_, gone) = p.wait_for(Duration::from_secs(3), |c| matches!(c, Control::Message(m) if m.contains("unplugged")));
+    assert!(gone.is_some(), "the unplug was not reported");
+    std::thread::sleep(Duration::from_millis(300));
+    let replugged = Instant::now();
+    sim.replug();
+    let (_, back) = p.wait_for(Duration::from_secs(3), |c| matches!(c, Control::Message(m) if m.contains("reconnected")));
+    assert!(back.is_some(), "no reconnection");
+    let took = replugged.elapsed();
+    assert!(took < Duration::from_secs(1), "reconnected after {took:?}");
+    click(&mut sim, 0);
+    let (_, got) = p.wait_for(Duration::from_secs(2), is_act(Action::Character("guan-yu".into())));
+    assert!(got.is_some(), "no press after the replug");
+}
+
+#[test]
+fn a_hundred_presses_a_second_on_every_button_keep_the_state_consistent() {
+    let l = link("flood");
+    let mut sim = SimPanel::start(&l).unwrap();
+    let p = player(&l);
+    std::thread::sleep(Duration::from_millis(300));
+    // Each button toggles every 5 ms (100 presses a second), staggered by a
+    // millisecond so the discharge filter does not take it for a spark.
+    let start = Instant::now();
+    let mut raw = 0u16;
+    let mut k = 0u64;
+    while start.elapsed() < Duration::from_secs(1) {
+        let b = (k % 7) as u16;
+        raw ^= 1 << b;
+        sim.set(raw);
+        k += 1;
+        std::thread::sleep(Duration::from_micros(700));
+    }
+    sim.set(0);
+    let acts = p.actions_for(Duration::from_millis(800));
+    assert!(!acts.is_empty(), "no presses got through the flood");
+    assert!(acts.len() <= 7 * 100 + 7, "{} actions from at most 700 presses", acts.len());
+    // Afterwards the panel behaves as before.
+    click(&mut sim, 5);
+    let (_, got) = p.wait_for(Duration::from_secs(2), is_act(Action::NextClip));
+    assert!(got.is_some(), "the panel stopped working after the flood");
+}
+
+#[test]
+fn a_panel_speaking_a_newer_protocol_is_refused_politely() {
+    let l = link("newer");
+    let mut sim = SimPanel::start_speaking(&l, Some((2, 0))).unwrap();
+    let p = player(&l);
+    let (_, refused) = p.wait_for(Duration::from_secs(3), |c| matches!(c, Control::Message(m) if m.contains("protocol 2.0")));
+    let refused = refused.expect("no word about the version");
+    assert!(matches!(&refused, Control::Message(m) if m.contains("update")), "{refused:?}");
+    click(&mut sim, 1);
+    let acts = p.actions_for(Duration::from_millis(500));
+    assert!(acts.is_empty(), "a refused panel's buttons acted: {acts:?}");
+}
