@@ -38,6 +38,8 @@ fi
 echo "== the panel protocol on the firmware's target (thumbv6m-none-eabi, no_std)"
 rustup target list --installed 2>/dev/null | grep -q thumbv6m-none-eabi || rustup target add thumbv6m-none-eabi
 cargo build -q -p lianpu-panel-protocol --target thumbv6m-none-eabi
+echo "== the panel firmware (RP2040): ELF, UF2 and size"
+bash controller_fw/firmware/build.sh
 
 echo "== cargo fmt --check"
 cargo fmt --all --check

@@ -1,0 +1,13 @@
+#!/usr/bin/env bash
+# Builds the panel firmware: target/.../lianpu-panel-firmware (ELF, for a
+# debug probe) and lianpu-panel-firmware.uf2 (for the Pico's boot drive),
+# and prints its size.
+set -euo pipefail
+cd "$(dirname "$0")"
+rustup target list --installed 2>/dev/null | grep -q thumbv6m-none-eabi || rustup target add thumbv6m-none-eabi
+cargo build --release -q
+elf=target/thumbv6m-none-eabi/release/lianpu-panel-firmware
+python3 elf2uf2.py "$elf" target/lianpu-panel-firmware.uf2
+if command -v llvm-size >/dev/null; then llvm-size "$elf"; elif command -v size >/dev/null; then size "$elf"; fi
+echo "ELF: controller_fw/firmware/$elf"
+echo "UF2: controller_fw/firmware/target/lianpu-panel-firmware.uf2"
