@@ -161,9 +161,21 @@ fn run(
     let start = Instant::now();
     let mut core = PanelCore::new(FIRMWARE, BUTTONS, DebounceConfig::default());
     let hello = |core: &PanelCore| match (core.hello(), protocol) {
-        (Message::Hello { firmware, buttons, capabilities, .. }, Some((major, minor))) => {
-            Message::Hello { major, minor, firmware, buttons, capabilities }
-        }
+        (
+            Message::Hello {
+                firmware,
+                buttons,
+                capabilities,
+                ..
+            },
+            Some((major, minor)),
+        ) => Message::Hello {
+            major,
+            minor,
+            firmware,
+            buttons,
+            capabilities,
+        },
         (h, _) => h,
     };
     let mut pty = Some(pty);

@@ -43,7 +43,11 @@ fn player(link: &std::path::Path) -> Player {
 
 impl Player {
     /// Events until `until` holds for one (returned), or `timeout` passes.
-    fn wait_for(&self, timeout: Duration, until: impl Fn(&Control) -> bool) -> (Vec<Control>, Option<Control>) {
+    fn wait_for(
+        &self,
+        timeout: Duration,
+        until: impl Fn(&Control) -> bool,
+    ) -> (Vec<Control>, Option<Control>) {
         let end = Instant::now() + timeout;
         let mut seen = Vec::new();
         while let Some(left) = end.checked_duration_since(Instant::now()) {
@@ -87,24 +91,50 @@ fn a_press_becomes_an_action_and_leds_follow_the_kiosk() {
     std::thread::sleep(Duration::from_millis(300));
     let t0 = Instant::now();
     sim.press(1);
-    let (_, got) = p.wait_for(Duration::from_secs(2), is_act(Action::Character("bao-zheng".into())));
+    let (_, got) = p.wait_for(
+        Duration::from_secs(2),
+        is_act(Action::Character("bao-zheng".into())),
+    );
     assert!(got.is_some(), "button 1 did not select bao-zheng");
     eprintln!("press to action: {:?}", t0.elapsed());
     sim.release(1);
     // A long press on the scheme button opens the staff screen.
     sim.press(4);
     let (before, got) = p.wait_for(Duration::from_secs(3), is_act(Action::Staff));
-    assert!(got.is_some(), "no staff action after a long press: {before:?}");
+    assert!(
+        got.is_some(),
+        "no staff action after a long press: {before:?}"
+    );
     assert!(before.contains(&Control::Act(Action::NextScheme)));
     sim.release(4);
-    p.leds.send(vec![(0, LedMode::Off), (1, LedMode::On), (2, LedMode::Breathe)]).unwrap();
+    p.leds
+        .send(vec![
+            (0, LedMode::Off),
+            (1, LedMode::On),
+            (2, LedMode::Breathe),
+        ])
+        .unwrap();
     let end = Instant::now() + Duration::from_secs(2);
     while sim.led(2) != Some(LedMode::Breathe) && Instant::now() < end {
         std::thread::sleep(Duration::from_millis(10));
     }
-    assert_eq!((sim.led(0), sim.led(1), sim.led(2)), (Some(LedMode::Off), Some(LedMode::On), Some(LedMode::Breathe)));
+    assert_eq!(
+        (sim.led(0), sim.led(1), sim.led(2)),
+        (
+            Some(LedMode::Off),
+            Some(LedMode::On),
+            Some(LedMode::Breathe)
+        )
+    );
     let seen = sim.seen.lock().unwrap();
-    assert!(matches!(seen.messages.first(), Some(Message::HostHello { major: 1, .. })), "{:?}", seen.messages.first());
+    assert!(
+        matches!(
+            seen.messages.first(),
+            Some(Message::HostHello { major: 1, .. })
+        ),
+        "{:?}",
+        seen.messages.first()
+    );
 }
 
 #[test]
@@ -124,22 +154,39 @@ fn a_megabyte_of_garbage_torn_and_duplicated_frames_leave_the_line_working() {
         })
         .collect();
     sim.send_raw(garbage);
-    let (_, warned) = p.wait_for(Duration::from_secs(20), |c| matches!(c, Control::Message(m) if m.contains("garbled")));
+    let (_, warned) = p.wait_for(
+        Duration::from_secs(20),
+        |c| matches!(c, Control::Message(m) if m.contains("garbled")),
+    );
     assert!(warned.is_some(), "no word about the garbage");
     std::thread::sleep(Duration::from_millis(500));
     click(&mut sim, 2);
-    let (_, got) = p.wait_for(Duration::from_secs(5), is_act(Action::Character("cao-cao".into())));
+    let (_, got) = p.wait_for(
+        Duration::from_secs(5),
+        is_act(Action::Character("cao-cao".into())),
+    );
     assert!(got.is_some(), "a press after the garbage was lost");
 
     // A frame torn in two writes, then the same frame again.
     let mut buf = [0u8; lianpu_panel_protocol::frame::MAX_FRAME];
-    let n = lianpu_panel_protocol::frame::encode(&Message::Buttons { bitmap: 1 << 3, seq: 200, panel_ms: 1 }, &mut buf);
+    let n = lianpu_panel_protocol::frame::encode(
+        &Message::Buttons {
+            bitmap: 1 << 3,
+            seq: 200,
+            panel_ms: 1,
+        },
+        &mut buf,
+    );
     sim.send_raw(buf[..n / 2].to_vec());
     std::thread::sleep(Duration::from_millis(50));
     sim.send_raw(buf[n / 2..n].to_vec());
     sim.send_raw(buf[..n].to_vec());
     let acts = p.actions_for(Duration::from_millis(500));
-    assert_eq!(acts, vec![Action::Character("sun-wukong".into())], "a torn frame, then its duplicate");
+    assert_eq!(
+        acts,
+        vec![Action::Character("sun-wukong".into())],
+        "a torn frame, then its duplicate"
+    );
 }
 
 #[test]
@@ -149,21 +196,37 @@ fn unplugged_mid_frame_and_plugged_back_it_works_within_a_second() {
     let p = player(&l);
     std::thread::sleep(Duration::from_millis(300));
     let mut buf = [0u8; lianpu_panel_protocol::frame::MAX_FRAME];
-    let n = lianpu_panel_protocol::frame::encode(&Message::Buttons { bitmap: 1, seq: 77, panel_ms: 1 }, &mut buf);
+    let n = lianpu_panel_protocol::frame::encode(
+        &Message::Buttons {
+            bitmap: 1,
+            seq: 77,
+            panel_ms: 1,
+        },
+        &mut buf,
+    );
     sim.send_raw(buf[..n / 2].to_vec());
     std::thread::sleep(Duration::from_millis(20));
     sim.unplug();
-    let (_, gone) = p.wait_for(Duration::from_secs(3), |c| matches!(c, Control::Message(m) if m.contains("unplugged")));
+    let (_, gone) = p.wait_for(
+        Duration::from_secs(3),
+        |c| matches!(c, Control::Message(m) if m.contains("unplugged")),
+    );
     assert!(gone.is_some(), "the unplug was not reported");
     std::thread::sleep(Duration::from_millis(300));
     let replugged = Instant::now();
     sim.replug();
-    let (_, back) = p.wait_for(Duration::from_secs(3), |c| matches!(c, Control::Message(m) if m.contains("reconnected")));
+    let (_, back) = p.wait_for(
+        Duration::from_secs(3),
+        |c| matches!(c, Control::Message(m) if m.contains("reconnected")),
+    );
     assert!(back.is_some(), "no reconnection");
     let took = replugged.elapsed();
     assert!(took < Duration::from_secs(1), "reconnected after {took:?}");
     click(&mut sim, 0);
-    let (_, got) = p.wait_for(Duration::from_secs(2), is_act(Action::Character("guan-yu".into())));
+    let (_, got) = p.wait_for(
+        Duration::from_secs(2),
+        is_act(Action::Character("guan-yu".into())),
+    );
     assert!(got.is_some(), "no press after the replug");
 }
 
@@ -188,7 +251,11 @@ fn a_hundred_presses_a_second_on_every_button_keep_the_state_consistent() {
     sim.set(0);
     let acts = p.actions_for(Duration::from_millis(800));
     assert!(!acts.is_empty(), "no presses got through the flood");
-    assert!(acts.len() <= 7 * 100 + 7, "{} actions from at most 700 presses", acts.len());
+    assert!(
+        acts.len() <= 7 * 100 + 7,
+        "{} actions from at most 700 presses",
+        acts.len()
+    );
     // Afterwards the panel behaves as before.
     click(&mut sim, 5);
     let (_, got) = p.wait_for(Duration::from_secs(2), is_act(Action::NextClip));
@@ -200,9 +267,15 @@ fn a_panel_speaking_a_newer_protocol_is_refused_politely() {
     let l = link("newer");
     let mut sim = SimPanel::start_speaking(&l, Some((2, 0))).unwrap();
     let p = player(&l);
-    let (_, refused) = p.wait_for(Duration::from_secs(3), |c| matches!(c, Control::Message(m) if m.contains("protocol 2.0")));
+    let (_, refused) = p.wait_for(
+        Duration::from_secs(3),
+        |c| matches!(c, Control::Message(m) if m.contains("protocol 2.0")),
+    );
     let refused = refused.expect("no word about the version");
-    assert!(matches!(&refused, Control::Message(m) if m.contains("update")), "{refused:?}");
+    assert!(
+        matches!(&refused, Control::Message(m) if m.contains("update")),
+        "{refused:?}"
+    );
     click(&mut sim, 1);
     let acts = p.actions_for(Duration::from_millis(500));
     assert!(acts.is_empty(), "a refused panel's buttons acted: {acts:?}");

@@ -30,6 +30,11 @@ impl LodConfig {
     }
 }
 
+/// Splats below this size cost by their number, not their area.
+const FILL_BOUND_PX: f32 = 4.0;
+/// The learned cap loosens by this factor per frame.
+const CAP_RELAX: f32 = 1.002;
+
 #[derive(Clone, Debug)]
 pub struct LodController {
     pub config: LodConfig,
@@ -68,11 +73,18 @@ impl LodController {
         let c = self.config;
         let load = frame_seconds / c.interval;
         if let Some((before_px, before_s)) = self.last_coarsening.take() {
-            if frame_seconds > before_s * 1.05 && before_px < self.threshold_px {
-                self.cap_px = before_px.max(c.min_px);
+            // Only splats of several pixels can cost more by their size;
+            // below that a slower frame is noise or a busier pose.
+            if frame_seconds > before_s * 1.1
+                && before_px >= FILL_BOUND_PX
+                && before_px < self.threshold_px
+            {
+                self.cap_px = before_px;
                 self.threshold_px = before_px;
             }
         }
+        // A cap learned from one scene must not bind forever.
+        self.cap_px = (self.cap_px * CAP_RELAX).min(c.max_px);
         if splats > c.splat_budget {
             // Splat count grows about as 1 / threshold^2. The budget is
             // hard: it overrides the learned cap.

@@ -1,0 +1,64 @@
+//! HID up to the OS boundary: the reports the firmware's logic produces,
+//! fed byte for byte through the player's HID report parser and session,
+//! and the player's LED report read back by the panel logic. (A virtual
+//! HID device needs /dev/uhid, which this machine's kernel lacks.)
+
+use lianpu_kiosk::{Action, KioskConfig};
+use lianpu_panel_protocol::debounce::DebounceConfig;
+use lianpu_panel_protocol::gestures::GestureConfig;
+use lianpu_panel_protocol::hid::LedReport;
+use lianpu_panel_protocol::message::LedMode;
+use lianpu_panel_protocol::panel::PanelCore;
+use lianpu_player::panel::{led_report, PanelEvent, PanelSession};
+
+#[test]
+fn firmware_reports_become_actions_and_led_reports_reach_the_panel() {
+    let mut core = PanelCore::new([0, 1, 0], 7, DebounceConfig::default());
+    let mut session = PanelSession::new(KioskConfig::default().buttons, GestureConfig::default());
+    let mut actions = Vec::new();
+    // Button 3 down at 10 ms (with bounce), up at 80 ms; button 4 held 2 s.
+    let script = |t: u32| -> u16 {
+        let mut raw = 0;
+        if (10..80).contains(&t) && !(12..14).contains(&t) {
+            raw |= 1 << 3;
+        }
+        if (200..2200).contains(&t) {
+            raw |= 1 << 4;
+        }
+        raw
+    };
+    for t in 0..2500u32 {
+        let (_, report) = core.scan(script(t), t);
+        let mut events = match report {
+            Some(r) => session.on_hid_report(&r.encode(), t),
+            None => Vec::new(),
+        };
+        events.extend(session.tick(t));
+        actions.extend(events.into_iter().filter_map(|e| match e {
+            PanelEvent::Act(a) => Some(a),
+            _ => None,
+        }));
+    }
+    assert_eq!(
+        actions,
+        vec![
+            Action::Character("sun-wukong".into()),
+            Action::NextScheme,
+            Action::Staff
+        ]
+    );
+    assert_eq!(session.lost, 0, "no report was skipped");
+    // A report with a gap in its sequence is counted as lost input.
+    session.on_hid_report(&[1, 0, 0, 40], 3000);
+    assert!(session.lost > 0);
+    // Reports the parser does not know are ignored, not fatal.
+    assert!(session.on_hid_report(&[9, 1, 2], 3001).is_empty());
+    assert!(session.on_hid_report(&[], 3002).is_empty());
+
+    let bytes = led_report(&[(0, LedMode::Breathe), (1, LedMode::On), (6, LedMode::Blink)]);
+    core.receive_hid_leds(LedReport::parse(&bytes).unwrap());
+    assert_eq!(core.led_mode(0), LedMode::Breathe);
+    assert_eq!(core.led_mode(1), LedMode::On);
+    assert_eq!(core.led_mode(2), LedMode::Off);
+    assert_eq!(core.led_mode(6), LedMode::Blink);
+}
