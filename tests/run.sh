@@ -10,8 +10,9 @@ quick=0
 [ "${1:-}" = "--quick" ] && quick=1
 
 # minisign: signature interop tests; Mesa's lavapipe: the GPU tests' software
-# Vulkan; Xvfb: the window test's X display.
-apt_packages=(minisign tar mesa-vulkan-drivers libvulkan1 xvfb xauth)
+# Vulkan; Xvfb: the window test's X display; qemu: the panel logic on an
+# emulated micro:bit; llvm: the firmware's size.
+apt_packages=(minisign tar mesa-vulkan-drivers libvulkan1 xvfb xauth qemu-system-arm llvm python3)
 missing=()
 for p in "${apt_packages[@]}"; do
     dpkg -s "$p" >/dev/null 2>&1 || missing+=("$p")
@@ -40,6 +41,8 @@ rustup target list --installed 2>/dev/null | grep -q thumbv6m-none-eabi || rustu
 cargo build -q -p lianpu-panel-protocol --target thumbv6m-none-eabi
 echo "== the panel firmware (RP2040): ELF, UF2 and size"
 bash controller_fw/firmware/build.sh
+echo "== the panel logic for the emulated micro:bit (qemu test)"
+bash controller_fw/qemu-microbit/build.sh
 
 echo "== cargo fmt --check"
 cargo fmt --all --check

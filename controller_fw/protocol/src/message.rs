@@ -47,6 +47,9 @@ pub enum Message {
     },
     /// Either way: the message of `kind` with sequence `seq` arrived.
     Ack { kind: u8, seq: u8 },
+    /// Test harness to an emulated panel (no buttons wired): its raw
+    /// button lines. Real panels ignore it.
+    SimLines { raw: u16 },
 }
 
 pub const HELLO: u8 = 0x01;
@@ -55,6 +58,7 @@ pub const HEARTBEAT: u8 = 0x03;
 pub const HOST_HELLO: u8 = 0x04;
 pub const LEDS: u8 = 0x10;
 pub const ACK: u8 = 0x20;
+pub const SIM_LINES: u8 = 0x7E;
 
 /// Longest encoded message: type byte and body.
 pub const MAX_MESSAGE: usize = 8;
@@ -92,6 +96,7 @@ impl Message {
             Message::Heartbeat { .. } => HEARTBEAT,
             Message::Leds { .. } => LEDS,
             Message::Ack { .. } => ACK,
+            Message::SimLines { .. } => SIM_LINES,
         }
     }
 
@@ -138,6 +143,7 @@ impl Message {
                 &[m0, m1, mode as u8, p0, p1]
             }
             Message::Ack { kind, seq } => &[kind, seq],
+            Message::SimLines { raw } => &raw.to_le_bytes(),
         };
         out[1..1 + body.len()].copy_from_slice(body);
         1 + body.len()
@@ -148,7 +154,7 @@ impl Message {
         let need = match kind {
             HELLO | BUTTONS => 7,
             HEARTBEAT | LEDS => 5,
-            HOST_HELLO | ACK => 2,
+            HOST_HELLO | ACK | SIM_LINES => 2,
             k => return Err(DecodeError::UnknownType(k)),
         };
         if body.len() != need {
@@ -186,6 +192,7 @@ impl Message {
                 mode: LedMode::from_u8(body[2]).ok_or(DecodeError::BadField { kind })?,
                 period_ms: u16_at(3),
             },
+            SIM_LINES => Message::SimLines { raw: u16_at(0) },
             _ => Message::Ack {
                 kind: body[0],
                 seq: body[1],

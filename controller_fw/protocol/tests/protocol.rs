@@ -64,8 +64,8 @@ fn messages_round_trip() {
         );
     }
     assert_eq!(
-        Message::decode(&[0x7E, 1, 2]),
-        Err(DecodeError::UnknownType(0x7E))
+        Message::decode(&[0x7D, 1, 2]),
+        Err(DecodeError::UnknownType(0x7D))
     );
     assert_eq!(
         Message::decode(&[message::LEDS, 1, 0, 9, 0, 0]),
