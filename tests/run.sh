@@ -48,6 +48,9 @@ echo "== cargo fmt --check"
 cargo fmt --all --check
 echo "== cargo clippy"
 cargo clippy --workspace --all-targets -q -- -D warnings
+for fw in controller_fw/firmware controller_fw/qemu-microbit; do
+    (cd "$fw" && cargo fmt --check && cargo clippy --release -q -- -D warnings)
+done
 
 if [ $quick -eq 0 ]; then
     echo "== fuzz smoke (${FUZZ_SECONDS:-15}s per reader)"

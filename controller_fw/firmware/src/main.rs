@@ -49,7 +49,12 @@ fn main() -> ! {
     .ok()
     .unwrap();
     let sio = hal::Sio::new(pac.SIO);
-    let gpio = hal::gpio::Pins::new(pac.IO_BANK0, pac.PADS_BANK0, sio.gpio_bank0, &mut pac.RESETS);
+    let gpio = hal::gpio::Pins::new(
+        pac.IO_BANK0,
+        pac.PADS_BANK0,
+        sio.gpio_bank0,
+        &mut pac.RESETS,
+    );
     let (mut buttons, mut leds) = pins::take(gpio);
     let timer = hal::Timer::new(pac.TIMER, &mut pac.RESETS, &clocks);
     let _ = clocks.system_clock.freq();
@@ -124,7 +129,11 @@ fn main() -> ! {
         let levels = core.led_levels(now_ms);
         let step = (now_ms % 16) as u8 * 16;
         for (led, &level) in leds.iter_mut().zip(&levels) {
-            let _ = if level > step { led.set_high() } else { led.set_low() };
+            let _ = if level > step {
+                led.set_high()
+            } else {
+                led.set_low()
+            };
         }
     }
 }
