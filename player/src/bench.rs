@@ -287,6 +287,12 @@ pub fn run_controller(
             held.record(took, splats_seen, interval);
         }
         lod.update(took, splats_seen);
+        tracing::debug!(
+            "controller frame {frame}: {:.1} ms, threshold {:.2} px, cap {:.2} px",
+            took * 1000.0,
+            lod.threshold_px(),
+            lod.cap_px()
+        );
         frame += 1;
         let elapsed = phase_start.elapsed().as_secs_f32();
         match phase {

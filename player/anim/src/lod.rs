@@ -23,7 +23,7 @@ impl LodConfig {
             interval: 1.0 / frames_per_second,
             min_px: 0.5,
             max_px: 64.0,
-            refine_below: 0.75,
+            refine_below: 0.6,
             refine_step: 1.02,
             splat_budget,
         }
