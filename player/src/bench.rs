@@ -107,7 +107,26 @@ struct Bench<'a> {
     colours: Vec<u8>,
 }
 
-impl Bench<'_> {
+impl<'a> Bench<'a> {
+    /// The character's tree on the GPU in its first scheme.
+    fn new(
+        gpu: &'a Gpu,
+        renderer: &'a Renderer,
+        pack: &'a LoadedPack,
+        character: &'a Character,
+    ) -> Result<Bench<'a>> {
+        let tree = pack.tree(&character.entry)?;
+        let colours = character.colours(pack, &character.entry.schemes[0].id)?;
+        Ok(Bench {
+            gpu,
+            renderer,
+            pack,
+            character,
+            face: Face::new(gpu, renderer, &tree, &colours),
+            colours,
+        })
+    }
+
     /// The pose `frame` frames into the character's first clip, at 60 Hz.
     fn pose(&self, frame: usize) -> (Deformed, [f32; 3]) {
         let c = self.character;
@@ -199,15 +218,7 @@ pub fn run_scenes(
     mut report: impl FnMut(&SceneFigures),
 ) -> Result<Vec<SceneFigures>> {
     let tree = pack.tree(&character.entry)?;
-    let colours = character.colours(pack, &character.entry.schemes[0].id)?;
-    let mut bench = Bench {
-        gpu,
-        renderer,
-        pack,
-        character,
-        face: Face::new(gpu, renderer, &tree, &colours),
-        colours,
-    };
+    let mut bench = Bench::new(gpu, renderer, pack, character)?;
     let mut out = Vec::new();
     for scene in scenes {
         let target = Target::new(gpu, renderer, scene.width, scene.height);
@@ -244,15 +255,7 @@ pub fn run_controller(
     (settle, measure): (f32, f32),
 ) -> Result<ControllerFigures> {
     let tree = pack.tree(&character.entry)?;
-    let colours = character.colours(pack, &character.entry.schemes[0].id)?;
-    let mut bench = Bench {
-        gpu,
-        renderer,
-        pack,
-        character,
-        face: Face::new(gpu, renderer, &tree, &colours),
-        colours,
-    };
+    let mut bench = Bench::new(gpu, renderer, pack, character)?;
     let target = Target::new(gpu, renderer, width, height);
     let mut lod = LodController::new(LodConfig::for_rate(fps, 4_000_000), 0.5);
     let interval = 1.0 / fps;

@@ -269,15 +269,8 @@ fn run(
                 was_connected = true;
                 said_missing = false;
                 let why = serial_session(port, &map, &events, &leds, &mut last_leds, &now_ms);
-                match why {
-                    Ended::PlayerGone => return,
-                    Ended::Unplugged(e) => {
-                        if !send(Control::Message(format!(
-                            "panel unplugged ({e}); waiting for it"
-                        ))) {
-                            return;
-                        }
-                    }
+                if !report_end(&events, why) {
+                    return;
                 }
                 continue;
             }
@@ -285,15 +278,8 @@ fn run(
         if source.hid {
             if let Some(why) = hid_session(&map, &events, &leds, &mut last_leds, &now_ms) {
                 was_connected = true;
-                match why {
-                    Ended::PlayerGone => return,
-                    Ended::Unplugged(e) => {
-                        if !send(Control::Message(format!(
-                            "panel unplugged ({e}); waiting for it"
-                        ))) {
-                            return;
-                        }
-                    }
+                if !report_end(&events, why) {
+                    return;
                 }
                 continue;
             }
@@ -321,6 +307,18 @@ fn run(
 enum Ended {
     PlayerGone,
     Unplugged(String),
+}
+
+/// Tells staff the panel went away; false when the player has gone.
+fn report_end(events: &Sender<Control>, why: Ended) -> bool {
+    match why {
+        Ended::PlayerGone => false,
+        Ended::Unplugged(e) => events
+            .send(Control::Message(format!(
+                "panel unplugged ({e}); waiting for it"
+            )))
+            .is_ok(),
+    }
 }
 
 fn forward(events: &Sender<Control>, evs: Vec<PanelEvent>) -> bool {
