@@ -15,9 +15,9 @@ use lianpu_anim::clip;
 use lianpu_anim::lod::{FrameStats, LodConfig, LodController};
 use lianpu_kiosk::kiosk::Request;
 use lianpu_kiosk::{Action, Catalogue, CharacterInfo, ClipInfo, Kiosk, KioskConfig, Showing};
-use lianpu_render::{Attachments, Cut, Face, Gpu, Overlay, Renderer, Shape, View};
+use lianpu_render::{Attachments, Cut, Face, FacePlan, Gpu, Overlay, Renderer, Shape, View};
 
-use crate::library::{Character, LoadError, LoadedPack};
+use crate::library::{Character, LoadedPack};
 use crate::offscreen::Canvas;
 use crate::scene;
 
@@ -46,6 +46,29 @@ impl Default for ShowOptions {
             captions: true,
         }
     }
+}
+
+/// A character made ready off the frame loop: parsed, its face planned,
+/// its colours read; what is left is the GPU's part.
+struct Prepared {
+    character: Arc<Character>,
+    plan: FacePlan,
+    colours: Vec<u8>,
+    scheme: usize,
+}
+
+fn prepare(pack: &LoadedPack, id: &str, scheme: usize) -> Result<Prepared> {
+    let character = Character::load(pack, id)?;
+    let scheme = scheme.min(character.entry.schemes.len().saturating_sub(1));
+    let colours = character.colours(pack, &character.entry.schemes[scheme].id)?;
+    let tree = pack.tree(&character.entry)?;
+    let plan = FacePlan::in_source(&tree, (*pack.bytes).as_ref())?;
+    Ok(Prepared {
+        character: Arc::new(character),
+        plan,
+        colours,
+        scheme,
+    })
 }
 
 struct Current {
@@ -77,7 +100,7 @@ pub struct Show {
     pub kiosk: Kiosk,
     options: ShowOptions,
     current: Current,
-    loading: Option<(usize, Receiver<Result<Character, LoadError>>)>,
+    loading: Option<(usize, Receiver<Result<Prepared>>)>,
     lod: LodController,
     /// Seconds from a frame's start to the GPU finishing it (the LOD
     /// controller's input), written by the GPU's completion callback.
@@ -133,8 +156,8 @@ impl Show {
         let kiosk = Kiosk::new(cat, config.idle_return_ms, now_ms);
         let showing = kiosk.showing();
         let id = kiosk.catalogue.characters[showing.character].id.clone();
-        let character = Arc::new(Character::load(&pack, &id)?);
-        let current = Show::make_current(gpu, renderer, &pack, showing, character)?;
+        let prepared = prepare(&pack, &id, showing.scheme)?;
+        let current = Show::make_current(gpu, renderer, &pack, showing.character, prepared)?;
         let lod = LodController::new(
             LodConfig::for_rate(config.frames_per_second, options.splat_budget),
             options.start_threshold_px,
@@ -164,42 +187,30 @@ impl Show {
         gpu: &Gpu,
         renderer: &Renderer,
         pack: &LoadedPack,
-        showing: Showing,
-        character: Arc<Character>,
+        index: usize,
+        prepared: Prepared,
     ) -> Result<Current> {
-        let scheme = &character.entry.schemes[showing.scheme].id;
-        let colours = character.colours(pack, scheme)?;
-        let tree = pack.tree(&character.entry)?;
         let face = Face::streaming(
             gpu,
             renderer,
-            &tree,
-            &colours,
+            prepared.plan,
+            &prepared.colours,
             pack.bytes.clone(),
             FIRST_NODES,
         )?;
         Ok(Current {
-            index: showing.character,
-            character,
+            index,
+            character: prepared.character,
             face,
-            scheme: showing.scheme,
+            scheme: prepared.scheme,
         })
     }
 
     /// Rebuilds everything on the GPU (after a lost device) on `gpu`.
     pub fn rebuild(&mut self, gpu: &Gpu, renderer: &Renderer) -> Result<()> {
-        let showing = Showing {
-            character: self.current.index,
-            scheme: self.current.scheme,
-            ..self.kiosk.showing()
-        };
-        self.current = Show::make_current(
-            gpu,
-            renderer,
-            &self.pack,
-            showing,
-            self.current.character.clone(),
-        )?;
+        let id = self.current.character.entry.id.clone();
+        let prepared = prepare(&self.pack, &id, self.current.scheme)?;
+        self.current = Show::make_current(gpu, renderer, &self.pack, self.current.index, prepared)?;
         self.overlay = Overlay::new(gpu, renderer.colour_format);
         self.overlay_text.clear();
         self.colour_format = renderer.colour_format;
@@ -243,8 +254,9 @@ impl Show {
                 let (tx, rx) = mpsc::channel();
                 let pack = self.pack.clone();
                 let id = self.kiosk.catalogue.characters[wanted.character].id.clone();
+                let scheme = wanted.scheme;
                 std::thread::spawn(move || {
-                    let _ = tx.send(Character::load(&pack, &id));
+                    let _ = tx.send(prepare(&pack, &id, scheme));
                 });
                 self.loading = Some((wanted.character, rx));
             }
@@ -253,9 +265,9 @@ impl Show {
                 None => None,
             };
             match ready {
-                Some(Ok(character)) => {
+                Some(Ok(prepared)) => {
                     self.loading = None;
-                    match Show::make_current(gpu, renderer, &self.pack, wanted, Arc::new(character))
+                    match Show::make_current(gpu, renderer, &self.pack, wanted.character, prepared)
                     {
                         Ok(c) => self.current = c,
                         Err(e) => {
@@ -266,7 +278,7 @@ impl Show {
                 Some(Err(e)) => {
                     self.loading = None;
                     let id = self.kiosk.catalogue.characters[wanted.character].id.clone();
-                    self.message(now_ms, format!("cannot load {id}: {e}"));
+                    self.message(now_ms, format!("cannot load {id}: {e:#}"));
                     // Go on with what plays now: a visitor's choice reverts.
                     self.kiosk.act(
                         &Action::Character(self.current.character.entry.id.clone()),

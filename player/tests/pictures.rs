@@ -7,7 +7,7 @@ mod common;
 
 use common::*;
 use lianpu_player::offscreen::{self, Shot};
-use lianpu_render::{Face, Gpu, Renderer, Shape, Target, OFFSCREEN_FORMAT};
+use lianpu_render::{Face, FacePlan, Gpu, Renderer, Shape, Target, OFFSCREEN_FORMAT};
 
 const SIZE: u32 = 128;
 
@@ -302,10 +302,11 @@ fn a_streamed_face_shows_its_coarse_levels_first_then_the_same_cut() {
     let mut cut_whole = whole.read_cut(&rig.gpu).unwrap();
     cut_whole.sort_unstable();
 
+    let plan = FacePlan::in_source(&tree, (*rig.pack.bytes).as_ref()).unwrap();
     let mut face = Face::streaming(
         &rig.gpu,
         &rig.renderer,
-        &tree,
+        plan,
         &colours,
         rig.pack.bytes.clone(),
         2000,

@@ -71,6 +71,49 @@ pub(crate) const SPLAT_BYTES: u64 = std::mem::size_of::<Splat>() as u64;
 pub(crate) const DRAW_ARGS: [u32; 8] = [0, 1, 0, 0, 0, 0, 0, 0];
 pub(crate) const VERTICES_PER_SPLAT: u32 = 6;
 
+/// The CPU's share of putting a tree on the GPU (O(nodes): child
+/// offsets, the upper tree, level ranges), done once per character and
+/// off the frame loop (it is `Send`), so a switch never stalls a frame.
+pub struct FacePlan {
+    header: lianpu_format::tree::TreeHeader,
+    node_bytes: usize,
+    levels: Vec<Range<usize>>,
+    upper_normals: Vec<[f32; 3]>,
+    upper_tree: UpperTree,
+    first_children: Vec<u32>,
+    /// Where the node records lie in the bytes the face streams from.
+    source_range: Option<Range<usize>>,
+}
+
+impl FacePlan {
+    pub fn new(tree: &SplatTree) -> FacePlan {
+        FacePlan {
+            header: tree.header,
+            node_bytes: tree.node_bytes().len(),
+            levels: (0..tree.level_count())
+                .map(|l| tree.level_range(l))
+                .collect(),
+            upper_normals: (0..tree.header.upper_count)
+                .map(|i| tree.upper(i).map(|u| u.normal).unwrap_or([0.0, 0.0, 1.0]))
+                .collect(),
+            upper_tree: UpperTree::new(tree),
+            first_children: tree.first_children(),
+            source_range: None,
+        }
+    }
+
+    /// A plan for streaming from `source`, which must hold `tree`'s bytes.
+    pub fn in_source(tree: &SplatTree, source: &[u8]) -> Result<FacePlan, RenderError> {
+        let range = range_in(source, tree.node_bytes()).ok_or_else(|| {
+            RenderError::Stream("the tree does not lie in the bytes given to stream it from".into())
+        })?;
+        Ok(FacePlan {
+            source_range: Some(range),
+            ..FacePlan::new(tree)
+        })
+    }
+}
+
 /// Bytes of a pack kept alive while its face streams from them.
 pub type Source = Arc<dyn AsRef<[u8]> + Send + Sync>;
 
@@ -78,7 +121,6 @@ struct Pending {
     source: Source,
     /// Where the node records lie in `source`.
     nodes: Range<usize>,
-    first_children: Vec<u32>,
     next_level: usize,
 }
 
@@ -115,6 +157,7 @@ pub struct Face {
     pub(crate) frontier_capacity: u32,
     upper_normals: Vec<[f32; 3]>,
     upper_tree: UpperTree,
+    first_children: Vec<u32>,
     nodes: wgpu::Buffer,
     first_child: wgpu::Buffer,
     colours: wgpu::Buffer,
@@ -184,9 +227,8 @@ fn range_in(outer: &[u8], inner: &[u8]) -> Option<Range<usize>> {
 impl Face {
     /// Uploads the whole tree now.
     pub fn new(gpu: &Gpu, renderer: &Renderer, tree: &SplatTree, colours: &[u8]) -> Face {
-        let mut face = Face::create(gpu, renderer, tree, colours);
-        let first = tree.first_children();
-        face.upload(gpu, tree.node_bytes(), &first, face.levels.len());
+        let mut face = Face::create(gpu, renderer, FacePlan::new(tree), colours);
+        face.upload(gpu, tree.node_bytes(), face.levels.len());
         face
     }
 
@@ -196,19 +238,20 @@ impl Face {
     pub fn streaming(
         gpu: &Gpu,
         renderer: &Renderer,
-        tree: &SplatTree,
+        plan: FacePlan,
         colours: &[u8],
         source: Source,
         first_nodes: usize,
     ) -> Result<Face, RenderError> {
-        let nodes = range_in((*source).as_ref(), tree.node_bytes()).ok_or_else(|| {
-            RenderError::Stream("the tree does not lie in the bytes given to stream it from".into())
-        })?;
-        let mut face = Face::create(gpu, renderer, tree, colours);
+        let nodes = plan
+            .source_range
+            .clone()
+            .filter(|r| r.end <= (*source).as_ref().len())
+            .ok_or_else(|| RenderError::Stream("the plan was not made for these bytes".into()))?;
+        let mut face = Face::create(gpu, renderer, plan, colours);
         face.pending = Some(Pending {
             source,
             nodes,
-            first_children: tree.first_children(),
             next_level: 0,
         });
         face.stream(gpu, first_nodes);
@@ -230,7 +273,7 @@ impl Face {
             end += 1;
         }
         let bytes = &(*p.source).as_ref()[p.nodes.clone()];
-        self.upload(gpu, bytes, &p.first_children, end);
+        self.upload(gpu, bytes, end);
         if end < self.levels.len() {
             self.pending = Some(Pending {
                 next_level: end,
@@ -251,21 +294,16 @@ impl Face {
         (self.loaded, self.node_count)
     }
 
-    fn create(gpu: &Gpu, renderer: &Renderer, tree: &SplatTree, colours: &[u8]) -> Face {
+    fn create(gpu: &Gpu, renderer: &Renderer, plan: FacePlan, colours: &[u8]) -> Face {
         let device = &gpu.device;
-        let n = tree.node_count();
-        let upper_normals: Vec<[f32; 3]> = (0..tree.header.upper_count)
-            .map(|i| tree.upper(i).map(|u| u.normal).unwrap_or([0.0, 0.0, 1.0]))
-            .collect();
+        let n = plan.header.node_count as usize;
         // Per-sample buffers must fit one storage binding (128 MiB on lavapipe, less elsewhere).
         let max_binding = device.limits().max_storage_buffer_binding_size;
         let splat_capacity = (n as u64).min(max_binding / SPLAT_BYTES) as u32;
         let storage = wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST;
-        let nodes = buffer(device, "cut_nodes", tree.node_bytes().len() as u64, storage);
+        let nodes = buffer(device, "cut_nodes", plan.node_bytes as u64, storage);
         let first_child = buffer(device, "cut_first_child", 4 * n as u64, storage);
-        let levels: Vec<Range<usize>> = (0..tree.level_count())
-            .map(|l| tree.level_range(l))
-            .collect();
+        let levels = plan.levels;
         // A frontier holds part of one level, and the splat list at most
         // what a binding holds.
         let frontier_capacity = levels
@@ -292,13 +330,13 @@ impl Face {
         let regions = buffer(
             device,
             "cut_regions",
-            (tree.header.region_count.max(1) as usize * std::mem::size_of::<RegionGpu>()) as u64,
+            (plan.header.region_count.max(1) as usize * std::mem::size_of::<RegionGpu>()) as u64,
             storage,
         );
         let upper = buffer(
             device,
             "cut_upper",
-            (tree.header.upper_count as usize * std::mem::size_of::<UpperGpu>()) as u64,
+            (plan.header.upper_count as usize * std::mem::size_of::<UpperGpu>()) as u64,
             storage,
         );
         let splats = buffer(
@@ -395,16 +433,17 @@ impl Face {
         let face = Face {
             count_reader,
             node_count: n as u32,
-            d_scale: tree.header.d_scale,
-            radius_min: tree.header.radius_min,
+            d_scale: plan.header.d_scale,
+            radius_min: plan.header.radius_min,
             splat_capacity,
             loaded: 0,
             leaf_from: 0,
             levels,
             pending: None,
             frontier_capacity,
-            upper_normals,
-            upper_tree: UpperTree::new(tree),
+            upper_normals: plan.upper_normals,
+            upper_tree: plan.upper_tree,
+            first_children: plan.first_children,
             nodes,
             first_child,
             colours: colour_buf,
@@ -432,7 +471,7 @@ impl Face {
     }
 
     /// Uploads levels from the first not yet loaded up to `end_level`.
-    fn upload(&mut self, gpu: &Gpu, node_bytes: &[u8], first_children: &[u32], end_level: usize) {
+    fn upload(&mut self, gpu: &Gpu, node_bytes: &[u8], end_level: usize) {
         let from = self.loaded as usize;
         let to = self.levels[end_level - 1].end;
         gpu.queue.write_buffer(
@@ -443,7 +482,7 @@ impl Face {
         gpu.queue.write_buffer(
             &self.first_child,
             (from * 4) as u64,
-            bytemuck::cast_slice(&first_children[from..to]),
+            bytemuck::cast_slice(&self.first_children[from..to]),
         );
         self.loaded = to as u32;
         self.leaf_from = if end_level == self.levels.len() {

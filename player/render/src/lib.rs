@@ -12,7 +12,7 @@ mod renderer;
 mod shape;
 mod target;
 
-pub use face::{splat_for, Face, Source, Splat};
+pub use face::{splat_for, Face, FacePlan, Source, Splat};
 pub use gpu::{instance_descriptor, Gpu};
 pub use overlay::Overlay;
 pub use renderer::{Cut, Renderer, View, BACKGROUND, OFFSCREEN_FORMAT};
