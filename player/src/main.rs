@@ -279,7 +279,6 @@ fn run(cli: Cli) -> Result<()> {
                 controls: Some(window::Controls {
                     events,
                     leds: Some(leds),
-                    presented: None,
                 }),
             })?;
             println!(

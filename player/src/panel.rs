@@ -28,8 +28,6 @@ pub enum PanelEvent {
     Act(Action),
     /// For staff: on screen and in the log.
     Message(String),
-    /// A button went down (before mapping), for latency measurements.
-    Pressed(u8),
 }
 
 pub struct PanelSession {
@@ -171,7 +169,6 @@ impl PanelSession {
         for g in self.gestures.update(self.bitmap, now_ms) {
             match g {
                 Gesture::Press(b) => {
-                    out.push(PanelEvent::Pressed(b));
                     if let Some(a) = self.map.on_press(b) {
                         out.push(PanelEvent::Act(a.clone()));
                     }
@@ -326,7 +323,6 @@ fn forward(events: &Sender<Control>, evs: Vec<PanelEvent>) -> bool {
         let c = match e {
             PanelEvent::Act(a) => Control::Act(a),
             PanelEvent::Message(m) => Control::Message(m),
-            PanelEvent::Pressed(_) => continue,
         };
         if events.send(c).is_err() {
             return false;

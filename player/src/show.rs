@@ -239,14 +239,6 @@ impl Show {
         }
     }
 
-    pub fn shape(&self) -> Shape {
-        self.options.shape
-    }
-
-    pub fn threshold_px(&self) -> f32 {
-        self.lod.threshold_px()
-    }
-
     fn follow_kiosk(&mut self, gpu: &Gpu, renderer: &Renderer, now_ms: u64) {
         let wanted = self.kiosk.showing();
         if wanted.character != self.current.index {

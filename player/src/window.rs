@@ -27,19 +27,12 @@ pub enum Control {
     Act(Action),
     /// Something staff should see (a panel unplugged, garbled input).
     Message(String),
-    /// Stamp of a press for the latency benchmark: the frame that shows
-    /// its effect reports it back.
-    Press {
-        id: u64,
-    },
 }
 
 pub struct Controls {
     pub events: Receiver<Control>,
     /// LED states to send to the panel when they change.
     pub leds: Option<Sender<Vec<(u8, LedMode)>>>,
-    /// (press id, when the frame that shows it was presented).
-    pub presented: Option<Sender<(u64, Instant)>>,
 }
 
 pub struct PlayOptions {
@@ -151,7 +144,6 @@ struct App {
     report: PlayReport,
     error: Option<anyhow::Error>,
     last_leds: Vec<(u8, LedMode)>,
-    pending_presses: Vec<u64>,
 }
 
 impl App {
@@ -243,7 +235,6 @@ impl App {
                 match event {
                     Control::Act(a) => show.act(&a, now),
                     Control::Message(m) => show.message(now, m),
-                    Control::Press { id } => self.pending_presses.push(id),
                 }
             }
         }
@@ -305,11 +296,6 @@ impl App {
         }
         self.report.frames += 1;
         if let Some(c) = &self.opts.controls {
-            if let Some(tx) = &c.presented {
-                for id in self.pending_presses.drain(..) {
-                    let _ = tx.send((id, presented));
-                }
-            }
             if let Some(tx) = &c.leds {
                 let leds = show.kiosk.leds(&show.config.buttons);
                 if leds != self.last_leds {
@@ -374,7 +360,6 @@ pub fn play(opts: PlayOptions) -> Result<PlayReport> {
         report: PlayReport::default(),
         error: None,
         last_leds: Vec::new(),
-        pending_presses: Vec::new(),
     };
     event_loop
         .run_app(&mut app)

@@ -169,14 +169,6 @@ impl ResidualNodes {
         }
         ResidualNodes { places }
     }
-
-    pub fn len(&self) -> usize {
-        self.places.len()
-    }
-
-    pub fn is_empty(&self) -> bool {
-        self.places.is_empty()
-    }
 }
 
 /// The upper nodes (clusters and regions) alone, gathered once per tree so
