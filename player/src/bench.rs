@@ -12,6 +12,7 @@ use lianpu_anim::clip;
 use lianpu_anim::cut::cut;
 use lianpu_anim::lod::{FrameStats, LodConfig, LodController};
 use lianpu_anim::pose::{self, Deformed};
+use lianpu_format::tree::SplatTree;
 use lianpu_render::{splat_for, Cut, Face, Gpu, Renderer, Shape, Target, View};
 use serde::Serialize;
 
@@ -101,8 +102,10 @@ pub struct ControllerFigures {
 struct Bench<'a> {
     gpu: &'a Gpu,
     renderer: &'a Renderer,
-    pack: &'a LoadedPack,
     character: &'a Character,
+    /// Parsed once: the CPU reference path walks it every frame.
+    tree: SplatTree<'a>,
+    first_children: Vec<u32>,
     face: Face,
     colours: Vec<u8>,
 }
@@ -120,9 +123,10 @@ impl<'a> Bench<'a> {
         Ok(Bench {
             gpu,
             renderer,
-            pack,
             character,
             face: Face::new(gpu, renderer, &tree, &colours),
+            first_children: tree.first_children(),
+            tree,
             colours,
         })
     }
@@ -147,8 +151,7 @@ impl<'a> Bench<'a> {
         settings: &Settings,
         path: Cut,
     ) -> Result<PathFigures> {
-        let tree = self.pack.tree(&self.character.entry)?;
-        let first = tree.first_children();
+        let (tree, first) = (&self.tree, &self.first_children);
         let mut stats = FrameStats::default();
         let started = Instant::now();
         let mut last_splats = 0;
@@ -164,12 +167,12 @@ impl<'a> Bench<'a> {
             );
             let cut_kind = match path {
                 Cut::Uploaded => {
-                    let spheres = pose::spheres(&tree, &def, &self.character.neutral);
-                    let c = cut(&tree, &first, &spheres, &camera, settings.threshold_px);
+                    let spheres = pose::spheres(tree, &def, &self.character.neutral);
+                    let c = cut(tree, first, &spheres, &camera, settings.threshold_px);
                     let splats: Vec<_> = c
                         .nodes
                         .iter()
-                        .map(|&i| splat_for(&tree, i, spheres[i as usize], &self.colours))
+                        .map(|&i| splat_for(tree, i, spheres[i as usize], &self.colours))
                         .collect();
                     last_splats = splats.len() as u32;
                     self.face.upload_splats(self.gpu, &splats);
@@ -217,20 +220,20 @@ pub fn run_scenes(
     settings: &Settings,
     mut report: impl FnMut(&SceneFigures),
 ) -> Result<Vec<SceneFigures>> {
-    let tree = pack.tree(&character.entry)?;
     let mut bench = Bench::new(gpu, renderer, pack, character)?;
+    let header = bench.tree.header;
     let mut out = Vec::new();
     for scene in scenes {
         let target = Target::new(gpu, renderer, scene.width, scene.height);
         let gpu_path = bench.run_path(scene, &target, settings, Cut::Lod(settings.threshold_px))?;
         let cpu_path = bench.run_path(scene, &target, settings, Cut::Uploaded)?;
         let everything = bench.run_path(scene, &target, settings, Cut::Everything)?;
-        let samples = tree.header.sample_count;
+        let samples = header.sample_count;
         let figures = SceneFigures {
             scene: scene.name.into(),
             character: character.entry.id.clone(),
             samples,
-            nodes: tree.header.node_count,
+            nodes: header.node_count,
             cull_ratio: 1.0 - gpu_path.splats as f32 / samples as f32,
             gpu: gpu_path,
             cpu: cpu_path,
@@ -254,7 +257,6 @@ pub fn run_controller(
     fps: f32,
     (settle, measure): (f32, f32),
 ) -> Result<ControllerFigures> {
-    let tree = pack.tree(&character.entry)?;
     let mut bench = Bench::new(gpu, renderer, pack, character)?;
     let target = Target::new(gpu, renderer, width, height);
     let mut lod = LodController::new(LodConfig::for_rate(fps, 4_000_000), 0.5);
@@ -314,7 +316,7 @@ pub fn run_controller(
     }
     Ok(ControllerFigures {
         character: character.entry.id.clone(),
-        samples: tree.header.sample_count,
+        samples: bench.tree.header.sample_count,
         width,
         height,
         target_fps: fps,

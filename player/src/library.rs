@@ -143,6 +143,15 @@ pub struct Character {
 
 impl Character {
     pub fn load(pack: &LoadedPack, id: &str) -> Result<Character, LoadError> {
+        Character::load_with_tree(pack, id).map(|(c, _)| c)
+    }
+
+    /// `load`, also handing back the tree it parsed and checked (for a
+    /// caller that needs it next, so it is not parsed twice).
+    pub fn load_with_tree<'p>(
+        pack: &'p LoadedPack,
+        id: &str,
+    ) -> Result<(Character, SplatTree<'p>), LoadError> {
         let entry = pack.entry(id)?.clone();
         let format = |file: &str| {
             let file = file.to_string();
@@ -167,7 +176,7 @@ impl Character {
         let bounds = spheres[0];
         let viewer_left = lianpu_anim::split::viewer_left(&spheres, bounds.0.x);
         let residual_nodes = pose::ResidualNodes::new(&tree, &poses);
-        Ok(Character {
+        let character = Character {
             entry,
             features,
             poses,
@@ -178,7 +187,8 @@ impl Character {
             tree_id: tree.header.tree_id,
             node_count: tree.node_count(),
             residual_nodes,
-        })
+        };
+        Ok((character, tree))
     }
 
     /// The deformed face at `weights`, residuals included.

@@ -58,10 +58,9 @@ struct Prepared {
 }
 
 fn prepare(pack: &LoadedPack, id: &str, scheme: usize) -> Result<Prepared> {
-    let character = Character::load(pack, id)?;
+    let (character, tree) = Character::load_with_tree(pack, id)?;
     let scheme = scheme.min(character.entry.schemes.len().saturating_sub(1));
     let colours = character.colours(pack, &character.entry.schemes[scheme].id)?;
-    let tree = pack.tree(&character.entry)?;
     let plan = FacePlan::in_source(&tree, (*pack.bytes).as_ref())?;
     Ok(Prepared {
         character: Arc::new(character),
