@@ -196,15 +196,15 @@ fn buffer(
     })
 }
 
-fn cut_bind_group(
+/// A bind group of whole buffers at bindings 0, 1, 2, ...
+fn bind_buffers<'b>(
     device: &wgpu::Device,
     layout: &wgpu::BindGroupLayout,
-    buffers: &[wgpu::Buffer],
-    residuals: &wgpu::Buffer,
+    label: &str,
+    buffers: impl IntoIterator<Item = &'b wgpu::Buffer>,
 ) -> wgpu::BindGroup {
     let entries: Vec<wgpu::BindGroupEntry> = buffers
-        .iter()
-        .chain(std::iter::once(residuals))
+        .into_iter()
         .enumerate()
         .map(|(i, b)| wgpu::BindGroupEntry {
             binding: i as u32,
@@ -212,10 +212,20 @@ fn cut_bind_group(
         })
         .collect();
     device.create_bind_group(&wgpu::BindGroupDescriptor {
-        label: Some("cut"),
+        label: Some(label),
         layout,
         entries: &entries,
     })
+}
+
+/// The cut's bind group: its fixed buffers, then the residual list.
+fn cut_bind_group(
+    device: &wgpu::Device,
+    layout: &wgpu::BindGroupLayout,
+    buffers: &[wgpu::Buffer],
+    residuals: &wgpu::Buffer,
+) -> wgpu::BindGroup {
+    bind_buffers(device, layout, "cut", buffers.iter().chain([residuals]))
 }
 
 /// The range `inner` occupies inside `outer`, when it lies there.
@@ -366,19 +376,8 @@ impl Face {
             std::mem::size_of::<crate::renderer::DrawUniforms>() as u64,
             uniform,
         );
-        let bind = |layout: &wgpu::BindGroupLayout, label: &str, buffers: &[&wgpu::Buffer]| {
-            device.create_bind_group(&wgpu::BindGroupDescriptor {
-                label: Some(label),
-                layout,
-                entries: &buffers
-                    .iter()
-                    .enumerate()
-                    .map(|(i, b)| wgpu::BindGroupEntry {
-                        binding: i as u32,
-                        resource: b.as_entire_binding(),
-                    })
-                    .collect::<Vec<_>>(),
-            })
+        let bind = |layout, label, buffers: &[&wgpu::Buffer]| {
+            bind_buffers(device, layout, label, buffers.iter().copied())
         };
         let residual_capacity = 1024;
         let residuals = buffer(
