@@ -18,6 +18,15 @@ fn player() -> Command {
     Command::new(env!("CARGO_BIN_EXE_lianpu-player"))
 }
 
+/// Runs `cmd`, which must fail with exit code 1 and no panic; its stderr.
+fn failure(cmd: &mut Command) -> String {
+    let out = cmd.output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr).into_owned();
+    assert_eq!(out.status.code(), Some(1), "{err}");
+    assert!(!err.contains("panicked"), "{err}");
+    err
+}
+
 #[test]
 fn the_player_presents_frames_in_a_window() {
     let has_xvfb = Command::new("sh")
@@ -29,7 +38,7 @@ fn the_player_presents_frames_in_a_window() {
         has_xvfb,
         "xvfb-run is missing: apt-get install xvfb xauth (tests/run.sh does)"
     );
-    let pack = pack_file("demo.lpk", &common::demo_pack_bytes());
+    let pack = pack_file("demo.lpk", common::demo_pack_bytes());
     let report = pack.with_file_name("report.json");
     let out = Command::new("xvfb-run")
         .args(["-a", "-s", "-screen 0 640x480x24"])
@@ -61,52 +70,41 @@ fn the_player_presents_frames_in_a_window() {
 
 #[test]
 fn no_display_is_a_clear_error() {
-    let pack = pack_file("demo-nodisplay.lpk", &common::demo_pack_bytes());
-    let out = player()
-        .env_remove("DISPLAY")
-        .env_remove("WAYLAND_DISPLAY")
-        .args(["play", "--frames", "1", "--pack"])
-        .arg(&pack)
-        .output()
-        .unwrap();
-    let err = String::from_utf8_lossy(&out.stderr);
-    assert_eq!(out.status.code(), Some(1), "{err}");
-    assert!(
-        err.contains("no display") && !err.contains("panicked"),
-        "{err}"
+    let pack = pack_file("demo-nodisplay.lpk", common::demo_pack_bytes());
+    let err = failure(
+        player()
+            .env_remove("DISPLAY")
+            .env_remove("WAYLAND_DISPLAY")
+            .args(["play", "--frames", "1", "--pack"])
+            .arg(&pack),
     );
+    assert!(err.contains("no display"), "{err}");
 }
 
 #[test]
 fn a_truncated_pack_is_refused_before_any_window() {
     let bytes = common::demo_pack_bytes();
     let pack = pack_file("truncated.lpk", &bytes[..bytes.len() / 2]);
-    let out = player()
-        .args(["play", "--frames", "1", "--pack"])
-        .arg(&pack)
-        .output()
-        .unwrap();
-    let err = String::from_utf8_lossy(&out.stderr);
-    assert_eq!(out.status.code(), Some(1), "{err}");
-    assert!(
-        err.contains("truncated.lpk") && !err.contains("panicked"),
-        "{err}"
+    let err = failure(
+        player()
+            .args(["play", "--frames", "1", "--pack"])
+            .arg(&pack),
     );
-    let out = player()
-        .args([
-            "render",
-            "--character",
-            "nobody",
-            "--scheme",
-            "x",
-            "-o",
-            "/dev/null",
-            "--pack",
-        ])
-        .arg(pack_file("demo-render.lpk", &bytes))
-        .output()
-        .unwrap();
-    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("truncated.lpk"), "{err}");
+    let err = failure(
+        player()
+            .args([
+                "render",
+                "--character",
+                "nobody",
+                "--scheme",
+                "x",
+                "-o",
+                "/dev/null",
+                "--pack",
+            ])
+            .arg(pack_file("demo-render.lpk", bytes)),
+    );
     assert!(
         err.contains("no character \"nobody\"") && err.contains("guan-yu"),
         "{err}"

@@ -149,3 +149,21 @@ pub fn build(
         internals,
     })
 }
+
+/// The built-in demo pack (`content/sources`) at the smallest sample count,
+/// unsigned, built once per process: the real face the player's tests draw
+/// and animate, quickly. Panics if the demo sources do not build (a test
+/// fixture: that is a failure of the sources themselves).
+pub fn demo_pack_for_tests() -> &'static [u8] {
+    static PACK: std::sync::OnceLock<Vec<u8>> = std::sync::OnceLock::new();
+    PACK.get_or_init(|| {
+        let sources = Path::new(env!("CARGO_MANIFEST_DIR")).join("../sources");
+        let opts = Options {
+            samples: Some(20_000),
+            ..Options::default()
+        };
+        build(&sources, &opts, None, &Progress::hidden())
+            .unwrap_or_else(|e| panic!("the demo sources do not build: {e}"))
+            .bytes
+    })
+}

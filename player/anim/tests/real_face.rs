@@ -1,7 +1,5 @@
 //! The animation maths on a real character from the demo pack.
 
-use std::sync::OnceLock;
-
 use glam::Vec3;
 use lianpu_anim::clip;
 use lianpu_anim::cut::{cut, sphere_outside, Camera};
@@ -13,18 +11,7 @@ use lianpu_format::track::Track;
 use lianpu_format::tree::SplatTree;
 
 fn demo_pack() -> &'static [u8] {
-    static PACK: OnceLock<Vec<u8>> = OnceLock::new();
-    PACK.get_or_init(|| {
-        let sources =
-            std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../content/sources");
-        let opts = lianpu_content::character::Options {
-            samples: Some(20_000),
-            ..Default::default()
-        };
-        lianpu_content::build::build(&sources, &opts, None, &lianpu_content::Progress::hidden())
-            .unwrap()
-            .bytes
-    })
+    lianpu_content::build::demo_pack_for_tests()
 }
 
 struct Face<'a> {

@@ -2,8 +2,6 @@
 //! lavapipe, in CI): the GPU cut against the CPU reference, and pictures
 //! read back.
 
-use std::sync::OnceLock;
-
 use glam::Vec3;
 use lianpu_anim::cut::{cut, Camera};
 use lianpu_anim::frame::Frame;
@@ -16,18 +14,7 @@ use lianpu_format::tree::SplatTree;
 use lianpu_render::{Cut, Face, Gpu, Renderer, Shape, Target, View, OFFSCREEN_FORMAT};
 
 fn demo_pack() -> &'static [u8] {
-    static PACK: OnceLock<Vec<u8>> = OnceLock::new();
-    PACK.get_or_init(|| {
-        let sources =
-            std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../content/sources");
-        let opts = lianpu_content::character::Options {
-            samples: Some(20_000),
-            ..Default::default()
-        };
-        lianpu_content::build::build(&sources, &opts, None, &lianpu_content::Progress::hidden())
-            .unwrap()
-            .bytes
-    })
+    lianpu_content::build::demo_pack_for_tests()
 }
 
 struct Character {

@@ -3,35 +3,17 @@
 
 #![allow(dead_code)]
 
-use std::sync::{Arc, OnceLock};
+use std::sync::Arc;
 
 use lianpu_player::library::{Character, LoadedPack};
 use lianpu_render::{Face, Gpu, Renderer, OFFSCREEN_FORMAT};
 
-pub fn demo_pack_bytes() -> Arc<Vec<u8>> {
-    static PACK: OnceLock<Arc<Vec<u8>>> = OnceLock::new();
-    PACK.get_or_init(|| {
-        let sources = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../content/sources");
-        let opts = lianpu_content::character::Options {
-            samples: Some(20_000),
-            ..Default::default()
-        };
-        Arc::new(
-            lianpu_content::build::build(
-                &sources,
-                &opts,
-                None,
-                &lianpu_content::Progress::hidden(),
-            )
-            .unwrap()
-            .bytes,
-        )
-    })
-    .clone()
+pub fn demo_pack_bytes() -> &'static [u8] {
+    lianpu_content::build::demo_pack_for_tests()
 }
 
 pub fn demo_pack() -> Arc<LoadedPack> {
-    Arc::new(LoadedPack::from_bytes(demo_pack_bytes(), "demo pack", None).unwrap())
+    Arc::new(LoadedPack::from_bytes(Arc::new(demo_pack_bytes()), "demo pack", None).unwrap())
 }
 
 /// Writes `path`.png for a person to look at when LIANPU_TEST_PICTURES names a folder.
