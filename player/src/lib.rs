@@ -3,6 +3,7 @@
 //! (`main.rs`) is the thin edge: arguments, logging, exit codes.
 
 pub mod bench;
+pub mod headless;
 pub mod library;
 pub mod offscreen;
 pub mod panel;

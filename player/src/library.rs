@@ -21,13 +21,15 @@ use lianpu_render::Source;
 
 #[derive(Debug, thiserror::Error)]
 pub enum LoadError {
-    #[error("cannot read {path}: {source}")]
+    #[error("cannot read {path}: {error}")]
     Io {
         path: String,
-        source: std::io::Error,
+        error: std::io::Error,
     },
-    #[error("{path}: {source}")]
-    Pack { path: String, source: PackError },
+    #[error("{path}: {reason}")]
+    NotAFile { path: String, reason: String },
+    #[error("{path}: {error}")]
+    Pack { path: String, error: PackError },
     #[error("no character {0:?} in this pack; it has {1}")]
     NoCharacter(String, String),
     #[error("character {0} has no scheme {1:?}; it has {2}")]
@@ -36,8 +38,8 @@ pub enum LoadError {
     NoClip(String, String, String),
     #[error("the pack lists {0} but does not hold it")]
     MissingFile(String),
-    #[error("{file}: {source}")]
-    Format { file: String, source: FormatError },
+    #[error("{file}: {error}")]
+    Format { file: String, error: FormatError },
 }
 
 pub struct LoadedPack {
@@ -47,14 +49,22 @@ pub struct LoadedPack {
 }
 
 impl LoadedPack {
-    /// Maps `path`, checks its structure and every file's hash, and, with
-    /// a key, its signature.
+    /// Maps `path` (a regular file: never a FIFO, a device or a
+    /// directory) and checks it: with a key, its signature first, then
+    /// every file's hash, then the contents; without one, the same but the
+    /// signature.
     pub fn open(path: &Path, public_key: Option<&str>) -> Result<LoadedPack, LoadError> {
-        let io = |source| LoadError::Io {
+        let io = |error| LoadError::Io {
             path: path.display().to_string(),
-            source,
+            error,
         };
-        let file = std::fs::File::open(path).map_err(io)?;
+        let file = open_regular(path)?;
+        if file.metadata().map_err(io)?.len() == 0 {
+            return Err(LoadError::NotAFile {
+                path: path.display().to_string(),
+                reason: "the file is empty".into(),
+            });
+        }
         // SAFETY: installed packs are written once and replaced by rename,
         // never modified in place, so the mapped bytes do not change under us.
         let map = unsafe { memmap2::Mmap::map(&file) }.map_err(io)?;
@@ -66,16 +76,18 @@ impl LoadedPack {
         name: &str,
         public_key: Option<&str>,
     ) -> Result<LoadedPack, LoadError> {
-        let err = |source| LoadError::Pack {
+        let err = |error| LoadError::Pack {
             path: name.to_string(),
-            source,
+            error,
         };
         let data: &[u8] = (*bytes).as_ref();
-        let pack = Pack::open(data).map_err(err)?;
+        // Authenticate before parsing: a forged pack is refused before any
+        // of its contents is read.
+        let pack = match public_key {
+            Some(key) => Pack::open_signed(data, &[key]).map_err(err)?.0,
+            None => Pack::open(data).map_err(err)?,
+        };
         pack.validate_contents().map_err(err)?;
-        if let Some(key) = public_key {
-            pack.verify_signature(key).map_err(err)?;
-        }
         let files = pack
             .manifest
             .files
@@ -112,11 +124,76 @@ impl LoadedPack {
     }
 
     pub fn tree(&self, entry: &CharacterEntry) -> Result<SplatTree<'_>, LoadError> {
-        SplatTree::parse(self.file(&entry.tree)?).map_err(|source| LoadError::Format {
+        SplatTree::parse(self.file(&entry.tree)?).map_err(|error| LoadError::Format {
             file: entry.tree.clone(),
-            source,
+            error,
         })
     }
+}
+
+/// Opens `path` for reading only if it is a regular file: a FIFO would
+/// block forever and a device (`/dev/zero`) never ends.
+pub fn open_regular(path: &Path) -> Result<std::fs::File, LoadError> {
+    let name = || path.display().to_string();
+    let meta = std::fs::metadata(path).map_err(|error| LoadError::Io {
+        path: name(),
+        error,
+    })?;
+    let kind = meta.file_type();
+    if !kind.is_file() {
+        let what = if kind.is_dir() {
+            "a directory"
+        } else {
+            "not a regular file (a FIFO, socket or device)"
+        };
+        return Err(LoadError::NotAFile {
+            path: name(),
+            reason: format!("is {what}; give a file"),
+        });
+    }
+    // O_NONBLOCK: should the path be swapped for a FIFO after the check,
+    // opening it still does not wait for a writer.
+    use std::os::unix::fs::OpenOptionsExt;
+    let file = std::fs::OpenOptions::new()
+        .read(true)
+        .custom_flags(libc::O_NONBLOCK)
+        .open(path)
+        .map_err(|error| LoadError::Io {
+            path: name(),
+            error,
+        })?;
+    let meta = file.metadata().map_err(|error| LoadError::Io {
+        path: name(),
+        error,
+    })?;
+    if !meta.file_type().is_file() {
+        return Err(LoadError::NotAFile {
+            path: name(),
+            reason: "is not a regular file".into(),
+        });
+    }
+    Ok(file)
+}
+
+/// Reads a small text file (a public key), refusing anything but a
+/// regular file and anything over `max` bytes before reading it.
+pub fn read_small_text(path: &Path, max: usize) -> Result<String, LoadError> {
+    use std::io::Read;
+    let file = open_regular(path)?;
+    let mut text = String::new();
+    file.take(max as u64 + 1)
+        .read_to_string(&mut text)
+        .map_err(|error| LoadError::Io {
+            path: path.display().to_string(),
+            error,
+        })?;
+    if text.len() > max {
+        return Err(LoadError::NotAFile {
+            path: path.display().to_string(),
+            reason: format!("over {max} bytes; a minisign public key file is two short lines"),
+        });
+    }
+    Ok(text)
 }
 
 fn list<'a>(names: impl Iterator<Item = &'a str>) -> String {
@@ -155,7 +232,7 @@ impl Character {
         let entry = pack.entry(id)?.clone();
         let format = |file: &str| {
             let file = file.to_string();
-            move |source| LoadError::Format { file, source }
+            move |error| LoadError::Format { file, error }
         };
         let tree = pack.tree(&entry)?;
         let features =
@@ -231,9 +308,9 @@ impl Character {
                 )
             })?;
         let column = ColourColumn::parse(pack.file(&s.file)?, self.tree_id, self.node_count)
-            .map_err(|source| LoadError::Format {
+            .map_err(|error| LoadError::Format {
                 file: s.file.clone(),
-                source,
+                error,
             })?;
         Ok(column.bytes().to_vec())
     }

@@ -9,6 +9,7 @@ use std::sync::Arc;
 
 use lianpu_kiosk::KioskConfig;
 use lianpu_player::bench;
+use lianpu_player::headless::{self, HeadlessOptions};
 use lianpu_player::library::{Character, LoadedPack};
 use lianpu_player::offscreen::{self, Shot};
 use lianpu_player::show::ShowOptions;
@@ -34,10 +35,10 @@ struct PackArgs {
 impl PackArgs {
     fn open(&self) -> Result<LoadedPack> {
         let key = match &self.key {
-            Some(k) => Some(
-                std::fs::read_to_string(k)
-                    .with_context(|| format!("cannot read {}", k.display()))?,
-            ),
+            Some(k) => Some(lianpu_player::library::read_small_text(
+                k,
+                lianpu_format::pack::MAX_PUBLIC_KEY_BYTES,
+            )?),
             None => None,
         };
         Ok(LoadedPack::open(&self.pack, key.as_deref())?)
@@ -114,6 +115,20 @@ enum Command {
         /// Do not look for the panel's HID interface.
         #[arg(long)]
         no_hid: bool,
+        /// No window, no panel: the same show offscreen on a simulated
+        /// clock (one display interval per frame), printing the process's
+        /// memory, descriptors and GPU bytes (soak runs, CI). Needs --frames.
+        #[arg(long, requires = "frames")]
+        headless: bool,
+        /// The headless picture's size.
+        #[arg(long, default_value = "320x180")]
+        size: String,
+        /// Headless: a random visitor's action every this many frames (0: none).
+        #[arg(long, default_value_t = 0)]
+        actions_every: u64,
+        /// Headless: sample memory every this many frames.
+        #[arg(long, default_value_t = 1000)]
+        sample_every: u64,
     },
     /// Frame-time figures of the GPU, CPU-reference and draw-everything paths.
     Bench {
@@ -243,6 +258,10 @@ fn run(cli: Cli) -> Result<()> {
             report,
             panel,
             no_hid,
+            headless,
+            size,
+            actions_every,
+            sample_every,
         } => {
             let config = match &config {
                 Some(path) => KioskConfig::parse(
@@ -254,6 +273,36 @@ fn run(cli: Cli) -> Result<()> {
             };
             let windowed = windowed.as_deref().map(parse_size).transpose()?;
             let loaded = Arc::new(pack.open()?);
+            let show = ShowOptions {
+                shape,
+                splat_budget,
+                ..ShowOptions::default()
+            };
+            if headless {
+                let (gpu, renderer) = offscreen_gpu()?;
+                let r = headless::run(
+                    &gpu,
+                    &renderer,
+                    HeadlessOptions {
+                        pack: loaded,
+                        config,
+                        show,
+                        size: parse_size(&size)?,
+                        frames: frames.unwrap_or(0),
+                        action_every: actions_every,
+                        seed: 0x5eed,
+                        sample_every,
+                    },
+                )?;
+                for line in r.lines() {
+                    println!("{line}");
+                }
+                if let Some(path) = report {
+                    std::fs::write(&path, serde_json::to_string_pretty(&r)?)
+                        .with_context(|| format!("cannot write {}", path.display()))?;
+                }
+                return Ok(());
+            }
             let (events_tx, events) = std::sync::mpsc::channel();
             let (leds, leds_rx) = std::sync::mpsc::channel();
             lianpu_player::panel::spawn(
@@ -268,11 +317,7 @@ fn run(cli: Cli) -> Result<()> {
             let r = window::play(PlayOptions {
                 pack: loaded,
                 config,
-                show: ShowOptions {
-                    shape,
-                    splat_budget,
-                    ..ShowOptions::default()
-                },
+                show,
                 allow_quit: windowed.is_some(),
                 windowed,
                 frames,

@@ -113,6 +113,7 @@ pub struct Show {
     colour_format: wgpu::TextureFormat,
     adapter: String,
     frames_seen: u64,
+    messages_shown: u64,
 }
 
 fn catalogue(pack: &LoadedPack) -> Option<Catalogue> {
@@ -179,6 +180,7 @@ impl Show {
             colour_format: renderer.colour_format,
             adapter: gpu.adapter_info.name.clone(),
             frames_seen: 0,
+            messages_shown: 0,
         })
     }
 
@@ -217,8 +219,20 @@ impl Show {
         Ok(())
     }
 
+    /// Bytes of the GPU buffers and textures the show holds (the face and
+    /// the overlay; the target belongs to the caller).
+    pub fn gpu_bytes(&self) -> u64 {
+        self.current.face.gpu_bytes() + self.overlay.gpu_bytes()
+    }
+
+    /// Messages put on screen for staff so far.
+    pub fn messages_shown(&self) -> u64 {
+        self.messages_shown
+    }
+
     pub fn message(&mut self, now_ms: u64, text: String) {
         tracing::warn!("{text}");
+        self.messages_shown += 1;
         self.messages.push((now_ms, text));
         if self.messages.len() > 4 {
             self.messages.remove(0);
@@ -404,12 +418,15 @@ impl Show {
                 m.name, m.version, m.sequence
             ));
             lines.push(format!("GPU {} - {:?}", self.adapter, self.colour_format));
+            let frames = self.stats.frames();
             lines.push(format!(
-                "frames {} - median {:.1} ms - p99 {:.1} ms - missed {}",
-                self.stats.frames(),
+                "{} fps target - frames {frames} - median {:.1} ms, p99 {:.1} ms (last {}) - missed {} ({:.1}%)",
+                self.config.frames_per_second,
                 self.stats.frame_quantile(0.5).unwrap_or(0.0) * 1000.0,
                 self.stats.frame_quantile(0.99).unwrap_or(0.0) * 1000.0,
-                self.stats.deadline_misses()
+                self.stats.window_len(),
+                self.stats.deadline_misses(),
+                100.0 * self.stats.deadline_misses() as f64 / frames.max(1) as f64
             ));
             let (loaded, total) = self.current.face.loaded();
             lines.push(format!(

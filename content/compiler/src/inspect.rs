@@ -70,7 +70,7 @@ pub fn summarise(bytes: &[u8]) -> Result<PackSummary, PackError> {
     };
     let fmt = |p: &str| {
         let path = p.to_owned();
-        move |source| PackError::Format { path, source }
+        move |error| PackError::Format { path, error }
     };
     let mut characters = Vec::new();
     for c in &m.characters {
@@ -165,7 +165,11 @@ pub fn print_human(s: &PackSummary) {
     println!(
         "  {} bytes, {}",
         s.bytes,
-        if s.signed { "signed" } else { "NOT SIGNED" }
+        if s.signed {
+            "signature present, not verified (lianpu-content verify --key checks it)"
+        } else {
+            "NOT SIGNED"
+        }
     );
     for c in &s.characters {
         println!(

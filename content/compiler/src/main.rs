@@ -123,7 +123,18 @@ fn load_secret(path: &Path, var: &Option<String>) -> Result<SecretKey> {
         .with_context(|| format!("secret key {}", path.display()))
 }
 
+/// Reads a pack: only a regular file (a FIFO would block, a device never ends).
 fn read(path: &Path) -> Result<Vec<u8>> {
+    let meta = std::fs::metadata(path).with_context(|| format!("cannot read {}", path.display()))?;
+    if meta.is_dir() {
+        bail!("{} is a directory, not a pack", path.display());
+    }
+    if !meta.is_file() {
+        bail!(
+            "{} is not a regular file (a FIFO, socket or device), not a pack",
+            path.display()
+        );
+    }
     std::fs::read(path).with_context(|| format!("cannot read {}", path.display()))
 }
 
@@ -187,12 +198,11 @@ fn run(cli: Cli) -> Result<()> {
         }
         Command::Verify { pack, key } => {
             let bytes = read(&pack)?;
-            let pk = std::fs::read_to_string(&key)
-                .with_context(|| format!("cannot read the public key {}", key.display()))?;
-            let p = Pack::open(&bytes).with_context(|| format!("{}", pack.display()))?;
-            p.validate_contents()
+            let pk = read_public_key(&key)?;
+            // The signature first: nothing of a forged pack is parsed.
+            let (p, _) = Pack::open_signed(&bytes, &[&pk])
                 .with_context(|| format!("{}", pack.display()))?;
-            p.verify_signature(&pk)
+            p.validate_contents()
                 .with_context(|| format!("{}", pack.display()))?;
             let m = &p.manifest;
             if cli.json {
@@ -244,8 +254,22 @@ fn run(cli: Cli) -> Result<()> {
             let sig = match (key, signature) {
                 (Some(k), _) => load_secret(&k, &password_env)?
                     .sign(p.manifest_bytes(), &packing::trusted_comment(&p.manifest)),
-                (None, Some(s)) => std::fs::read_to_string(&s)
-                    .with_context(|| format!("cannot read {}", s.display()))?,
+                (None, Some(s)) => {
+                    let text = std::fs::read_to_string(&s)
+                        .with_context(|| format!("cannot read {}", s.display()))?;
+                    let wanted = packing::trusted_comment(&p.manifest);
+                    let given = text
+                        .lines()
+                        .find_map(|l| l.strip_prefix("trusted comment: "))
+                        .unwrap_or("");
+                    if given != wanted {
+                        bail!(
+                            "{}: its trusted comment is {given:?}; this pack's signature must carry {wanted:?} (sign with minisign -S ... -t {wanted:?})",
+                            s.display()
+                        );
+                    }
+                    text
+                }
                 (None, None) => bail!("give --key or --signature"),
             };
             let files: Vec<(String, Vec<u8>)> = p
@@ -307,6 +331,28 @@ fn say(json: bool, value: serde_json::Value, text: &str) {
     } else {
         println!("{text}");
     }
+}
+
+/// A minisign public key file: a regular file of at most a few lines.
+fn read_public_key(path: &std::path::Path) -> Result<String> {
+    use std::io::Read;
+    let meta = std::fs::metadata(path)
+        .with_context(|| format!("cannot read the public key {}", path.display()))?;
+    if !meta.is_file() {
+        bail!("{}: the public key is not a regular file", path.display());
+    }
+    let max = lianpu_format::pack::MAX_PUBLIC_KEY_BYTES;
+    let mut text = String::new();
+    std::fs::File::open(path)
+        .and_then(|f| f.take(max as u64 + 1).read_to_string(&mut text))
+        .with_context(|| format!("cannot read the public key {}", path.display()))?;
+    if text.len() > max {
+        bail!(
+            "{}: over {max} bytes, not a minisign public key",
+            path.display()
+        );
+    }
+    Ok(text)
 }
 
 fn main() -> ExitCode {

@@ -8,12 +8,7 @@ use lianpu_format::pack::{hex_sha256, FileEntry, Manifest, MANIFEST, SIGNATURE};
 
 use crate::signing::SecretKey;
 
-pub fn trusted_comment(m: &Manifest) -> String {
-    format!(
-        "lianpu pack {} version {} sequence {}",
-        m.name, m.version, m.sequence
-    )
-}
+pub use lianpu_format::pack::trusted_comment;
 
 pub fn file_entries(files: &[(String, Vec<u8>)]) -> Vec<FileEntry> {
     files

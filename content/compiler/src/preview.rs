@@ -62,7 +62,7 @@ pub fn render(bytes: &[u8], view: &View) -> Result<Pixmap, PackError> {
     };
     let fmt = |p: &str| {
         let path = p.to_owned();
-        move |source| PackError::Format { path, source }
+        move |error| PackError::Format { path, error }
     };
     let tree = SplatTree::parse(get(&c.tree)?).map_err(fmt(&c.tree))?;
     let features = FeatureTable::parse(get(&c.features)?).map_err(fmt(&c.features))?;

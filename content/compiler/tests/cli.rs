@@ -126,6 +126,10 @@ fn minisign_verifies_our_signatures_and_we_accept_its() {
         .unwrap();
     assert!(g.status.success(), "{}", String::from_utf8_lossy(&g.stderr));
     std::fs::remove_file(d.join("manifest.json.minisig")).unwrap();
+    // The trusted comment names the pack, as the player checks.
+    let manifest: lianpu_format::pack::Manifest =
+        serde_json::from_slice(&std::fs::read(d.join("manifest.json")).unwrap()).unwrap();
+    let trusted = lianpu_format::pack::trusted_comment(&manifest);
     let s = minisign()
         .args([
             "-S",
@@ -134,7 +138,7 @@ fn minisign_verifies_our_signatures_and_we_accept_its() {
             "-m",
             "manifest.json",
             "-t",
-            "signed by staff",
+            &trusted,
         ])
         .current_dir(d)
         .output()

@@ -22,6 +22,21 @@ pub const SIGNATURE: &str = "manifest.json.minisig";
 pub const FORMAT_NAME: &str = "lianpu-pack";
 pub const FORMAT_VERSION: u32 = 1;
 const BLOCK: usize = 512;
+/// Caps on what is read before the signature is checked: a manifest of
+/// thousands of characters is well under a megabyte.
+pub const MAX_MANIFEST_BYTES: usize = 4 << 20;
+pub const MAX_SIGNATURE_BYTES: usize = 1024;
+/// A minisign public key file is two short lines.
+pub const MAX_PUBLIC_KEY_BYTES: usize = 1024;
+
+/// The trusted comment a pack's signature carries: it names the pack, so a
+/// signature lifted from one pack says which one it was made for.
+pub fn trusted_comment(m: &Manifest) -> String {
+    format!(
+        "lianpu pack {} version {} sequence {}",
+        m.name, m.version, m.sequence
+    )
+}
 
 #[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -126,8 +141,8 @@ pub enum PackError {
     Unsigned,
     #[error("the signature is not valid for this key: {0}")]
     Signature(String),
-    #[error("{path}: {source}")]
-    Format { path: String, source: FormatError },
+    #[error("{path}: {error}")]
+    Format { path: String, error: FormatError },
     #[error("{0}")]
     Inconsistent(String),
 }
@@ -142,18 +157,69 @@ pub struct Pack<'a> {
 }
 
 impl<'a> Pack<'a> {
+    /// Opens a pack without authenticating it (for `inspect` and tools):
+    /// the container, the manifest, and every file's size and digest.
+    /// Whatever reads a pack for use opens it with [`Pack::open_signed`].
     pub fn open(data: &'a [u8]) -> Result<Self, PackError> {
         let entries = read_container(data)?;
-        let manifest_bytes = entries
-            .get(MANIFEST)
+        let manifest = parse_manifest(manifest_in(data, &entries)?)?;
+        let pack = Pack {
+            manifest,
+            data,
+            entries,
+        };
+        pack.check_files()?;
+        Ok(pack)
+    }
+
+    /// Opens a pack for use, authenticating before parsing: the tar
+    /// headers are read to find the manifest and its signature (both
+    /// capped in size), the signature is checked against each trusted key
+    /// in turn, and only then is the manifest parsed, its trusted comment
+    /// matched, and every file hashed. Returns the pack and the index of
+    /// the key that signed it. Contents are parsed afterwards, by
+    /// [`Pack::validate_contents`] or by whoever reads a file.
+    pub fn open_signed(data: &'a [u8], trusted_keys: &[&str]) -> Result<(Self, usize), PackError> {
+        let entries = read_container(data)?;
+        let manifest_bytes = manifest_in(data, &entries)?;
+        let sig = entries
+            .get(SIGNATURE)
             .map(|r| &data[r.clone()])
-            .ok_or(PackError::NoManifest)?;
-        let manifest: Manifest = serde_json::from_slice(manifest_bytes)
-            .map_err(|e| PackError::Manifest(e.to_string()))?;
-        if manifest.format != FORMAT_NAME || manifest.format_version != FORMAT_VERSION {
-            return Err(PackError::Manifest(format!(
-                "format {} version {}, this reader knows {FORMAT_NAME} version {FORMAT_VERSION}",
-                manifest.format, manifest.format_version
+            .ok_or(PackError::Unsigned)?;
+        if sig.len() > MAX_SIGNATURE_BYTES {
+            return Err(PackError::Signature(format!(
+                "{SIGNATURE} is {} bytes; a minisign signature is under {MAX_SIGNATURE_BYTES}",
+                sig.len()
+            )));
+        }
+        if trusted_keys.is_empty() {
+            return Err(PackError::Signature("no trusted key is configured".into()));
+        }
+        let mut failures = Vec::new();
+        let mut signer = None;
+        for (i, key) in trusted_keys.iter().enumerate() {
+            match verify_manifest(manifest_bytes, sig, key) {
+                Ok(comment) => {
+                    signer = Some((i, comment));
+                    break;
+                }
+                Err(e) => failures.push(e),
+            }
+        }
+        let Some((signer, comment)) = signer else {
+            return Err(match failures.pop() {
+                Some(e) if trusted_keys.len() == 1 => e,
+                _ => PackError::Signature(format!(
+                    "signed by none of the {} trusted keys",
+                    trusted_keys.len()
+                )),
+            });
+        };
+        let manifest = parse_manifest(manifest_bytes)?;
+        let expected = trusted_comment(&manifest);
+        if comment != expected {
+            return Err(PackError::Signature(format!(
+                "the signature's trusted comment is {comment:?}, the manifest needs {expected:?} (a signature made for another pack, or signed without -t)"
             )));
         }
         let pack = Pack {
@@ -162,7 +228,7 @@ impl<'a> Pack<'a> {
             entries,
         };
         pack.check_files()?;
-        Ok(pack)
+        Ok((pack, signer))
     }
 
     fn check_files(&self) -> Result<(), PackError> {
@@ -219,31 +285,18 @@ impl<'a> Pack<'a> {
     }
 
     /// Checks the minisign signature over `manifest.json` against a public
-    /// key given as a minisign public key file's text or its base64 line.
+    /// key given as a minisign public key file's text or its base64 line,
+    /// and that its trusted comment names this pack.
     pub fn verify_signature(&self, public_key: &str) -> Result<(), PackError> {
         let sig = self.signature_text().ok_or(PackError::Unsigned)?;
-        let pk = parse_public_key(public_key).map_err(PackError::Signature)?;
-        // minisign leaves the first ("untrusted") comment unsigned; holding
-        // the file to plain ASCII still catches a damaged byte there.
-        if !sig.is_ascii() {
+        let comment = verify_manifest(self.manifest_bytes(), sig, public_key)?;
+        let expected = trusted_comment(&self.manifest);
+        if comment != expected {
             return Err(PackError::Signature(format!(
-                "{SIGNATURE} is not plain text (damaged)"
+                "the signature's trusted comment is {comment:?}, the manifest needs {expected:?}"
             )));
         }
-        let sig = std::str::from_utf8(sig)
-            .map_err(|_| PackError::Signature("signature file is not text".into()))?;
-        check_signature_layout(sig)?;
-        let sig = minisign::SignatureBox::from_string(sig)
-            .map_err(|e| PackError::Signature(e.to_string()))?;
-        minisign::verify(
-            &pk,
-            &sig,
-            Cursor::new(self.manifest_bytes()),
-            true,
-            false,
-            false,
-        )
-        .map_err(|e| PackError::Signature(e.to_string()))
+        Ok(())
     }
 
     /// Parses every file with its reader and checks that the pieces of each
@@ -255,8 +308,11 @@ impl<'a> Pack<'a> {
         };
         let fmt = |path: &str| {
             let path = path.to_owned();
-            move |source| PackError::Format { path, source }
+            move |error| PackError::Format { path, error }
         };
+        if self.manifest.characters.is_empty() {
+            return Err(PackError::Inconsistent("the pack has no characters".into()));
+        }
         let mut ids = std::collections::BTreeSet::new();
         for c in &self.manifest.characters {
             if !ids.insert(c.id.as_str()) {
@@ -310,6 +366,17 @@ impl<'a> Pack<'a> {
             for s in &c.schemes {
                 ColourColumn::parse(get(&s.file)?, h.tree_id, tree.node_count())
                     .map_err(fmt(&s.file))?;
+                if let Some(halves) = &s.split {
+                    if let Some(h) = halves
+                        .iter()
+                        .find(|h| !c.schemes.iter().any(|o| &o.id == *h && o.split.is_none()))
+                    {
+                        return inconsistent(format!(
+                            "split scheme {} names {h:?}, which is not one of its plain schemes",
+                            s.id
+                        ));
+                    }
+                }
             }
             for clip in &c.clips {
                 let t = Track::parse(get(&clip.track)?).map_err(fmt(&clip.track))?;
@@ -321,11 +388,19 @@ impl<'a> Pack<'a> {
                         poses.poses.len()
                     ));
                 }
-                if t.audio != clip.audio || (!t.audio.is_empty() && self.file(&t.audio).is_none()) {
+                if t.audio != clip.audio {
                     return inconsistent(format!(
-                        "clip {} refers to audio {:?} that the pack lacks",
-                        clip.id, t.audio
+                        "clip {}: its track plays audio {:?}, the manifest says {:?}",
+                        clip.id, t.audio, clip.audio
                     ));
+                }
+                if !t.audio.is_empty() {
+                    check_wav(get(&t.audio)?).map_err(|reason| {
+                        PackError::Inconsistent(format!(
+                            "clip {}: {} is not a PCM WAV file: {reason}",
+                            clip.id, t.audio
+                        ))
+                    })?;
                 }
                 if t.duration_ms() != clip.duration_ms {
                     return inconsistent(format!(
@@ -352,6 +427,70 @@ impl<'a> Pack<'a> {
         }
         Ok(())
     }
+}
+
+/// A WAV header that a player can decode: PCM or float samples.
+fn check_wav(bytes: &[u8]) -> Result<(), String> {
+    let reader = hound::WavReader::new(Cursor::new(bytes)).map_err(|e| e.to_string())?;
+    let spec = reader.spec();
+    if spec.channels == 0 || spec.sample_rate == 0 {
+        return Err(format!(
+            "{} channels at {} Hz",
+            spec.channels, spec.sample_rate
+        ));
+    }
+    Ok(())
+}
+
+fn manifest_in<'a>(
+    data: &'a [u8],
+    entries: &BTreeMap<String, Range<usize>>,
+) -> Result<&'a [u8], PackError> {
+    let bytes = entries
+        .get(MANIFEST)
+        .map(|r| &data[r.clone()])
+        .ok_or(PackError::NoManifest)?;
+    if bytes.len() > MAX_MANIFEST_BYTES {
+        return Err(PackError::Manifest(format!(
+            "{} bytes, over the {MAX_MANIFEST_BYTES} a manifest may have",
+            bytes.len()
+        )));
+    }
+    Ok(bytes)
+}
+
+fn parse_manifest(bytes: &[u8]) -> Result<Manifest, PackError> {
+    let manifest: Manifest =
+        serde_json::from_slice(bytes).map_err(|e| PackError::Manifest(e.to_string()))?;
+    if manifest.format != FORMAT_NAME || manifest.format_version != FORMAT_VERSION {
+        return Err(PackError::Manifest(format!(
+            "format {} version {}, this reader knows {FORMAT_NAME} version {FORMAT_VERSION}",
+            manifest.format, manifest.format_version
+        )));
+    }
+    Ok(manifest)
+}
+
+/// Checks `sig` (a signature file's bytes) over `manifest` with
+/// `public_key`; returns the trusted comment it signs.
+fn verify_manifest(manifest: &[u8], sig: &[u8], public_key: &str) -> Result<String, PackError> {
+    let pk = parse_public_key(public_key).map_err(PackError::Signature)?;
+    // minisign leaves the first ("untrusted") comment unsigned; holding
+    // the file to plain ASCII still catches a damaged byte there.
+    if !sig.is_ascii() {
+        return Err(PackError::Signature(format!(
+            "{SIGNATURE} is not plain text (damaged)"
+        )));
+    }
+    let sig = std::str::from_utf8(sig)
+        .map_err(|_| PackError::Signature("signature file is not text".into()))?;
+    check_signature_layout(sig)?;
+    let sig = minisign::SignatureBox::from_string(sig)
+        .map_err(|e| PackError::Signature(e.to_string()))?;
+    minisign::verify(&pk, &sig, Cursor::new(manifest), true, false, false)
+        .map_err(|e| PackError::Signature(e.to_string()))?;
+    sig.trusted_comment()
+        .map_err(|e| PackError::Signature(e.to_string()))
 }
 
 /// minisign's own parser forgives stray whitespace and base64 padding
@@ -387,12 +526,65 @@ pub fn hex_sha256(bytes: &[u8]) -> String {
 /// Accepts a minisign public key file (comment line plus key line) or the
 /// bare base64 key line.
 pub fn parse_public_key(text: &str) -> Result<minisign::PublicKey, String> {
+    use base64::Engine;
+    if text.len() > MAX_PUBLIC_KEY_BYTES {
+        return Err(format!(
+            "the public key is {} bytes; a minisign key file is two short lines",
+            text.len()
+        ));
+    }
     let line = text
         .lines()
         .map(str::trim)
         .find(|l| !l.is_empty() && !l.starts_with("untrusted comment:"))
         .ok_or("the public key is empty")?;
+    // minisign's parser takes any two algorithm bytes; Ed25519 keys say "Ed".
+    match base64::engine::general_purpose::STANDARD.decode(line) {
+        Ok(raw) if raw.len() == 42 && raw.starts_with(b"Ed") => {}
+        Ok(raw) if raw.len() == 42 => {
+            return Err(format!(
+                "not a minisign Ed25519 public key (algorithm bytes {:?}, not \"Ed\")",
+                String::from_utf8_lossy(&raw[..2])
+            ))
+        }
+        _ => return Err("not a minisign public key: its key line is not 42 bytes of base64".into()),
+    }
     minisign::PublicKey::from_base64(line).map_err(|e| format!("not a minisign public key: {e}"))
+}
+
+fn entry_kind(t: tar::EntryType) -> &'static str {
+    match t {
+        tar::EntryType::Link => "a hard link",
+        tar::EntryType::Symlink => "a symbolic link",
+        tar::EntryType::Char | tar::EntryType::Block => "a device file",
+        tar::EntryType::Directory => "a directory",
+        tar::EntryType::Fifo => "a FIFO",
+        _ => "an entry type packs do not use",
+    }
+}
+
+/// The documented order: the manifest, its signature when there is one,
+/// then the files in byte order of their paths.
+fn check_order(order: &[String]) -> Result<(), String> {
+    let mut rest = order;
+    match rest.first() {
+        Some(first) if first == MANIFEST => rest = &rest[1..],
+        Some(first) => return Err(format!("the first entry is {first}, not {MANIFEST}")),
+        None => return Ok(()),
+    }
+    if rest.first().is_some_and(|p| p == SIGNATURE) {
+        rest = &rest[1..];
+    }
+    if let Some(p) = rest.iter().find(|p| *p == MANIFEST || *p == SIGNATURE) {
+        return Err(format!("{p} is out of place (it must come first)"));
+    }
+    if let Some(w) = rest.windows(2).find(|w| w[0].as_bytes() >= w[1].as_bytes()) {
+        return Err(format!(
+            "{} comes after {}: files must be in byte order of their paths",
+            w[1], w[0]
+        ));
+    }
+    Ok(())
 }
 
 /// Reads the tar container strictly: regular files with plain relative
@@ -409,16 +601,34 @@ fn read_container(data: &[u8]) -> Result<BTreeMap<String, Range<usize>>, PackErr
     let mut archive = tar::Archive::new(Cursor::new(data));
     let mut entries = BTreeMap::new();
     let mut covered: Vec<Range<usize>> = Vec::new();
-    let iter = archive.entries().map_err(|e| bad(e.to_string()))?;
+    let mut order: Vec<String> = Vec::new();
+    // Raw entries: pax and GNU long-name headers come as entries of their
+    // own, so they are refused by name instead of being applied.
+    let iter = archive
+        .entries()
+        .map_err(|e| bad(e.to_string()))?
+        .raw(true);
     for entry in iter {
         let entry = entry.map_err(|e| bad(e.to_string()))?;
         let header_at = entry.raw_header_position() as usize;
         let data_at = entry.raw_file_position() as usize;
         let size = entry.size() as usize;
-        if entry.header().entry_type() != tar::EntryType::Regular {
-            return Err(bad(format!(
-                "entry at byte {header_at} is not a regular file"
-            )));
+        match entry.header().entry_type() {
+            tar::EntryType::Regular => {}
+            tar::EntryType::XHeader
+            | tar::EntryType::XGlobalHeader
+            | tar::EntryType::GNULongName
+            | tar::EntryType::GNULongLink => {
+                return Err(bad(format!(
+                    "entry at byte {header_at}: extended tar headers (pax or GNU long names) are not allowed"
+                )))
+            }
+            t => {
+                return Err(bad(format!(
+                    "entry at byte {header_at} is not a regular file ({})",
+                    entry_kind(t)
+                )))
+            }
         }
         let path = entry.path_bytes();
         let path = std::str::from_utf8(&path)
@@ -450,7 +660,9 @@ fn read_container(data: &[u8]) -> Result<BTreeMap<String, Range<usize>>, PackErr
         if entries.insert(path.clone(), data_at..end).is_some() {
             return Err(bad(format!("{path} appears twice")));
         }
+        order.push(path);
     }
+    check_order(&order).map_err(bad)?;
     let mut at = 0;
     for r in covered {
         if r.start < at {

@@ -136,6 +136,7 @@ impl PoseLibrary {
             "pose directory",
         )?;
         let mut poses = Vec::with_capacity(count as usize);
+        let mut names = std::collections::HashSet::with_capacity(count as usize);
         let mut end = dir.offset() + dir.len();
         for i in 0..count {
             let at = dir.offset();
@@ -162,8 +163,16 @@ impl PoseLibrary {
                     "action unit mask {action_units:#x} names unknown units"
                 ));
             }
-            if poses.iter().any(|p: &Pose| p.name == name) {
+            if !names.insert(name.clone()) {
                 return bad("name repeats an earlier pose".into());
+            }
+            // Tables follow one another in directory order: no table is
+            // shared or overlaps another, so nothing decodes to more than
+            // the file holds.
+            if disp_off as usize != end {
+                return bad(format!(
+                    "displacements at byte {disp_off}, the previous table ends at {end}"
+                ));
             }
             let mut ds = slice_at(
                 data,
@@ -185,6 +194,12 @@ impl PoseLibrary {
                     ));
                 }
                 displacements.push(Displacement { point, delta });
+            }
+            if res_off as usize != ds.offset() {
+                return bad(format!(
+                    "residuals at byte {res_off}, the displacements end at {}",
+                    ds.offset()
+                ));
             }
             let mut rs = slice_at(
                 data,
@@ -210,7 +225,7 @@ impl PoseLibrary {
                 }
                 residuals.push(r);
             }
-            end = end.max(ds.offset()).max(rs.offset());
+            end = rs.offset();
             poses.push(Pose {
                 name,
                 category,

@@ -171,8 +171,22 @@ impl Track {
                 format!("{} bytes after the strings", b.len()),
             ));
         }
+        // Strings are laid out in the order they are referenced, none shared
+        // or overlapping: what a track decodes never outgrows the file.
+        let next_string = std::cell::Cell::new(0u32);
         let text = |(off, len): (u32, u32), what: &'static str| -> Result<String, FormatError> {
+            if off != next_string.get() {
+                return Err(FormatError::invalid(
+                    what,
+                    strings.offset() + off as usize,
+                    format!(
+                        "string at {off}, the previous one ends at {} (strings must follow one another)",
+                        next_string.get()
+                    ),
+                ));
+            }
             let s = slice_at(strings.rest(), off, len as usize, what)?;
+            next_string.set(off + len);
             std::str::from_utf8(s.rest())
                 .map(str::to_owned)
                 .map_err(|_| {
@@ -255,6 +269,16 @@ impl Track {
                 caption_zh: zh,
                 caption_en: en,
             });
+        }
+        if next_string.get() != string_len {
+            return Err(FormatError::invalid(
+                "track strings",
+                strings.offset(),
+                format!(
+                    "the strings use {} of {string_len} bytes",
+                    next_string.get()
+                ),
+            ));
         }
         if next_weight != weight_count || clock != duration as u64 {
             return Err(FormatError::invalid("track totals", 8, format!("keys use {next_weight} of {weight_count} weights and last {clock} ms of {duration}")));

@@ -13,6 +13,8 @@ pub const UPPER_LEN: usize = 32;
 pub const MAX_CHILDREN: u8 = 4;
 pub const MAX_LEVELS: u32 = 64;
 pub const NO_REGION: u16 = 0xFFFF;
+/// The action unit of a cluster above the units (the root, the face).
+pub const NO_ACTION_UNIT: u8 = 0xFF;
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum NodeKind {
@@ -299,6 +301,22 @@ impl<'a> SplatTree<'a> {
                 ),
             ));
         }
+        // The alignment gaps between sections carry nothing: a flipped
+        // byte there is damage, as anywhere else.
+        let gaps = [
+            HEADER_LEN..header.level_offset as usize,
+            levels.offset() + levels.len()..header.upper_offset as usize,
+            upper.offset() + upper.len()..header.nodes_offset as usize,
+        ];
+        for gap in gaps {
+            if let Some(i) = data[gap.clone()].iter().position(|&b| b != 0) {
+                return Err(FormatError::invalid(
+                    "tree padding",
+                    gap.start + i,
+                    "padding between sections is not zero".into(),
+                ));
+            }
+        }
         let mut level_starts = Vec::with_capacity(header.level_count as usize);
         for _ in 0..header.level_count {
             level_starts.push(levels.u32("level start")?);
@@ -560,6 +578,18 @@ impl<'a> SplatTree<'a> {
                 "upper radius",
                 b.offset(),
                 format!("upper node {i} has radius {radius}"),
+            ));
+        }
+        if action_unit as usize >= crate::action_units::ACTION_UNITS.len()
+            && action_unit != NO_ACTION_UNIT
+        {
+            return Err(FormatError::invalid(
+                "upper action unit",
+                b.offset(),
+                format!(
+                    "upper node {i}: action unit {action_unit}, there are {} (255 above them)",
+                    crate::action_units::ACTION_UNITS.len()
+                ),
             ));
         }
         Ok(UpperNode {

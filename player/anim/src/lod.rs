@@ -110,38 +110,78 @@ impl LodController {
 }
 
 /// Frame-time figures over a run: what the player records and reports.
-#[derive(Clone, Debug, Default)]
+/// Totals count every frame; quantiles are taken over a rolling window of
+/// the latest frames, so nothing here grows with uptime (a kiosk runs for
+/// months: a record per frame would be gigabytes).
+#[derive(Clone, Debug)]
 pub struct FrameStats {
-    frames: Vec<f32>,
-    splats: Vec<u32>,
-    misses: usize,
+    /// The latest frames (seconds, splats), oldest overwritten first.
+    window: Vec<(f32, u32)>,
+    capacity: usize,
+    next: usize,
+    frames: u64,
+    misses: u64,
+}
+
+/// A minute at 60 frames per second.
+pub const DEFAULT_WINDOW: usize = 3600;
+
+impl Default for FrameStats {
+    fn default() -> FrameStats {
+        FrameStats::with_window(DEFAULT_WINDOW)
+    }
 }
 
 impl FrameStats {
+    /// Quantiles over the latest `capacity` frames (at least one).
+    pub fn with_window(capacity: usize) -> FrameStats {
+        let capacity = capacity.max(1);
+        FrameStats {
+            window: Vec::with_capacity(capacity),
+            capacity,
+            next: 0,
+            frames: 0,
+            misses: 0,
+        }
+    }
+
     /// A frame that took longer than `interval` missed its deadline.
     pub fn record(&mut self, frame_seconds: f32, splats: u32, interval: f32) {
-        self.frames.push(frame_seconds);
-        self.splats.push(splats);
+        if self.window.len() < self.capacity {
+            self.window.push((frame_seconds, splats));
+        } else {
+            self.window[self.next] = (frame_seconds, splats);
+        }
+        self.next = (self.next + 1) % self.capacity;
+        self.frames += 1;
         if frame_seconds > interval {
             self.misses += 1;
         }
     }
 
+    /// Frames recorded since the start.
     pub fn frames(&self) -> usize {
-        self.frames.len()
+        self.frames as usize
     }
 
+    /// Deadline misses since the start.
     pub fn deadline_misses(&self) -> usize {
-        self.misses
+        self.misses as usize
     }
 
-    /// The q-quantile (0.5 median, 0.99 p99) of frame times, seconds.
+    /// Frames the quantiles are taken over (at most the window).
+    pub fn window_len(&self) -> usize {
+        self.window.len()
+    }
+
+    /// The q-quantile (0.5 median, 0.99 p99) of the window's frame times, seconds.
     pub fn frame_quantile(&self, q: f64) -> Option<f32> {
-        quantile(&self.frames, q)
+        let v: Vec<f32> = self.window.iter().map(|w| w.0).collect();
+        quantile(&v, q)
     }
 
     pub fn splat_quantile(&self, q: f64) -> Option<u32> {
-        let v: Vec<f32> = self.splats.iter().map(|&s| s as f32).collect();
+        let v: Vec<f32> = self.window.iter().map(|w| w.1 as f32).collect();
         quantile(&v, q).map(|x| x as u32)
     }
 }
@@ -231,6 +271,25 @@ mod tests {
         run(&mut ctl, &mut stats, 200, 1.0e6, 1.0e-12);
         let (_, s) = frame(ctl.threshold_px(), 1.0e6, 1.0e-12);
         assert!(s <= 110_000, "{s} splats over a budget of 100,000");
+    }
+
+    #[test]
+    fn a_long_run_keeps_a_bounded_window() {
+        let mut s = FrameStats::with_window(100);
+        // 10,000 slow frames, then 100 fast ones: the window holds only the
+        // fast ones, the totals hold all.
+        for _ in 0..10_000 {
+            s.record(0.1, 5, 0.05);
+        }
+        for _ in 0..100 {
+            s.record(0.01, 7, 0.05);
+        }
+        assert_eq!(s.frames(), 10_100);
+        assert_eq!(s.deadline_misses(), 10_000);
+        assert_eq!(s.window_len(), 100);
+        assert_eq!(s.frame_quantile(1.0), Some(0.01));
+        assert_eq!(s.splat_quantile(0.0), Some(7));
+        assert!(s.window.capacity() <= 100, "the window outgrew its size");
     }
 
     #[test]

@@ -65,7 +65,7 @@ struct DrawArgs {
     _pad2: u32,
 }
 
-@group(0) @binding(0) var<uniform> u: Uniforms;
+@group(0) @binding(0) var<storage, read> u: Uniforms;
 @group(0) @binding(1) var<storage, read> cut_nodes: array<u32>;
 @group(0) @binding(2) var<storage, read> cut_first_child: array<u32>;
 @group(0) @binding(3) var<storage, read> cut_regions: array<Region>;

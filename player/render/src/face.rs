@@ -145,6 +145,8 @@ struct CountReader {
 
 pub struct Face {
     count_reader: CountReader,
+    /// Bytes of the buffers this face holds on the GPU.
+    gpu_bytes: u64,
     pub(crate) node_count: u32,
     pub(crate) d_scale: f32,
     pub(crate) radius_min: f32,
@@ -295,6 +297,11 @@ impl Face {
         }
     }
 
+    /// Bytes of the GPU buffers this face holds.
+    pub fn gpu_bytes(&self) -> u64 {
+        self.gpu_bytes
+    }
+
     pub fn is_complete(&self) -> bool {
         self.pending.is_none()
     }
@@ -363,18 +370,22 @@ impl Face {
                 | wgpu::BufferUsages::COPY_DST
                 | wgpu::BufferUsages::COPY_SRC,
         });
-        let uniform = wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST;
+        // The per-frame parameters are read-only storage, not uniform
+        // buffers: lavapipe specialises a shader on the uniform values its
+        // branches read and compiles a new variant whenever they change,
+        // keeping every one until the device goes (about 300 KB a frame
+        // here, the growth issue 8 measured). Storage reads are not inlined.
         let cut_uniforms = buffer(
             device,
             "cut_uniforms",
             std::mem::size_of::<CutUniforms>() as u64,
-            uniform,
+            storage,
         );
         let draw_uniforms = buffer(
             device,
             "draw_uniforms",
             std::mem::size_of::<crate::renderer::DrawUniforms>() as u64,
-            uniform,
+            storage,
         );
         let bind = |layout, label, buffers: &[&wgpu::Buffer]| {
             bind_buffers(device, layout, label, buffers.iter().copied())
@@ -429,8 +440,29 @@ impl Face {
             state: Arc::new(std::sync::atomic::AtomicU8::new(0)),
             last: None,
         };
+        let gpu_bytes = [
+            &nodes,
+            &first_child,
+            &colour_buf,
+            &frontier_state,
+            &frontier_a,
+            &frontier_b,
+            &visit_groups,
+            &cut_uniforms,
+            &draw_uniforms,
+            &regions,
+            &upper,
+            &splats,
+            &draw_args,
+            &residuals,
+            &count_reader.staging,
+        ]
+        .iter()
+        .map(|b| b.size())
+        .sum();
         let face = Face {
             count_reader,
+            gpu_bytes,
             node_count: n as u32,
             d_scale: plan.header.d_scale,
             radius_min: plan.header.radius_min,
@@ -533,12 +565,14 @@ impl Face {
             // Rare (a pose combination with more residual samples than
             // before): a larger buffer and a new bind group.
             self.residual_capacity = list.len().next_power_of_two();
+            self.gpu_bytes -= self.residuals.size();
             self.residuals = buffer(
                 &gpu.device,
                 "cut_residuals",
                 16 * self.residual_capacity as u64,
                 wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST,
             );
+            self.gpu_bytes += self.residuals.size();
             self.cut_bind = cut_bind_group(
                 &gpu.device,
                 &self.cut_layout,

@@ -31,7 +31,8 @@ impl Overlay {
                     binding: 0,
                     visibility: wgpu::ShaderStages::VERTEX_FRAGMENT,
                     ty: wgpu::BindingType::Buffer {
-                        ty: wgpu::BufferBindingType::Uniform,
+                        // Storage, as the face's parameters (see face.rs).
+                        ty: wgpu::BufferBindingType::Storage { read_only: true },
                         has_dynamic_offset: false,
                         min_binding_size: None,
                     },
@@ -87,7 +88,7 @@ impl Overlay {
         let uniforms = gpu.device.create_buffer(&wgpu::BufferDescriptor {
             label: Some("overlay"),
             size: std::mem::size_of::<OverlayUniforms>() as u64,
-            usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
+            usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST,
             mapped_at_creation: false,
         });
         Overlay {
@@ -176,6 +177,15 @@ impl Overlay {
                 _pad: [0.0; 2],
             }),
         );
+    }
+
+    /// Bytes of the texture and uniforms the overlay holds on the GPU.
+    pub fn gpu_bytes(&self) -> u64 {
+        let texture = self.picture.as_ref().map_or(0, |(t, _)| {
+            let s = t.size();
+            4 * s.width as u64 * s.height as u64
+        });
+        texture + self.uniforms.size()
     }
 
     /// Blends the overlay onto `colour` (after the frame's draw).

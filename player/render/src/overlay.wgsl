@@ -8,7 +8,7 @@ struct Overlay {
     _pad: vec2<f32>,
 }
 
-@group(0) @binding(0) var<uniform> o: Overlay;
+@group(0) @binding(0) var<storage, read> o: Overlay;
 @group(0) @binding(1) var picture: texture_2d<f32>;
 
 struct VsOut {

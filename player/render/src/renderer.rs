@@ -98,14 +98,14 @@ fn depth(write: bool, compare: wgpu::CompareFunction) -> Option<wgpu::DepthStenc
 impl Renderer {
     pub fn new(gpu: &Gpu, colour_format: wgpu::TextureFormat) -> Renderer {
         let device = &gpu.device;
-        use wgpu::BufferBindingType::{Storage, Uniform};
+        use wgpu::BufferBindingType::Storage;
         let c = wgpu::ShaderStages::COMPUTE;
         let ro = Storage { read_only: true };
         let rw = Storage { read_only: false };
         let cut_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
             label: Some("cut"),
             entries: &[
-                entry(0, c, Uniform),
+                entry(0, c, ro),
                 entry(1, c, ro),
                 entry(2, c, ro),
                 entry(3, c, ro),
@@ -129,7 +129,7 @@ impl Renderer {
         let draw_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
             label: Some("draw"),
             entries: &[
-                entry(0, vf, Uniform),
+                entry(0, vf, ro),
                 entry(1, wgpu::ShaderStages::VERTEX, ro),
             ],
         });

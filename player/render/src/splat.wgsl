@@ -39,7 +39,7 @@ const SPHERE: u32 = 5u;
 const GAUSS_REACH: f32 = 1.6;
 const GAUSS_K: f32 = 1.2;
 
-@group(0) @binding(0) var<uniform> draw_u: Uniforms;
+@group(0) @binding(0) var<storage, read> draw_u: Uniforms;
 @group(0) @binding(1) var<storage, read> draw_splats: array<Splat>;
 
 struct VsOut {

@@ -108,7 +108,6 @@ pub fn dome_obj(n: usize) -> String {
 
 /// Full verification as the player will do it.
 pub fn verify(bytes: &[u8], public: &str) -> Result<(), lianpu_format::pack::PackError> {
-    let p = lianpu_format::pack::Pack::open(bytes)?;
-    p.validate_contents()?;
-    p.verify_signature(public)
+    let (p, _) = lianpu_format::pack::Pack::open_signed(bytes, &[public])?;
+    p.validate_contents()
 }
