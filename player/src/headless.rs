@@ -90,9 +90,9 @@ impl Visitors {
 
     fn action(&mut self, characters: &[String]) -> Action {
         match self.next() % 8 {
-            0 | 1 | 2 if !characters.is_empty() => {
-                Action::Character(characters[(self.next() % characters.len() as u64) as usize].clone())
-            }
+            0..=2 if !characters.is_empty() => Action::Character(
+                characters[(self.next() % characters.len() as u64) as usize].clone(),
+            ),
             3 => Action::NextCharacter,
             4 => Action::NextScheme,
             5 => Action::NextClip,
@@ -167,7 +167,7 @@ pub fn run(gpu: &Gpu, renderer: &Renderer, opts: HeadlessOptions) -> Result<Head
             report.samples.push(sample(&show, frame + 1));
         }
     }
-    if opts.sample_every == 0 || opts.frames % opts.sample_every != 0 {
+    if opts.sample_every == 0 || !opts.frames.is_multiple_of(opts.sample_every) {
         report.samples.push(sample(&show, opts.frames));
     }
     report.frames = opts.frames;

@@ -22,10 +22,7 @@ use lianpu_render::Source;
 #[derive(Debug, thiserror::Error)]
 pub enum LoadError {
     #[error("cannot read {path}: {error}")]
-    Io {
-        path: String,
-        error: std::io::Error,
-    },
+    Io { path: String, error: std::io::Error },
     #[error("{path}: {reason}")]
     NotAFile { path: String, reason: String },
     #[error("{path}: {error}")]

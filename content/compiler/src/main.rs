@@ -125,7 +125,8 @@ fn load_secret(path: &Path, var: &Option<String>) -> Result<SecretKey> {
 
 /// Reads a pack: only a regular file (a FIFO would block, a device never ends).
 fn read(path: &Path) -> Result<Vec<u8>> {
-    let meta = std::fs::metadata(path).with_context(|| format!("cannot read {}", path.display()))?;
+    let meta =
+        std::fs::metadata(path).with_context(|| format!("cannot read {}", path.display()))?;
     if meta.is_dir() {
         bail!("{} is a directory, not a pack", path.display());
     }
@@ -200,8 +201,8 @@ fn run(cli: Cli) -> Result<()> {
             let bytes = read(&pack)?;
             let pk = read_public_key(&key)?;
             // The signature first: nothing of a forged pack is parsed.
-            let (p, _) = Pack::open_signed(&bytes, &[&pk])
-                .with_context(|| format!("{}", pack.display()))?;
+            let (p, _) =
+                Pack::open_signed(&bytes, &[&pk]).with_context(|| format!("{}", pack.display()))?;
             p.validate_contents()
                 .with_context(|| format!("{}", pack.display()))?;
             let m = &p.manifest;
@@ -272,17 +273,8 @@ fn run(cli: Cli) -> Result<()> {
                 }
                 (None, None) => bail!("give --key or --signature"),
             };
-            let files: Vec<(String, Vec<u8>)> = p
-                .manifest
-                .files
-                .iter()
-                .map(|f| (f.path.clone(), p.file(&f.path).unwrap_or_default().to_vec()))
-                .collect();
-            let mtime = humantime::parse_rfc3339(&p.manifest.created)
-                .ok()
-                .and_then(|t| t.duration_since(std::time::UNIX_EPOCH).ok())
-                .map_or(0, |d| d.as_secs());
-            let out = packing::tar_bytes(p.manifest_bytes(), Some(&sig), &files, mtime)?;
+            let out = packing::with_signature(&bytes, &sig)
+                .with_context(|| format!("{}", pack.display()))?;
             let dest = output.unwrap_or(pack);
             packing::write_atomic(&dest, &out)?;
             say(

@@ -4,7 +4,7 @@
 use std::io::Write;
 use std::path::Path;
 
-use lianpu_format::pack::{hex_sha256, FileEntry, Manifest, MANIFEST, SIGNATURE};
+use lianpu_format::pack::{hex_sha256, FileEntry, Manifest, Pack, PackError, MANIFEST, SIGNATURE};
 
 use crate::signing::SecretKey;
 
@@ -91,4 +91,41 @@ pub fn write_atomic(out: &Path, bytes: &[u8]) -> std::io::Result<()> {
     )?;
     tmp.persist(out).map_err(|e| e.error)?;
     Ok(())
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum ResignError {
+    #[error(transparent)]
+    Pack(#[from] PackError),
+    #[error("cannot write the pack: {0}")]
+    Io(#[from] std::io::Error),
+}
+
+/// `pack` (a pack's bytes) with `signature` (a signature file's text) in
+/// place of any it had: the same manifest and files, re-tarred.
+pub fn with_signature(pack: &[u8], signature: &str) -> Result<Vec<u8>, ResignError> {
+    let p = Pack::open(pack)?;
+    let files: Vec<(String, Vec<u8>)> = p
+        .manifest
+        .files
+        .iter()
+        .map(|f| (f.path.clone(), p.file(&f.path).unwrap_or_default().to_vec()))
+        .collect();
+    let mtime = humantime::parse_rfc3339(&p.manifest.created)
+        .ok()
+        .and_then(|t| t.duration_since(std::time::UNIX_EPOCH).ok())
+        .map_or(0, |d| d.as_secs());
+    Ok(tar_bytes(
+        p.manifest_bytes(),
+        Some(signature),
+        &files,
+        mtime,
+    )?)
+}
+
+/// `pack` signed with `key` (its trusted comment naming the pack).
+pub fn sign_pack(pack: &[u8], key: &SecretKey) -> Result<Vec<u8>, ResignError> {
+    let p = Pack::open(pack)?;
+    let sig = key.sign(p.manifest_bytes(), &trusted_comment(&p.manifest));
+    with_signature(pack, &sig)
 }

@@ -130,6 +130,37 @@ fn minisign_verifies_our_signatures_and_we_accept_its() {
     let manifest: lianpu_format::pack::Manifest =
         serde_json::from_slice(&std::fs::read(d.join("manifest.json")).unwrap()).unwrap();
     let trusted = lianpu_format::pack::trusted_comment(&manifest);
+    // A signature whose trusted comment does not name the pack is refused
+    // when it is put in, with the comment to sign with.
+    let s = minisign()
+        .args([
+            "-S",
+            "-s",
+            "staff.key",
+            "-m",
+            "manifest.json",
+            "-t",
+            "signed by staff",
+        ])
+        .current_dir(d)
+        .output()
+        .unwrap();
+    assert!(s.status.success(), "{}", String::from_utf8_lossy(&s.stderr));
+    let bad = lianpu(
+        &[
+            "sign",
+            "p.lpk",
+            "--signature",
+            "manifest.json.minisig",
+            "-o",
+            "bad.lpk",
+        ],
+        d,
+    );
+    assert!(!bad.status.success());
+    let err = String::from_utf8_lossy(&bad.stderr);
+    assert!(err.contains(&trusted), "{err}");
+    std::fs::remove_file(d.join("manifest.json.minisig")).unwrap();
     let s = minisign()
         .args([
             "-S",

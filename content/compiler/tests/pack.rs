@@ -367,3 +367,88 @@ fn facs_table_agrees_with_the_thesis_where_it_is_clear() {
         }
     }
 }
+
+/// Re-signs `bytes` with `key` after `edit` changes its manifest and files
+/// (what a holder of the key, or a buggy tool, could sign).
+fn resigned(
+    bytes: &[u8],
+    key: &lianpu_content::signing::SecretKey,
+    edit: impl FnOnce(&mut lianpu_format::pack::Manifest, &mut Vec<(String, Vec<u8>)>),
+) -> Vec<u8> {
+    let pack = Pack::open(bytes).unwrap();
+    let mut manifest = pack.manifest.clone();
+    let mut files: Vec<(String, Vec<u8>)> = manifest
+        .files
+        .iter()
+        .map(|f| (f.path.clone(), pack.file(&f.path).unwrap().to_vec()))
+        .collect();
+    edit(&mut manifest, &mut files);
+    manifest.files = lianpu_content::packing::file_entries(&files);
+    lianpu_content::packing::assemble(&manifest, &files, Some(key), 0).unwrap()
+}
+
+#[test]
+fn signed_but_inconsistent_packs_are_refused() {
+    let signer = keys();
+    let dir = tempfile::tempdir().unwrap();
+    let src = tiny_sources(dir.path(), &dome_obj(6));
+    let built = build_with(&src, 60, Some(&signer.secret)).unwrap();
+    verify(&built.bytes, &signer.public).unwrap();
+    let refused = |bytes: Vec<u8>, says: &str| {
+        let err = verify(&bytes, &signer.public).unwrap_err().to_string();
+        assert!(err.contains(says), "expected {says:?}: {err}");
+    };
+    refused(
+        resigned(&built.bytes, &signer.secret, |m, files| {
+            m.characters.clear();
+            m.attract.clear();
+            files.clear();
+        }),
+        "no characters",
+    );
+    refused(
+        resigned(&built.bytes, &signer.secret, |m, _| {
+            let s = &mut m.characters[0].schemes[0];
+            s.split = Some(["nowhere".into(), "plain".into()]);
+        }),
+        "names \"nowhere\", which is not one of its plain schemes",
+    );
+    refused(
+        resigned(&built.bytes, &signer.secret, |m, files| {
+            let clip = &mut m.characters[0].clips[0];
+            clip.audio = "audio/still.wav".into();
+            let (_, track) = files.iter_mut().find(|(p, _)| *p == clip.track).unwrap();
+            let mut t = lianpu_format::track::Track::parse(track).unwrap();
+            t.audio = clip.audio.clone();
+            *track = t.encode();
+            files.push(("audio/still.wav".into(), b"not a wave file".to_vec()));
+            files.sort();
+        }),
+        "is not a PCM WAV file",
+    );
+}
+
+#[test]
+fn a_signature_made_for_another_pack_is_refused() {
+    let signer = keys();
+    let dir = tempfile::tempdir().unwrap();
+    let src = tiny_sources(dir.path(), &dome_obj(6));
+    let built = build_with(&src, 60, None).unwrap();
+    let pack = Pack::open(&built.bytes).unwrap();
+    // A valid signature over this very manifest, but whose trusted comment
+    // names another pack (a signature lifted from another release).
+    let sig = signer.secret.sign(
+        pack.manifest_bytes(),
+        "lianpu pack tiny version 0 sequence 0",
+    );
+    let files: Vec<(String, Vec<u8>)> = pack
+        .manifest
+        .files
+        .iter()
+        .map(|f| (f.path.clone(), pack.file(&f.path).unwrap().to_vec()))
+        .collect();
+    let bytes =
+        lianpu_content::packing::tar_bytes(pack.manifest_bytes(), Some(&sig), &files, 0).unwrap();
+    let err = verify(&bytes, &signer.public).unwrap_err().to_string();
+    assert!(err.contains("trusted comment"), "{err}");
+}

@@ -547,7 +547,9 @@ pub fn parse_public_key(text: &str) -> Result<minisign::PublicKey, String> {
                 String::from_utf8_lossy(&raw[..2])
             ))
         }
-        _ => return Err("not a minisign public key: its key line is not 42 bytes of base64".into()),
+        _ => {
+            return Err("not a minisign public key: its key line is not 42 bytes of base64".into())
+        }
     }
     minisign::PublicKey::from_base64(line).map_err(|e| format!("not a minisign public key: {e}"))
 }
@@ -604,10 +606,7 @@ fn read_container(data: &[u8]) -> Result<BTreeMap<String, Range<usize>>, PackErr
     let mut order: Vec<String> = Vec::new();
     // Raw entries: pax and GNU long-name headers come as entries of their
     // own, so they are refused by name instead of being applied.
-    let iter = archive
-        .entries()
-        .map_err(|e| bad(e.to_string()))?
-        .raw(true);
+    let iter = archive.entries().map_err(|e| bad(e.to_string()))?.raw(true);
     for entry in iter {
         let entry = entry.map_err(|e| bad(e.to_string()))?;
         let header_at = entry.raw_header_position() as usize;

@@ -128,10 +128,7 @@ impl Renderer {
         let vf = wgpu::ShaderStages::VERTEX_FRAGMENT;
         let draw_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
             label: Some("draw"),
-            entries: &[
-                entry(0, vf, ro),
-                entry(1, wgpu::ShaderStages::VERTEX, ro),
-            ],
+            entries: &[entry(0, vf, ro), entry(1, wgpu::ShaderStages::VERTEX, ro)],
         });
         let accum_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
             label: Some("accum"),
