@@ -369,6 +369,9 @@ impl<'a> SplatTree<'a> {
         let mut leaves = 0u32;
         let mut regions_seen = 0u32;
         let mut parent_of_next: Vec<(NodeKind, u16)> = vec![(NodeKind::Cluster, NO_REGION)];
+        // Each region's sphere bounds its samples: a sub node larger than
+        // its region is no sample of it (a hostile pack's huge splats).
+        let mut region_radius = vec![f32::NAN; h.region_count as usize];
         for l in 0..h.level_count as usize {
             let range = self.level_range(l);
             if range.len() != parent_of_next.len() {
@@ -433,11 +436,23 @@ impl<'a> SplatTree<'a> {
                         }
                         if n.kind == NodeKind::Region {
                             regions_seen += 1;
+                            region_radius[n.region as usize] = u.radius;
                         }
                     }
                     NodeKind::Sub => {
                         if n.children == 0 {
                             leaves += 1;
+                        }
+                        let bound = region_radius
+                            .get(n.region as usize)
+                            .copied()
+                            .unwrap_or(f32::NAN);
+                        // Not `>`: a NaN bound (no region sphere) fails too.
+                        if !(n.radius <= bound * (1.0 + 1e-4) + 1e-6) {
+                            return bad(format!(
+                                "radius {} is larger than its region's sphere ({bound})",
+                                n.radius
+                            ));
                         }
                     }
                 }

@@ -205,6 +205,18 @@ fn structural_lies_are_caught() {
         .unwrap_err()
         .to_string()
         .contains("region"));
+    // Samples as large as the format can say (radius code 255): a hostile
+    // pack whose splats each cover the screen.
+    let mut t = small_tree();
+    if let NodeRecord::Sub { radius, .. } = &mut t.nodes[5] {
+        *radius = 255;
+    }
+    let err = SplatTree::parse(&t.encode()).unwrap_err().to_string();
+    assert!(err.contains("larger than its region"), "{err}");
+    let mut t = small_tree();
+    t.upper[1].action_unit = 23;
+    let err = SplatTree::parse(&t.encode()).unwrap_err().to_string();
+    assert!(err.contains("action unit 23"), "{err}");
     let mut f = features();
     f.regions[0].points = [0, 0, 2];
     assert!(FeatureTable::parse(&f.encode()).is_err());
