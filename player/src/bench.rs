@@ -172,7 +172,11 @@ impl<'a> Bench<'a> {
                     let splats: Vec<_> = c
                         .nodes
                         .iter()
-                        .map(|&i| splat_for(tree, i, spheres[i as usize], &self.colours))
+                        .map(|&i| {
+                            let (c, r) = spheres[i as usize];
+                            let r = def.drawn_radius(&tree.node(i as usize), r);
+                            splat_for(tree, i, (c, r), &self.colours)
+                        })
                         .collect();
                     last_splats = splats.len() as u32;
                     self.face.upload_splats(self.gpu, &splats);

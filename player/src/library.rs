@@ -268,7 +268,7 @@ impl Character {
     /// The deformed face at `weights`, residuals included.
     pub fn deformed(&self, weights: &[(u16, f32)]) -> Deformed {
         Deformed::new(&self.features, &self.poses, &self.neutral, weights)
-            .with_reach(&self.residual_nodes)
+            .with_reach(&self.residual_nodes, &self.poses)
     }
 
     pub fn track(&self, clip: &str) -> Result<&Track, LoadError> {

@@ -22,7 +22,7 @@ use crate::regions::{self, Regions};
 use crate::rig::{weld, Rig};
 use crate::samples::{self, Sample};
 use crate::sources::{CharacterSrc, Text};
-use crate::{clips, Progress};
+use crate::{blends, clips, Progress};
 
 /// Options that apply to every character of a build.
 #[derive(Clone, Debug)]
@@ -103,6 +103,8 @@ pub struct CharacterReport {
     pub levels: usize,
     pub unbound_inside: usize,
     pub poses: Vec<PoseReport>,
+    /// The deformation error in blends (residuals applied).
+    pub blends: crate::blends::BlendReport,
     pub seconds: f64,
     pub bind_seconds: f64,
 }
@@ -266,6 +268,7 @@ pub fn compile(
 
     let pose_names: Vec<String> = pose_defs.iter().map(|p| p.name.clone()).collect();
     let mut clip_entries = Vec::new();
+    let mut tracks = Vec::new();
     for c in &src.clips {
         let span = c.span();
         let c = c.get_ref();
@@ -294,11 +297,24 @@ pub fn compile(
             audio_ms,
         });
         files.push((track_path, compiled.track.encode()));
+        tracks.push(compiled.track.clone());
         if let Some((_, bytes, _)) = compiled.audio {
             files.push((audio_path, bytes));
         }
     }
 
+    progress.step(&format!("{}: measuring blends", src.id));
+    let blends = blends::measure(
+        &rig,
+        &neutral,
+        &features,
+        &library,
+        &posed,
+        &samples,
+        &bindings,
+        &tree,
+        &blends::blends_to_measure(&tracks, library.poses.len(), 100, 100),
+    );
     let h = &tree.data;
     let entry = CharacterEntry {
         id: src.id.clone(),
@@ -322,6 +338,7 @@ pub fn compile(
         levels: h.level_starts.len(),
         unbound_inside,
         poses: pose_reports,
+        blends,
         seconds: started.elapsed().as_secs_f64(),
         bind_seconds,
     };

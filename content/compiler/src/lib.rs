@@ -2,6 +2,7 @@
 //! content pack out. `main.rs` is only the command line over this library.
 
 pub mod binding;
+pub mod blends;
 pub mod build;
 pub mod character;
 pub mod clips;

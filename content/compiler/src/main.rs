@@ -177,6 +177,11 @@ fn run(cli: Cli) -> Result<()> {
                             p.name, p.max_error_mm, p.max_skin_error_mm, p.rms_error_mm, p.residuals, p.max_error_with_residuals_mm
                         );
                     }
+                    let b = &c.blends;
+                    println!(
+                        "    {} blends (clips, key pairs, random): max {:.3} mm (skin {:.3}), rms {:.4} mm; worst: {}",
+                        b.blends, b.max_error_mm, b.max_skin_error_mm, b.rms_error_mm, b.worst
+                    );
                 }
                 println!(
                     "wrote {} ({} bytes, {}) in {:.1} s",

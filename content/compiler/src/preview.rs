@@ -26,10 +26,9 @@ pub fn posed_frames(
     poses: &PoseLibrary,
     weights: &[(u16, f32)],
 ) -> Vec<Frame> {
-    lianpu_anim::pose::frames(
-        features,
-        &lianpu_anim::pose::points(features, poses, weights),
-    )
+    let neutral =
+        lianpu_anim::pose::frames(features, &lianpu_anim::pose::points(features, poses, &[]));
+    lianpu_anim::pose::blended_frames(features, poses, &neutral, weights)
 }
 
 /// Model-space centre of a Sub node.

@@ -43,8 +43,82 @@ pub fn frames(features: &FeatureTable, points: &[Vec3]) -> Vec<Frame> {
         .collect()
 }
 
+/// Region frames at `weights`, with each region's normal blended from the
+/// normals the region has in each pose alone: `normalize(n0 + sum of
+/// w (n_pose - n0))`. A blend's own triangle can nearly collapse where no
+/// single pose's does (the teeth when a jaw opens under an expression), and
+/// its cross-product normal then turns at random, throwing every sample
+/// offset along it off the face; the blended normal turns smoothly. A
+/// single pose at full weight gets exactly its own triangle's normal, which
+/// is what the compiler binds and computes residuals against.
+pub fn blended_frames(
+    features: &FeatureTable,
+    poses: &PoseLibrary,
+    neutral: &[Frame],
+    weights: &Weights,
+) -> Vec<Frame> {
+    blend(features, poses, neutral, weights).0
+}
+
+/// One pose of a blend: its weight and the region frames it has alone, at
+/// full weight (where its residuals were measured).
+struct Alone {
+    pose: u16,
+    weight: f32,
+    frames: Vec<Frame>,
+}
+
+fn blend(
+    features: &FeatureTable,
+    poses: &PoseLibrary,
+    neutral: &[Frame],
+    weights: &Weights,
+) -> (Vec<Frame>, Vec<Alone>) {
+    let pts = points(features, poses, weights);
+    if neutral.len() != features.regions.len() {
+        return (frames(features, &pts), Vec::new());
+    }
+    let mut normals: Vec<Vec3> = neutral.iter().map(|f| f.n).collect();
+    let mut alone_poses = Vec::new();
+    for &(pose, w) in weights {
+        if w == 0.0 || poses.poses.get(pose as usize).is_none() {
+            continue;
+        }
+        let alone = frames(features, &points(features, poses, &[(pose, 1.0)]));
+        for (r, f) in alone.iter().enumerate() {
+            normals[r] += (f.n - neutral[r].n) * w;
+        }
+        alone_poses.push(Alone {
+            pose,
+            weight: w,
+            frames: alone,
+        });
+    }
+    let blended = features
+        .regions
+        .iter()
+        .zip(normals)
+        .map(|(r, n)| {
+            let [a, b, c] = r.points.map(|p| pts[p as usize]);
+            let mut f = Frame::new(a, b, c);
+            if let Some(n) = n.try_normalize() {
+                f.n = n;
+            }
+            f
+        })
+        .collect();
+    (blended, alone_poses)
+}
+
 /// Everything a frame of animation needs from the feature level, computed
 /// on the CPU (about 10^3 points and regions).
+///
+/// Residuals are applied in model space: each pose's (alpha, beta, d)
+/// correction is evaluated on the triangle that pose gives the region
+/// alone (where the compiler measured it), and the offsets add with the
+/// poses' weights. A correction applied to a blend's own triangle instead
+/// is multiplied by edges it was not made for: a tooth bound to a region
+/// that shrinks in one pose then flew 200 mm in a blend.
 pub struct Deformed {
     pub frames: Vec<Frame>,
     /// Per region: largest singular value of its map from the neutral pose.
@@ -52,8 +126,10 @@ pub struct Deformed {
     /// Per region: how far residuals may move a sample beyond the affine
     /// map, in model units, at these weights.
     pub residual_reach: Vec<f32>,
-    /// Per tree node: (alpha, beta, d) corrections of samples with residuals.
-    residual: std::collections::HashMap<u32, Vec3>,
+    alone: Vec<Alone>,
+    /// Per tree node: the model-space offset of a sample with residuals
+    /// (filled by `with_reach` or `with_residual_reach`).
+    offsets: std::collections::HashMap<u32, Vec3>,
 }
 
 impl Deformed {
@@ -63,75 +139,87 @@ impl Deformed {
         neutral: &[Frame],
         weights: &Weights,
     ) -> Deformed {
-        let frames = frames(features, &points(features, poses, weights));
+        let (frames, alone) = blend(features, poses, neutral, weights);
         let stretch = neutral
             .iter()
             .zip(&frames)
             .map(|(n, f)| n.stretch_to(f))
             .collect();
-        let mut residual: std::collections::HashMap<u32, Vec3> = std::collections::HashMap::new();
-        for &(pose, w) in weights {
-            let Some(p) = poses.poses.get(pose as usize) else {
-                continue;
-            };
-            for r in &p.residuals {
-                let delta = Vec3::new(
-                    r.d_alpha as f32 * poses.residual_ab_scale,
-                    r.d_beta as f32 * poses.residual_ab_scale,
-                    r.d_d as f32 * poses.residual_d_scale,
-                ) * w;
-                *residual.entry(r.node).or_default() += delta;
-            }
-        }
         Deformed {
             frames,
             stretch,
             residual_reach: vec![0.0; features.regions.len()],
-            residual,
+            alone,
+            offsets: std::collections::HashMap::new(),
         }
     }
 
     /// Drops the residuals (a renderer that does not apply them).
     pub fn without_residuals(mut self) -> Deformed {
-        self.residual.clear();
+        self.alone.clear();
+        self.offsets.clear();
         self.residual_reach.iter_mut().for_each(|r| *r = 0.0);
         self
     }
 
-    /// Fills `residual_reach` from the tree, so region spheres can still
-    /// bound samples that residuals move.
-    pub fn with_residual_reach(mut self, tree: &SplatTree) -> Deformed {
-        for (&node, delta) in &self.residual {
-            let n = tree.node(node as usize);
-            let f = &self.frames[n.region as usize];
-            let moved = f
-                .to_model(Vec3::new(n.alpha, n.beta, n.d) + *delta)
-                .distance(f.to_model(Vec3::new(n.alpha, n.beta, n.d)));
-            let reach = &mut self.residual_reach[n.region as usize];
-            *reach = reach.max(moved);
-        }
-        self
-    }
-
-    /// Fills `residual_reach` from the residual nodes' places (gathered
-    /// once per character), without the tree.
-    pub fn with_reach(mut self, nodes: &ResidualNodes) -> Deformed {
-        for (&node, delta) in &self.residual {
-            let Some(&(region, local)) = nodes.places.get(&node) else {
+    /// Applies the residuals of samples placed by `place` (node to its
+    /// region and neutral local coordinates), and fills `residual_reach`
+    /// so that region spheres still bound the samples they move.
+    fn apply_residuals(
+        mut self,
+        poses: &PoseLibrary,
+        place: impl Fn(u32) -> Option<(u16, Vec3)>,
+    ) -> Deformed {
+        let scale = Vec3::new(
+            poses.residual_ab_scale,
+            poses.residual_ab_scale,
+            poses.residual_d_scale,
+        );
+        for a in &self.alone {
+            let Some(p) = poses.poses.get(a.pose as usize) else {
                 continue;
             };
-            let f = &self.frames[region as usize];
-            let moved = f.to_model(local + *delta).distance(f.to_model(local));
-            let reach = &mut self.residual_reach[region as usize];
-            *reach = reach.max(moved);
+            for r in &p.residuals {
+                let Some((region, local)) = place(r.node) else {
+                    continue;
+                };
+                let Some(f) = a.frames.get(region as usize) else {
+                    continue;
+                };
+                let delta = Vec3::new(r.d_alpha as f32, r.d_beta as f32, r.d_d as f32) * scale;
+                let offset = (f.to_model(local + delta) - f.to_model(local)) * a.weight;
+                *self.offsets.entry(r.node).or_default() += offset;
+            }
+        }
+        for (&node, offset) in &self.offsets {
+            if let Some((region, _)) = place(node) {
+                let reach = &mut self.residual_reach[region as usize];
+                *reach = reach.max(offset.length());
+            }
         }
         self
     }
 
-    /// This frame's residuals, (node, (alpha, beta, d) correction), sorted
-    /// by node: what the GPU looks samples up in.
+    /// Applies residuals, placing samples by walking the tree.
+    pub fn with_residual_reach(self, tree: &SplatTree, poses: &PoseLibrary) -> Deformed {
+        self.apply_residuals(poses, |node| {
+            ((node as usize) < tree.node_count()).then(|| {
+                let n = tree.node(node as usize);
+                (n.region, Vec3::new(n.alpha, n.beta, n.d))
+            })
+        })
+    }
+
+    /// Applies residuals, placing samples from their places gathered once
+    /// per character, without the tree.
+    pub fn with_reach(self, nodes: &ResidualNodes, poses: &PoseLibrary) -> Deformed {
+        self.apply_residuals(poses, |node| nodes.places.get(&node).copied())
+    }
+
+    /// This frame's residual offsets, (node, model-space offset), sorted by
+    /// node: what the GPU looks samples up in.
     pub fn residual_list(&self) -> Vec<(u32, Vec3)> {
-        let mut v: Vec<(u32, Vec3)> = self.residual.iter().map(|(&n, &d)| (n, d)).collect();
+        let mut v: Vec<(u32, Vec3)> = self.offsets.iter().map(|(&n, &d)| (n, d)).collect();
         v.sort_unstable_by_key(|&(n, _)| n);
         v
     }
@@ -139,12 +227,32 @@ impl Deformed {
     /// Deformed centre and radius of a sub node (a sample or inner node
     /// below a region).
     pub fn sub_sphere(&self, index: u32, n: &Node) -> (Vec3, f32) {
-        let mut l = Vec3::new(n.alpha, n.beta, n.d);
-        if let Some(d) = self.residual.get(&index) {
-            l += *d;
-        }
         let r = n.region as usize;
-        (self.frames[r].to_model(l), n.radius * self.stretch[r])
+        let mut centre = self.frames[r].to_model(Vec3::new(n.alpha, n.beta, n.d));
+        if let Some(d) = self.offsets.get(&index) {
+            centre += *d;
+        }
+        (centre, n.radius * self.stretch[r])
+    }
+}
+
+/// A drawn sample grows with its region's stretch at most this much: where
+/// a region nearly tears (the teeth as the jaw drops), its stretch is
+/// large and a sample drawn at its bounding radius became a disc across
+/// the mouth. Bounding spheres keep the full stretch (culling and the cut
+/// stay conservative); only what is drawn is capped.
+pub const MAX_DRAW_STRETCH: f32 = 2.0;
+
+impl Deformed {
+    /// The radius to draw node `n` at, given its bounding sphere's radius.
+    pub fn drawn_radius(&self, n: &Node, sphere_radius: f32) -> f32 {
+        match n.kind {
+            NodeKind::Sub => {
+                let s = self.stretch[n.region as usize].min(MAX_DRAW_STRETCH);
+                (n.radius * s).min(sphere_radius)
+            }
+            _ => sphere_radius,
+        }
     }
 }
 
@@ -157,6 +265,13 @@ pub struct ResidualNodes {
 }
 
 impl ResidualNodes {
+    /// From (node, region, neutral local coordinates) triples.
+    pub fn from_places(places: impl IntoIterator<Item = (u32, u16, Vec3)>) -> ResidualNodes {
+        ResidualNodes {
+            places: places.into_iter().map(|(n, r, l)| (n, (r, l))).collect(),
+        }
+    }
+
     pub fn new(tree: &SplatTree, poses: &PoseLibrary) -> ResidualNodes {
         let mut places = std::collections::HashMap::new();
         for p in &poses.poses {

@@ -86,7 +86,8 @@ struct Frontier {
 @group(1) @binding(0) var<storage, read> frontier_in: array<u32>;
 @group(1) @binding(1) var<storage, read_write> frontier_out: array<u32>;
 // This frame's residuals, sorted by node: x is the node (bits), yzw the
-// (alpha, beta, d) correction.
+// sample's offset in model space (each pose's correction evaluated on the
+// triangle it was measured on, summed with the weights, on the CPU).
 @group(0) @binding(9) var<storage, read> cut_residuals: array<vec4<f32>>;
 
 fn residual_of(node: u32) -> vec3<f32> {
@@ -128,7 +129,12 @@ struct Node {
     sphere: vec4<f32>,
     normal: vec3<f32>,
     children: u32,
+    // The radius a splat of this node is drawn at.
+    drawn: f32,
 }
+
+// As lianpu_anim::pose::MAX_DRAW_STRETCH.
+const MAX_DRAW_STRETCH: f32 = 2.0;
 
 fn node_at(i: u32) -> Node {
     let w0 = cut_nodes[3u * i];
@@ -141,22 +147,22 @@ fn node_at(i: u32) -> Node {
         let up = cut_upper[w0];
         out.sphere = up.sphere;
         out.normal = up.normal.xyz;
+        out.drawn = up.sphere.w;
         return out;
     }
     let r = cut_regions[w2 & 0xffffu];
-    var alpha = -1.0 + f32(w0 & 0xffffu) * (3.0 / 65535.0);
-    var beta = -1.0 + f32(w0 >> 16u) * (3.0 / 65535.0);
-    var d = f32(bitcast<i32>(w1 << 16u) >> 16u) * u.d_scale;
+    let alpha = -1.0 + f32(w0 & 0xffffu) * (3.0 / 65535.0);
+    let beta = -1.0 + f32(w0 >> 16u) * (3.0 / 65535.0);
+    let d = f32(bitcast<i32>(w1 << 16u) >> 16u) * u.d_scale;
+    var centre = alpha * r.a.xyz + beta * r.b.xyz + (1.0 - alpha - beta) * r.c.xyz + d * r.n.xyz;
     // Only regions whose samples have residuals this frame look them up
     // (their residual reach is positive).
     if (r.b.w > 0.0 && ((w2 >> 24u) & 7u) == 0u) {
-        let delta = residual_of(i);
-        alpha += delta.x;
-        beta += delta.y;
-        d += delta.z;
+        centre += residual_of(i);
     }
-    let centre = alpha * r.a.xyz + beta * r.b.xyz + (1.0 - alpha - beta) * r.c.xyz + d * r.n.xyz;
-    var radius = u.radius_min * exp2(f32((w2 >> 16u) & 0xffu) / 16.0) * r.a.w;
+    let neutral_radius = u.radius_min * exp2(f32((w2 >> 16u) & 0xffu) / 16.0);
+    var radius = neutral_radius * r.a.w;
+    out.drawn = neutral_radius * min(r.a.w, MAX_DRAW_STRETCH);
     if (out.children > 0u) {
         radius += r.b.w;
     }
@@ -243,7 +249,7 @@ fn visit(
     if (action == 1u) {
         let slot = wg_splat_base + local;
         if (slot < u.splat_capacity) {
-            cut_splats[slot] = Splat(n.sphere, pack4x8snorm(vec4<f32>(n.normal, 0.0)), cut_colours[i], i, 0u);
+            cut_splats[slot] = Splat(vec4<f32>(n.sphere.xyz, n.drawn), pack4x8snorm(vec4<f32>(n.normal, 0.0)), cut_colours[i], i, 0u);
         }
     } else if (action == 2u) {
         let at = wg_child_base + local;
