@@ -452,3 +452,39 @@ fn a_signature_made_for_another_pack_is_refused() {
     let err = verify(&bytes, &signer.public).unwrap_err().to_string();
     assert!(err.contains("trusted comment"), "{err}");
 }
+
+#[test]
+fn blends_follow_the_rig() {
+    // Every blend the clips play, the key pairs they pass between and 100
+    // random pairs and triples, against the same weighted sum of the rig's
+    // shapes, at every sample of every character. Residuals once applied
+    // to the blend's own triangle threw teeth 50 to 200 mm off the face.
+    let built = build_with(&demo_sources(), 20_000, None).unwrap();
+    for c in &built.report.characters {
+        let b = &c.blends;
+        println!(
+            "{}: {} blends, max {:.3} mm (skin {:.3}), rms {:.4} mm, worst {}",
+            c.id, b.blends, b.max_error_mm, b.max_skin_error_mm, b.rms_error_mm, b.worst
+        );
+        assert!(
+            b.blends >= 100,
+            "{}: only {} blends measured",
+            c.id,
+            b.blends
+        );
+        assert!(
+            b.max_error_mm < 6.0,
+            "{}: a sample misses its blend by {:.1} mm ({})",
+            c.id,
+            b.max_error_mm,
+            b.worst
+        );
+        assert!(
+            b.max_skin_error_mm < 2.0,
+            "{}: the skin misses a blend by {:.2} mm ({})",
+            c.id,
+            b.max_skin_error_mm,
+            b.worst
+        );
+    }
+}

@@ -119,10 +119,12 @@ fn gpu_cut_equals_cpu_cut() {
             200.0,
         ),
     ];
-    let poses: [&[(&str, f32)]; 3] = [
+    let poses: [&[(&str, f32)]; 4] = [
         &[],
         &[("big_aah", 1.0)],
         &[("smile_open", 0.6), ("look_left", 1.0)],
+        // The blend that threw teeth up the forehead.
+        &[("anger", 0.6), ("big_aah", 0.4)],
     ];
     for (v, camera) in views.iter().enumerate() {
         for weights in poses {
@@ -159,6 +161,30 @@ fn gpu_cut_equals_cpu_cut() {
                     on_gpu.len(),
                     on_cpu.len()
                 );
+                // Where the GPU drew each splat, and how large: the CPU's
+                // centre (residuals in model space) and drawn radius, never
+                // more than twice the sample's neutral size.
+                for sp in face.read_splats(&gpu).unwrap() {
+                    let node = ch.tree.node(sp.node as usize);
+                    let (centre, bound) = spheres[sp.node as usize];
+                    let drawn = def.drawn_radius(&node, bound);
+                    let at = Vec3::new(sp.sphere[0], sp.sphere[1], sp.sphere[2]);
+                    assert!(
+                        at.distance(centre) <= 1e-3 * (1.0 + bound) && (sp.sphere[3] - drawn).abs() <= 1e-4 * (1.0 + drawn),
+                        "view {v}, pose {weights:?}: node {} at {at} radius {}, the CPU has {centre} radius {drawn}",
+                        sp.node,
+                        sp.sphere[3]
+                    );
+                    if node.kind == lianpu_format::tree::NodeKind::Sub {
+                        assert!(
+                            sp.sphere[3] <= 2.0 * node.radius * (1.0 + 1e-4),
+                            "node {} drawn at {} for a neutral radius of {}",
+                            sp.node,
+                            sp.sphere[3],
+                            node.radius
+                        );
+                    }
+                }
             }
         }
     }
