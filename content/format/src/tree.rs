@@ -447,8 +447,8 @@ impl<'a> SplatTree<'a> {
                             .get(n.region as usize)
                             .copied()
                             .unwrap_or(f32::NAN);
-                        // Not `>`: a NaN bound (no region sphere) fails too.
-                        if !(n.radius <= bound * (1.0 + 1e-4) + 1e-6) {
+                        // A NaN bound (no region sphere) fails too.
+                        if bound.is_nan() || n.radius > bound * (1.0 + 1e-4) + 1e-6 {
                             return bad(format!(
                                 "radius {} is larger than its region's sphere ({bound})",
                                 n.radius
