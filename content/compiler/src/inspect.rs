@@ -16,6 +16,9 @@ pub struct PackSummary {
     pub created: String,
     pub compiler: String,
     pub signed: bool,
+    /// What a signature of this pack must carry as its trusted comment
+    /// (`minisign -S ... -t`).
+    pub trusted_comment: String,
     pub bytes: usize,
     pub characters: Vec<CharacterSummary>,
     pub attract: Vec<String>,
@@ -147,6 +150,7 @@ pub fn summarise(bytes: &[u8]) -> Result<PackSummary, PackError> {
         created: m.created.clone(),
         compiler: m.compiler.clone(),
         signed: pack.signature_text().is_some(),
+        trusted_comment: lianpu_format::pack::trusted_comment(m),
         bytes: bytes.len(),
         characters,
         attract: m
@@ -171,6 +175,7 @@ pub fn print_human(s: &PackSummary) {
             "NOT SIGNED"
         }
     );
+    println!("  trusted comment to sign with: {}", s.trusted_comment);
     for c in &s.characters {
         println!(
             "\ncharacter {} — {} / {} ({})",
