@@ -162,7 +162,7 @@ impl Show {
             LodConfig::for_rate(config.frames_per_second, options.splat_budget),
             options.start_threshold_px,
         );
-        Ok(Show {
+        let mut show = Show {
             pack,
             config,
             kiosk,
@@ -181,7 +181,11 @@ impl Show {
             adapter: gpu.adapter_info.name.clone(),
             frames_seen: 0,
             messages_shown: 0,
-        })
+        };
+        for m in show.missing_characters() {
+            show.message(now_ms, m);
+        }
+        Ok(show)
     }
 
     fn make_current(
@@ -239,9 +243,54 @@ impl Show {
         }
     }
 
+    /// What staff should hear about the config against this pack: buttons
+    /// that name characters the pack does not have.
+    fn missing_characters(&self) -> Vec<String> {
+        let buttons = &self.config.buttons;
+        buttons
+            .press
+            .iter()
+            .chain(&buttons.long_press)
+            .enumerate()
+            .filter_map(|(i, a)| match a {
+                Some(Action::Character(id)) if self.kiosk.catalogue.find(id).is_none() => {
+                    let button = i % buttons.press.len().max(1);
+                    Some(format!(
+                        "button {button} asks for character {id:?}, which this pack does not have (it has {})",
+                        self.character_ids()
+                    ))
+                }
+                _ => None,
+            })
+            .collect()
+    }
+
+    fn character_ids(&self) -> String {
+        self.kiosk
+            .catalogue
+            .characters
+            .iter()
+            .map(|c| c.id.as_str())
+            .collect::<Vec<_>>()
+            .join(", ")
+    }
+
     /// A visitor's or technician's action; returns a new shape when the
     /// action asked for one.
     pub fn act(&mut self, action: &Action, now_ms: u64) {
+        if let Action::Character(id) = action {
+            if self.kiosk.catalogue.find(id).is_none() {
+                let text = format!(
+                    "a button asks for character {id:?}, which this pack does not have (it has {})",
+                    self.character_ids()
+                );
+                // Once on screen is enough while it is still up.
+                if !self.messages.iter().any(|(_, m)| *m == text) {
+                    self.message(now_ms, text);
+                }
+                return;
+            }
+        }
         match self.kiosk.act(action, now_ms) {
             Some(Request::NextShape) => {
                 self.options.shape = self.options.shape.next();

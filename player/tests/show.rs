@@ -88,3 +88,35 @@ fn the_attract_loop_plays_and_a_visitor_takes_over_without_a_blank_frame() {
     assert!(info.showing.is_some());
     assert_eq!(rig.gpu.error_count(), 0);
 }
+
+#[test]
+fn a_button_for_a_character_the_pack_lacks_is_reported() {
+    let rig = rig();
+    let config = KioskConfig::parse(
+        "buttons = [\"character:guan-yu\", \"character:nobody\"]\nlong_press = [\"\", \"\"]\n",
+    )
+    .unwrap();
+    let mut show = Show::new(
+        &rig.gpu,
+        &rig.renderer,
+        rig.pack.clone(),
+        config,
+        ShowOptions::default(),
+        0,
+    )
+    .unwrap();
+    // Said once at start, naming the button and what the pack has.
+    assert_eq!(show.messages_shown(), 1);
+    let before = show.kiosk.showing();
+    show.act(&Action::Character("nobody".into()), 100);
+    // The press changes nothing (the attract loop goes on) and is said on
+    // screen, once while the message is up.
+    assert!(matches!(show.kiosk.mode(), Mode::Attract { .. }));
+    assert_eq!(show.kiosk.showing(), before);
+    assert_eq!(show.messages_shown(), 2);
+    show.act(&Action::Character("nobody".into()), 200);
+    assert_eq!(show.messages_shown(), 2);
+    // A character the pack has is still taken (a positive control).
+    show.act(&Action::Character("cao-cao".into()), 300);
+    assert!(matches!(show.kiosk.mode(), Mode::Visitor { .. }));
+}
