@@ -441,14 +441,7 @@ fn a_signature_made_for_another_pack_is_refused() {
         pack.manifest_bytes(),
         "lianpu pack tiny version 0 sequence 0",
     );
-    let files: Vec<(String, Vec<u8>)> = pack
-        .manifest
-        .files
-        .iter()
-        .map(|f| (f.path.clone(), pack.file(&f.path).unwrap().to_vec()))
-        .collect();
-    let bytes =
-        lianpu_content::packing::tar_bytes(pack.manifest_bytes(), Some(&sig), &files, 0).unwrap();
+    let bytes = lianpu_content::packing::with_signature(&built.bytes, &sig).unwrap();
     let err = verify(&bytes, &signer.public).unwrap_err().to_string();
     assert!(err.contains("trusted comment"), "{err}");
 }
