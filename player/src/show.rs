@@ -70,6 +70,62 @@ fn prepare(pack: &LoadedPack, id: &str, scheme: usize) -> Result<Prepared> {
     })
 }
 
+/// One long-lived thread that prepares characters, newest request first:
+/// a visitor pressing through every character starts no thread per press
+/// (each thread's allocations stayed in its own malloc arena), and requests
+/// overtaken by a newer one are skipped, never prepared.
+struct Loader {
+    requests: mpsc::Sender<(usize, String, usize)>,
+    results: Receiver<(usize, Result<Prepared>)>,
+    /// The character asked for last, until its result arrives.
+    pending: Option<usize>,
+}
+
+impl Loader {
+    fn new(pack: Arc<LoadedPack>) -> Loader {
+        let (requests, inbox) = mpsc::channel::<(usize, String, usize)>();
+        let (outbox, results) = mpsc::channel();
+        std::thread::Builder::new()
+            .name("lianpu-loader".into())
+            .spawn(move || {
+                while let Ok(mut request) = inbox.recv() {
+                    while let Ok(newer) = inbox.try_recv() {
+                        request = newer;
+                    }
+                    let (index, id, scheme) = request;
+                    if outbox.send((index, prepare(&pack, &id, scheme))).is_err() {
+                        return;
+                    }
+                }
+            })
+            .expect("a thread for the loader");
+        Loader {
+            requests,
+            results,
+            pending: None,
+        }
+    }
+
+    /// Asks for character `index` unless it is already on its way.
+    fn want(&mut self, index: usize, id: &str, scheme: usize) {
+        if self.pending != Some(index) {
+            let _ = self.requests.send((index, id.to_owned(), scheme));
+            self.pending = Some(index);
+        }
+    }
+
+    /// The character last asked for, once prepared; older results are dropped.
+    fn ready(&mut self) -> Option<(usize, Result<Prepared>)> {
+        while let Ok((index, result)) = self.results.try_recv() {
+            if Some(index) == self.pending {
+                self.pending = None;
+                return Some((index, result));
+            }
+        }
+        None
+    }
+}
+
 struct Current {
     index: usize,
     character: Arc<Character>,
@@ -99,7 +155,7 @@ pub struct Show {
     pub kiosk: Kiosk,
     options: ShowOptions,
     current: Current,
-    loading: Option<(usize, Receiver<Result<Prepared>>)>,
+    loader: Loader,
     lod: LodController,
     /// Seconds from a frame's start to the GPU finishing it (the LOD
     /// controller's input), written by the GPU's completion callback.
@@ -162,13 +218,14 @@ impl Show {
             LodConfig::for_rate(config.frames_per_second, options.splat_budget),
             options.start_threshold_px,
         );
+        let pack_for_loader = pack.clone();
         let mut show = Show {
             pack,
             config,
             kiosk,
             options,
             current,
-            loading: None,
+            loader: Loader::new(pack_for_loader),
             lod,
             work: Arc::new(Mutex::new(None)),
             stats: FrameStats::default(),
@@ -304,23 +361,10 @@ impl Show {
     fn follow_kiosk(&mut self, gpu: &Gpu, renderer: &Renderer, now_ms: u64) {
         let wanted = self.kiosk.showing();
         if wanted.character != self.current.index {
-            if self.loading.as_ref().map(|(i, _)| *i) != Some(wanted.character) {
-                let (tx, rx) = mpsc::channel();
-                let pack = self.pack.clone();
-                let id = self.kiosk.catalogue.characters[wanted.character].id.clone();
-                let scheme = wanted.scheme;
-                std::thread::spawn(move || {
-                    let _ = tx.send(prepare(&pack, &id, scheme));
-                });
-                self.loading = Some((wanted.character, rx));
-            }
-            let ready = match &self.loading {
-                Some((_, rx)) => rx.try_recv().ok(),
-                None => None,
-            };
-            match ready {
+            let id = self.kiosk.catalogue.characters[wanted.character].id.clone();
+            self.loader.want(wanted.character, &id, wanted.scheme);
+            match self.loader.ready().map(|(_, r)| r) {
                 Some(Ok(prepared)) => {
-                    self.loading = None;
                     match Show::make_current(gpu, renderer, &self.pack, wanted.character, prepared)
                     {
                         Ok(c) => self.current = c,
@@ -330,7 +374,6 @@ impl Show {
                     }
                 }
                 Some(Err(e)) => {
-                    self.loading = None;
                     let id = self.kiosk.catalogue.characters[wanted.character].id.clone();
                     self.message(now_ms, format!("cannot load {id}: {e:#}"));
                     // Go on with what plays now: a visitor's choice reverts.

@@ -121,11 +121,17 @@ pub fn measure(
             .map(|p| Vec3::from(p.position))
             .collect::<Vec<_>>(),
     );
+    let with_residuals: std::collections::HashSet<u32> = library
+        .poses
+        .iter()
+        .flat_map(|p| p.residuals.iter().map(|r| r.node))
+        .collect();
     let places = ResidualNodes::from_places(
         bindings
             .iter()
             .enumerate()
-            .map(|(si, b)| (tree.node_of_sample[si], b.region as u16, b.local)),
+            .map(|(si, b)| (tree.node_of_sample[si], b.region as u16, b.local))
+            .filter(|(node, _, _)| with_residuals.contains(node)),
     );
     let mm = 1.0 / rig.units_per_mm;
     let skin: Vec<bool> = samples
