@@ -62,10 +62,11 @@ fn the_show_runs_headless_with_flat_memory() {
     // Warm-up: every character and scheme has been shown by frame 600.
     let (rss0, rss1) = (at(600, "rss_bytes"), at(1800, "rss_bytes"));
     // Before the fix, lavapipe kept about 300 KB a frame: these 1,200
-    // frames grew RSS by some 350 MiB. Allocator noise is a few MiB.
+    // frames grew RSS by some 350 MiB. Allocator noise is a few MiB (up
+    // to 17 MiB was seen while another soak loaded both cores).
     let grown = rss1.saturating_sub(rss0);
     assert!(
-        grown < 16 << 20,
+        grown < 32 << 20,
         "RSS grew {:.1} MiB from frame 600 to 1800 ({rss0} -> {rss1} bytes)",
         grown as f64 / (1 << 20) as f64
     );
