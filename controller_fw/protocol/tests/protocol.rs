@@ -154,12 +154,59 @@ fn version_policy() {
         e.to_string(),
         "the panel speaks protocol 2.0, this side speaks 1.0: update the player side"
     );
-    // A newer panel's extra message types are ignored, not fatal.
+    // A newer panel's extra message type, in a frame with a good CRC, is
+    // counted as unknown (not as damage), and the next frame still decodes.
+    let crc = crc::Crc::<u16>::new(&crc::CRC_16_IBM_3740);
+    let body = [0x42u8, 0x01, 0x02, 0x03];
+    let mut raw = body.to_vec();
+    raw.extend(crc.checksum(&body).to_le_bytes());
+    let mut cobs_bytes = [0u8; 32];
+    let n = cobs::encode(&raw, &mut cobs_bytes);
+    let mut wire = vec![0u8];
+    wire.extend(&cobs_bytes[..n]);
+    wire.push(0);
+    let hello = Message::HostHello { major: 1, minor: 0 };
+    let mut good = [0u8; MAX_FRAME];
+    let g = frame::encode(&hello, &mut good);
+    wire.extend(&good[..g]);
     let mut dec = Decoder::default();
-    let mut raw = vec![0x00, 0x05, 0x42, 0x01, 0x02, 0x03];
-    raw.push(0);
-    let r = decode_all(&mut dec, &raw);
-    assert!(r.iter().all(|x| x.is_err()));
+    let r = decode_all(&mut dec, &wire);
+    assert_eq!(
+        r,
+        vec![
+            Err(FrameError::Message(DecodeError::UnknownType(0x42))),
+            Ok(hello)
+        ]
+    );
+    assert_eq!((dec.stats.unknown, dec.stats.crc), (1, 0));
+}
+
+#[test]
+fn debounce_and_gestures_cross_the_millisecond_wrap() {
+    // The panel's millisecond clock wraps after 49.7 days of uptime.
+    let start = u32::MAX - 2;
+    let at = |ms: u32| start.wrapping_add(ms);
+    let mut d = Debouncer::new(DebounceConfig::default());
+    assert_eq!(d.scan(0b1, at(0)), 0b1, "the first edge passes at once");
+    // Bounce inside the 5 ms lockout, across the wrap: ignored.
+    assert_eq!(d.scan(0b0, at(2)), 0b1);
+    assert_eq!(d.scan(0b1, at(4)), 0b1);
+    // After the lockout (now past zero) a release is taken.
+    assert_eq!(d.scan(0b0, at(6)), 0b0);
+
+    let mut g = Gestures::new(GestureConfig::default());
+    let start = u32::MAX - 100;
+    let at = |ms: u32| start.wrapping_add(ms);
+    assert_eq!(g.update(0b1, at(0)).as_slice(), &[Gesture::Press(0)]);
+    assert!(g.update(0b1, at(1000)).is_empty(), "not long yet");
+    assert_eq!(g.update(0b1, at(1500)).as_slice(), &[Gesture::LongPress(0)]);
+    assert_eq!(
+        g.update(0b0, at(1600)).as_slice(),
+        &[Gesture::Release {
+            button: 0,
+            held_ms: 1600
+        }]
+    );
 }
 
 #[test]
