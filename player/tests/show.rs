@@ -120,3 +120,31 @@ fn a_button_for_a_character_the_pack_lacks_is_reported() {
     show.act(&Action::Character("cao-cao".into()), 300);
     assert!(matches!(show.kiosk.mode(), Mode::Visitor { .. }));
 }
+
+#[test]
+fn the_shipped_config_parses_and_fits_the_demo_pack() {
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../deploy/kiosk.toml");
+    let config = KioskConfig::parse(&std::fs::read_to_string(&path).unwrap())
+        .unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    assert!(config.frames_per_second >= 30.0, "{config:?}");
+    let rig = rig();
+    let show = Show::new(
+        &rig.gpu,
+        &rig.renderer,
+        rig.pack.clone(),
+        config.clone(),
+        ShowOptions::default(),
+        0,
+    )
+    .unwrap();
+    // Every character button names a character of the pack (else the
+    // show says so on screen: one message per such button).
+    assert_eq!(show.messages_shown(), 0);
+    let characters = config
+        .buttons
+        .press
+        .iter()
+        .filter(|a| matches!(a, Some(Action::Character(_))))
+        .count();
+    assert_eq!(characters, show.kiosk.catalogue.characters.len());
+}
