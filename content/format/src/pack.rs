@@ -182,16 +182,13 @@ impl<'a> Pack<'a> {
     pub fn open_signed(data: &'a [u8], trusted_keys: &[&str]) -> Result<(Self, usize), PackError> {
         let entries = read_container(data)?;
         let manifest_bytes = manifest_in(data, &entries)?;
-        let sig = entries
-            .get(SIGNATURE)
-            .map(|r| &data[r.clone()])
-            .ok_or(PackError::Unsigned)?;
-        if sig.len() > MAX_SIGNATURE_BYTES {
-            return Err(PackError::Signature(format!(
-                "{SIGNATURE} is {} bytes; a minisign signature is under {MAX_SIGNATURE_BYTES}",
-                sig.len()
-            )));
-        }
+        let sig = capped(data, &entries, SIGNATURE, MAX_SIGNATURE_BYTES)
+            .ok_or(PackError::Unsigned)?
+            .map_err(|len| {
+                PackError::Signature(format!(
+                    "{SIGNATURE} is {len} bytes; a minisign signature is under {MAX_SIGNATURE_BYTES}"
+                ))
+            })?;
         if trusted_keys.is_empty() {
             return Err(PackError::Signature("no trusted key is configured".into()));
         }
@@ -442,21 +439,32 @@ fn check_wav(bytes: &[u8]) -> Result<(), String> {
     Ok(())
 }
 
+/// Member `name`'s bytes when it is there: `Err(its length)` when over `max`.
+fn capped<'a>(
+    data: &'a [u8],
+    entries: &BTreeMap<String, Range<usize>>,
+    name: &str,
+    max: usize,
+) -> Option<Result<&'a [u8], usize>> {
+    let r = entries.get(name)?;
+    Some(if r.len() > max {
+        Err(r.len())
+    } else {
+        Ok(&data[r.clone()])
+    })
+}
+
 fn manifest_in<'a>(
     data: &'a [u8],
     entries: &BTreeMap<String, Range<usize>>,
 ) -> Result<&'a [u8], PackError> {
-    let bytes = entries
-        .get(MANIFEST)
-        .map(|r| &data[r.clone()])
-        .ok_or(PackError::NoManifest)?;
-    if bytes.len() > MAX_MANIFEST_BYTES {
-        return Err(PackError::Manifest(format!(
-            "{} bytes, over the {MAX_MANIFEST_BYTES} a manifest may have",
-            bytes.len()
-        )));
-    }
-    Ok(bytes)
+    capped(data, entries, MANIFEST, MAX_MANIFEST_BYTES)
+        .ok_or(PackError::NoManifest)?
+        .map_err(|len| {
+            PackError::Manifest(format!(
+                "{len} bytes, over the {MAX_MANIFEST_BYTES} a manifest may have"
+            ))
+        })
 }
 
 fn parse_manifest(bytes: &[u8]) -> Result<Manifest, PackError> {
