@@ -186,15 +186,6 @@ fn mib(bytes: u64) -> f64 {
 }
 
 impl HeadlessReport {
-    /// Resident memory growth from the first sample after `warm_up` of
-    /// the show's frames to the last, as a share of the first (0.01 is 1%).
-    pub fn rss_growth_after(&self, warm_up: u64) -> Option<f64> {
-        let first = self.samples.iter().find(|s| s.frame >= warm_up)?;
-        let last = self.samples.last()?;
-        (first.rss_bytes > 0 && last.frame > first.frame)
-            .then(|| (last.rss_bytes as f64 - first.rss_bytes as f64) / first.rss_bytes as f64)
-    }
-
     /// The report as the player prints it.
     pub fn lines(&self) -> Vec<String> {
         let mut out = vec![format!(

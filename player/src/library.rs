@@ -131,43 +131,41 @@ impl LoadedPack {
 /// Opens `path` for reading only if it is a regular file: a FIFO would
 /// block forever and a device (`/dev/zero`) never ends.
 pub fn open_regular(path: &Path) -> Result<std::fs::File, LoadError> {
-    let name = || path.display().to_string();
-    let meta = std::fs::metadata(path).map_err(|error| LoadError::Io {
-        path: name(),
+    let io = |error| LoadError::Io {
+        path: path.display().to_string(),
         error,
-    })?;
-    let kind = meta.file_type();
-    if !kind.is_file() {
+    };
+    let not_a_file = |kind: std::fs::FileType| {
         let what = if kind.is_dir() {
             "a directory"
         } else {
             "not a regular file (a FIFO, socket or device)"
         };
-        return Err(LoadError::NotAFile {
-            path: name(),
+        LoadError::NotAFile {
+            path: path.display().to_string(),
             reason: format!("is {what}; give a file"),
-        });
-    }
-    // O_NONBLOCK: should the path be swapped for a FIFO after the check,
-    // opening it still does not wait for a writer.
+        }
+    };
+    // O_NONBLOCK: opening a FIFO does not wait for a writer, so what was
+    // opened can be looked at (fstat, never racing the path) and refused.
     use std::os::unix::fs::OpenOptionsExt;
-    let file = std::fs::OpenOptions::new()
+    let file = match std::fs::OpenOptions::new()
         .read(true)
         .custom_flags(libc::O_NONBLOCK)
         .open(path)
-        .map_err(|error| LoadError::Io {
-            path: name(),
-            error,
-        })?;
-    let meta = file.metadata().map_err(|error| LoadError::Io {
-        path: name(),
-        error,
-    })?;
-    if !meta.file_type().is_file() {
-        return Err(LoadError::NotAFile {
-            path: name(),
-            reason: "is not a regular file".into(),
-        });
+    {
+        Ok(file) => file,
+        // A socket cannot be opened: say what it is rather than why not.
+        Err(e) => {
+            return Err(match std::fs::metadata(path) {
+                Ok(meta) if !meta.is_file() => not_a_file(meta.file_type()),
+                _ => io(e),
+            })
+        }
+    };
+    let kind = file.metadata().map_err(io)?.file_type();
+    if !kind.is_file() {
+        return Err(not_a_file(kind));
     }
     Ok(file)
 }
@@ -268,7 +266,7 @@ impl Character {
     /// The deformed face at `weights`, residuals included.
     pub fn deformed(&self, weights: &[(u16, f32)]) -> Deformed {
         Deformed::new(&self.features, &self.poses, &self.neutral, weights)
-            .with_reach(&self.residual_nodes, &self.poses)
+            .with_residuals(&self.residual_nodes, &self.poses)
     }
 
     pub fn track(&self, clip: &str) -> Result<&Track, LoadError> {

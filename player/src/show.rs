@@ -115,11 +115,11 @@ impl Loader {
     }
 
     /// The character last asked for, once prepared; older results are dropped.
-    fn ready(&mut self) -> Option<(usize, Result<Prepared>)> {
+    fn ready(&mut self) -> Option<Result<Prepared>> {
         while let Ok((index, result)) = self.results.try_recv() {
             if Some(index) == self.pending {
                 self.pending = None;
-                return Some((index, result));
+                return Some(result);
             }
         }
         None
@@ -361,9 +361,9 @@ impl Show {
     fn follow_kiosk(&mut self, gpu: &Gpu, renderer: &Renderer, now_ms: u64) {
         let wanted = self.kiosk.showing();
         if wanted.character != self.current.index {
-            let id = self.kiosk.catalogue.characters[wanted.character].id.clone();
-            self.loader.want(wanted.character, &id, wanted.scheme);
-            match self.loader.ready().map(|(_, r)| r) {
+            let id = &self.kiosk.catalogue.characters[wanted.character].id;
+            self.loader.want(wanted.character, id, wanted.scheme);
+            match self.loader.ready() {
                 Some(Ok(prepared)) => {
                     match Show::make_current(gpu, renderer, &self.pack, wanted.character, prepared)
                     {

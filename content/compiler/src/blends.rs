@@ -6,7 +6,7 @@
 //! dense sampling of each track), every pose pair they pass through, and
 //! random pairs and triples.
 
-use std::collections::{BTreeSet, HashMap};
+use std::collections::{BTreeSet, HashSet};
 
 use glam::Vec3;
 use lianpu_anim::frame::Frame;
@@ -113,15 +113,9 @@ pub fn measure(
     tree: &BuiltTree,
     blends: &[Blend],
 ) -> BlendReport {
-    let neutral_frames: Vec<Frame> = lianpu_anim::pose::frames(
-        features,
-        &features
-            .points
-            .iter()
-            .map(|p| Vec3::from(p.position))
-            .collect::<Vec<_>>(),
-    );
-    let with_residuals: std::collections::HashSet<u32> = library
+    let neutral_frames: Vec<Frame> =
+        lianpu_anim::pose::frames(features, &lianpu_anim::pose::points(features, library, &[]));
+    let with_residuals: HashSet<u32> = library
         .poses
         .iter()
         .flat_map(|p| p.residuals.iter().map(|r| r.node))
@@ -145,9 +139,8 @@ pub fn measure(
     let (mut sum2, mut count) = (0.0f64, 0usize);
     let mut worst = (0.0f32, String::new());
     for blend in blends {
-        let def =
-            Deformed::new(features, library, &neutral_frames, blend).with_reach(&places, library);
-        let residual: HashMap<u32, Vec3> = def.residual_list().into_iter().collect();
+        let def = Deformed::new(features, library, &neutral_frames, blend)
+            .with_residuals(&places, library);
         // The true blend: the rig's vertices moved by the same weighted
         // sum of the poses' displacements.
         let mut truth_pos = neutral.to_vec();
@@ -158,8 +151,7 @@ pub fn measure(
         }
         for (si, (s, b)) in samples.iter().zip(bindings).enumerate() {
             let node = tree.node_of_sample[si];
-            let model = def.frames[b.region as usize].to_model(b.local)
-                + residual.get(&node).copied().unwrap_or(Vec3::ZERO);
+            let model = def.frames[b.region as usize].to_model(b.local) + def.residual_offset(node);
             let err = model.distance(samples::position_on(rig, &truth_pos, s)) * mm;
             let err = if err.is_finite() { err } else { f32::INFINITY };
             sum2 += (err as f64).powi(2);

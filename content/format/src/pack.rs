@@ -192,7 +192,7 @@ impl<'a> Pack<'a> {
         if trusted_keys.is_empty() {
             return Err(PackError::Signature("no trusted key is configured".into()));
         }
-        let mut failures = Vec::new();
+        let mut last_error = None;
         let mut signer = None;
         for (i, key) in trusted_keys.iter().enumerate() {
             match verify_manifest(manifest_bytes, sig, key) {
@@ -200,11 +200,11 @@ impl<'a> Pack<'a> {
                     signer = Some((i, comment));
                     break;
                 }
-                Err(e) => failures.push(e),
+                Err(e) => last_error = Some(e),
             }
         }
         let Some((signer, comment)) = signer else {
-            return Err(match failures.pop() {
+            return Err(match last_error {
                 Some(e) if trusted_keys.len() == 1 => e,
                 _ => PackError::Signature(format!(
                     "signed by none of the {} trusted keys",
@@ -213,12 +213,7 @@ impl<'a> Pack<'a> {
             });
         };
         let manifest = parse_manifest(manifest_bytes)?;
-        let expected = trusted_comment(&manifest);
-        if comment != expected {
-            return Err(PackError::Signature(format!(
-                "the signature's trusted comment is {comment:?}, the manifest needs {expected:?} (a signature made for another pack, or signed without -t)"
-            )));
-        }
+        check_trusted_comment(&comment, &manifest)?;
         let pack = Pack {
             manifest,
             data,
@@ -287,13 +282,7 @@ impl<'a> Pack<'a> {
     pub fn verify_signature(&self, public_key: &str) -> Result<(), PackError> {
         let sig = self.signature_text().ok_or(PackError::Unsigned)?;
         let comment = verify_manifest(self.manifest_bytes(), sig, public_key)?;
-        let expected = trusted_comment(&self.manifest);
-        if comment != expected {
-            return Err(PackError::Signature(format!(
-                "the signature's trusted comment is {comment:?}, the manifest needs {expected:?}"
-            )));
-        }
-        Ok(())
+        check_trusted_comment(&comment, &self.manifest)
     }
 
     /// Parses every file with its reader and checks that the pieces of each
@@ -424,6 +413,16 @@ impl<'a> Pack<'a> {
         }
         Ok(())
     }
+}
+
+fn check_trusted_comment(comment: &str, manifest: &Manifest) -> Result<(), PackError> {
+    let expected = trusted_comment(manifest);
+    if comment != expected {
+        return Err(PackError::Signature(format!(
+            "the signature's trusted comment is {comment:?}, the manifest needs {expected:?} (a signature made for another pack, or signed without -t)"
+        )));
+    }
+    Ok(())
 }
 
 /// A WAV header that a player can decode: PCM or float samples.

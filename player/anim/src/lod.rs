@@ -118,7 +118,6 @@ pub struct FrameStats {
     /// The latest frames (seconds, splats), oldest overwritten first.
     window: Vec<(f32, u32)>,
     capacity: usize,
-    next: usize,
     frames: u64,
     misses: u64,
 }
@@ -139,7 +138,6 @@ impl FrameStats {
         FrameStats {
             window: Vec::with_capacity(capacity),
             capacity,
-            next: 0,
             frames: 0,
             misses: 0,
         }
@@ -150,9 +148,9 @@ impl FrameStats {
         if self.window.len() < self.capacity {
             self.window.push((frame_seconds, splats));
         } else {
-            self.window[self.next] = (frame_seconds, splats);
+            let oldest = (self.frames % self.capacity as u64) as usize;
+            self.window[oldest] = (frame_seconds, splats);
         }
-        self.next = (self.next + 1) % self.capacity;
         self.frames += 1;
         if frame_seconds > interval {
             self.misses += 1;

@@ -128,7 +128,8 @@ pub struct Deformed {
     pub residual_reach: Vec<f32>,
     alone: Vec<Alone>,
     /// Per tree node: the model-space offset of a sample with residuals
-    /// (filled by `with_reach` or `with_residual_reach`).
+    /// (filled by `with_residuals` or `with_residuals_from_tree`; without
+    /// one of them, no residual is applied).
     offsets: std::collections::HashMap<u32, Vec3>,
 }
 
@@ -201,7 +202,7 @@ impl Deformed {
     }
 
     /// Applies residuals, placing samples by walking the tree.
-    pub fn with_residual_reach(self, tree: &SplatTree, poses: &PoseLibrary) -> Deformed {
+    pub fn with_residuals_from_tree(self, tree: &SplatTree, poses: &PoseLibrary) -> Deformed {
         self.apply_residuals(poses, |node| {
             ((node as usize) < tree.node_count()).then(|| {
                 let n = tree.node(node as usize);
@@ -212,8 +213,13 @@ impl Deformed {
 
     /// Applies residuals, placing samples from their places gathered once
     /// per character, without the tree.
-    pub fn with_reach(self, nodes: &ResidualNodes, poses: &PoseLibrary) -> Deformed {
+    pub fn with_residuals(self, nodes: &ResidualNodes, poses: &PoseLibrary) -> Deformed {
         self.apply_residuals(poses, |node| nodes.places.get(&node).copied())
+    }
+
+    /// The model-space offset residuals give node `node` (zero for most).
+    pub fn residual_offset(&self, node: u32) -> Vec3 {
+        self.offsets.get(&node).copied().unwrap_or(Vec3::ZERO)
     }
 
     /// This frame's residual offsets, (node, model-space offset), sorted by
@@ -228,10 +234,8 @@ impl Deformed {
     /// below a region).
     pub fn sub_sphere(&self, index: u32, n: &Node) -> (Vec3, f32) {
         let r = n.region as usize;
-        let mut centre = self.frames[r].to_model(Vec3::new(n.alpha, n.beta, n.d));
-        if let Some(d) = self.offsets.get(&index) {
-            centre += *d;
-        }
+        let centre =
+            self.frames[r].to_model(Vec3::new(n.alpha, n.beta, n.d)) + self.residual_offset(index);
         (centre, n.radius * self.stretch[r])
     }
 }
@@ -247,10 +251,7 @@ impl Deformed {
     /// The radius to draw node `n` at, given its bounding sphere's radius.
     pub fn drawn_radius(&self, n: &Node, sphere_radius: f32) -> f32 {
         match n.kind {
-            NodeKind::Sub => {
-                let s = self.stretch[n.region as usize].min(MAX_DRAW_STRETCH);
-                (n.radius * s).min(sphere_radius)
-            }
+            NodeKind::Sub => n.radius * self.stretch[n.region as usize].min(MAX_DRAW_STRETCH),
             _ => sphere_radius,
         }
     }

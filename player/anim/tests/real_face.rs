@@ -53,7 +53,7 @@ fn pose_index(f: &Face, name: &str) -> u16 {
 fn deformed(f: &Face, weights: &[(u16, f32)]) -> Vec<(Vec3, f32)> {
     let neutral = pose::frames(&f.features, &pose::points(&f.features, &f.poses, &[]));
     let d = Deformed::new(&f.features, &f.poses, &neutral, weights)
-        .with_residual_reach(&f.tree, &f.poses);
+        .with_residuals_from_tree(&f.tree, &f.poses);
     pose::spheres(&f.tree, &d, &neutral)
 }
 

@@ -73,7 +73,7 @@ impl Character {
             .map(|&(n, w)| (self.poses.find(n).unwrap() as u16, w))
             .collect();
         Deformed::new(&self.features, &self.poses, &self.neutral, &w)
-            .with_residual_reach(&self.tree, &self.poses)
+            .with_residuals_from_tree(&self.tree, &self.poses)
     }
 }
 
