@@ -278,8 +278,7 @@ fn run(cli: Cli) -> Result<()> {
                 }
                 (None, None) => bail!("give --key or --signature"),
             };
-            let out = packing::with_signature(&bytes, &sig)
-                .with_context(|| format!("{}", pack.display()))?;
+            let out = packing::resign(&p, &sig)?;
             let dest = output.unwrap_or(pack);
             packing::write_atomic(&dest, &out)?;
             say(

@@ -104,7 +104,11 @@ pub enum ResignError {
 /// `pack` (a pack's bytes) with `signature` (a signature file's text) in
 /// place of any it had: the same manifest and files, re-tarred.
 pub fn with_signature(pack: &[u8], signature: &str) -> Result<Vec<u8>, ResignError> {
-    let p = Pack::open(pack)?;
+    resign(&Pack::open(pack)?, signature)
+}
+
+/// An opened pack re-tarred with `signature` in place of any it had.
+pub fn resign(p: &Pack, signature: &str) -> Result<Vec<u8>, ResignError> {
     let files: Vec<(String, Vec<u8>)> = p
         .manifest
         .files
@@ -127,5 +131,5 @@ pub fn with_signature(pack: &[u8], signature: &str) -> Result<Vec<u8>, ResignErr
 pub fn sign_pack(pack: &[u8], key: &SecretKey) -> Result<Vec<u8>, ResignError> {
     let p = Pack::open(pack)?;
     let sig = key.sign(p.manifest_bytes(), &trusted_comment(&p.manifest));
-    with_signature(pack, &sig)
+    resign(&p, &sig)
 }

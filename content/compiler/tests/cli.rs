@@ -82,6 +82,25 @@ fn keygen_build_sign_verify_inspect() {
     );
 }
 
+/// Staff sign `manifest.json` in `d` with the standard tool and
+/// `staff.key`, carrying `comment` as the trusted comment.
+fn staff_signs(d: &Path, comment: &str) {
+    let s = minisign()
+        .args([
+            "-S",
+            "-s",
+            "staff.key",
+            "-m",
+            "manifest.json",
+            "-t",
+            comment,
+        ])
+        .current_dir(d)
+        .output()
+        .unwrap();
+    assert!(s.status.success(), "{}", String::from_utf8_lossy(&s.stderr));
+}
+
 #[test]
 fn minisign_verifies_our_signatures_and_we_accept_its() {
     let dir = tempfile::tempdir().unwrap();
@@ -132,20 +151,7 @@ fn minisign_verifies_our_signatures_and_we_accept_its() {
     let trusted = lianpu_format::pack::trusted_comment(&manifest);
     // A signature whose trusted comment does not name the pack is refused
     // when it is put in, with the comment to sign with.
-    let s = minisign()
-        .args([
-            "-S",
-            "-s",
-            "staff.key",
-            "-m",
-            "manifest.json",
-            "-t",
-            "signed by staff",
-        ])
-        .current_dir(d)
-        .output()
-        .unwrap();
-    assert!(s.status.success(), "{}", String::from_utf8_lossy(&s.stderr));
+    staff_signs(d, "signed by staff");
     let bad = lianpu(
         &[
             "sign",
@@ -161,20 +167,7 @@ fn minisign_verifies_our_signatures_and_we_accept_its() {
     let err = String::from_utf8_lossy(&bad.stderr);
     assert!(err.contains(&trusted), "{err}");
     std::fs::remove_file(d.join("manifest.json.minisig")).unwrap();
-    let s = minisign()
-        .args([
-            "-S",
-            "-s",
-            "staff.key",
-            "-m",
-            "manifest.json",
-            "-t",
-            &trusted,
-        ])
-        .current_dir(d)
-        .output()
-        .unwrap();
-    assert!(s.status.success(), "{}", String::from_utf8_lossy(&s.stderr));
+    staff_signs(d, &trusted);
     ok(lianpu(
         &[
             "sign",
