@@ -3,6 +3,8 @@
 
 use serde::Deserialize;
 
+use crate::schedule::{parse_date, parse_day, parse_time, Hours, Quiet, Sound, WEEKDAYS};
+
 /// What a button (or key) asks for.
 #[derive(Clone, Debug, PartialEq)]
 pub enum Action {
@@ -43,34 +45,72 @@ impl std::str::FromStr for Action {
     }
 }
 
-#[derive(Debug, thiserror::Error)]
-pub enum ConfigError {
-    #[error("kiosk config: {0}")]
-    Toml(#[from] toml::de::Error),
-    #[error("kiosk config, button {button}: {message}")]
-    Button { button: usize, message: String },
-    #[error("kiosk config: {0}")]
-    Value(String),
+/// A mistake in `kiosk.toml`, with the line it is on (1-based; 0 when
+/// the file as a whole is at fault).
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+#[error("line {line}: {message}")]
+pub struct ConfigError {
+    pub line: usize,
+    pub message: String,
 }
+
+type S<T> = toml::Spanned<T>;
 
 #[derive(Deserialize)]
 #[serde(deny_unknown_fields)]
 struct RawConfig {
-    #[serde(default)]
-    buttons: Vec<String>,
-    #[serde(default)]
-    long_press: Vec<String>,
-    #[serde(default = "default_idle")]
-    idle_return_s: f32,
-    #[serde(default = "default_fps")]
-    frames_per_second: f32,
+    buttons: Option<S<Vec<S<String>>>>,
+    long_press: Option<S<Vec<S<String>>>>,
+    idle_return_s: Option<S<f32>>,
+    frames_per_second: Option<S<f32>>,
+    crossfade_s: Option<S<f32>>,
+    sound: Option<RawSound>,
+    hours: Option<RawHours>,
+    light: Option<RawLight>,
 }
 
-fn default_idle() -> f32 {
-    45.0
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawSound {
+    volume: Option<S<f32>>,
+    #[serde(default)]
+    quiet: Vec<S<RawQuiet>>,
 }
-fn default_fps() -> f32 {
-    60.0
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawQuiet {
+    from: S<String>,
+    to: S<String>,
+    volume: S<f32>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawHours {
+    monday: Option<S<String>>,
+    tuesday: Option<S<String>>,
+    wednesday: Option<S<String>>,
+    thursday: Option<S<String>>,
+    friday: Option<S<String>>,
+    saturday: Option<S<String>>,
+    sunday: Option<S<String>>,
+    #[serde(default)]
+    closed: Vec<S<String>>,
+    #[serde(default)]
+    display_off: Vec<String>,
+    #[serde(default)]
+    display_on: Vec<String>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawLight {
+    lit: Option<bool>,
+    key_direction: Option<S<[f32; 3]>>,
+    key: Option<S<f32>>,
+    fill: Option<S<f32>>,
+    ambient: Option<S<f32>>,
 }
 
 /// Button index to action, for presses and for long presses.
@@ -96,12 +136,47 @@ impl ButtonMap {
     }
 }
 
+/// How the face is lit (directions in view space: x right, y up, z
+/// towards the viewer).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Light {
+    pub lit: bool,
+    pub key_direction: [f32; 3],
+    pub key: f32,
+    pub fill: f32,
+    pub ambient: f32,
+}
+
+impl Default for Light {
+    /// A portrait's key light high on the viewer's left, a weaker fill
+    /// from the right, and enough ambient that the paint stays readable.
+    fn default() -> Light {
+        Light {
+            lit: true,
+            key_direction: [-0.5, 0.55, 0.67],
+            key: 0.75,
+            fill: 0.25,
+            ambient: 0.35,
+        }
+    }
+}
+
 #[derive(Clone, Debug, PartialEq)]
 pub struct KioskConfig {
     pub buttons: ButtonMap,
     /// No input for this long: back to the attract loop.
     pub idle_return_ms: u64,
     pub frames_per_second: f32,
+    /// A switch of character or clip blends the old picture into the new
+    /// over this long (0: cut).
+    pub crossfade_ms: u64,
+    pub sound: Sound,
+    pub hours: Hours,
+    /// Commands run when the exhibit closes and opens (DPMS, say
+    /// `["wlopm", "--off", "*"]`); empty: the screen only goes black.
+    pub display_off: Vec<String>,
+    pub display_on: Vec<String>,
+    pub light: Light,
 }
 
 impl Default for KioskConfig {
@@ -122,48 +197,211 @@ idle_return_s = 45
 frames_per_second = 60
 "#;
 
-impl KioskConfig {
-    pub fn parse(text: &str) -> Result<KioskConfig, ConfigError> {
-        let raw: RawConfig = toml::from_str(text)?;
-        let parse_list = |list: &[String]| -> Result<Vec<Option<Action>>, ConfigError> {
-            if list.len() > lianpu_panel_protocol::MAX_BUTTONS {
-                return Err(ConfigError::Value(format!(
-                    "{} buttons; a panel has at most {}",
-                    list.len(),
-                    lianpu_panel_protocol::MAX_BUTTONS
-                )));
-            }
-            list.iter()
-                .enumerate()
-                .map(|(button, s)| {
-                    if s.is_empty() {
-                        return Ok(None);
-                    }
-                    s.parse()
-                        .map(Some)
-                        .map_err(|message| ConfigError::Button { button, message })
-                })
-                .collect()
+/// The 1-based line of byte `offset` in `text`.
+fn line_of(text: &str, offset: usize) -> usize {
+    text.as_bytes()[..offset.min(text.len())]
+        .iter()
+        .filter(|&&b| b == b'\n')
+        .count()
+        + 1
+}
+
+struct Checker<'t> {
+    text: &'t str,
+}
+
+impl Checker<'_> {
+    fn at<T>(&self, value: &S<T>, message: impl Into<String>) -> ConfigError {
+        ConfigError {
+            line: line_of(self.text, value.span().start),
+            message: message.into(),
+        }
+    }
+
+    fn number(
+        &self,
+        value: &Option<S<f32>>,
+        name: &str,
+        default: f32,
+        range: std::ops::RangeInclusive<f32>,
+        unit: &str,
+    ) -> Result<f32, ConfigError> {
+        let Some(v) = value else {
+            return Ok(default);
         };
-        if !(raw.idle_return_s > 0.0 && raw.idle_return_s < 86_400.0) {
-            return Err(ConfigError::Value(format!(
-                "idle_return_s = {}: must be between 0 and a day",
-                raw.idle_return_s
-            )));
+        let x = *v.get_ref();
+        if !range.contains(&x) {
+            return Err(self.at(
+                v,
+                format!(
+                    "{name} = {x}: must be {} to {}{unit}",
+                    range.start(),
+                    range.end()
+                ),
+            ));
         }
-        if !(1.0..=240.0).contains(&raw.frames_per_second) {
-            return Err(ConfigError::Value(format!(
-                "frames_per_second = {}: must be 1 to 240",
-                raw.frames_per_second
-            )));
+        Ok(x)
+    }
+
+    fn actions(
+        &self,
+        list: &Option<S<Vec<S<String>>>>,
+    ) -> Result<Vec<Option<Action>>, ConfigError> {
+        let Some(list) = list else {
+            return Ok(Vec::new());
+        };
+        if list.get_ref().len() > lianpu_panel_protocol::MAX_BUTTONS {
+            return Err(self.at(
+                list,
+                format!(
+                    "{} buttons; a panel has at most {}",
+                    list.get_ref().len(),
+                    lianpu_panel_protocol::MAX_BUTTONS
+                ),
+            ));
         }
+        list.get_ref()
+            .iter()
+            .enumerate()
+            .map(|(button, s)| {
+                if s.get_ref().is_empty() {
+                    return Ok(None);
+                }
+                s.get_ref()
+                    .parse()
+                    .map(Some)
+                    .map_err(|m: String| self.at(s, format!("button {button}: {m}")))
+            })
+            .collect()
+    }
+
+    fn sound(&self, raw: Option<RawSound>) -> Result<Sound, ConfigError> {
+        let Some(raw) = raw else {
+            return Ok(Sound::default());
+        };
+        let volume = self.number(
+            &raw.volume,
+            "volume",
+            Sound::default().volume,
+            0.0..=1.0,
+            "",
+        )?;
+        let quiet = raw
+            .quiet
+            .iter()
+            .map(|q| {
+                let q = q.get_ref();
+                let time = |t: &S<String>| parse_time(t.get_ref()).map_err(|m| self.at(t, m));
+                Ok(Quiet {
+                    span: (time(&q.from)?, time(&q.to)?),
+                    volume: self.number(&Some(q.volume.clone()), "volume", 0.0, 0.0..=1.0, "")?,
+                })
+            })
+            .collect::<Result<_, ConfigError>>()?;
+        Ok(Sound { volume, quiet })
+    }
+
+    fn hours(&self, raw: &Option<RawHours>) -> Result<Hours, ConfigError> {
+        let Some(raw) = raw else {
+            return Ok(Hours::always());
+        };
+        let days = [
+            &raw.monday,
+            &raw.tuesday,
+            &raw.wednesday,
+            &raw.thursday,
+            &raw.friday,
+            &raw.saturday,
+            &raw.sunday,
+        ];
+        let mut hours = Hours {
+            days: Default::default(),
+            closed: Vec::new(),
+        };
+        for (i, day) in days.iter().enumerate() {
+            // A weekday left out of [hours] is closed.
+            if let Some(d) = day {
+                hours.days[i] = parse_day(d.get_ref())
+                    .map_err(|m| self.at(d, format!("{}: {m}", WEEKDAYS[i])))?;
+            }
+        }
+        for c in &raw.closed {
+            hours
+                .closed
+                .push(parse_date(c.get_ref()).map_err(|m| self.at(c, format!("closed: {m}")))?);
+        }
+        Ok(hours)
+    }
+
+    fn light(&self, raw: &Option<RawLight>) -> Result<Light, ConfigError> {
+        let d = Light::default();
+        let Some(raw) = raw else {
+            return Ok(d);
+        };
+        let key_direction = match &raw.key_direction {
+            Some(v) => {
+                let [x, y, z] = *v.get_ref();
+                let len = (x * x + y * y + z * z).sqrt();
+                if !(len > 1e-3 && len.is_finite()) {
+                    return Err(self.at(v, "key_direction must be a direction, not [0, 0, 0]"));
+                }
+                [x / len, y / len, z / len]
+            }
+            None => d.key_direction,
+        };
+        Ok(Light {
+            lit: raw.lit.unwrap_or(d.lit),
+            key_direction,
+            key: self.number(&raw.key, "key", d.key, 0.0..=4.0, "")?,
+            fill: self.number(&raw.fill, "fill", d.fill, 0.0..=4.0, "")?,
+            ambient: self.number(&raw.ambient, "ambient", d.ambient, 0.0..=4.0, "")?,
+        })
+    }
+}
+
+impl KioskConfig {
+    /// Reads `kiosk.toml`'s text: every value checked, every mistake with
+    /// its line. No I/O.
+    pub fn parse(text: &str) -> Result<KioskConfig, ConfigError> {
+        let raw: RawConfig = toml::from_str(text).map_err(|e| ConfigError {
+            line: e.span().map_or(0, |s| line_of(text, s.start)),
+            message: e.message().trim().to_string(),
+        })?;
+        let c = Checker { text };
+        let idle = c.number(
+            &raw.idle_return_s,
+            "idle_return_s",
+            45.0,
+            1.0..=86_400.0,
+            " seconds",
+        )?;
+        let fps = c.number(
+            &raw.frames_per_second,
+            "frames_per_second",
+            60.0,
+            1.0..=240.0,
+            "",
+        )?;
+        let crossfade = c.number(&raw.crossfade_s, "crossfade_s", 0.4, 0.0..=5.0, " seconds")?;
+        let hours = c.hours(&raw.hours)?;
+        let (display_off, display_on) = raw
+            .hours
+            .as_ref()
+            .map(|h| (h.display_off.clone(), h.display_on.clone()))
+            .unwrap_or_default();
         Ok(KioskConfig {
             buttons: ButtonMap {
-                press: parse_list(&raw.buttons)?,
-                long_press: parse_list(&raw.long_press)?,
+                press: c.actions(&raw.buttons)?,
+                long_press: c.actions(&raw.long_press)?,
             },
-            idle_return_ms: (raw.idle_return_s * 1000.0) as u64,
-            frames_per_second: raw.frames_per_second,
+            idle_return_ms: (idle * 1000.0) as u64,
+            frames_per_second: fps,
+            crossfade_ms: (crossfade * 1000.0) as u64,
+            light: c.light(&raw.light)?,
+            sound: c.sound(raw.sound)?,
+            hours,
+            display_off,
+            display_on,
         })
     }
 }

@@ -7,7 +7,9 @@
 pub mod catalogue;
 pub mod config;
 pub mod kiosk;
+pub mod schedule;
 
 pub use catalogue::{Catalogue, CharacterInfo, ClipInfo};
-pub use config::{Action, ButtonMap, ConfigError, KioskConfig};
+pub use config::{Action, ButtonMap, ConfigError, KioskConfig, Light};
 pub use kiosk::{Kiosk, Mode, Showing};
+pub use schedule::{Civil, Hours, Sound};

@@ -160,3 +160,82 @@ fn config_errors_name_the_button() {
     );
     assert_eq!(d.idle_return_ms, 45_000);
 }
+
+#[test]
+fn every_config_mistake_names_its_line() {
+    let cases = [
+        ("idle_return_s = 45\ncolour = 1\n", 2, "unknown field"),
+        ("idle_return_s = \"soon\"\n", 1, "f32"),
+        ("\n\nframes_per_second = 0\n", 3, "frames_per_second = 0"),
+        (
+            "buttons = [\n  \"next-scheme\",\n  \"dance\",\n]\n",
+            3,
+            "button 1",
+        ),
+        ("[sound]\nvolume = 1.5\n", 2, "volume = 1.5"),
+        (
+            "[sound]\nquiet = [\n { from = \"22:00\", to = \"7\", volume = 0.2 },\n]\n",
+            3,
+            "\"7\"",
+        ),
+        (
+            "[hours]\nmonday = \"09:00-17:00\"\ntuesday = \"17:00-09:00\"\n",
+            3,
+            "tuesday",
+        ),
+        (
+            "[hours]\nclosed = [\"2026-12-25\", \"2026-02-30\"]\n",
+            2,
+            "2026-02-30",
+        ),
+        ("[light]\nkey_direction = [0, 0, 0]\n", 2, "direction"),
+        ("crossfade_s = -1\n", 1, "crossfade_s"),
+    ];
+    for (text, line, words) in cases {
+        let e = KioskConfig::parse(text).unwrap_err();
+        assert_eq!(e.line, line, "{text:?}: {e}");
+        assert!(e.to_string().contains(words), "{text:?}: {e}");
+    }
+}
+
+#[test]
+fn the_config_sets_hours_sound_light_and_crossfade() {
+    use lianpu_kiosk::Civil;
+    let c = KioskConfig::parse(
+        r#"
+crossfade_s = 0.25
+[sound]
+volume = 0.6
+quiet = [{ from = "12:00", to = "13:00", volume = 0.1 }]
+[hours]
+monday = "10:00-18:00"
+saturday = "10:00-12:00, 14:00-20:00"
+closed = ["2026-12-25"]
+display_off = ["wlopm", "--off", "*"]
+[light]
+lit = false
+"#,
+    )
+    .unwrap();
+    assert_eq!(c.crossfade_ms, 250);
+    assert_eq!(c.sound.volume_at(12 * 60 + 30), 0.1);
+    assert_eq!(c.sound.volume_at(11 * 60), 0.6);
+    let monday = |minute| Civil {
+        year: 2026,
+        month: 12,
+        day: 14,
+        weekday: 0,
+        minute,
+    };
+    assert!(c.hours.is_open(monday(10 * 60)));
+    assert!(!c.hours.is_open(monday(9 * 60)));
+    // Tuesday is not listed: closed.
+    assert!(!c.hours.is_open(Civil {
+        weekday: 1,
+        ..monday(11 * 60)
+    }));
+    assert!(!c.light.lit);
+    assert_eq!(c.display_off, ["wlopm", "--off", "*"]);
+    // Without [hours] the exhibit never closes.
+    assert!(KioskConfig::default().hours.is_open(monday(3 * 60)));
+}
