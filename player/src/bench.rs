@@ -13,7 +13,7 @@ use lianpu_anim::cut::cut;
 use lianpu_anim::lod::{FrameStats, LodConfig, LodController};
 use lianpu_anim::pose::{self, Deformed};
 use lianpu_format::tree::SplatTree;
-use lianpu_render::{splat_for, Cut, Face, Gpu, Renderer, Shape, Target, View};
+use lianpu_render::{splat_for, Cut, Face, Gpu, Lighting, Renderer, Shape, Target, View};
 use serde::Serialize;
 
 use crate::library::{Character, LoadedPack};
@@ -191,6 +191,7 @@ impl<'a> Bench<'a> {
                 camera: &camera,
                 cut: cut_kind,
                 shape: settings.shape,
+                light: Lighting::default(),
             };
             self.renderer.render_to(self.gpu, &self.face, &view, target);
             self.gpu.wait()?;
@@ -282,6 +283,7 @@ pub fn run_controller(
             camera: &camera,
             cut: Cut::Lod(lod.threshold_px()),
             shape: Shape::Round,
+            light: Lighting::default(),
         };
         renderer.render_to(gpu, &bench.face, &view, &target);
         gpu.wait()?;

@@ -14,7 +14,7 @@ use lianpu_player::library::{Character, LoadedPack};
 use lianpu_player::offscreen::{self, Shot};
 use lianpu_player::show::ShowOptions;
 use lianpu_player::window::{self, PlayOptions};
-use lianpu_render::{Face, Gpu, Renderer, Shape, Target, OFFSCREEN_FORMAT};
+use lianpu_render::{Face, Gpu, Lighting, Renderer, Shape, Target, OFFSCREEN_FORMAT};
 
 #[derive(Parser)]
 #[command(name = "lianpu-player", version, about = "The Lianpu kiosk player")]
@@ -74,6 +74,9 @@ enum Command {
         /// Level-of-detail threshold: splats smaller than this many pixels.
         #[arg(long, default_value_t = 1.0)]
         threshold: f32,
+        /// The paint as it is, without the portrait lights.
+        #[arg(long)]
+        unlit: bool,
         #[arg(short, long)]
         output: PathBuf,
     },
@@ -115,6 +118,9 @@ enum Command {
         /// Do not look for the panel's HID interface.
         #[arg(long)]
         no_hid: bool,
+        /// No sound, even where there is a sound card.
+        #[arg(long)]
+        no_sound: bool,
         /// No window, no panel: the same show offscreen on a simulated
         /// clock (one display interval per frame), printing the process's
         /// memory, descriptors and GPU bytes (soak runs, CI). Needs --frames.
@@ -197,6 +203,7 @@ fn run(cli: Cli) -> Result<()> {
             shape,
             size,
             threshold,
+            unlit,
             output,
         } => {
             let rotation: [f32; 3] = rotate
@@ -221,6 +228,11 @@ fn run(cli: Cli) -> Result<()> {
                 zoom,
                 shape,
                 threshold_px: threshold,
+                light: if unlit {
+                    Lighting::UNLIT
+                } else {
+                    Lighting::default()
+                },
             };
             let (rgba, drawn) = offscreen::render(&gpu, &renderer, &mut face, &ch, &shot, &target)?;
             offscreen::write_png(&output, w, h, &rgba)?;
@@ -258,6 +270,7 @@ fn run(cli: Cli) -> Result<()> {
             report,
             panel,
             no_hid,
+            no_sound,
             headless,
             size,
             actions_every,
@@ -325,6 +338,7 @@ fn run(cli: Cli) -> Result<()> {
                     events,
                     leds: Some(leds),
                 }),
+                sound: !no_sound,
             })?;
             println!(
                 "{} frames at {}x{} on {} ({}): median {:.1} ms, p99 {:.1} ms, {} missed, {} splats, threshold {:.2} px",

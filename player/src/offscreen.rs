@@ -5,7 +5,7 @@
 use std::path::Path;
 
 use anyhow::{Context, Result};
-use lianpu_render::{Cut, Face, Gpu, Renderer, Shape, Target, View};
+use lianpu_render::{Cut, Face, Gpu, Lighting, Renderer, Shape, Target, View};
 
 use crate::library::{Character, LoadedPack};
 use crate::scene;
@@ -18,6 +18,7 @@ pub struct Shot {
     pub zoom: f32,
     pub shape: Shape,
     pub threshold_px: f32,
+    pub light: Lighting,
 }
 
 impl Default for Shot {
@@ -28,6 +29,7 @@ impl Default for Shot {
             zoom: 1.0,
             shape: Shape::Round,
             threshold_px: 1.0,
+            light: Lighting::default(),
         }
     }
 }
@@ -55,6 +57,7 @@ pub fn render(
         camera: &camera,
         cut: Cut::Lod(shot.threshold_px),
         shape: shot.shape,
+        light: shot.light,
     };
     renderer.render_to(gpu, face, &view, target);
     let rgba = target.read_rgba(gpu)?;

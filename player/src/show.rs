@@ -13,10 +13,16 @@ use std::time::Instant;
 use anyhow::{Context, Result};
 use lianpu_anim::clip;
 use lianpu_anim::lod::{FrameStats, LodConfig, LodController};
+use lianpu_anim::media_clock::MediaClock;
 use lianpu_kiosk::kiosk::Request;
-use lianpu_kiosk::{Action, Catalogue, CharacterInfo, ClipInfo, Kiosk, KioskConfig, Showing};
-use lianpu_render::{Attachments, Cut, Face, FacePlan, Gpu, Overlay, Renderer, Shape, View};
+use lianpu_kiosk::{
+    Action, Catalogue, CharacterInfo, Civil, ClipInfo, Kiosk, KioskConfig, Light, Showing,
+};
+use lianpu_render::{
+    Attachments, Cut, Face, FacePlan, Gpu, Lighting, Overlay, Renderer, Shape, View,
+};
 
+use crate::audio::{Audio, ClipKey};
 use crate::library::{Character, LoadedPack};
 use crate::offscreen::Canvas;
 use crate::scene;
@@ -170,6 +176,27 @@ pub struct Show {
     adapter: String,
     frames_seen: u64,
     messages_shown: u64,
+    light: Lighting,
+    audio: Option<Audio>,
+    clock: MediaClock,
+    /// The local date and time, as the caller last gave it (opening and
+    /// quiet hours); `None`: always open, full volume.
+    local_time: Option<Civil>,
+    open: bool,
+    said: Vec<String>,
+}
+
+/// The renderer's lights from the config's.
+pub fn lighting(light: &Light) -> Lighting {
+    if !light.lit {
+        return Lighting::UNLIT;
+    }
+    Lighting {
+        key_direction: glam::Vec3::from(light.key_direction),
+        key: light.key,
+        fill: light.fill,
+        ambient: light.ambient,
+    }
 }
 
 fn catalogue(pack: &LoadedPack) -> Option<Catalogue> {
@@ -219,6 +246,7 @@ impl Show {
             options.start_threshold_px,
         );
         let pack_for_loader = pack.clone();
+        let config_light = config.light;
         let mut show = Show {
             pack,
             config,
@@ -238,6 +266,12 @@ impl Show {
             adapter: gpu.adapter_info.name.clone(),
             frames_seen: 0,
             messages_shown: 0,
+            light: lighting(&config_light),
+            audio: None,
+            clock: MediaClock::default(),
+            local_time: None,
+            open: true,
+            said: Vec::new(),
         };
         for m in show.missing_characters() {
             show.message(now_ms, m);
@@ -286,14 +320,117 @@ impl Show {
         self.current.face.gpu_bytes() + self.overlay.gpu_bytes()
     }
 
+    /// Plays the clips' sound from now on (the window does; headless runs
+    /// on a simulated clock, faster than sound could follow).
+    pub fn enable_audio(&mut self, now_ms: u64) {
+        let audio = Audio::new(self.config.sound.volume);
+        if !audio.has_device() {
+            self.message(
+                now_ms,
+                "no sound card: the show plays silently (looking for one every 5 s)".into(),
+            );
+        }
+        self.audio = Some(audio);
+    }
+
+    pub fn audio(&self) -> Option<&Audio> {
+        self.audio.as_ref()
+    }
+
+    /// The local date and time for opening and quiet hours.
+    pub fn set_local_time(&mut self, at: Civil) {
+        self.local_time = Some(at);
+    }
+
+    /// Whether the exhibit is within its opening hours.
+    pub fn is_open(&self) -> bool {
+        self.open
+    }
+
+    /// Opens or closes on the hours: closed, the screen is black and the
+    /// sound silent; at opening the attract loop starts from its top.
+    fn follow_hours(&mut self, now_ms: u64) {
+        let open = self
+            .local_time
+            .is_none_or(|at| self.config.hours.is_open(at));
+        if open == self.open {
+            return;
+        }
+        self.open = open;
+        let command = if open {
+            tracing::info!("opening hours: open");
+            self.kiosk = Kiosk::new(
+                self.kiosk.catalogue.clone(),
+                self.config.idle_return_ms,
+                now_ms,
+            );
+            self.config.display_on.clone()
+        } else {
+            tracing::info!("opening hours: closed");
+            self.config.display_off.clone()
+        };
+        if let Some((program, args)) = command.split_first() {
+            match std::process::Command::new(program).args(args).status() {
+                Ok(s) if s.success() => {}
+                Ok(s) => self.message(now_ms, format!("{} exited with {s}", command.join(" "))),
+                Err(e) => self.message(now_ms, format!("cannot run {program}: {e}")),
+            }
+        }
+    }
+
+    /// The clip's time: the sound's position while the clip has sound,
+    /// else the display clock; starts and stops the clip's sound.
+    fn clip_time(&mut self, showing: &Showing, now_ms: u64) -> f64 {
+        let display_ms = self.kiosk.clip_ms(now_ms) as f64;
+        let Some(audio) = self.audio.as_mut() else {
+            return display_ms;
+        };
+        let mut said = audio.poll();
+        if let Some(at) = self.local_time {
+            audio.set_volume(self.config.sound.volume_at(at.minute));
+        }
+        // Sound starts once the clip's own face is drawn.
+        let ready = self.open && showing.character == self.current.index;
+        let key = ready.then_some(ClipKey {
+            character: showing.character,
+            clip: showing.clip,
+            started_ms: showing.started_ms,
+        });
+        let wav = ready
+            .then(|| self.current.character.tracks.get(showing.clip))
+            .flatten()
+            .map(|(_, t)| t.audio.as_str())
+            .filter(|a| !a.is_empty())
+            .and_then(|a| self.pack.file(a).ok());
+        if let Some(m) = audio.follow(key, wav, display_ms) {
+            said.get_or_insert(m);
+        }
+        let position = key.and_then(|k| audio.position_ms(k));
+        if let Some(m) = said {
+            self.message(now_ms, m);
+        }
+        if position.is_none() {
+            self.clock.reset();
+        }
+        self.clock.clip_ms(display_ms, position)
+    }
+
     /// Messages put on screen for staff so far.
     pub fn messages_shown(&self) -> u64 {
         self.messages_shown
     }
 
+    /// Every distinct message said so far (the first 64), for reports.
+    pub fn messages_said(&self) -> &[String] {
+        &self.said
+    }
+
     pub fn message(&mut self, now_ms: u64, text: String) {
         tracing::warn!("{text}");
         self.messages_shown += 1;
+        if self.said.len() < 64 && !self.said.contains(&text) {
+            self.said.push(text.clone());
+        }
         self.messages.push((now_ms, text));
         if self.messages.len() > 4 {
             self.messages.remove(0);
@@ -436,14 +573,16 @@ impl Show {
             self.lod.update(work, self.splats.unwrap_or(0));
         }
         self.frames_seen += 1;
+        self.follow_hours(now_ms);
         self.kiosk.tick(now_ms);
         self.follow_kiosk(gpu, renderer, now_ms);
 
         let showing = self.kiosk.showing();
+        let clip_ms = self.clip_time(&showing, now_ms);
         let ch = self.current.character.clone();
         let (weights, rotation, caption) = match ch.tracks.get(showing.clip) {
-            Some((_, track)) if showing.character == self.current.index => {
-                let s = clip::sample(track, self.kiosk.clip_ms(now_ms) as f64);
+            Some((_, track)) if self.open && showing.character == self.current.index => {
+                let s = clip::sample(track, clip_ms);
                 (
                     s.state.weights,
                     s.state.rotation,
@@ -452,21 +591,26 @@ impl Show {
             }
             _ => (Vec::new(), [0.0; 3], None),
         };
-        let def = ch.deformed(&weights);
-        self.current.face.set_pose(gpu, &def, &ch.neutral);
-        let camera = scene::framing(
-            ch.bounds,
-            rotation,
-            1.0,
-            attachments.width,
-            attachments.height,
-        );
-        let view = View {
-            camera: &camera,
-            cut: Cut::Lod(self.lod.threshold_px()),
-            shape: self.options.shape,
-        };
-        renderer.render(gpu, &self.current.face, &view, colour, attachments);
+        if self.open {
+            let def = ch.deformed(&weights);
+            self.current.face.set_pose(gpu, &def, &ch.neutral);
+            let camera = scene::framing(
+                ch.bounds,
+                rotation,
+                1.0,
+                attachments.width,
+                attachments.height,
+            );
+            let view = View {
+                camera: &camera,
+                cut: Cut::Lod(self.lod.threshold_px()),
+                shape: self.options.shape,
+                light: self.light,
+            };
+            renderer.render(gpu, &self.current.face, &view, colour, attachments);
+        } else {
+            renderer.clear(gpu, colour);
+        }
         let work = self.work.clone();
         *work.lock().expect("not poisoned") = Some((started, None));
         gpu.queue.on_submitted_work_done(move || {

@@ -8,7 +8,7 @@ use std::sync::Arc;
 use std::time::Instant;
 
 use anyhow::{anyhow, Context, Result};
-use lianpu_kiosk::{Action, KioskConfig};
+use lianpu_kiosk::{Action, Civil, KioskConfig};
 use lianpu_panel_protocol::message::LedMode;
 use lianpu_render::{instance_descriptor, Attachments, Gpu, Renderer};
 use serde::Serialize;
@@ -18,6 +18,7 @@ use winit::event_loop::{ActiveEventLoop, EventLoop, OwnedDisplayHandle};
 use winit::keyboard::{Key, NamedKey};
 use winit::window::{Fullscreen, Window, WindowId};
 
+use crate::audio::AudioFigures;
 use crate::library::LoadedPack;
 use crate::show::{Show, ShowOptions};
 
@@ -46,6 +47,8 @@ pub struct PlayOptions {
     /// Escape quits (development); a kiosk ignores it.
     pub allow_quit: bool,
     pub controls: Option<Controls>,
+    /// Play the clips' sound (through the default ALSA device).
+    pub sound: bool,
 }
 
 #[derive(Debug, Default, Serialize)]
@@ -62,6 +65,20 @@ pub struct PlayReport {
     pub threshold_px: f32,
     pub surface_recoveries: u32,
     pub device_recoveries: u32,
+    pub audio: Option<AudioFigures>,
+    pub messages: Vec<String>,
+}
+
+/// The local date and time, for opening and quiet hours.
+pub fn local_time() -> Civil {
+    let now = jiff::ZonedDateTime::now();
+    Civil {
+        year: now.year(),
+        month: now.month() as u8,
+        day: now.day() as u8,
+        weekday: now.weekday().to_monday_zero_offset() as u8,
+        minute: now.hour() as u16 * 60 + now.minute() as u16,
+    }
 }
 
 struct Gfx {
@@ -175,14 +192,18 @@ impl App {
         match &mut self.show {
             Some(show) => show.rebuild(&gfx.gpu, &gfx.renderer)?,
             None => {
-                self.show = Some(Show::new(
+                let mut show = Show::new(
                     &gfx.gpu,
                     &gfx.renderer,
                     self.opts.pack.clone(),
                     self.opts.config.clone(),
                     self.opts.show,
                     self.now_ms(),
-                )?)
+                )?;
+                if self.opts.sound {
+                    show.enable_audio(self.now_ms());
+                }
+                self.show = Some(show);
             }
         }
         self.gfx = Some(gfx);
@@ -270,6 +291,7 @@ impl App {
             }
         };
         let view = frame.texture.create_view(&Default::default());
+        show.set_local_time(local_time());
         let info = show.frame(&gfx.gpu, &gfx.renderer, &view, &gfx.attachments, now);
         gfx.window.pre_present_notify();
         gfx.gpu.queue.present(frame);
@@ -372,6 +394,8 @@ pub fn play(opts: PlayOptions) -> Result<PlayReport> {
         r.median_ms = show.stats.frame_quantile(0.5).unwrap_or(0.0) * 1000.0;
         r.p99_ms = show.stats.frame_quantile(0.99).unwrap_or(0.0) * 1000.0;
         r.deadline_misses = show.stats.deadline_misses();
+        r.audio = show.audio().map(|a| a.figures().clone());
+        r.messages = show.messages_said().to_vec();
     }
     if let Some(g) = &app.gfx {
         r.adapter = g.gpu.adapter_info.name.clone();

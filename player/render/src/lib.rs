@@ -15,7 +15,7 @@ mod target;
 pub use face::{splat_for, Face, FacePlan, Source, Splat};
 pub use gpu::{instance_descriptor, Gpu};
 pub use overlay::Overlay;
-pub use renderer::{Cut, Renderer, View, BACKGROUND, OFFSCREEN_FORMAT};
+pub use renderer::{Cut, Lighting, Renderer, View, BACKGROUND, OFFSCREEN_FORMAT};
 pub use shape::Shape;
 pub use target::{Attachments, Target};
 

@@ -167,11 +167,13 @@ impl Overlay {
             &self.uniforms,
             0,
             bytemuck::bytes_of(&OverlayUniforms {
+                // The picture's first row is its top: texel row 0 goes at
+                // the rectangle's top edge (uv.y = 0 in the shader).
                 rect: [
                     ndc_x(x as f32),
-                    ndc_y(y as f32 + height as f32),
-                    ndc_x(x as f32 + width as f32),
                     ndc_y(y as f32),
+                    ndc_x(x as f32 + width as f32),
+                    ndc_y(y as f32 + height as f32),
                 ],
                 size: [width as f32, height as f32],
                 _pad: [0.0; 2],

@@ -22,11 +22,15 @@ pub(crate) struct DrawUniforms {
     right: [f32; 4],
     up: [f32; 4],
     toward: [f32; 4],
-    light: [f32; 4],
+    /// Key and fill directions (towards the light, world space), their
+    /// strengths in w.
+    key: [f32; 4],
+    fill: [f32; 4],
     background: [f32; 4],
     shape: u32,
     splat_capacity: u32,
-    _pad: [u32; 2],
+    ambient: f32,
+    _pad: u32,
 }
 
 /// Which splats a frame draws.
@@ -47,6 +51,49 @@ pub struct View<'a> {
     pub camera: &'a Camera,
     pub cut: Cut,
     pub shape: Shape,
+    pub light: Lighting,
+}
+
+/// Light on the face, fixed to the viewer (a portrait's lights stay where
+/// they are while the head turns): directions in view space, x right, y up,
+/// z towards the viewer; each splat is shaded by its normal.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Lighting {
+    /// Towards the key light.
+    pub key_direction: Vec3,
+    pub key: f32,
+    /// The fill comes from the key's other side, level with the eye.
+    pub fill: f32,
+    pub ambient: f32,
+}
+
+impl Lighting {
+    /// The paint as it is, with no shading.
+    pub const UNLIT: Lighting = Lighting {
+        key_direction: Vec3::Z,
+        key: 0.0,
+        fill: 0.0,
+        ambient: 1.0,
+    };
+
+    pub fn fill_direction(&self) -> Vec3 {
+        let k = self.key_direction;
+        Vec3::new(-k.x, 0.0, k.z.abs().max(0.3)).normalize()
+    }
+}
+
+impl Default for Lighting {
+    /// High on the viewer's left, a softer fill from the right, and ambient
+    /// enough that a face turned from the key stays readable; a surface
+    /// facing the viewer comes out at about its painted colour.
+    fn default() -> Lighting {
+        Lighting {
+            key_direction: Vec3::new(-0.5, 0.55, 0.67).normalize(),
+            key: 0.7,
+            fill: 0.3,
+            ambient: 0.3,
+        }
+    }
 }
 
 /// Linear-light background (a very dark blue-grey, as the exhibit's walls).
@@ -279,6 +326,25 @@ impl Renderer {
         }
     }
 
+    /// Fills `colour` with black (the exhibit closed).
+    pub fn clear(&self, gpu: &Gpu, colour: &wgpu::TextureView) {
+        let mut enc = gpu.device.create_command_encoder(&Default::default());
+        enc.begin_render_pass(&wgpu::RenderPassDescriptor {
+            label: Some("closed"),
+            color_attachments: &[Some(wgpu::RenderPassColorAttachment {
+                view: colour,
+                depth_slice: None,
+                resolve_target: None,
+                ops: wgpu::Operations {
+                    load: wgpu::LoadOp::Clear(wgpu::Color::BLACK),
+                    store: wgpu::StoreOp::Store,
+                },
+            })],
+            ..Default::default()
+        });
+        gpu.queue.submit([enc.finish()]);
+    }
+
     /// Encodes and submits one frame of `face` into `colour`: the cut
     /// (unless `cut` is `Uploaded`), then the draw of `shape`. Nothing is
     /// read back.
@@ -290,7 +356,12 @@ impl Renderer {
         colour: &wgpu::TextureView,
         attachments: &Attachments,
     ) {
-        let View { camera, cut, shape } = *view;
+        let View {
+            camera,
+            cut,
+            shape,
+            light,
+        } = *view;
         let (threshold_px, flags) = match cut {
             Cut::Lod(t) => (t, 0),
             Cut::Everything | Cut::Uploaded => (0.0, 3),
@@ -318,7 +389,8 @@ impl Renderer {
         let right = inv.transform_vector3(Vec3::X).normalize();
         let up = inv.transform_vector3(Vec3::Y).normalize();
         let toward = inv.transform_vector3(Vec3::Z).normalize();
-        let light = inv.transform_vector3(Vec3::new(-0.3, 0.4, 1.0)).normalize();
+        let key = inv.transform_vector3(light.key_direction).normalize();
+        let fill = inv.transform_vector3(light.fill_direction()).normalize();
         let bg = BACKGROUND.map(|c| c as f32);
         gpu.queue.write_buffer(
             &face.draw_uniforms,
@@ -328,11 +400,13 @@ impl Renderer {
                 right: right.extend(0.0).to_array(),
                 up: up.extend(0.0).to_array(),
                 toward: toward.extend(0.0).to_array(),
-                light: light.extend(0.0).to_array(),
+                key: key.extend(light.key).to_array(),
+                fill: fill.extend(light.fill).to_array(),
                 background: [bg[0], bg[1], bg[2], 1.0],
                 shape: shape.code(),
                 splat_capacity: face.splat_capacity,
-                _pad: [0; 2],
+                ambient: light.ambient,
+                _pad: 0,
             }),
         );
         let mut enc = gpu

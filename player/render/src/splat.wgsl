@@ -11,11 +11,13 @@ struct Uniforms {
     up: vec4<f32>,
     // Unit vector from the scene towards the eye.
     toward: vec4<f32>,
-    light: vec4<f32>,
+    // Towards the key and fill lights; their strengths in w.
+    key: vec4<f32>,
+    fill: vec4<f32>,
     background: vec4<f32>,
     shape: u32,
     splat_capacity: u32,
-    _pad0: u32,
+    ambient: f32,
     _pad1: u32,
 }
 
@@ -59,8 +61,11 @@ fn srgb_to_linear(c: vec3<f32>) -> vec3<f32> {
     return select(hi, lo, c <= vec3<f32>(0.04045));
 }
 
+// Key, fill and ambient on the splat's normal (all six shapes).
 fn lambert(n: vec3<f32>) -> f32 {
-    return 0.35 + 0.65 * max(dot(n, draw_u.light.xyz), 0.0);
+    return draw_u.ambient
+        + draw_u.key.w * max(dot(n, draw_u.key.xyz), 0.0)
+        + draw_u.fill.w * max(dot(n, draw_u.fill.xyz), 0.0);
 }
 
 fn splat_vertex(vertex: u32, scale: f32, push_back: f32) -> VsOut {
@@ -145,8 +150,8 @@ fn fs_sphere(in: VsOut) -> SphereOut {
     let n = in.corner.x * draw_u.right.xyz + in.corner.y * draw_u.up.xyz + z * draw_u.toward.xyz;
     let world = in.centre.xyz + n * in.centre.w;
     let clip = draw_u.view_proj * vec4<f32>(world, 1.0);
-    let half = normalize(draw_u.light.xyz + draw_u.toward.xyz);
-    let highlight = 0.25 * pow(max(dot(n, half), 0.0), 24.0);
+    let half = normalize(draw_u.key.xyz + draw_u.toward.xyz);
+    let highlight = 0.25 * draw_u.key.w * pow(max(dot(n, half), 0.0), 24.0);
     var out: SphereOut;
     out.colour = vec4<f32>(in.colour * lambert(n) + vec3<f32>(highlight), 1.0);
     out.depth = clip.z / clip.w;

@@ -11,7 +11,7 @@ use lianpu_format::features::FeatureTable;
 use lianpu_format::pack::Pack;
 use lianpu_format::poses::PoseLibrary;
 use lianpu_format::tree::SplatTree;
-use lianpu_render::{Cut, Face, Gpu, Renderer, Shape, Target, View, OFFSCREEN_FORMAT};
+use lianpu_render::{Cut, Face, Gpu, Lighting, Renderer, Shape, Target, View, OFFSCREEN_FORMAT};
 
 fn demo_pack() -> &'static [u8] {
     lianpu_content::build::demo_pack_for_tests()
@@ -141,6 +141,7 @@ fn gpu_cut_equals_cpu_cut() {
                     camera,
                     cut: Cut::Lod(threshold),
                     shape: Shape::Round,
+                    light: Lighting::default(),
                 };
                 renderer.render_to(&gpu, &face, &view, &target);
                 let mut on_gpu = face.read_cut(&gpu).unwrap();
@@ -224,6 +225,7 @@ fn a_face_appears_and_a_scheme_switch_repaints_it() {
             camera: &camera,
             cut: Cut::Lod(1.0),
             shape: Shape::Round,
+            light: Lighting::default(),
         };
         renderer.render_to(&gpu, &face, &view, &target);
         pictures.push(target.read_rgba(&gpu).unwrap());
@@ -264,4 +266,105 @@ fn a_face_appears_and_a_scheme_switch_repaints_it() {
         "{repainted} of {} red pixels turned gold",
         reddish.len()
     );
+}
+
+#[test]
+fn an_overlay_is_drawn_the_right_way_up_where_it_was_put() {
+    let gpu = gpu();
+    let renderer = Renderer::new(&gpu, OFFSCREEN_FORMAT);
+    let target = Target::new(&gpu, &renderer, 64, 48);
+    renderer.clear(&gpu, &target.colour_view);
+    // A 20x10 picture: its top four rows white, the rest red, opaque.
+    let (w, h) = (20u32, 10u32);
+    let picture: Vec<u8> = (0..w * h)
+        .flat_map(|i| {
+            if i / w < 4 {
+                [255, 255, 255, 255]
+            } else {
+                [255, 0, 0, 255]
+            }
+        })
+        .collect();
+    let mut overlay = lianpu_render::Overlay::new(&gpu, OFFSCREEN_FORMAT);
+    overlay.set(&gpu, Some((&picture, w, h)), (30, 20), (64, 48));
+    overlay.draw(&gpu, &target.colour_view);
+    let rgba = target.read_rgba(&gpu).unwrap();
+    let at = |x: u32, y: u32| &rgba[4 * (y * 64 + x) as usize..][..3];
+    assert_eq!(
+        at(35, 21),
+        [255, 255, 255],
+        "the picture's top row is at the top"
+    );
+    assert_eq!(at(35, 28), [255, 0, 0], "its bottom rows are below");
+    assert_eq!(at(29, 21), [0, 0, 0], "nothing left of it");
+    assert_eq!(at(35, 30), [0, 0, 0], "nothing below it");
+    assert_eq!(at(49, 29), [255, 0, 0], "its bottom right corner");
+}
+
+#[test]
+fn the_key_light_brightens_the_side_it_comes_from() {
+    let gpu = gpu();
+    let ch = character("guan-yu");
+    let camera = Camera::looking_at(
+        Vec3::new(0.0, 1.0, 70.0),
+        Vec3::new(0.0, 1.0, 0.0),
+        35.0,
+        160,
+        160,
+        1.0,
+        500.0,
+    );
+    let renderer = Renderer::new(&gpu, OFFSCREEN_FORMAT);
+    let target = Target::new(&gpu, &renderer, 160, 160);
+    let mut face = Face::new(&gpu, &renderer, &ch.tree, ch.colours("classic").bytes());
+    face.set_pose(&gpu, &ch.deformed(&[]), &ch.neutral);
+    // Mean brightness of the face's left and right halves (as the viewer
+    // sees them), over pixels the face covers.
+    let halves = |light: Lighting| {
+        let view = View {
+            camera: &camera,
+            cut: Cut::Lod(1.0),
+            shape: Shape::Round,
+            light,
+        };
+        renderer.render_to(&gpu, &face, &view, &target);
+        let rgba = target.read_rgba(&gpu).unwrap();
+        let mut sums = [(0u64, 0u64); 2];
+        for (i, p) in rgba.chunks_exact(4).enumerate() {
+            let luma = p[0] as u64 + p[1] as u64 + p[2] as u64;
+            if luma > 30 {
+                let half = usize::from(i % 160 >= 80);
+                sums[half].0 += luma;
+                sums[half].1 += 1;
+            }
+        }
+        sums.map(|(s, n)| s as f64 / n.max(1) as f64)
+    };
+    let from_left = Lighting {
+        key_direction: Vec3::new(-1.0, 0.2, 0.6).normalize(),
+        key: 1.0,
+        fill: 0.0,
+        ambient: 0.2,
+    };
+    let from_right = Lighting {
+        key_direction: Vec3::new(1.0, 0.2, 0.6).normalize(),
+        ..from_left
+    };
+    let (l, r) = (halves(from_left), halves(from_right));
+    let unlit = halves(Lighting::UNLIT);
+    assert!(
+        l[0] > l[1] * 1.15,
+        "key from the left: left {:.0}, right {:.0}",
+        l[0],
+        l[1]
+    );
+    assert!(
+        r[1] > r[0] * 1.15,
+        "key from the right: left {:.0}, right {:.0}",
+        r[0],
+        r[1]
+    );
+    // Unlit, the halves differ only by their paint.
+    let paint = unlit[0] / unlit[1];
+    assert!((0.8..1.25).contains(&paint), "unlit halves {unlit:?}");
 }
