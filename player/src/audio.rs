@@ -87,6 +87,12 @@ impl<S: Source> Source for Fade<S> {
     }
 }
 
+/// A clip's WAV, ready to play; an error says why it cannot be.
+pub fn decode(wav: &[u8]) -> Result<Decoder<Cursor<Vec<u8>>>, String> {
+    Decoder::new(Cursor::new(wav.to_vec()))
+        .map_err(|e| format!("a clip's sound does not decode ({e}): it plays silently"))
+}
+
 struct Playing {
     key: ClipKey,
     player: Player,
@@ -219,16 +225,15 @@ impl Audio {
             self.figures.fades += 1;
             self.fading.push(old);
         }
-        let (key, wav, device) = (key?, wav?, self.device.as_ref()?);
-        let decoder = match Decoder::new(Cursor::new(wav.to_vec())) {
+        let (key, wav) = (key?, wav?);
+        let decoder = match decode(wav) {
             Ok(d) => d,
             Err(e) => {
                 self.figures.clips_silent += 1;
-                return Some(format!(
-                    "a clip's sound does not decode ({e}): it plays silently"
-                ));
+                return Some(e);
             }
         };
+        let device = self.device.as_ref()?;
         let stop = Arc::new(AtomicBool::new(false));
         let player = Player::connect_new(device.mixer());
         player.set_volume(self.volume);
@@ -263,6 +268,31 @@ impl Audio {
 mod tests {
     use super::*;
     use rodio::source::SineWave;
+
+    #[test]
+    fn a_wav_decodes_and_garbage_does_not() {
+        // 10 ms of 16-bit mono at 8 kHz.
+        let mut wav = Vec::new();
+        let data: Vec<u8> = (0..80i16).flat_map(|i| (i * 300).to_le_bytes()).collect();
+        wav.extend(b"RIFF");
+        wav.extend((36 + data.len() as u32).to_le_bytes());
+        wav.extend(b"WAVEfmt ");
+        wav.extend(16u32.to_le_bytes());
+        wav.extend(1u16.to_le_bytes());
+        wav.extend(1u16.to_le_bytes());
+        wav.extend(8000u32.to_le_bytes());
+        wav.extend(16000u32.to_le_bytes());
+        wav.extend(2u16.to_le_bytes());
+        wav.extend(16u16.to_le_bytes());
+        wav.extend(b"data");
+        wav.extend((data.len() as u32).to_le_bytes());
+        wav.extend(&data);
+        let d = decode(&wav).unwrap();
+        assert_eq!(d.sample_rate().get(), 8000);
+        assert_eq!(d.count(), 80);
+        let e = decode(b"RIFF\0\0\0\0WAVEnot a wav at all").err().unwrap();
+        assert!(e.contains("plays silently"), "{e}");
+    }
 
     #[test]
     fn a_fade_ramps_to_silence_without_a_step_and_ends() {

@@ -17,6 +17,7 @@ use crate::Progress;
 pub struct BuildReport {
     pub pack_bytes: usize,
     pub characters: Vec<CharacterReport>,
+    pub caption_font: Option<crate::font::FontReport>,
     pub seconds: f64,
 }
 
@@ -118,6 +119,7 @@ pub fn build(
     let mut files = Vec::new();
     let mut reports = Vec::new();
     let mut internals = Vec::new();
+    let mut font_report = None;
     for p in prepared {
         let compiled = character::compile(p, opts, &mut cache, progress)?;
         entries.push(compiled.entry);
@@ -125,6 +127,26 @@ pub fn build(
         reports.push(compiled.report);
         internals.push(compiled.internals);
     }
+    let caption_font = match &src.captions {
+        Some(c) => {
+            progress.step("subsetting the caption font");
+            let text_used = pack_text(&entries, &files);
+            let path = text.resolve(c.font.get_ref());
+            let (font, report) = crate::font::subset_for(&path, &c.face, &text_used)
+                .map_err(|e| SourceError::new(&text.path, "captions", e.to_string()))?;
+            if !report.missing.is_empty() {
+                tracing::warn!(
+                    "the caption font {} has no glyph for {:?}: they will show as boxes",
+                    report.face,
+                    report.missing
+                );
+            }
+            files.push((packing::CAPTION_FONT.to_string(), font));
+            font_report = Some(report);
+            Some(packing::CAPTION_FONT.to_string())
+        }
+        None => None,
+    };
     let manifest = Manifest {
         format: FORMAT_NAME.into(),
         format_version: FORMAT_VERSION,
@@ -135,6 +157,7 @@ pub fn build(
         compiler: compiler_version(),
         characters: entries,
         attract,
+        caption_font,
         files: packing::file_entries(&files),
     };
     progress.step("writing the pack");
@@ -143,6 +166,7 @@ pub fn build(
     let report = BuildReport {
         pack_bytes: bytes.len(),
         characters: reports,
+        caption_font: font_report,
         seconds: started.elapsed().as_secs_f64(),
     };
     Ok(Built {
@@ -151,6 +175,37 @@ pub fn build(
         report,
         internals,
     })
+}
+
+/// Every character the pack can put on screen: captions, and the names
+/// of characters, schemes and clips.
+fn pack_text(
+    entries: &[lianpu_format::pack::CharacterEntry],
+    files: &[(String, Vec<u8>)],
+) -> std::collections::BTreeSet<char> {
+    let mut text = std::collections::BTreeSet::new();
+    let mut add = |s: &str| text.extend(s.chars());
+    for c in entries {
+        add(&c.name.zh);
+        add(&c.name.en);
+        for s in &c.schemes {
+            add(&s.name.zh);
+            add(&s.name.en);
+        }
+        for clip in &c.clips {
+            add(&clip.name.zh);
+            add(&clip.name.en);
+            let track = files
+                .iter()
+                .find(|(p, _)| *p == clip.track)
+                .and_then(|(_, b)| lianpu_format::track::Track::parse(b).ok());
+            for k in track.iter().flat_map(|t| &t.keys) {
+                add(&k.caption_zh);
+                add(&k.caption_en);
+            }
+        }
+    }
+    text
 }
 
 /// The built-in demo pack (`content/sources`) at the smallest sample count,

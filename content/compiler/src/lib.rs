@@ -9,6 +9,7 @@ pub mod character;
 pub mod clips;
 pub mod error;
 pub mod fap;
+pub mod font;
 pub mod hierarchy;
 pub mod inspect;
 pub mod packing;

@@ -47,6 +47,9 @@ impl Layout {
     }
 }
 
+/// Where the captions' font lives in a pack.
+pub const CAPTION_FONT: &str = "fonts/captions.otf";
+
 pub fn file_entries(files: &[(String, Vec<u8>)]) -> Vec<FileEntry> {
     files
         .iter()

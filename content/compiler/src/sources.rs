@@ -37,6 +37,21 @@ pub struct PackSrc {
     pub characters: Vec<Spanned<String>>,
     #[serde(default)]
     pub attract: Vec<Spanned<AttractSrc>>,
+    /// The captions' font, subset into the pack; without it the player
+    /// shows no captions.
+    pub captions: Option<CaptionsSrc>,
+}
+
+#[derive(Deserialize, Debug, Clone)]
+#[serde(deny_unknown_fields)]
+pub struct CaptionsSrc {
+    /// A font file or collection (.otf, .ttf, .ttc), absolute or relative
+    /// to pack.toml.
+    pub font: Spanned<String>,
+    /// The face's full or family name within the file; its first face
+    /// when absent.
+    #[serde(default)]
+    pub face: String,
 }
 
 #[derive(Deserialize, Debug, Clone)]

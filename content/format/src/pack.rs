@@ -59,7 +59,29 @@ pub struct Manifest {
     pub compiler: String,
     pub characters: Vec<CharacterEntry>,
     pub attract: Vec<AttractEntry>,
+    /// The captions' font (OpenType, subset to the pack's text); a pack
+    /// without one shows no captions.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub caption_font: Option<String>,
     pub files: Vec<FileEntry>,
+}
+
+/// The most a caption font may weigh: a subset for a pack's captions is a
+/// few hundred kilobytes; a whole CJK font is about 16 MB.
+pub const MAX_CAPTION_FONT_BYTES: usize = 24 << 20;
+
+/// Whether `bytes` begin as an OpenType or TrueType font (not a collection).
+pub fn check_font(bytes: &[u8]) -> Result<(), String> {
+    if bytes.len() > MAX_CAPTION_FONT_BYTES {
+        return Err(format!(
+            "{} bytes, more than the {MAX_CAPTION_FONT_BYTES} a caption font may have",
+            bytes.len()
+        ));
+    }
+    match bytes.get(..4) {
+        Some(b"OTTO") | Some([0, 1, 0, 0]) | Some(b"true") if bytes.len() >= 12 => Ok(()),
+        _ => Err("it does not begin as an OpenType font (OTTO, 0x00010000 or true)".into()),
+    }
 }
 
 #[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
@@ -397,6 +419,11 @@ impl<'a> Pack<'a> {
                     ));
                 }
             }
+        }
+        if let Some(font) = &self.manifest.caption_font {
+            check_font(get(font)?).map_err(|reason| {
+                PackError::Inconsistent(format!("the caption font {font}: {reason}"))
+            })?;
         }
         for a in &self.manifest.attract {
             let found = self.manifest.characters.iter().any(|c| {

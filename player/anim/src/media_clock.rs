@@ -80,7 +80,7 @@ impl SimulatedCard {
     /// last period the card pulled.
     pub fn reported_ms(&self, t_ms: f64) -> f64 {
         let period_ms = self.period_frames as f64 / self.sample_rate * 1000.0;
-        let periods = (self.true_ms(t_ms) / period_ms + self.phase).floor();
+        let periods = (self.true_ms(t_ms) / period_ms + self.phase).floor() - self.phase;
         (periods * period_ms).max(0.0)
     }
 }

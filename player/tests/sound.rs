@@ -1,0 +1,104 @@
+//! The clips' sound through rodio and ALSA, with the player in an Xvfb
+//! window: ALSA's default device pointed (by an `.asoundrc` in a home of
+//! the test's own) at a `file` device, whose bytes are read back, or at a
+//! card that does not exist. ALSA's file and null devices take samples as
+//! fast as they come, so nothing here is timed against them: the clock
+//! that follows a real card is tested with a simulated one
+//! (`lianpu_anim::media_clock`).
+
+mod common;
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+fn home(name: &str, asoundrc: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("lianpu-sound-{}-{name}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    std::fs::write(dir.join(".asoundrc"), asoundrc).unwrap();
+    dir
+}
+
+fn play(home: &Path, frames: u32) -> serde_json::Value {
+    let pack = home.join("demo.lpk");
+    std::fs::write(&pack, common::demo_pack_bytes()).unwrap();
+    let report = home.join("report.json");
+    let out = Command::new("xvfb-run")
+        .args(["-a", "-s", "-screen 0 640x480x24"])
+        .arg(env!("CARGO_BIN_EXE_lianpu-player"))
+        .args(["play", "--windowed", "160x120", "--no-hid"])
+        .args(["--panel", "/nonexistent/panel", "--frames"])
+        .arg(frames.to_string())
+        .arg("--pack")
+        .arg(&pack)
+        .arg("--report")
+        .arg(&report)
+        .env("HOME", home)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "play failed: {err}");
+    assert!(!err.contains("panicked"), "{err}");
+    serde_json::from_str(&std::fs::read_to_string(&report).unwrap()).unwrap()
+}
+
+#[test]
+fn the_first_clip_is_heard_through_alsa() {
+    let dir = std::env::temp_dir().join(format!("lianpu-sound-{}-file", std::process::id()));
+    let raw = dir.join("out.raw");
+    let dir = home(
+        "file",
+        &format!(
+            "pcm.!default {{\n type plug\n slave.pcm {{\n  type file\n  slave.pcm \"null\"\n  file \"{}\"\n  format \"raw\"\n }}\n}}\n",
+            raw.display()
+        ),
+    );
+    let _ = std::fs::remove_file(&raw);
+    let r = play(&dir, 40);
+    let audio = &r["audio"];
+    assert_eq!(audio["device"], true, "{r}");
+    assert!(audio["clips_started"].as_u64().unwrap() >= 1, "{r}");
+    assert_eq!(audio["clips_silent"], 0, "{r}");
+    // The attract loop's first clip has sound: the card received it, not
+    // only silence. Its WAV holds this many samples at least.
+    let pack = lianpu_format::pack::Pack::open(common::demo_pack_bytes()).unwrap();
+    let first = &pack.manifest.attract[0];
+    let clip = pack
+        .manifest
+        .characters
+        .iter()
+        .find(|c| c.id == first.character)
+        .and_then(|c| c.clips.iter().find(|k| k.id == first.clip))
+        .unwrap();
+    assert!(!clip.audio.is_empty() && clip.audio_ms > 500, "{clip:?}");
+    let bytes = std::fs::read(&raw).unwrap();
+    let sound = bytes
+        .chunks_exact(2)
+        .filter(|s| i16::from_le_bytes([s[0], s[1]]).unsigned_abs() > 64)
+        .count();
+    assert!(
+        sound > 8_000,
+        "{} bytes reached the card, {sound} samples of them not silent",
+        bytes.len()
+    );
+}
+
+#[test]
+fn without_a_sound_card_the_show_plays_silently_and_says_so_once() {
+    let dir = home(
+        "none",
+        "pcm.!default {\n type hw\n card 9\n}\nctl.!default {\n type hw\n card 9\n}\n",
+    );
+    let r = play(&dir, 40);
+    assert_eq!(r["frames"], 40, "{r}");
+    assert_eq!(r["audio"]["device"], false, "{r}");
+    assert_eq!(r["audio"]["clips_started"], 0, "{r}");
+    let said: Vec<&str> = r["messages"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter_map(|m| m.as_str())
+        .filter(|m| m.contains("sound card"))
+        .collect();
+    assert_eq!(said.len(), 1, "{r}");
+    assert!(said[0].contains("plays silently"), "{said:?}");
+}
