@@ -14,16 +14,18 @@ if ! command -v cargo >/dev/null; then
     echo "cargo is missing: install Rust with rustup (https://rustup.rs), then run this again" >&2
     exit 1
 fi
-if ! command -v python3 >/dev/null; then
+# What the build needs (ALSA's headers for the player's sound, the CJK font
+# the pack's captions are cut from) and, on a machine without a GPU driver,
+# Mesa's software Vulkan.
+need=()
+for p in python3 pkg-config libasound2-dev fonts-noto-cjk mesa-vulkan-drivers libvulkan1; do
+    dpkg -s "$p" >/dev/null 2>&1 || need+=("$p")
+done
+if [ ${#need[@]} -gt 0 ] && command -v apt-get >/dev/null; then
     sudo=""
     [ "$(id -u)" -eq 0 ] || sudo=sudo
-    $sudo apt-get update -qq && $sudo env DEBIAN_FRONTEND=noninteractive apt-get install -y -qq python3
-fi
-if ! dpkg -s mesa-vulkan-drivers >/dev/null 2>&1 && command -v apt-get >/dev/null; then
-    # No GPU driver needed on a machine with one; this is the software fallback.
-    sudo=""
-    [ "$(id -u)" -eq 0 ] || sudo=sudo
-    $sudo apt-get update -qq && $sudo env DEBIAN_FRONTEND=noninteractive apt-get install -y -qq mesa-vulkan-drivers libvulkan1 || true
+    echo "installing ${need[*]}"
+    $sudo apt-get update -qq && $sudo env DEBIAN_FRONTEND=noninteractive apt-get install -y -qq "${need[@]}"
 fi
 out=${LIANPU_DEMO_OUT:-target/demo}
 mkdir -p "$out"

@@ -12,8 +12,9 @@ quick=0
 # minisign: signature interop tests; Mesa's lavapipe: the GPU tests' software
 # Vulkan; Xvfb: the window test's X display; qemu: the panel logic on an
 # emulated micro:bit; llvm: the firmware's size; pyserial: the client
-# printed in PROTOCOL.md, run against the simulated panel.
-apt_packages=(minisign tar mesa-vulkan-drivers libvulkan1 xvfb xauth qemu-system-arm llvm python3 python3-serial)
+# printed in PROTOCOL.md, run against the simulated panel; ALSA's headers:
+# rodio; Noto Sans CJK: the caption font the demo pack carries a subset of.
+apt_packages=(minisign tar mesa-vulkan-drivers libvulkan1 xvfb xauth qemu-system-arm llvm python3 python3-serial libasound2-dev pkg-config fonts-noto-cjk)
 missing=()
 for p in "${apt_packages[@]}"; do
     dpkg -s "$p" >/dev/null 2>&1 || missing+=("$p")

@@ -159,7 +159,7 @@ impl<'a> Bench<'a> {
             let t0 = Instant::now();
             let (def, rotation) = self.pose(frame);
             let camera = scene::framing(
-                self.character.bounds,
+                scene::whole_sphere(self.character.bounds),
                 rotation,
                 scene.zoom,
                 scene.width,
@@ -277,7 +277,13 @@ pub fn run_controller(
         let zoom = if phase == 2 { 0.5 } else { 1.0 };
         let t0 = Instant::now();
         let (def, rotation) = bench.pose(frame);
-        let camera = scene::framing(character.bounds, rotation, zoom, width, height);
+        let camera = scene::framing(
+            scene::whole_sphere(character.bounds),
+            rotation,
+            zoom,
+            width,
+            height,
+        );
         bench.face.set_pose(gpu, &def, &character.neutral);
         let view = View {
             camera: &camera,

@@ -10,4 +10,5 @@ pub mod offscreen;
 pub mod panel;
 pub mod scene;
 pub mod show;
+pub mod text;
 pub mod window;

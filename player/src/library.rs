@@ -203,14 +203,51 @@ pub struct Character {
     pub poses: PoseLibrary,
     pub neutral: Vec<Frame>,
     pub tracks: Vec<(String, Track)>,
-    /// The whole head's neutral bounding sphere (for framing).
+    /// The whole head's neutral bounding sphere.
     pub bounds: (Vec3, f32),
+    /// The head as a portrait frames it: its centre at the eyes, and half
+    /// its height (crown to eye line; the chin is as far below).
+    pub head: crate::scene::Head,
     /// Per node: on the viewer's left of the midline (for split faces).
     viewer_left: Vec<bool>,
     tree_id: u64,
     node_count: usize,
     /// Where the samples with residuals sit (to bound their motion).
     pub residual_nodes: pose::ResidualNodes,
+}
+
+/// Where a portrait puts the head: centred on the eye line, with the crown
+/// (the highest sample) as far above it as the chin is below (the classic
+/// proportion); the bounding sphere when the rig has no eyes.
+fn portrait_head(
+    features: &FeatureTable,
+    crown: f32,
+    front: f32,
+    bounds: (Vec3, f32),
+) -> crate::scene::Head {
+    use lianpu_format::features::Part;
+    let eye: Vec<f32> = features
+        .regions
+        .iter()
+        .filter(|r| matches!(r.part, Part::EyeLeft | Part::EyeRight))
+        .flat_map(|r| r.points)
+        .map(|p| features.points[p as usize].position[1])
+        .collect();
+    let whole = crate::scene::whole_sphere(bounds);
+    if eye.is_empty() || crown <= f32::MIN {
+        return whole;
+    }
+    let eye_y = eye.iter().sum::<f32>() / eye.len() as f32;
+    let half = crown - eye_y;
+    if !(half > bounds.1 * 0.1 && half < bounds.1 * 2.0) {
+        return whole;
+    }
+    crate::scene::Head {
+        centre: Vec3::new(bounds.0.x, eye_y, bounds.0.z),
+        half_height: half,
+        // The cheeks and brow, not the nose tip: half the way out.
+        front: 0.5 * (front - bounds.0.z).clamp(0.0, bounds.1),
+    }
 }
 
 impl Character {
@@ -246,6 +283,11 @@ impl Character {
         let rest = Deformed::new(&features, &poses, &neutral, &[]).without_residuals();
         let spheres = pose::spheres(&tree, &rest, &neutral);
         let bounds = spheres[0];
+        let (crown, front) = (0..tree.node_count())
+            .filter(|&i| tree.node(i).children == 0)
+            .map(|i| spheres[i].0)
+            .fold((f32::MIN, f32::MIN), |(y, z), c| (y.max(c.y), z.max(c.z)));
+        let head = portrait_head(&features, crown, front, bounds);
         let viewer_left = lianpu_anim::split::viewer_left(&spheres, bounds.0.x);
         let residual_nodes = pose::ResidualNodes::new(&tree, &poses);
         let character = Character {
@@ -255,6 +297,7 @@ impl Character {
             neutral,
             tracks,
             bounds,
+            head,
             viewer_left,
             tree_id: tree.header.tree_id,
             node_count: tree.node_count(),

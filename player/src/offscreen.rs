@@ -47,7 +47,7 @@ pub fn render(
     let def = character.deformed(&shot.weights);
     face.set_pose(gpu, &def, &character.neutral);
     let camera = scene::framing(
-        character.bounds,
+        character.head,
         shot.rotation,
         shot.zoom,
         target.width,

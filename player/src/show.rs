@@ -19,13 +19,13 @@ use lianpu_kiosk::{
     Action, Catalogue, CharacterInfo, Civil, ClipInfo, Kiosk, KioskConfig, Light, Showing,
 };
 use lianpu_render::{
-    Attachments, Cut, Face, FacePlan, Gpu, Lighting, Overlay, Renderer, Shape, View,
+    Attachments, Cut, Face, FacePlan, Gpu, Lighting, Overlay, Renderer, Shape, TextLayer, View,
 };
 
 use crate::audio::{Audio, ClipKey};
 use crate::library::{Character, LoadedPack};
-use crate::offscreen::Canvas;
 use crate::scene;
+use crate::text;
 
 /// Nodes uploaded before a new face is first drawn, and per frame after.
 const FIRST_NODES: usize = 32_768;
@@ -139,6 +139,9 @@ struct Current {
     scheme: usize,
 }
 
+/// Staff lines (warning or not), the caption (Chinese, English), the frame size.
+type TextShown = (Vec<(String, bool)>, Option<(String, String)>, (u32, u32));
+
 /// When a frame started, and how long it took once the GPU finished it.
 type FrameWork = (Instant, Option<f32>);
 
@@ -152,7 +155,8 @@ pub struct FrameInfo {
     pub loaded: (u32, u32),
     /// The character drawn (the previous one while the next loads).
     pub drawn_character: usize,
-    pub caption: Option<String>,
+    /// The caption shown: Chinese, English.
+    pub caption: Option<(String, String)>,
 }
 
 pub struct Show {
@@ -167,8 +171,11 @@ pub struct Show {
     /// controller's input), written by the GPU's completion callback.
     work: Arc<Mutex<Option<FrameWork>>>,
     pub stats: FrameStats,
-    overlay: Overlay,
-    overlay_text: Vec<String>,
+    text: TextLayer,
+    caption_box: Overlay,
+    staff_box: Overlay,
+    /// What the text layer shows now (staff lines, caption, frame size).
+    text_shown: TextShown,
     staff_until: u64,
     messages: Vec<(u64, String)>,
     splats: Option<u32>,
@@ -246,6 +253,7 @@ impl Show {
             options.start_threshold_px,
         );
         let pack_for_loader = pack.clone();
+        let pack_for_text = pack.clone();
         let config_light = config.light;
         let mut show = Show {
             pack,
@@ -257,8 +265,10 @@ impl Show {
             lod,
             work: Arc::new(Mutex::new(None)),
             stats: FrameStats::default(),
-            overlay: Overlay::new(gpu, renderer.colour_format),
-            overlay_text: Vec::new(),
+            text: text_layer(gpu, renderer, &pack_for_text),
+            caption_box: Overlay::new(gpu, renderer.colour_format),
+            staff_box: Overlay::new(gpu, renderer.colour_format),
+            text_shown: Default::default(),
             staff_until: 0,
             messages: Vec::new(),
             splats: None,
@@ -307,8 +317,10 @@ impl Show {
         let id = self.current.character.entry.id.clone();
         let prepared = prepare(&self.pack, &id, self.current.scheme)?;
         self.current = Show::make_current(gpu, renderer, &self.pack, self.current.index, prepared)?;
-        self.overlay = Overlay::new(gpu, renderer.colour_format);
-        self.overlay_text.clear();
+        self.text = text_layer(gpu, renderer, &self.pack);
+        self.caption_box = Overlay::new(gpu, renderer.colour_format);
+        self.staff_box = Overlay::new(gpu, renderer.colour_format);
+        self.text_shown = Default::default();
         self.colour_format = renderer.colour_format;
         self.adapter = gpu.adapter_info.name.clone();
         Ok(())
@@ -317,7 +329,7 @@ impl Show {
     /// Bytes of the GPU buffers and textures the show holds (the face and
     /// the overlay; the target belongs to the caller).
     pub fn gpu_bytes(&self) -> u64 {
-        self.current.face.gpu_bytes() + self.overlay.gpu_bytes()
+        self.current.face.gpu_bytes() + self.caption_box.gpu_bytes() + self.staff_box.gpu_bytes()
     }
 
     /// Plays the clips' sound from now on (the window does; headless runs
@@ -586,7 +598,7 @@ impl Show {
                 (
                     s.state.weights,
                     s.state.rotation,
-                    s.caption.map(|(_, en)| en.to_string()),
+                    s.caption.map(|(zh, en)| (zh.to_string(), en.to_string())),
                 )
             }
             _ => (Vec::new(), [0.0; 3], None),
@@ -595,7 +607,7 @@ impl Show {
             let def = ch.deformed(&weights);
             self.current.face.set_pose(gpu, &def, &ch.neutral);
             let camera = scene::framing(
-                ch.bounds,
+                ch.head,
                 rotation,
                 1.0,
                 attachments.width,
@@ -626,7 +638,9 @@ impl Show {
             caption.clone(),
             (attachments.width, attachments.height),
         );
-        self.overlay.draw(gpu, colour);
+        self.caption_box.draw(gpu, colour);
+        self.staff_box.draw(gpu, colour);
+        self.text.draw(gpu, colour);
         self.splats = self.current.face.recent_splat_count(gpu).or(self.splats);
         FrameInfo {
             showing: Some(showing),
@@ -642,7 +656,7 @@ impl Show {
         &mut self,
         gpu: &Gpu,
         now_ms: u64,
-        caption: Option<String>,
+        caption: Option<(String, String)>,
         size: (u32, u32),
     ) {
         self.messages.retain(|(t, _)| now_ms < t + MESSAGE_MS);
@@ -674,53 +688,59 @@ impl Show {
             ));
         }
         lines.extend(self.messages.iter().map(|(_, m)| format!("! {m}")));
-        if self.options.captions {
-            if let Some(c) = caption.filter(|c| !c.is_empty()) {
-                lines.push(c);
+        let lines: Vec<(String, bool)> = lines
+            .into_iter()
+            .map(|l| {
+                let warning = l.starts_with("! ");
+                (l, warning)
+            })
+            .collect();
+        let caption = caption
+            .filter(|_| self.options.captions)
+            .filter(|(zh, en)| !zh.trim().is_empty() || !en.trim().is_empty());
+        let shown = (lines, caption, size);
+        if shown == self.text_shown {
+            return;
+        }
+        let caption_panel = shown
+            .1
+            .as_ref()
+            .and_then(|(zh, en)| text::caption_bar(&mut self.text, zh, en, size));
+        let staff_panel = text::staff_panel(&mut self.text, &shown.0, size);
+        let mut blocks = Vec::new();
+        for (panel, overlay) in [
+            (&caption_panel, &mut self.caption_box),
+            (&staff_panel, &mut self.staff_box),
+        ] {
+            match panel {
+                Some(p) => {
+                    let (x, y, w, h) = p.rect;
+                    let (w, h) = (w.clamp(1, size.0), h.clamp(1, size.1));
+                    // A translucent box keeps the text readable over paint.
+                    let shade: Vec<u8> = [0u8, 0, 0, 170].repeat((w * h) as usize);
+                    overlay.set(gpu, Some((&shade, w, h)), (x, y), size);
+                    blocks.extend(p.blocks.iter().cloned());
+                }
+                None => overlay.set(gpu, None, (0, 0), size),
             }
         }
-        if lines == self.overlay_text {
-            return;
+        if let Err(e) = self.text.set(gpu, &blocks, size) {
+            tracing::warn!("text: {e}");
         }
-        self.overlay_text = lines.clone();
-        if lines.is_empty() {
-            self.overlay.set(gpu, None, (0, 0), size);
-            return;
-        }
-        let scale = if size.1 >= 720 {
-            3
-        } else if size.1 >= 360 {
-            2
-        } else {
-            1
-        };
-        let line_h = 10 * scale;
-        let width = lines
-            .iter()
-            .map(|l| l.chars().count() as u32)
-            .max()
-            .unwrap_or(0)
-            * 8
-            * scale
-            + 8 * scale;
-        let width = width.min(size.0);
-        let height = (lines.len() as u32 * line_h + 4 * scale).min(size.1);
-        let mut canvas = Canvas::new(width, height, [0, 0, 0]);
-        for px in canvas.rgba.chunks_exact_mut(4) {
-            px[3] = 160;
-        }
-        for (i, l) in lines.iter().enumerate() {
-            let colour = if l.starts_with('!') {
-                [255, 140, 120]
-            } else {
-                [240, 236, 220]
-            };
-            canvas.text(4 * scale, 2 * scale + i as u32 * line_h, scale, colour, l);
-        }
-        // Bottom centre, where captions belong.
-        let x = (size.0 as i32 - width as i32) / 2;
-        let y = size.1 as i32 - height as i32 - (size.1 as i32 / 20);
-        self.overlay
-            .set(gpu, Some((&canvas.rgba, width, height)), (x, y), size);
+        self.text_shown = shown;
     }
+}
+
+/// The text layer in the pack's own caption font.
+fn text_layer(gpu: &Gpu, renderer: &Renderer, pack: &LoadedPack) -> TextLayer {
+    let font = pack
+        .manifest
+        .caption_font
+        .as_ref()
+        .and_then(|f| pack.file(f).ok())
+        .map(<[u8]>::to_vec);
+    if font.is_none() {
+        tracing::warn!("this pack carries no caption font: no captions or staff text");
+    }
+    TextLayer::new(gpu, renderer.colour_format, font)
 }

@@ -22,50 +22,6 @@ fn shot(
     offscreen::render(&rig.gpu, &rig.renderer, face, ch, shot, &target).unwrap()
 }
 
-fn read_png(path: &std::path::Path) -> Option<(u32, u32, Vec<u8>)> {
-    let decoder = png::Decoder::new(std::io::BufReader::new(std::fs::File::open(path).ok()?));
-    let mut reader = decoder.read_info().ok()?;
-    let mut buf = vec![0; reader.output_buffer_size()];
-    let info = reader.next_frame(&mut buf).ok()?;
-    buf.truncate(info.buffer_size());
-    Some((info.width, info.height, buf))
-}
-
-/// Compares with `tests/golden/NAME.png`; `LIANPU_BLESS=1` writes it
-/// instead (after a deliberate change to the renderer or the content).
-fn assert_golden(name: &str, rgba: &[u8]) {
-    let path =
-        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("tests/golden/{name}.png"));
-    if std::env::var_os("LIANPU_BLESS").is_some() {
-        offscreen::write_png(&path, SIZE, SIZE, rgba).unwrap();
-        return;
-    }
-    let (w, h, golden) = read_png(&path).unwrap_or_else(|| {
-        panic!(
-            "{} is missing: run with LIANPU_BLESS=1 to make it",
-            path.display()
-        )
-    });
-    assert_eq!((w, h), (SIZE, SIZE));
-    let mut far = 0usize;
-    let mut sum = 0u64;
-    for (a, b) in rgba.chunks_exact(4).zip(golden.chunks_exact(4)) {
-        let d = (0..3).map(|k| a[k].abs_diff(b[k]) as u64).max().unwrap();
-        sum += d;
-        if d > 48 {
-            far += 1;
-        }
-    }
-    let pixels = (SIZE * SIZE) as usize;
-    let mean = sum as f64 / pixels as f64;
-    keep_picture(&format!("golden-{name}"), SIZE, SIZE, rgba);
-    assert!(
-        mean < 2.0 && far * 100 < pixels,
-        "{name}: mean difference {mean:.2} levels, {far} pixels far off (golden {})",
-        path.display()
-    );
-}
-
 #[test]
 fn golden_pictures_of_neutral_and_posed_faces() {
     let rig = rig();
@@ -114,7 +70,9 @@ fn golden_pictures_of_neutral_and_posed_faces() {
             ..Shot::default()
         };
         let (rgba, _) = shot(&rig, &mut face, &ch, &s, SIZE);
-        assert_golden(name, &rgba);
+        // Scored over the face: the background is most of the picture and
+        // would hide a face gone dark.
+        assert_golden(name, SIZE, SIZE, &rgba, is_face);
     }
     assert_eq!(rig.gpu.error_count(), 0);
 }
@@ -388,4 +346,37 @@ fn a_lost_device_is_reported_and_a_new_one_draws() {
         offscreen::render(&gpu, &renderer, &mut face, &ch, &Shot::default(), &target).unwrap();
     assert!(drawn > 0 && coverage(&rgba) > 0.05);
     assert_eq!(gpu.error_count(), 0);
+}
+
+#[test]
+fn the_head_is_framed_as_a_portrait() {
+    let rig = rig();
+    let (w, h) = (160u32, 120u32);
+    for id in ["guan-yu", "bao-zheng", "cao-cao", "sun-wukong"] {
+        let ch = rig.character(id);
+        let mut face = rig.face(&ch, "classic");
+        let target = Target::new(&rig.gpu, &rig.renderer, w, h);
+        let (rgba, _) = offscreen::render(
+            &rig.gpu,
+            &rig.renderer,
+            &mut face,
+            &ch,
+            &Shot::default(),
+            &target,
+        )
+        .unwrap();
+        keep_picture(&format!("portrait-{id}"), w, h, &rgba);
+        let crown = (0..h)
+            .find(|&y| (0..w).any(|x| is_face(&rgba[4 * (y * w + x) as usize..][..4])))
+            .unwrap();
+        // The crown sits a tenth or so below the top, and the face fills
+        // the picture's middle (it covered 8% when the whole bounding
+        // sphere was framed).
+        assert!(
+            (h / 30..h / 4).contains(&crown),
+            "{id}: crown at row {crown} of {h}"
+        );
+        let cover = coverage(&rgba);
+        assert!(cover > 0.3, "{id}: the face covers {:.0}%", cover * 100.0);
+    }
 }

@@ -201,6 +201,21 @@ fn run(cli: Cli) -> Result<()> {
                         );
                     }
                 }
+                if let Some(f) = &built.report.caption_font {
+                    println!(
+                        "caption font {}: {} characters, {} glyphs, {} bytes (of {}){}",
+                        f.face,
+                        f.characters,
+                        f.glyphs,
+                        f.bytes,
+                        f.source_bytes,
+                        if f.missing.is_empty() {
+                            String::new()
+                        } else {
+                            format!("; no glyph for {:?} (shown as boxes)", f.missing)
+                        }
+                    );
+                }
                 println!(
                     "wrote {} ({} bytes, {}) in {:.1} s",
                     output.display(),

@@ -11,6 +11,7 @@ mod overlay;
 mod renderer;
 mod shape;
 mod target;
+mod text;
 
 pub use face::{splat_for, Face, FacePlan, Source, Splat};
 pub use gpu::{instance_descriptor, Gpu};
@@ -18,6 +19,7 @@ pub use overlay::Overlay;
 pub use renderer::{Cut, Lighting, Renderer, View, BACKGROUND, OFFSCREEN_FORMAT};
 pub use shape::Shape;
 pub use target::{Attachments, Target};
+pub use text::{TextBlock, TextLayer};
 
 #[derive(Debug, thiserror::Error)]
 pub enum RenderError {

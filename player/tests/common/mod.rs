@@ -78,3 +78,68 @@ pub fn is_face(p: &[u8]) -> bool {
 pub fn coverage(rgba: &[u8]) -> f64 {
     rgba.chunks_exact(4).filter(|p| is_face(p)).count() as f64 / (rgba.len() / 4) as f64
 }
+
+pub fn read_png(path: &std::path::Path) -> Option<(u32, u32, Vec<u8>)> {
+    let decoder = png::Decoder::new(std::io::BufReader::new(std::fs::File::open(path).ok()?));
+    let mut reader = decoder.read_info().ok()?;
+    let mut buf = vec![0; reader.output_buffer_size()];
+    let info = reader.next_frame(&mut buf).ok()?;
+    buf.truncate(info.buffer_size());
+    Some((info.width, info.height, buf))
+}
+
+/// Compares `rgba` with `tests/golden/NAME.png` over the pixels where
+/// `counts` holds in either picture; `LIANPU_BLESS=1` writes the golden
+/// instead (after a deliberate change to the renderer or the content). On
+/// failure, `NAME-actual.png` and `NAME-difference.png` are written next to
+/// the golden.
+pub fn assert_golden(name: &str, w: u32, h: u32, rgba: &[u8], counts: fn(&[u8]) -> bool) {
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/golden");
+    let path = dir.join(format!("{name}.png"));
+    if std::env::var_os("LIANPU_BLESS").is_some() {
+        lianpu_player::offscreen::write_png(&path, w, h, rgba).unwrap();
+        return;
+    }
+    let (gw, gh, golden) = read_png(&path).unwrap_or_else(|| {
+        panic!(
+            "{} is missing: run with LIANPU_BLESS=1 to make it",
+            path.display()
+        )
+    });
+    assert_eq!((gw, gh), (w, h), "{name}: golden size");
+    let mut far = 0usize;
+    let mut sum = 0u64;
+    let mut counted = 0usize;
+    let mut difference = Vec::with_capacity(rgba.len());
+    for (a, b) in rgba.chunks_exact(4).zip(golden.chunks_exact(4)) {
+        let d = (0..3).map(|k| a[k].abs_diff(b[k])).max().unwrap();
+        difference.extend([
+            d.saturating_mul(4),
+            d.saturating_mul(4),
+            d.saturating_mul(4),
+            255,
+        ]);
+        if counts(a) || counts(b) {
+            counted += 1;
+            sum += d as u64;
+            if d > 48 {
+                far += 1;
+            }
+        }
+    }
+    let mean = sum as f64 / counted.max(1) as f64;
+    keep_picture(&format!("golden-{name}"), w, h, rgba);
+    let ok = counted > 0 && mean < 3.0 && far * 50 < counted;
+    if !ok {
+        let actual = dir.join(format!("{name}-actual.png"));
+        let diff = dir.join(format!("{name}-difference.png"));
+        lianpu_player::offscreen::write_png(&actual, w, h, rgba).unwrap();
+        lianpu_player::offscreen::write_png(&diff, w, h, &difference).unwrap();
+        panic!(
+            "{name}: mean difference {mean:.2} levels over {counted} pixels, {far} far off (golden {}; see {} and {})",
+            path.display(),
+            actual.display(),
+            diff.display()
+        );
+    }
+}
