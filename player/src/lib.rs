@@ -10,5 +10,6 @@ pub mod offscreen;
 pub mod panel;
 pub mod scene;
 pub mod show;
+pub mod systemd;
 pub mod text;
 pub mod window;

@@ -121,6 +121,10 @@ enum Command {
         /// No sound, even where there is a sound card.
         #[arg(long)]
         no_sound: bool,
+        /// Tests only: the frame loop hangs after this many frames (the
+        /// systemd watchdog test).
+        #[arg(long, hide = true)]
+        test_hang_after: Option<u64>,
         /// No window, no panel: the same show offscreen on a simulated
         /// clock (one display interval per frame), printing the process's
         /// memory, descriptors and GPU bytes (soak runs, CI). Needs --frames.
@@ -271,6 +275,7 @@ fn run(cli: Cli) -> Result<()> {
             panel,
             no_hid,
             no_sound,
+            test_hang_after,
             headless,
             size,
             actions_every,
@@ -339,6 +344,7 @@ fn run(cli: Cli) -> Result<()> {
                     leds: Some(leds),
                 }),
                 sound: !no_sound,
+                hang_after: test_hang_after,
             })?;
             println!(
                 "{} frames at {}x{} on {} ({}): median {:.1} ms, p99 {:.1} ms, {} missed, {} splats, threshold {:.2} px",

@@ -21,6 +21,7 @@ use winit::window::{Fullscreen, Window, WindowId};
 use crate::audio::AudioFigures;
 use crate::library::LoadedPack;
 use crate::show::{Show, ShowOptions};
+use crate::systemd::Systemd;
 
 /// Input from outside the window (the control panel's thread).
 #[derive(Clone, Debug, PartialEq)]
@@ -49,6 +50,9 @@ pub struct PlayOptions {
     pub controls: Option<Controls>,
     /// Play the clips' sound (through the default ALSA device).
     pub sound: bool,
+    /// Fault injection for the watchdog test: the frame loop stops (hangs)
+    /// after this many frames.
+    pub hang_after: Option<u64>,
 }
 
 #[derive(Debug, Default, Serialize)]
@@ -161,6 +165,7 @@ struct App {
     report: PlayReport,
     error: Option<anyhow::Error>,
     last_leds: Vec<(u8, LedMode)>,
+    systemd: Systemd,
 }
 
 impl App {
@@ -300,6 +305,15 @@ impl App {
             show.record_present((presented - last).as_secs_f32());
         }
         self.last_present = Some(presented);
+        let (w, h) = (gfx.config.width, gfx.config.height);
+        self.systemd
+            .presented(presented, || format!("playing at {w}x{h}"));
+        if self.opts.hang_after.is_some_and(|n| self.report.frames >= n) {
+            tracing::error!("hanging the frame loop, as --test-hang-after asks");
+            loop {
+                std::thread::sleep(std::time::Duration::from_secs(3600));
+            }
+        }
         // Fifo holds the rate on a real display; where presentation does
         // not wait (a virtual display, a faster monitor), wait here for the
         // next interval of the configured rate, polling the GPU meanwhile
@@ -382,6 +396,7 @@ pub fn play(opts: PlayOptions) -> Result<PlayReport> {
         report: PlayReport::default(),
         error: None,
         last_leds: Vec::new(),
+        systemd: Systemd::from_env(),
     };
     event_loop
         .run_app(&mut app)
