@@ -140,6 +140,15 @@ enum Command {
         #[arg(long, default_value_t = 1000)]
         sample_every: u64,
     },
+    /// Check a kiosk config: every mistake with its file and line, and
+    /// with --pack, buttons naming characters the pack does not have.
+    CheckConfig {
+        config: PathBuf,
+        #[arg(long)]
+        pack: Option<PathBuf>,
+        #[arg(long)]
+        key: Option<PathBuf>,
+    },
     /// Frame-time figures of the GPU, CPU-reference and draw-everything paths.
     Bench {
         /// Packs to measure (one per sample count); the first character of each.
@@ -182,6 +191,12 @@ fn parse_size(s: &str) -> Result<(u32, u32)> {
         bail!("--size {w}x{h}: each side must be 16 to 8192 pixels");
     }
     Ok((w, h))
+}
+
+fn read_config(path: &std::path::Path) -> Result<KioskConfig> {
+    let text = lianpu_player::library::read_small_text(path, 1 << 20)?;
+    KioskConfig::parse(&text)
+        .map_err(|e| anyhow::anyhow!("{}:{}: {}", path.display(), e.line, e.message))
 }
 
 fn offscreen_gpu() -> Result<(Gpu, Renderer)> {
@@ -281,12 +296,19 @@ fn run(cli: Cli) -> Result<()> {
             actions_every,
             sample_every,
         } => {
+            // A broken config never stops the exhibit: it plays with the
+            // built-in defaults and says why, on screen and in the log.
+            let mut notes = Vec::new();
             let config = match &config {
-                Some(path) => KioskConfig::parse(
-                    &std::fs::read_to_string(path)
-                        .with_context(|| format!("cannot read {}", path.display()))?,
-                )
-                .with_context(|| format!("{}", path.display()))?,
+                Some(path) => match read_config(path) {
+                    Ok(c) => c,
+                    Err(e) => {
+                        let note = format!("{e:#}; playing with the built-in defaults");
+                        tracing::error!("{note}");
+                        notes.push(note);
+                        KioskConfig::default()
+                    }
+                },
                 None => KioskConfig::default(),
             };
             let windowed = windowed.as_deref().map(parse_size).transpose()?;
@@ -345,6 +367,7 @@ fn run(cli: Cli) -> Result<()> {
                 }),
                 sound: !no_sound,
                 hang_after: test_hang_after,
+                notes,
             })?;
             println!(
                 "{} frames at {}x{} on {} ({}): median {:.1} ms, p99 {:.1} ms, {} missed, {} splats, threshold {:.2} px",
@@ -355,6 +378,38 @@ fn run(cli: Cli) -> Result<()> {
                 std::fs::write(&path, serde_json::to_string_pretty(&r)?)
                     .with_context(|| format!("cannot write {}", path.display()))?;
             }
+        }
+        Command::CheckConfig { config, pack, key } => {
+            let shown = config.display().to_string();
+            let text = lianpu_player::library::read_small_text(&config, 1 << 20)?;
+            let mut mistakes = match KioskConfig::parse(&text) {
+                Ok(c) => match &pack {
+                    Some(p) => {
+                        let loaded = PackArgs {
+                            pack: p.clone(),
+                            key,
+                        }
+                        .open()?;
+                        let ids: Vec<&str> = loaded
+                            .manifest
+                            .characters
+                            .iter()
+                            .map(|c| c.id.as_str())
+                            .collect();
+                        c.check_against(&ids)
+                    }
+                    None => Vec::new(),
+                },
+                Err(e) => vec![e],
+            };
+            mistakes.sort_by_key(|m| m.line);
+            for m in &mistakes {
+                println!("{shown}:{}: {}", m.line, m.message);
+            }
+            if !mistakes.is_empty() {
+                bail!("{shown}: {} mistake(s)", mistakes.len());
+            }
+            println!("{shown}: no mistakes");
         }
         Command::Bench {
             pack,

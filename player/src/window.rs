@@ -53,6 +53,8 @@ pub struct PlayOptions {
     /// Fault injection for the watchdog test: the frame loop stops (hangs)
     /// after this many frames.
     pub hang_after: Option<u64>,
+    /// Said on the staff screen at start (a config that did not parse).
+    pub notes: Vec<String>,
 }
 
 #[derive(Debug, Default, Serialize)]
@@ -208,6 +210,9 @@ impl App {
                 if self.opts.sound {
                     show.enable_audio(self.now_ms());
                 }
+                for note in &self.opts.notes {
+                    show.message(self.now_ms(), note.clone());
+                }
                 self.show = Some(show);
             }
         }
@@ -308,7 +313,11 @@ impl App {
         let (w, h) = (gfx.config.width, gfx.config.height);
         self.systemd
             .presented(presented, || format!("playing at {w}x{h}"));
-        if self.opts.hang_after.is_some_and(|n| self.report.frames >= n) {
+        if self
+            .opts
+            .hang_after
+            .is_some_and(|n| self.report.frames >= n)
+        {
             tracing::error!("hanging the frame loop, as --test-hang-after asks");
             loop {
                 std::thread::sleep(std::time::Duration::from_secs(3600));

@@ -41,16 +41,26 @@ fn the_frame_loop_pings_the_watchdog_and_a_hung_loop_stops_pinging() {
     // Until the loop hangs, and a while after.
     while started.elapsed() < Duration::from_secs(120) {
         if let Ok(n) = socket.recv(&mut buf) {
-            messages.push((Instant::now(), String::from_utf8_lossy(&buf[..n]).into_owned()));
+            messages.push((
+                Instant::now(),
+                String::from_utf8_lossy(&buf[..n]).into_owned(),
+            ));
         }
-        let pings = messages.iter().filter(|(_, m)| m.contains("WATCHDOG=1")).count();
-        let quiet = messages.last().is_some_and(|(t, _)| t.elapsed() > Duration::from_secs(3));
+        let pings = messages
+            .iter()
+            .filter(|(_, m)| m.contains("WATCHDOG=1"))
+            .count();
+        let quiet = messages
+            .last()
+            .is_some_and(|(t, _)| t.elapsed() > Duration::from_secs(3));
         if pings > 0 && quiet {
             break;
         }
     }
     let _ = child.kill();
-    let _ = Command::new("pkill").args(["-f", "test-hang-after"]).status();
+    let _ = Command::new("pkill")
+        .args(["-f", "test-hang-after"])
+        .status();
     let _ = child.wait();
     assert!(
         messages.first().is_some_and(|(_, m)| m.contains("READY=1")),

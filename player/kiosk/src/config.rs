@@ -63,7 +63,6 @@ struct RawConfig {
     long_press: Option<S<Vec<S<String>>>>,
     idle_return_s: Option<S<f32>>,
     frames_per_second: Option<S<f32>>,
-    crossfade_s: Option<S<f32>>,
     sound: Option<RawSound>,
     hours: Option<RawHours>,
     light: Option<RawLight>,
@@ -167,9 +166,6 @@ pub struct KioskConfig {
     /// No input for this long: back to the attract loop.
     pub idle_return_ms: u64,
     pub frames_per_second: f32,
-    /// A switch of character or clip blends the old picture into the new
-    /// over this long (0: cut).
-    pub crossfade_ms: u64,
     pub sound: Sound,
     pub hours: Hours,
     /// Commands run when the exhibit closes and opens (DPMS, say
@@ -177,6 +173,15 @@ pub struct KioskConfig {
     pub display_off: Vec<String>,
     pub display_on: Vec<String>,
     pub light: Light,
+    /// The line of each button's press and long-press entry (for
+    /// messages about them).
+    pub lines: ButtonLines,
+}
+
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct ButtonLines {
+    pub press: Vec<usize>,
+    pub long_press: Vec<usize>,
 }
 
 impl Default for KioskConfig {
@@ -382,26 +387,65 @@ impl KioskConfig {
             1.0..=240.0,
             "",
         )?;
-        let crossfade = c.number(&raw.crossfade_s, "crossfade_s", 0.4, 0.0..=5.0, " seconds")?;
         let hours = c.hours(&raw.hours)?;
         let (display_off, display_on) = raw
             .hours
             .as_ref()
             .map(|h| (h.display_off.clone(), h.display_on.clone()))
             .unwrap_or_default();
+        let lines = |list: &Option<S<Vec<S<String>>>>| -> Vec<usize> {
+            list.iter()
+                .flat_map(|l| l.get_ref())
+                .map(|b| line_of(text, b.span().start))
+                .collect()
+        };
         Ok(KioskConfig {
+            lines: ButtonLines {
+                press: lines(&raw.buttons),
+                long_press: lines(&raw.long_press),
+            },
             buttons: ButtonMap {
                 press: c.actions(&raw.buttons)?,
                 long_press: c.actions(&raw.long_press)?,
             },
             idle_return_ms: (idle * 1000.0) as u64,
             frames_per_second: fps,
-            crossfade_ms: (crossfade * 1000.0) as u64,
             light: c.light(&raw.light)?,
             sound: c.sound(raw.sound)?,
             hours,
             display_off,
             display_on,
         })
+    }
+}
+
+impl KioskConfig {
+    /// What the config asks of a pack that has the characters `ids`: a
+    /// button naming a character it lacks, with the button's line.
+    pub fn check_against(&self, ids: &[&str]) -> Vec<ConfigError> {
+        let mut found = Vec::new();
+        for (list, lines, kind) in [
+            (&self.buttons.press, &self.lines.press, "button"),
+            (
+                &self.buttons.long_press,
+                &self.lines.long_press,
+                "long press of button",
+            ),
+        ] {
+            for (i, action) in list.iter().enumerate() {
+                if let Some(Action::Character(id)) = action {
+                    if !ids.contains(&id.as_str()) {
+                        found.push(ConfigError {
+                            line: lines.get(i).copied().unwrap_or(0),
+                            message: format!(
+                                "{kind} {i} asks for character {id:?}, which the pack does not have (it has {})",
+                                ids.join(", ")
+                            ),
+                        });
+                    }
+                }
+            }
+        }
+        found
     }
 }

@@ -189,7 +189,7 @@ fn every_config_mistake_names_its_line() {
             "2026-02-30",
         ),
         ("[light]\nkey_direction = [0, 0, 0]\n", 2, "direction"),
-        ("crossfade_s = -1\n", 1, "crossfade_s"),
+        ("[hours]\nmonday = \"9-17\"\n", 2, "monday"),
     ];
     for (text, line, words) in cases {
         let e = KioskConfig::parse(text).unwrap_err();
@@ -199,11 +199,10 @@ fn every_config_mistake_names_its_line() {
 }
 
 #[test]
-fn the_config_sets_hours_sound_light_and_crossfade() {
+fn the_config_sets_hours_sound_and_light() {
     use lianpu_kiosk::Civil;
     let c = KioskConfig::parse(
         r#"
-crossfade_s = 0.25
 [sound]
 volume = 0.6
 quiet = [{ from = "12:00", to = "13:00", volume = 0.1 }]
@@ -217,7 +216,6 @@ lit = false
 "#,
     )
     .unwrap();
-    assert_eq!(c.crossfade_ms, 250);
     assert_eq!(c.sound.volume_at(12 * 60 + 30), 0.1);
     assert_eq!(c.sound.volume_at(11 * 60), 0.6);
     let monday = |minute| Civil {
@@ -238,4 +236,20 @@ lit = false
     assert_eq!(c.display_off, ["wlopm", "--off", "*"]);
     // Without [hours] the exhibit never closes.
     assert!(KioskConfig::default().hours.is_open(monday(3 * 60)));
+}
+
+#[test]
+fn buttons_naming_characters_a_pack_lacks_are_named_with_their_lines() {
+    let c = KioskConfig::parse(
+        "buttons = [\n  \"character:guan-yu\",\n  \"character:zhang-fei\",\n]\nlong_press = [\"character:nobody\"]\n",
+    )
+    .unwrap();
+    let found = c.check_against(&["guan-yu", "bao-zheng"]);
+    assert_eq!(found.len(), 2, "{found:?}");
+    assert_eq!(found[0].line, 3);
+    assert!(found[0].message.contains("zhang-fei") && found[0].message.contains("bao-zheng"));
+    assert_eq!(found[1].line, 5);
+    assert!(c
+        .check_against(&["guan-yu", "zhang-fei", "nobody"])
+        .is_empty());
 }
