@@ -146,13 +146,7 @@ pub fn run(gpu: &Gpu, renderer: &Renderer, opts: HeadlessOptions) -> Result<Head
             show.act(&visitors.action(&characters), now_ms);
             report.actions += 1;
         }
-        let info = show.frame(
-            gpu,
-            renderer,
-            &target.colour_view,
-            &target.attachments,
-            now_ms,
-        );
+        let info = show.frame(gpu, renderer, target.colour(), &target.attachments, now_ms);
         if last_drawn.is_some_and(|c| c != info.drawn_character) {
             report.character_switches += 1;
         }

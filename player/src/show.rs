@@ -19,7 +19,8 @@ use lianpu_kiosk::{
     Action, Catalogue, CharacterInfo, Civil, ClipInfo, Kiosk, KioskConfig, Light, Showing,
 };
 use lianpu_render::{
-    Attachments, Cut, Face, FacePlan, Gpu, Lighting, Overlay, Renderer, Shape, TextLayer, View,
+    Attachments, Cut, Dissolve, Face, FacePlan, Gpu, Lighting, Overlay, Renderer, Shape, TextLayer,
+    View,
 };
 
 use crate::audio::{Audio, ClipKey};
@@ -176,6 +177,12 @@ pub struct Show {
     staff_box: Overlay,
     /// What the text layer shows now (staff lines, caption, frame size).
     text_shown: TextShown,
+    dissolve: Dissolve,
+    /// When the running crossfade began.
+    fade_from: Option<u64>,
+    /// What the last frame showed: character drawn, scheme, clip, its
+    /// start, open.
+    look: Option<(usize, usize, usize, u64, bool)>,
     staff_until: u64,
     messages: Vec<(u64, String)>,
     splats: Option<u32>,
@@ -269,6 +276,9 @@ impl Show {
             caption_box: Overlay::new(gpu, renderer.colour_format),
             staff_box: Overlay::new(gpu, renderer.colour_format),
             text_shown: Default::default(),
+            dissolve: Dissolve::new(gpu, renderer.colour_format),
+            fade_from: None,
+            look: None,
             staff_until: 0,
             messages: Vec::new(),
             splats: None,
@@ -321,6 +331,8 @@ impl Show {
         self.caption_box = Overlay::new(gpu, renderer.colour_format);
         self.staff_box = Overlay::new(gpu, renderer.colour_format);
         self.text_shown = Default::default();
+        self.dissolve = Dissolve::new(gpu, renderer.colour_format);
+        self.fade_from = None;
         self.colour_format = renderer.colour_format;
         self.adapter = gpu.adapter_info.name.clone();
         Ok(())
@@ -329,7 +341,10 @@ impl Show {
     /// Bytes of the GPU buffers and textures the show holds (the face and
     /// the overlay; the target belongs to the caller).
     pub fn gpu_bytes(&self) -> u64 {
-        self.current.face.gpu_bytes() + self.caption_box.gpu_bytes() + self.staff_box.gpu_bytes()
+        self.current.face.gpu_bytes()
+            + self.caption_box.gpu_bytes()
+            + self.staff_box.gpu_bytes()
+            + self.dissolve.gpu_bytes()
     }
 
     /// Plays the clips' sound from now on (the window does; headless runs
@@ -562,16 +577,19 @@ impl Show {
     }
 
     /// Draws the frame at `now_ms` (animation time, advanced by whole
-    /// display intervals) into `colour`.
+    /// display intervals) into `picture` (a crossfade needs it to allow
+    /// COPY_SRC; without, switches cut).
     pub fn frame(
         &mut self,
         gpu: &Gpu,
         renderer: &Renderer,
-        colour: &wgpu::TextureView,
+        picture: &wgpu::Texture,
         attachments: &Attachments,
         now_ms: u64,
     ) -> FrameInfo {
         let started = Instant::now();
+        let view = picture.create_view(&Default::default());
+        let colour = &view;
         // Feed back the last frame the GPU finished.
         let finished = self
             .work
@@ -623,6 +641,7 @@ impl Show {
         } else {
             renderer.clear(gpu, colour);
         }
+        self.crossfade(gpu, picture, colour, &showing, now_ms);
         let work = self.work.clone();
         *work.lock().expect("not poisoned") = Some((started, None));
         gpu.queue.on_submitted_work_done(move || {
@@ -649,6 +668,47 @@ impl Show {
             loaded: self.current.face.loaded(),
             drawn_character: self.current.index,
             caption,
+        }
+    }
+
+    /// After a switch (of the character drawn, its scheme, the clip or its
+    /// start, or the hours), lays the picture shown last over the new one,
+    /// fading out over `crossfade_ms`; every frame (before captions and
+    /// staff text) is remembered as the picture a switch would fade from.
+    fn crossfade(
+        &mut self,
+        gpu: &Gpu,
+        picture: &wgpu::Texture,
+        colour: &wgpu::TextureView,
+        showing: &Showing,
+        now_ms: u64,
+    ) {
+        let fade_ms = self.config.crossfade_ms;
+        let look = (
+            self.current.index,
+            self.current.scheme,
+            showing.clip,
+            showing.started_ms,
+            self.open,
+        );
+        let switched = self.look.is_some_and(|l| l != look);
+        self.look = Some(look);
+        if fade_ms == 0 {
+            return;
+        }
+        if switched && self.dissolve.begin() {
+            self.fade_from = Some(now_ms);
+        }
+        if let Some(t0) = self.fade_from {
+            if now_ms < t0 + fade_ms {
+                let opacity = 1.0 - (now_ms - t0) as f32 / fade_ms as f32;
+                self.dissolve.draw(gpu, colour, opacity);
+            } else {
+                self.fade_from = None;
+            }
+        }
+        if picture.usage().contains(wgpu::TextureUsages::COPY_SRC) {
+            self.dissolve.remember(gpu, picture);
         }
     }
 

@@ -114,8 +114,11 @@ impl Gfx {
             .context("the surface offers no format")?;
         // Fifo is the one mode every surface must offer: frames wait for
         // the display, so the frame rate is the display's and never tears.
+        // Copies of the frame feed the crossfade, where the surface allows.
+        let usage =
+            wgpu::TextureUsages::RENDER_ATTACHMENT | (caps.usages & wgpu::TextureUsages::COPY_SRC);
         let config = wgpu::SurfaceConfiguration {
-            usage: wgpu::TextureUsages::RENDER_ATTACHMENT,
+            usage,
             format,
             color_space: wgpu::SurfaceColorSpace::Auto,
             width: size.width.max(1),
@@ -300,9 +303,14 @@ impl App {
                 return;
             }
         };
-        let view = frame.texture.create_view(&Default::default());
         show.set_local_time(local_time());
-        let info = show.frame(&gfx.gpu, &gfx.renderer, &view, &gfx.attachments, now);
+        let info = show.frame(
+            &gfx.gpu,
+            &gfx.renderer,
+            &frame.texture,
+            &gfx.attachments,
+            now,
+        );
         gfx.window.pre_present_notify();
         gfx.gpu.queue.present(frame);
         let presented = Instant::now();

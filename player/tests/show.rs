@@ -33,7 +33,7 @@ fn the_attract_loop_plays_and_a_visitor_takes_over_without_a_blank_frame() {
         let info = show.frame(
             &rig.gpu,
             &rig.renderer,
-            &target.colour_view,
+            target.colour(),
             &target.attachments,
             t,
         );
@@ -147,4 +147,164 @@ fn the_shipped_config_parses_and_fits_the_demo_pack() {
         .filter(|a| matches!(a, Some(Action::Character(_))))
         .count();
     assert_eq!(characters, show.kiosk.catalogue.characters.len());
+}
+
+/// Face pixels among the picture's top 60% (above the caption bar).
+fn face_above_captions(rgba: &[u8], w: usize, h: usize) -> usize {
+    rgba[..4 * w * (h * 6 / 10)]
+        .chunks_exact(4)
+        .filter(|p| is_face(p))
+        .count()
+}
+
+/// Mean difference per channel over the top 60% of 160x120 pictures (the
+/// captions below change with the clip).
+fn mean_difference(a: &[u8], b: &[u8]) -> f64 {
+    let top = 4 * 160 * 72;
+    let (a, b) = (&a[..top], &b[..top]);
+    let sum: u64 = a
+        .iter()
+        .zip(b)
+        .enumerate()
+        .filter(|(i, _)| i % 4 != 3)
+        .map(|(_, (x, y))| x.abs_diff(*y) as u64)
+        .sum();
+    sum as f64 / (a.len() / 4 * 3) as f64
+}
+
+#[test]
+fn a_switch_crossfades_without_a_blank_frame() {
+    let rig = rig();
+    let (w, h) = (160usize, 120usize);
+    let target = Target::new(&rig.gpu, &rig.renderer, w as u32, h as u32);
+    let config = KioskConfig::default();
+    assert_eq!(config.crossfade_ms, 400);
+    let mut show = Show::new(
+        &rig.gpu,
+        &rig.renderer,
+        rig.pack.clone(),
+        config,
+        ShowOptions::default(),
+        0,
+    )
+    .unwrap();
+    let mut frame = |show: &mut Show, t: u64| {
+        let info = show.frame(
+            &rig.gpu,
+            &rig.renderer,
+            target.colour(),
+            &target.attachments,
+            t,
+        );
+        (info, target.read_rgba(&rig.gpu).unwrap())
+    };
+    let mut t = 0;
+    let mut last = Vec::new();
+    for _ in 0..30 {
+        last = frame(&mut show, t).1;
+        t += 50;
+    }
+    let normal = face_above_captions(&last, w, h);
+    assert!(normal > w * h / 10, "{normal} face pixels");
+    let wanted = show.kiosk.catalogue.find("sun-wukong").unwrap();
+    show.act(&Action::Character("sun-wukong".into()), t);
+    let mut pictures = Vec::new();
+    let mut switched_at = None;
+    for n in 0..400 {
+        let (info, rgba) = frame(&mut show, t);
+        let face = face_above_captions(&rgba, w, h);
+        assert!(
+            face * 2 >= normal,
+            "frame {n} after the press: {face} face pixels of {normal}"
+        );
+        if switched_at.is_none() && info.drawn_character == wanted {
+            switched_at = Some(pictures.len());
+        }
+        pictures.push(rgba);
+        if switched_at.is_some_and(|s| pictures.len() > s + 12) {
+            break;
+        }
+        t += 50;
+        std::thread::sleep(std::time::Duration::from_millis(5));
+    }
+    let s = switched_at.expect("the new character appeared");
+    // The new face arrives under the old picture: no jump at the switch...
+    let at_switch = mean_difference(&pictures[s], &pictures[s - 1]);
+    assert!(
+        at_switch < 3.0,
+        "the switch frame differs by {at_switch:.1} levels from the one before"
+    );
+    // ...then the old picture fades: 200 ms in, the frame is neither the
+    // old picture nor the new face, and after 400 ms the new face alone.
+    let (mid, done) = (&pictures[s + 4], &pictures[s + 10]);
+    let from_old = mean_difference(mid, &pictures[s]);
+    let to_new = mean_difference(mid, done);
+    let whole = mean_difference(&pictures[s], done);
+    assert!(
+        whole > 8.0,
+        "old and new pictures differ by {whole:.1} levels only"
+    );
+    assert!(
+        from_old > whole * 0.2 && to_new > whole * 0.2,
+        "half way: {from_old:.1} from the old, {to_new:.1} from the new (they differ by {whole:.1})"
+    );
+    assert_eq!(rig.gpu.error_count(), 0);
+}
+
+#[test]
+fn outside_opening_hours_the_screen_is_black_and_opening_starts_the_loop() {
+    use lianpu_kiosk::Civil;
+    let rig = rig();
+    let (w, h) = (96usize, 72usize);
+    let target = Target::new(&rig.gpu, &rig.renderer, w as u32, h as u32);
+    let config =
+        KioskConfig::parse("crossfade_s = 0\n[hours]\nmonday = \"10:00-18:00\"\n").unwrap();
+    let mut show = Show::new(
+        &rig.gpu,
+        &rig.renderer,
+        rig.pack.clone(),
+        config,
+        ShowOptions::default(),
+        0,
+    )
+    .unwrap();
+    let monday = |hh: u16, mm: u16| Civil {
+        year: 2026,
+        month: 12,
+        day: 14,
+        weekday: 0,
+        minute: hh * 60 + mm,
+    };
+    let mut frame = |show: &mut Show, t: u64| {
+        let info = show.frame(
+            &rig.gpu,
+            &rig.renderer,
+            target.colour(),
+            &target.attachments,
+            t,
+        );
+        (info, target.read_rgba(&rig.gpu).unwrap())
+    };
+    show.set_local_time(monday(9, 59));
+    for t in [0, 50, 100] {
+        let (info, rgba) = frame(&mut show, t);
+        assert!(!show.is_open());
+        assert!(info.caption.is_none());
+        assert!(
+            rgba.chunks_exact(4).all(|p| p[..3] == [0, 0, 0]),
+            "closed but not black at {t} ms"
+        );
+    }
+    // A visitor pressing while closed changes nothing on screen.
+    show.act(&Action::NextCharacter, 120);
+    show.set_local_time(monday(10, 0));
+    let (info, rgba) = frame(&mut show, 150);
+    assert!(show.is_open());
+    assert!(coverage(&rgba) > 0.1, "open but no face");
+    // Opening starts the attract loop from its top.
+    assert!(matches!(show.kiosk.mode(), Mode::Attract { entry: 0 }));
+    assert_eq!(info.showing.unwrap().started_ms, 150);
+    show.set_local_time(monday(18, 0));
+    let (_, rgba) = frame(&mut show, 200);
+    assert!(!show.is_open() && rgba.chunks_exact(4).all(|p| p[..3] == [0, 0, 0]));
 }

@@ -63,6 +63,7 @@ struct RawConfig {
     long_press: Option<S<Vec<S<String>>>>,
     idle_return_s: Option<S<f32>>,
     frames_per_second: Option<S<f32>>,
+    crossfade_s: Option<S<f32>>,
     sound: Option<RawSound>,
     hours: Option<RawHours>,
     light: Option<RawLight>,
@@ -166,6 +167,9 @@ pub struct KioskConfig {
     /// No input for this long: back to the attract loop.
     pub idle_return_ms: u64,
     pub frames_per_second: f32,
+    /// A switch of character, scheme or clip blends the old picture into
+    /// the new over this long (0: a cut).
+    pub crossfade_ms: u64,
     pub sound: Sound,
     pub hours: Hours,
     /// Commands run when the exhibit closes and opens (DPMS, say
@@ -387,6 +391,7 @@ impl KioskConfig {
             1.0..=240.0,
             "",
         )?;
+        let crossfade = c.number(&raw.crossfade_s, "crossfade_s", 0.4, 0.0..=5.0, " seconds")?;
         let hours = c.hours(&raw.hours)?;
         let (display_off, display_on) = raw
             .hours
@@ -410,6 +415,7 @@ impl KioskConfig {
             },
             idle_return_ms: (idle * 1000.0) as u64,
             frames_per_second: fps,
+            crossfade_ms: (crossfade * 1000.0) as u64,
             light: c.light(&raw.light)?,
             sound: c.sound(raw.sound)?,
             hours,

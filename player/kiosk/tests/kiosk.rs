@@ -190,6 +190,7 @@ fn every_config_mistake_names_its_line() {
         ),
         ("[light]\nkey_direction = [0, 0, 0]\n", 2, "direction"),
         ("[hours]\nmonday = \"9-17\"\n", 2, "monday"),
+        ("crossfade_s = -1\n", 1, "crossfade_s"),
     ];
     for (text, line, words) in cases {
         let e = KioskConfig::parse(text).unwrap_err();
@@ -199,10 +200,11 @@ fn every_config_mistake_names_its_line() {
 }
 
 #[test]
-fn the_config_sets_hours_sound_and_light() {
+fn the_config_sets_hours_sound_light_and_crossfade() {
     use lianpu_kiosk::Civil;
     let c = KioskConfig::parse(
         r#"
+crossfade_s = 0.25
 [sound]
 volume = 0.6
 quiet = [{ from = "12:00", to = "13:00", volume = 0.1 }]
@@ -216,6 +218,8 @@ lit = false
 "#,
     )
     .unwrap();
+    assert_eq!(c.crossfade_ms, 250);
+    assert_eq!(KioskConfig::default().crossfade_ms, 400);
     assert_eq!(c.sound.volume_at(12 * 60 + 30), 0.1);
     assert_eq!(c.sound.volume_at(11 * 60), 0.6);
     let monday = |minute| Civil {

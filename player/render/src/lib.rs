@@ -5,6 +5,7 @@
 //! chosen shape. Nothing is read back inside a frame. The same code draws
 //! into a window's surface or into an offscreen texture.
 
+mod dissolve;
 mod face;
 mod gpu;
 mod overlay;
@@ -13,6 +14,7 @@ mod shape;
 mod target;
 mod text;
 
+pub use dissolve::Dissolve;
 pub use face::{splat_for, Face, FacePlan, Source, Splat};
 pub use gpu::{instance_descriptor, Gpu};
 pub use overlay::Overlay;

@@ -100,6 +100,11 @@ impl Target {
         }
     }
 
+    /// The colour texture (what a frame is drawn into).
+    pub fn colour(&self) -> &wgpu::Texture {
+        &self.colour
+    }
+
     /// The picture as tightly packed RGBA8 rows.
     pub fn read_rgba(&self, gpu: &Gpu) -> Result<Vec<u8>, RenderError> {
         let row = (self.width * 4).next_multiple_of(wgpu::COPY_BYTES_PER_ROW_ALIGNMENT);
