@@ -110,7 +110,7 @@ fn main() -> Result<()> {
         show.frame(
             &gpu,
             &renderer,
-            &target.colour_view,
+            target.colour(),
             &target.attachments,
             now_ms(frame_start),
         );
