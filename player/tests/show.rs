@@ -188,7 +188,7 @@ fn a_switch_crossfades_without_a_blank_frame() {
         0,
     )
     .unwrap();
-    let mut frame = |show: &mut Show, t: u64| {
+    let frame = |show: &mut Show, t: u64| {
         let info = show.frame(
             &rig.gpu,
             &rig.renderer,
@@ -275,7 +275,7 @@ fn outside_opening_hours_the_screen_is_black_and_opening_starts_the_loop() {
         weekday: 0,
         minute: hh * 60 + mm,
     };
-    let mut frame = |show: &mut Show, t: u64| {
+    let frame = |show: &mut Show, t: u64| {
         let info = show.frame(
             &rig.gpu,
             &rig.renderer,
