@@ -10,11 +10,11 @@ quick=0
 [ "${1:-}" = "--quick" ] && quick=1
 
 # minisign: signature interop tests; Mesa's lavapipe: the GPU tests' software
-# Vulkan; Xvfb: the window test's X display; qemu: the panel logic on an
+# Vulkan; Xvfb and xwd: the window tests' X display and its screenshots; qemu: the panel logic on an
 # emulated micro:bit; llvm: the firmware's size; pyserial: the client
 # printed in PROTOCOL.md, run against the simulated panel; ALSA's headers:
 # rodio; Noto Sans CJK: the caption font the demo pack carries a subset of.
-apt_packages=(minisign tar mesa-vulkan-drivers libvulkan1 xvfb xauth qemu-system-arm llvm python3 python3-serial libasound2-dev pkg-config fonts-noto-cjk)
+apt_packages=(minisign tar mesa-vulkan-drivers libvulkan1 xvfb xauth x11-apps qemu-system-arm llvm python3 python3-serial libasound2-dev pkg-config fonts-noto-cjk)
 missing=()
 for p in "${apt_packages[@]}"; do
     dpkg -s "$p" >/dev/null 2>&1 || missing+=("$p")

@@ -8,6 +8,7 @@
 mod dissolve;
 mod face;
 mod gpu;
+mod over;
 mod overlay;
 mod renderer;
 mod shape;

@@ -145,25 +145,10 @@ impl TextLayer {
         if self.buffers.is_empty() {
             return;
         }
-        let mut enc = gpu.device.create_command_encoder(&Default::default());
-        {
-            let mut pass = enc.begin_render_pass(&wgpu::RenderPassDescriptor {
-                label: Some("text"),
-                color_attachments: &[Some(wgpu::RenderPassColorAttachment {
-                    view: colour,
-                    depth_slice: None,
-                    resolve_target: None,
-                    ops: wgpu::Operations {
-                        load: wgpu::LoadOp::Load,
-                        store: wgpu::StoreOp::Store,
-                    },
-                })],
-                ..Default::default()
-            });
-            if let Err(e) = self.renderer.render(&self.atlas, &self.viewport, &mut pass) {
+        crate::over::draw_over(gpu, "text", colour, |pass| {
+            if let Err(e) = self.renderer.render(&self.atlas, &self.viewport, pass) {
                 tracing::warn!("text: {e}");
             }
-        }
-        gpu.queue.submit([enc.finish()]);
+        });
     }
 }
