@@ -370,3 +370,77 @@ pub fn table_row(f: &SceneFigures) -> String {
         f.cull_ratio * 100.0
     )
 }
+
+/// `lianpu-player bench`: the scenes chosen by `filter` (all when `None`)
+/// for the first character of each pack, the table on stdout, the LOD
+/// controller at `controller` (rate, size) on the first pack, and the
+/// figures as JSON at `json`. Packs are read before a sample is taken, so
+/// paging in never lands inside a timed frame.
+pub fn run_command(
+    gpu: &Gpu,
+    renderer: &Renderer,
+    packs: &[LoadedPack],
+    settings: &Settings,
+    filter: Option<&str>,
+    controller: Option<(f32, (u32, u32))>,
+    json: Option<&std::path::Path>,
+) -> anyhow::Result<()> {
+    use anyhow::Context;
+    println!(
+        "lianpu-player bench on {} ({:?}), {} CPU threads",
+        gpu.adapter_info.name,
+        gpu.adapter_info.backend,
+        std::thread::available_parallelism().map_or(1, |n| n.get())
+    );
+    let chosen: Vec<Scene> = SCENES
+        .iter()
+        .filter(|s| filter.is_none_or(|f| s.name.contains(f)))
+        .cloned()
+        .collect();
+    println!("{}", table_header());
+    let mut all = Vec::new();
+    let mut held = None;
+    for (i, loaded) in packs.iter().enumerate() {
+        let id = loaded.manifest.characters[0].id.clone();
+        let ch = Character::load(loaded, &id)?;
+        all.extend(run_scenes(
+            gpu,
+            renderer,
+            loaded,
+            &ch,
+            &chosen,
+            settings,
+            |f| println!("{}", table_row(f)),
+        )?);
+        if let (0, Some((fps, size))) = (i, controller) {
+            held = Some(run_controller(
+                gpu,
+                renderer,
+                loaded,
+                &ch,
+                size,
+                fps,
+                (2.0, 6.0),
+            )?);
+        }
+    }
+    if let Some(c) = &held {
+        println!(
+            "LOD controller at {} fps, {}x{}, {} samples: {} frames after {} s settling, {} misses ({:.1}%), median {:.1} ms, p99 {:.1} ms, {} splats, threshold {:.2} px; load halved: threshold {:.2} px",
+            c.target_fps, c.width, c.height, c.samples, c.frames, c.settle_seconds,
+            c.deadline_misses, c.miss_percent, c.median_ms, c.p99_ms, c.median_splats,
+            c.threshold_held_px, c.threshold_after_drop_px
+        );
+    }
+    if let Some(json) = json {
+        let doc = serde_json::json!({
+            "adapter": gpu.adapter_info.name,
+            "backend": format!("{:?}", gpu.adapter_info.backend),
+            "scenes": all,
+            "controller": held,
+        });
+        std::fs::write(json, serde_json::to_string_pretty(&doc)?)
+            .with_context(|| format!("cannot write {}", json.display()))?;
+    }
+    Ok(())
+}

@@ -4,6 +4,7 @@
 
 pub mod audio;
 pub mod bench;
+pub mod exhibit;
 pub mod headless;
 pub mod library;
 pub mod offscreen;

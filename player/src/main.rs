@@ -9,11 +9,10 @@ use std::sync::Arc;
 
 use lianpu_kiosk::KioskConfig;
 use lianpu_player::bench;
-use lianpu_player::headless::{self, HeadlessOptions};
+use lianpu_player::exhibit::{self, Exhibit};
 use lianpu_player::library::{Character, LoadedPack};
 use lianpu_player::offscreen::{self, Shot};
 use lianpu_player::show::ShowOptions;
-use lianpu_player::window::{self, PlayOptions};
 use lianpu_render::{Face, Gpu, Lighting, Renderer, Shape, Target, OFFSCREEN_FORMAT};
 
 #[derive(Parser)]
@@ -193,12 +192,6 @@ fn parse_size(s: &str) -> Result<(u32, u32)> {
     Ok((w, h))
 }
 
-fn read_config(path: &std::path::Path) -> Result<KioskConfig> {
-    let text = lianpu_player::library::read_small_text(path, 1 << 20)?;
-    KioskConfig::parse(&text)
-        .map_err(|e| anyhow::anyhow!("{}:{}: {}", path.display(), e.line, e.message))
-}
-
 fn offscreen_gpu() -> Result<(Gpu, Renderer)> {
     let gpu = Gpu::new()?;
     tracing::info!(
@@ -296,88 +289,32 @@ fn run(cli: Cli) -> Result<()> {
             actions_every,
             sample_every,
         } => {
-            // A broken config never stops the exhibit: it plays with the
-            // built-in defaults and says why, on screen and in the log.
-            let mut notes = Vec::new();
-            let config = match &config {
-                Some(path) => match read_config(path) {
-                    Ok(c) => c,
-                    Err(e) => {
-                        let note = format!("{e:#}; playing with the built-in defaults");
-                        tracing::error!("{note}");
-                        notes.push(note);
-                        KioskConfig::default()
-                    }
-                },
-                None => KioskConfig::default(),
-            };
-            let windowed = windowed.as_deref().map(parse_size).transpose()?;
-            let loaded = Arc::new(pack.open()?);
-            let show = ShowOptions {
-                shape,
-                splat_budget,
-                ..ShowOptions::default()
-            };
-            if headless {
-                let (gpu, renderer) = offscreen_gpu()?;
-                let r = headless::run(
-                    &gpu,
-                    &renderer,
-                    HeadlessOptions {
-                        pack: loaded,
-                        config,
-                        show,
-                        size: parse_size(&size)?,
-                        frames: frames.unwrap_or(0),
-                        action_every: actions_every,
-                        seed: 0x5eed,
-                        sample_every,
-                    },
-                )?;
-                for line in r.lines() {
-                    println!("{line}");
-                }
-                if let Some(path) = report {
-                    std::fs::write(&path, serde_json::to_string_pretty(&r)?)
-                        .with_context(|| format!("cannot write {}", path.display()))?;
-                }
-                return Ok(());
-            }
-            let (events_tx, events) = std::sync::mpsc::channel();
-            let (leds, leds_rx) = std::sync::mpsc::channel();
-            lianpu_player::panel::spawn(
-                lianpu_player::panel::PanelSource {
-                    serial: Some(panel),
-                    hid: !no_hid,
-                },
-                config.buttons.clone(),
-                events_tx,
-                leds_rx,
-            );
-            let r = window::play(PlayOptions {
-                pack: loaded,
-                config,
-                show,
-                allow_quit: windowed.is_some(),
-                windowed,
+            let exhibit = Exhibit {
+                pack: Arc::new(pack.open()?),
+                config: config.as_deref().map(exhibit::load_config),
+                windowed: windowed.as_deref().map(parse_size).transpose()?,
                 frames,
-                controls: Some(window::Controls {
-                    events,
-                    leds: Some(leds),
-                }),
+                show: ShowOptions {
+                    shape,
+                    splat_budget,
+                    ..ShowOptions::default()
+                },
+                report,
+                panel,
+                hid: !no_hid,
                 sound: !no_sound,
                 hang_after: test_hang_after,
-                notes,
-            })?;
-            println!(
-                "{} frames at {}x{} on {} ({}): median {:.1} ms, p99 {:.1} ms, {} missed, {} splats, threshold {:.2} px",
-                r.frames, r.width, r.height, r.adapter, r.present_mode, r.median_ms, r.p99_ms,
-                r.deadline_misses, r.splats, r.threshold_px
-            );
-            if let Some(path) = report {
-                std::fs::write(&path, serde_json::to_string_pretty(&r)?)
-                    .with_context(|| format!("cannot write {}", path.display()))?;
-            }
+                headless: headless
+                    .then(|| -> Result<_> {
+                        Ok(exhibit::Headless {
+                            size: parse_size(&size)?,
+                            actions_every,
+                            sample_every,
+                        })
+                    })
+                    .transpose()?,
+            };
+            exhibit.run()?;
         }
         Command::CheckConfig { config, pack, key } => {
             let shown = config.display().to_string();
@@ -423,76 +360,33 @@ fn run(cli: Cli) -> Result<()> {
             controller_size,
             json,
         } => {
-            let controller_size = parse_size(&controller_size)?;
-            let (gpu, renderer) = offscreen_gpu()?;
-            println!(
-                "lianpu-player bench on {} ({:?}), {} CPU threads",
-                gpu.adapter_info.name,
-                gpu.adapter_info.backend,
-                std::thread::available_parallelism().map_or(1, |n| n.get())
-            );
-            let settings = bench::Settings {
-                frames,
-                max_seconds,
-                threshold_px: threshold,
-                shape,
-            };
-            let chosen: Vec<bench::Scene> = bench::SCENES
+            let packs = pack
                 .iter()
-                .filter(|s| scenes.as_deref().is_none_or(|f| s.name.contains(f)))
-                .cloned()
-                .collect();
-            println!("{}", bench::table_header());
-            let mut all = Vec::new();
-            let mut controller = None;
-            for (i, path) in pack.iter().enumerate() {
-                let loaded = PackArgs {
-                    pack: path.clone(),
-                    key: key.clone(),
-                }
-                .open()?;
-                let id = loaded.manifest.characters[0].id.clone();
-                let ch = Character::load(&loaded, &id)?;
-                all.extend(bench::run_scenes(
-                    &gpu,
-                    &renderer,
-                    &loaded,
-                    &ch,
-                    &chosen,
-                    &settings,
-                    |f| println!("{}", bench::table_row(f)),
-                )?);
-                if let (0, Some(fps)) = (i, controller_fps) {
-                    let c = bench::run_controller(
-                        &gpu,
-                        &renderer,
-                        &loaded,
-                        &ch,
-                        controller_size,
-                        fps,
-                        (2.0, 6.0),
-                    )?;
-                    controller = Some(c);
-                }
-            }
-            if let Some(c) = &controller {
-                println!(
-                    "LOD controller at {} fps, {}x{}, {} samples: {} frames after {} s settling, {} misses ({:.1}%), median {:.1} ms, p99 {:.1} ms, {} splats, threshold {:.2} px; load halved: threshold {:.2} px",
-                    c.target_fps, c.width, c.height, c.samples, c.frames, c.settle_seconds,
-                    c.deadline_misses, c.miss_percent, c.median_ms, c.p99_ms, c.median_splats,
-                    c.threshold_held_px, c.threshold_after_drop_px
-                );
-            }
-            if let Some(json) = json {
-                let doc = serde_json::json!({
-                    "adapter": gpu.adapter_info.name,
-                    "backend": format!("{:?}", gpu.adapter_info.backend),
-                    "scenes": all,
-                    "controller": controller,
-                });
-                std::fs::write(&json, serde_json::to_string_pretty(&doc)?)
-                    .with_context(|| format!("cannot write {}", json.display()))?;
-            }
+                .map(|p| {
+                    PackArgs {
+                        pack: p.clone(),
+                        key: key.clone(),
+                    }
+                    .open()
+                })
+                .collect::<Result<Vec<_>>>()?;
+            let (gpu, renderer) = offscreen_gpu()?;
+            bench::run_command(
+                &gpu,
+                &renderer,
+                &packs,
+                &bench::Settings {
+                    frames,
+                    max_seconds,
+                    threshold_px: threshold,
+                    shape,
+                },
+                scenes.as_deref(),
+                controller_fps
+                    .map(|fps| Ok::<_, anyhow::Error>((fps, parse_size(&controller_size)?)))
+                    .transpose()?,
+                json.as_deref(),
+            )?;
         }
     }
     Ok(())
