@@ -10,19 +10,24 @@ use lianpu_kiosk::{Action, KioskConfig, Mode};
 use lianpu_player::show::{Show, ShowOptions};
 use lianpu_render::Target;
 
+/// The show at time 0 on the demo pack with `config`.
+fn show_with(rig: &Rig, config: KioskConfig) -> Show {
+    Show::new(
+        &rig.gpu,
+        &rig.renderer,
+        rig.pack.clone(),
+        config,
+        ShowOptions::default(),
+        0,
+    )
+    .unwrap()
+}
+
 #[test]
 fn the_attract_loop_plays_and_a_visitor_takes_over_without_a_blank_frame() {
     let rig = rig();
     let target = Target::new(&rig.gpu, &rig.renderer, 160, 120);
-    let mut show = Show::new(
-        &rig.gpu,
-        &rig.renderer,
-        rig.pack.clone(),
-        KioskConfig::default(),
-        ShowOptions::default(),
-        0,
-    )
-    .unwrap();
+    let mut show = show_with(&rig, KioskConfig::default());
     let first = show.kiosk.showing();
     assert_eq!(
         show.kiosk.catalogue.characters[first.character].id,
@@ -96,15 +101,7 @@ fn a_button_for_a_character_the_pack_lacks_is_reported() {
         "buttons = [\"character:guan-yu\", \"character:nobody\"]\nlong_press = [\"\", \"\"]\n",
     )
     .unwrap();
-    let mut show = Show::new(
-        &rig.gpu,
-        &rig.renderer,
-        rig.pack.clone(),
-        config,
-        ShowOptions::default(),
-        0,
-    )
-    .unwrap();
+    let mut show = show_with(&rig, config);
     // Said once at start, naming the button and what the pack has.
     assert_eq!(show.messages_shown(), 1);
     let before = show.kiosk.showing();
@@ -128,15 +125,7 @@ fn the_shipped_config_parses_and_fits_the_demo_pack() {
         .unwrap_or_else(|e| panic!("{}: {e}", path.display()));
     assert!(config.frames_per_second >= 30.0, "{config:?}");
     let rig = rig();
-    let show = Show::new(
-        &rig.gpu,
-        &rig.renderer,
-        rig.pack.clone(),
-        config.clone(),
-        ShowOptions::default(),
-        0,
-    )
-    .unwrap();
+    let show = show_with(&rig, config.clone());
     // Every character button names a character of the pack (else the
     // show says so on screen: one message per such button).
     assert_eq!(show.messages_shown(), 0);
@@ -179,15 +168,7 @@ fn a_switch_crossfades_without_a_blank_frame() {
     let target = Target::new(&rig.gpu, &rig.renderer, w as u32, h as u32);
     let config = KioskConfig::default();
     assert_eq!(config.crossfade_ms, 400);
-    let mut show = Show::new(
-        &rig.gpu,
-        &rig.renderer,
-        rig.pack.clone(),
-        config,
-        ShowOptions::default(),
-        0,
-    )
-    .unwrap();
+    let mut show = show_with(&rig, config);
     let frame = |show: &mut Show, t: u64| {
         let info = show.frame(
             &rig.gpu,
@@ -259,15 +240,7 @@ fn outside_opening_hours_the_screen_is_black_and_opening_starts_the_loop() {
     let target = Target::new(&rig.gpu, &rig.renderer, w as u32, h as u32);
     let config =
         KioskConfig::parse("crossfade_s = 0\n[hours]\nmonday = \"10:00-18:00\"\n").unwrap();
-    let mut show = Show::new(
-        &rig.gpu,
-        &rig.renderer,
-        rig.pack.clone(),
-        config,
-        ShowOptions::default(),
-        0,
-    )
-    .unwrap();
+    let mut show = show_with(&rig, config);
     let monday = |hh: u16, mm: u16| Civil {
         year: 2026,
         month: 12,

@@ -199,19 +199,24 @@ fn coverage(rgba: &[u8]) -> f64 {
     lit as f64 / (rgba.len() / 4) as f64
 }
 
+/// The face from the front, 70 cm away, on a `size` square picture.
+fn front_camera(size: u32) -> Camera {
+    Camera::looking_at(
+        Vec3::new(0.0, 1.0, 70.0),
+        Vec3::new(0.0, 1.0, 0.0),
+        35.0,
+        size,
+        size,
+        1.0,
+        500.0,
+    )
+}
+
 #[test]
 fn a_face_appears_and_a_scheme_switch_repaints_it() {
     let gpu = gpu();
     let ch = character("guan-yu");
-    let camera = Camera::looking_at(
-        Vec3::new(0.0, 1.0, 70.0),
-        Vec3::new(0.0, 1.0, 0.0),
-        35.0,
-        200,
-        200,
-        1.0,
-        500.0,
-    );
+    let camera = front_camera(200);
     let renderer = Renderer::new(&gpu, OFFSCREEN_FORMAT);
     let target = Target::new(&gpu, &renderer, 200, 200);
     let def = ch.deformed(&[]);
@@ -305,15 +310,7 @@ fn an_overlay_is_drawn_the_right_way_up_where_it_was_put() {
 fn the_key_light_brightens_the_side_it_comes_from() {
     let gpu = gpu();
     let ch = character("guan-yu");
-    let camera = Camera::looking_at(
-        Vec3::new(0.0, 1.0, 70.0),
-        Vec3::new(0.0, 1.0, 0.0),
-        35.0,
-        160,
-        160,
-        1.0,
-        500.0,
-    );
+    let camera = front_camera(160);
     let renderer = Renderer::new(&gpu, OFFSCREEN_FORMAT);
     let target = Target::new(&gpu, &renderer, 160, 160);
     let mut face = Face::new(&gpu, &renderer, &ch.tree, ch.colours("classic").bytes());
