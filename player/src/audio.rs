@@ -115,9 +115,9 @@ pub struct Audio {
 }
 
 impl Audio {
-    /// Opens the default sound card, or notes that there is none; the show
-    /// goes on either way.
-    pub fn new(volume: f32) -> Audio {
+    /// Opens the default sound card, or notes that there is none (the
+    /// message says so, for staff); the show goes on either way.
+    pub fn new(volume: f32) -> (Audio, Option<String>) {
         let mut audio = Audio {
             volume,
             device: None,
@@ -129,8 +129,8 @@ impl Audio {
             asked: None,
             figures: AudioFigures::default(),
         };
-        audio.open();
-        audio
+        let said = audio.open();
+        (audio, said)
     }
 
     fn open(&mut self) -> Option<String> {
@@ -154,18 +154,19 @@ impl Audio {
                 );
                 self.device = Some(device);
                 self.lost = lost;
-                self.figures.device = true;
                 let back = self.said_missing;
                 self.said_missing = false;
                 back.then(|| "the sound card is back: sound plays again".to_string())
             }
             Err(e) => {
-                self.figures.device = false;
                 if self.said_missing {
                     return None;
                 }
                 self.said_missing = true;
-                Some(format!("no sound card ({e}): the show plays silently"))
+                Some(format!(
+                    "no sound card ({e}): the show plays silently (looking for one every {} s)",
+                    RETRY.as_secs()
+                ))
             }
         }
     }
@@ -177,7 +178,6 @@ impl Audio {
             self.current = None;
             self.fading.clear();
             self.device = None;
-            self.figures.device = false;
             self.said_missing = true;
             self.next_try = Instant::now() + RETRY;
             return Some("the sound card went away: the show plays silently".into());
@@ -198,8 +198,11 @@ impl Audio {
         }
     }
 
-    pub fn figures(&self) -> &AudioFigures {
-        &self.figures
+    pub fn figures(&self) -> AudioFigures {
+        AudioFigures {
+            device: self.has_device(),
+            ..self.figures.clone()
+        }
     }
 
     pub fn has_device(&self) -> bool {

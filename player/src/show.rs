@@ -172,12 +172,9 @@ pub struct Show {
     /// controller's input), written by the GPU's completion callback.
     work: Arc<Mutex<Option<FrameWork>>>,
     pub stats: FrameStats,
-    text: TextLayer,
-    caption_box: Overlay,
-    staff_box: Overlay,
+    layers: Layers,
     /// What the text layer shows now (staff lines, caption, frame size).
     text_shown: TextShown,
-    dissolve: Dissolve,
     /// When the running crossfade began.
     fade_from: Option<u64>,
     /// What the last frame showed: character drawn, scheme, clip, its
@@ -190,7 +187,6 @@ pub struct Show {
     adapter: String,
     frames_seen: u64,
     messages_shown: u64,
-    light: Lighting,
     audio: Option<Audio>,
     clock: MediaClock,
     /// The local date and time, as the caller last gave it (opening and
@@ -198,6 +194,30 @@ pub struct Show {
     local_time: Option<Civil>,
     open: bool,
     said: Vec<String>,
+}
+
+/// What is drawn over the face: captions and staff text with their boxes,
+/// and the crossfade's pictures; made again on a new device.
+struct Layers {
+    text: TextLayer,
+    caption_box: Overlay,
+    staff_box: Overlay,
+    dissolve: Dissolve,
+}
+
+impl Layers {
+    fn new(gpu: &Gpu, renderer: &Renderer, pack: &LoadedPack) -> Layers {
+        Layers {
+            text: text_layer(gpu, renderer, pack),
+            caption_box: Overlay::new(gpu, renderer.colour_format),
+            staff_box: Overlay::new(gpu, renderer.colour_format),
+            dissolve: Dissolve::new(gpu, renderer.colour_format),
+        }
+    }
+
+    fn gpu_bytes(&self) -> u64 {
+        self.caption_box.gpu_bytes() + self.staff_box.gpu_bytes() + self.dissolve.gpu_bytes()
+    }
 }
 
 /// The renderer's lights from the config's.
@@ -260,8 +280,7 @@ impl Show {
             options.start_threshold_px,
         );
         let pack_for_loader = pack.clone();
-        let pack_for_text = pack.clone();
-        let config_light = config.light;
+        let layers = Layers::new(gpu, renderer, &pack);
         let mut show = Show {
             pack,
             config,
@@ -272,11 +291,8 @@ impl Show {
             lod,
             work: Arc::new(Mutex::new(None)),
             stats: FrameStats::default(),
-            text: text_layer(gpu, renderer, &pack_for_text),
-            caption_box: Overlay::new(gpu, renderer.colour_format),
-            staff_box: Overlay::new(gpu, renderer.colour_format),
+            layers,
             text_shown: Default::default(),
-            dissolve: Dissolve::new(gpu, renderer.colour_format),
             fade_from: None,
             look: None,
             staff_until: 0,
@@ -286,7 +302,6 @@ impl Show {
             adapter: gpu.adapter_info.name.clone(),
             frames_seen: 0,
             messages_shown: 0,
-            light: lighting(&config_light),
             audio: None,
             clock: MediaClock::default(),
             local_time: None,
@@ -327,11 +342,8 @@ impl Show {
         let id = self.current.character.entry.id.clone();
         let prepared = prepare(&self.pack, &id, self.current.scheme)?;
         self.current = Show::make_current(gpu, renderer, &self.pack, self.current.index, prepared)?;
-        self.text = text_layer(gpu, renderer, &self.pack);
-        self.caption_box = Overlay::new(gpu, renderer.colour_format);
-        self.staff_box = Overlay::new(gpu, renderer.colour_format);
+        self.layers = Layers::new(gpu, renderer, &self.pack);
         self.text_shown = Default::default();
-        self.dissolve = Dissolve::new(gpu, renderer.colour_format);
         self.fade_from = None;
         self.colour_format = renderer.colour_format;
         self.adapter = gpu.adapter_info.name.clone();
@@ -341,21 +353,15 @@ impl Show {
     /// Bytes of the GPU buffers and textures the show holds (the face and
     /// the overlay; the target belongs to the caller).
     pub fn gpu_bytes(&self) -> u64 {
-        self.current.face.gpu_bytes()
-            + self.caption_box.gpu_bytes()
-            + self.staff_box.gpu_bytes()
-            + self.dissolve.gpu_bytes()
+        self.current.face.gpu_bytes() + self.layers.gpu_bytes()
     }
 
     /// Plays the clips' sound from now on (the window does; headless runs
     /// on a simulated clock, faster than sound could follow).
     pub fn enable_audio(&mut self, now_ms: u64) {
-        let audio = Audio::new(self.config.sound.volume);
-        if !audio.has_device() {
-            self.message(
-                now_ms,
-                "no sound card: the show plays silently (looking for one every 5 s)".into(),
-            );
+        let (audio, said) = Audio::new(self.config.sound.volume);
+        if let Some(m) = said {
+            self.message(now_ms, m);
         }
         self.audio = Some(audio);
     }
@@ -635,7 +641,7 @@ impl Show {
                 camera: &camera,
                 cut: Cut::Lod(self.lod.threshold_px()),
                 shape: self.options.shape,
-                light: self.light,
+                light: lighting(&self.config.light),
             };
             renderer.render(gpu, &self.current.face, &view, colour, attachments);
         } else {
@@ -657,9 +663,9 @@ impl Show {
             caption.clone(),
             (attachments.width, attachments.height),
         );
-        self.caption_box.draw(gpu, colour);
-        self.staff_box.draw(gpu, colour);
-        self.text.draw(gpu, colour);
+        self.layers.caption_box.draw(gpu, colour);
+        self.layers.staff_box.draw(gpu, colour);
+        self.layers.text.draw(gpu, colour);
         self.splats = self.current.face.recent_splat_count(gpu).or(self.splats);
         FrameInfo {
             showing: Some(showing),
@@ -696,19 +702,19 @@ impl Show {
         if fade_ms == 0 {
             return;
         }
-        if switched && self.dissolve.begin() {
+        if switched && self.layers.dissolve.begin() {
             self.fade_from = Some(now_ms);
         }
         if let Some(t0) = self.fade_from {
             if now_ms < t0 + fade_ms {
                 let opacity = 1.0 - (now_ms - t0) as f32 / fade_ms as f32;
-                self.dissolve.draw(gpu, colour, opacity);
+                self.layers.dissolve.draw(gpu, colour, opacity);
             } else {
                 self.fade_from = None;
             }
         }
         if picture.usage().contains(wgpu::TextureUsages::COPY_SRC) {
-            self.dissolve.remember(gpu, picture);
+            self.layers.dissolve.remember(gpu, picture);
         }
     }
 
@@ -765,26 +771,25 @@ impl Show {
         let caption_panel = shown
             .1
             .as_ref()
-            .and_then(|(zh, en)| text::caption_bar(&mut self.text, zh, en, size));
-        let staff_panel = text::staff_panel(&mut self.text, &shown.0, size);
+            .and_then(|(zh, en)| text::caption_bar(&mut self.layers.text, zh, en, size));
+        let staff_panel = text::staff_panel(&mut self.layers.text, &shown.0, size);
         let mut blocks = Vec::new();
         for (panel, overlay) in [
-            (&caption_panel, &mut self.caption_box),
-            (&staff_panel, &mut self.staff_box),
+            (&caption_panel, &mut self.layers.caption_box),
+            (&staff_panel, &mut self.layers.staff_box),
         ] {
             match panel {
                 Some(p) => {
                     let (x, y, w, h) = p.rect;
                     let (w, h) = (w.clamp(1, size.0), h.clamp(1, size.1));
                     // A translucent box keeps the text readable over paint.
-                    let shade: Vec<u8> = [0u8, 0, 0, 170].repeat((w * h) as usize);
-                    overlay.set(gpu, Some((&shade, w, h)), (x, y), size);
+                    overlay.fill(gpu, [0, 0, 0, 170], (x, y, w, h), size);
                     blocks.extend(p.blocks.iter().cloned());
                 }
                 None => overlay.set(gpu, None, (0, 0), size),
             }
         }
-        if let Err(e) = self.text.set(gpu, &blocks, size) {
+        if let Err(e) = self.layers.text.set(gpu, &blocks, size) {
             tracing::warn!("text: {e}");
         }
         self.text_shown = shown;

@@ -426,7 +426,7 @@ pub fn play(opts: PlayOptions) -> Result<PlayReport> {
         r.median_ms = show.stats.frame_quantile(0.5).unwrap_or(0.0) * 1000.0;
         r.p99_ms = show.stats.frame_quantile(0.99).unwrap_or(0.0) * 1000.0;
         r.deadline_misses = show.stats.deadline_misses();
-        r.audio = show.audio().map(|a| a.figures().clone());
+        r.audio = show.audio().map(|a| a.figures());
         r.messages = show.messages_said().to_vec();
     }
     if let Some(g) = &app.gfx {

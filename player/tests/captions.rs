@@ -23,14 +23,8 @@ fn caption(rig: &Rig, zh: &str, en: &str, size: (u32, u32)) -> (Vec<u8>, (i32, i
     let panel = text::caption_bar(&mut layer, zh, en, size).unwrap();
     let target = Target::new(&rig.gpu, &rig.renderer, size.0, size.1);
     rig.renderer.clear(&rig.gpu, &target.colour_view);
-    let (x, y, w, h) = panel.rect;
     let mut bar = Overlay::new(&rig.gpu, OFFSCREEN_FORMAT);
-    bar.set(
-        &rig.gpu,
-        Some((&[40u8, 40, 40, 255].repeat((w * h) as usize), w, h)),
-        (x, y),
-        size,
-    );
+    bar.fill(&rig.gpu, [40, 40, 40, 255], panel.rect, size);
     bar.draw(&rig.gpu, &target.colour_view);
     layer.set(&rig.gpu, &panel.blocks, size).unwrap();
     layer.draw(&rig.gpu, &target.colour_view);

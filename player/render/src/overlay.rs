@@ -65,6 +65,38 @@ impl Overlay {
             self.picture = None;
             return;
         };
+        self.place(
+            gpu,
+            rgba,
+            (width, height),
+            (x, y, width, height),
+            (target_w, target_h),
+        );
+    }
+
+    /// Shows a rectangle of one colour (sRGB, straight alpha): the box
+    /// behind text. One texel stretched over (`x`, `y`, `w`, `h`), so a box
+    /// redrawn with the staff screen's every frame uploads four bytes.
+    pub fn fill(
+        &mut self,
+        gpu: &Gpu,
+        rgba: [u8; 4],
+        (x, y, w, h): (i32, i32, u32, u32),
+        target: (u32, u32),
+    ) {
+        self.place(gpu, &rgba, (1, 1), (x, y, w, h), target);
+    }
+
+    /// `rgba` (`width` x `height` texels) over the rectangle
+    /// (`x`, `y`, `rect_w`, `rect_h`) of a `target` sized frame.
+    fn place(
+        &mut self,
+        gpu: &Gpu,
+        rgba: &[u8],
+        (width, height): (u32, u32),
+        (x, y, rect_w, rect_h): (i32, i32, u32, u32),
+        (target_w, target_h): (u32, u32),
+    ) {
         let size = wgpu::Extent3d {
             width: width.max(1),
             height: height.max(1),
@@ -111,8 +143,8 @@ impl Overlay {
                 rect: [
                     ndc_x(x as f32),
                     ndc_y(y as f32),
-                    ndc_x(x as f32 + width as f32),
-                    ndc_y(y as f32 + height as f32),
+                    ndc_x(x as f32 + rect_w as f32),
+                    ndc_y(y as f32 + rect_h as f32),
                 ],
                 size: [width as f32, height as f32],
                 _pad: [0.0; 2],
