@@ -1,20 +1,26 @@
 //! `play`, wired: the checked config (or the defaults, said on screen, when
-//! it does not parse), the pack, then either the show offscreen on a
-//! simulated clock (headless) or the kiosk in its window with the panel's
-//! thread and sound; the figures printed and written as JSON at the end.
+//! it does not parse), the pack (a file given, or the library's first pack
+//! that verifies, with the import directory watched), then either the show
+//! offscreen on a simulated clock (headless) or the kiosk in its window
+//! with the panel's thread and sound; the figures printed and written as
+//! JSON at the end.
 
 use std::path::{Path, PathBuf};
+use std::sync::mpsc::{Receiver, Sender};
 use std::sync::Arc;
+use std::time::{Duration, Instant};
 
 use anyhow::{Context, Result};
 use lianpu_kiosk::KioskConfig;
 use lianpu_render::{Gpu, Renderer, OFFSCREEN_FORMAT};
 
 use crate::headless::{self, HeadlessOptions};
+use crate::installed::{self, PackSettings};
 use crate::library::LoadedPack;
 use crate::panel::{self, PanelSource};
 use crate::show::ShowOptions;
-use crate::window::{self, Controls, PlayOptions};
+use crate::systemd::Systemd;
+use crate::window::{self, Control, Controls, PlayOptions};
 
 /// A config as read: its value, or why it could not be read.
 pub type ConfigRead = Result<KioskConfig, String>;
@@ -31,8 +37,17 @@ pub struct Headless {
     pub sample_every: u64,
 }
 
+/// What `play` plays.
+pub enum Packs {
+    /// One pack file, already opened (development, tests).
+    File(Arc<LoadedPack>),
+    /// The kiosk's library and import directory, from the config's
+    /// `[packs]` with the command line's changes.
+    Library(installed::Overrides),
+}
+
 pub struct Exhibit {
-    pub pack: Arc<LoadedPack>,
+    pub packs: Packs,
     /// `None`: the built-in config.
     pub config: Option<ConfigRead>,
     pub windowed: Option<(u32, u32)>,
@@ -54,6 +69,35 @@ fn write_report(path: &Option<PathBuf>, report: &impl serde::Serialize) -> Resul
     Ok(())
 }
 
+/// No pack verifies: rather than exit (and be restarted every few
+/// seconds with nothing on screen), tell systemd the player is up, keep
+/// its watchdog fed, and wait for a pack in the import directory.
+fn wait_for_content(s: &PackSettings, why: &[String]) -> Result<Arc<LoadedPack>> {
+    let (tx, rx): (Sender<Control>, Receiver<Control>) = std::sync::mpsc::channel();
+    let _service = installed::spawn_imports(s, tx).with_context(|| {
+        format!(
+            "no pack to play ({}) and no import directory to wait on",
+            why.join("; ")
+        )
+    })?;
+    tracing::error!(
+        "no pack to play; waiting for one in {}",
+        s.import_dir.as_deref().unwrap_or(Path::new("?")).display()
+    );
+    let mut systemd = Systemd::from_env();
+    loop {
+        systemd.presented(Instant::now(), || {
+            "waiting for a pack: none verifies".into()
+        });
+        match rx.recv_timeout(Duration::from_secs(1)) {
+            Ok(Control::Pack(p)) => return Ok(p),
+            Ok(Control::Message(m)) => tracing::warn!("{m}"),
+            Ok(_) | Err(std::sync::mpsc::RecvTimeoutError::Timeout) => {}
+            Err(e) => anyhow::bail!("the import thread stopped: {e}"),
+        }
+    }
+}
+
 impl Exhibit {
     pub fn run(self) -> Result<()> {
         // A broken config never stops the exhibit: it plays with the
@@ -69,14 +113,50 @@ impl Exhibit {
             }
             None => KioskConfig::default(),
         };
+        let (pack, pack_source, settings) = match self.packs {
+            Packs::File(p) => (p, "the pack given with --pack".to_string(), None),
+            Packs::Library(overrides) => {
+                let s = overrides.settings(&config.packs);
+                notes.extend(s.problems.iter().cloned());
+                if s.demo_trusted {
+                    notes.push(
+                        "the DEMO key is trusted (--demo): anyone can sign a pack this kiosk installs"
+                            .into(),
+                    );
+                }
+                match installed::choose_start(&s) {
+                    Ok(start) => {
+                        notes.extend(start.notes);
+                        (start.pack, start.source, Some(s))
+                    }
+                    Err(why) => {
+                        if self.headless.is_some() {
+                            anyhow::bail!("no pack to play: {}", why.join("; "));
+                        }
+                        let pack = wait_for_content(&s, &why)?;
+                        notes.extend(why);
+                        (pack, "imported while waiting for content".into(), Some(s))
+                    }
+                }
+            }
+        };
+        println!("pack: {pack_source}");
+        for n in &notes {
+            tracing::warn!("{n}");
+            println!("note: {n}");
+        }
         if let Some(h) = self.headless {
             let gpu = Gpu::new()?;
             let renderer = Renderer::new(&gpu, OFFSCREEN_FORMAT);
+            let (tx, rx) = std::sync::mpsc::channel();
+            let _imports = settings
+                .as_ref()
+                .and_then(|s| installed::spawn_imports(s, tx));
             let r = headless::run(
                 &gpu,
                 &renderer,
                 HeadlessOptions {
-                    pack: self.pack,
+                    pack,
                     config,
                     show: self.show,
                     size: h.size,
@@ -84,6 +164,8 @@ impl Exhibit {
                     action_every: h.actions_every,
                     seed: 0x5eed,
                     sample_every: h.sample_every,
+                    controls: Some(rx),
+                    pack_source,
                 },
             )?;
             for line in r.lines() {
@@ -93,6 +175,9 @@ impl Exhibit {
         }
         let (events_tx, events) = std::sync::mpsc::channel();
         let (leds, leds_rx) = std::sync::mpsc::channel();
+        let imports = settings
+            .as_ref()
+            .and_then(|s| installed::spawn_imports(s, events_tx.clone()));
         panel::spawn(
             PanelSource {
                 serial: Some(self.panel),
@@ -103,7 +188,7 @@ impl Exhibit {
             leds_rx,
         );
         let r = window::play(PlayOptions {
-            pack: self.pack,
+            pack,
             config,
             show: self.show,
             allow_quit: self.windowed.is_some(),
@@ -116,6 +201,8 @@ impl Exhibit {
             sound: self.sound,
             hang_after: self.hang_after,
             notes,
+            pack_source,
+            imports,
         })?;
         println!(
             "{} frames at {}x{} on {} ({}): median {:.1} ms, p99 {:.1} ms, {} missed, {} splats, threshold {:.2} px",

@@ -57,6 +57,9 @@ pub struct HeadlessOptions {
     pub seed: u64,
     /// Sample resources every this many frames (0: only start and end).
     pub sample_every: u64,
+    /// Packs imported while playing, and the import's notices.
+    pub controls: Option<std::sync::mpsc::Receiver<crate::window::Control>>,
+    pub pack_source: String,
 }
 
 #[derive(Debug, Default, Serialize)]
@@ -74,6 +77,7 @@ pub struct HeadlessReport {
     pub deadline_misses: u64,
     pub gpu_errors: u64,
     pub messages: u64,
+    pub pack_switches: u64,
     pub samples: Vec<Resources>,
 }
 
@@ -114,6 +118,7 @@ pub fn run(gpu: &Gpu, renderer: &Renderer, opts: HeadlessOptions) -> Result<Head
         opts.show,
         0,
     )?;
+    show.set_pack_source(opts.pack_source.clone());
     let interval_ms = 1000.0 / opts.config.frames_per_second as f64;
     let characters: Vec<String> = show
         .kiosk
@@ -142,6 +147,11 @@ pub fn run(gpu: &Gpu, renderer: &Renderer, opts: HeadlessOptions) -> Result<Head
     let mut last_frame = Instant::now();
     for frame in 0..opts.frames {
         let now_ms = (frame as f64 * interval_ms) as u64;
+        if let Some(c) = &opts.controls {
+            while let Ok(event) = c.try_recv() {
+                event.apply(&mut show, now_ms);
+            }
+        }
         if opts.action_every > 0 && frame > 0 && frame % opts.action_every == 0 {
             show.act(&visitors.action(&characters), now_ms);
             report.actions += 1;
@@ -172,6 +182,7 @@ pub fn run(gpu: &Gpu, renderer: &Renderer, opts: HeadlessOptions) -> Result<Head
     report.deadline_misses = show.stats.deadline_misses() as u64;
     report.gpu_errors = gpu.error_count();
     report.messages = show.messages_shown();
+    report.pack_switches = show.pack_switches;
     Ok(report)
 }
 
@@ -183,10 +194,10 @@ impl HeadlessReport {
     /// The report as the player prints it.
     pub fn lines(&self) -> Vec<String> {
         let mut out = vec![format!(
-            "headless: {} frames ({:.0} s of show) at {}x{} on {} in {:.1} s: median {:.1} ms, p99 {:.1} ms, {} over the interval; {} actions, {} character switches, {} GPU errors, {} messages",
+            "headless: {} frames ({:.0} s of show) at {}x{} on {} in {:.1} s: median {:.1} ms, p99 {:.1} ms, {} over the interval; {} actions, {} character switches, {} pack switches, {} GPU errors, {} messages",
             self.frames, self.show_seconds, self.width, self.height, self.adapter, self.wall_seconds,
             self.median_ms, self.p99_ms, self.deadline_misses, self.actions, self.character_switches,
-            self.gpu_errors, self.messages
+            self.pack_switches, self.gpu_errors, self.messages
         )];
         for s in &self.samples {
             out.push(format!(

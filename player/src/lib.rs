@@ -6,6 +6,7 @@ pub mod audio;
 pub mod bench;
 pub mod exhibit;
 pub mod headless;
+pub mod installed;
 pub mod library;
 pub mod offscreen;
 pub mod panel;

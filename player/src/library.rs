@@ -51,21 +51,24 @@ impl LoadedPack {
     /// every file's hash, then the contents; without one, the same but the
     /// signature.
     pub fn open(path: &Path, public_key: Option<&str>) -> Result<LoadedPack, LoadError> {
-        let io = |error| LoadError::Io {
-            path: path.display().to_string(),
-            error,
-        };
-        let file = open_regular(path)?;
-        if file.metadata().map_err(io)?.len() == 0 {
-            return Err(LoadError::NotAFile {
-                path: path.display().to_string(),
-                reason: "the file is empty".into(),
-            });
+        let name = path.display().to_string();
+        let bytes = map(path)?;
+        match public_key {
+            Some(key) => Ok(LoadedPack::from_bytes_signed(bytes, &name, &[key])?.0),
+            None => {
+                LoadedPack::checked(bytes, &name, |data| Ok((Pack::open(data)?, 0))).map(|p| p.0)
+            }
         }
-        // SAFETY: installed packs are written once and replaced by rename,
-        // never modified in place, so the mapped bytes do not change under us.
-        let map = unsafe { memmap2::Mmap::map(&file) }.map_err(io)?;
-        LoadedPack::from_bytes(Arc::new(map), &path.display().to_string(), public_key)
+    }
+
+    /// Maps and checks `path` as [`LoadedPack::open`] does, accepting a
+    /// signature by any of `trusted_keys`; returns the pack and the index
+    /// of the key that signed it.
+    pub fn open_signed(
+        path: &Path,
+        trusted_keys: &[&str],
+    ) -> Result<(LoadedPack, usize), LoadError> {
+        LoadedPack::from_bytes_signed(map(path)?, &path.display().to_string(), trusted_keys)
     }
 
     pub fn from_bytes(
@@ -73,17 +76,35 @@ impl LoadedPack {
         name: &str,
         public_key: Option<&str>,
     ) -> Result<LoadedPack, LoadError> {
+        match public_key {
+            Some(key) => Ok(LoadedPack::from_bytes_signed(bytes, name, &[key])?.0),
+            None => {
+                LoadedPack::checked(bytes, name, |data| Ok((Pack::open(data)?, 0))).map(|p| p.0)
+            }
+        }
+    }
+
+    pub fn from_bytes_signed(
+        bytes: Source,
+        name: &str,
+        trusted_keys: &[&str],
+    ) -> Result<(LoadedPack, usize), LoadError> {
+        // Authenticate before parsing: a forged pack is refused before any
+        // of its contents is read.
+        LoadedPack::checked(bytes, name, |data| Pack::open_signed(data, trusted_keys))
+    }
+
+    fn checked(
+        bytes: Source,
+        name: &str,
+        open: impl for<'d> FnOnce(&'d [u8]) -> Result<(Pack<'d>, usize), PackError>,
+    ) -> Result<(LoadedPack, usize), LoadError> {
         let err = |error| LoadError::Pack {
             path: name.to_string(),
             error,
         };
         let data: &[u8] = (*bytes).as_ref();
-        // Authenticate before parsing: a forged pack is refused before any
-        // of its contents is read.
-        let pack = match public_key {
-            Some(key) => Pack::open_signed(data, &[key]).map_err(err)?.0,
-            None => Pack::open(data).map_err(err)?,
-        };
+        let (pack, signer) = open(data).map_err(err)?;
         pack.validate_contents().map_err(err)?;
         let files = pack
             .manifest
@@ -92,11 +113,14 @@ impl LoadedPack {
             .filter_map(|f| Some((f.path.clone(), pack.file_range(&f.path)?)))
             .collect();
         let manifest = pack.manifest.clone();
-        Ok(LoadedPack {
-            bytes,
-            manifest,
-            files,
-        })
+        Ok((
+            LoadedPack {
+                bytes,
+                manifest,
+                files,
+            },
+            signer,
+        ))
     }
 
     pub fn file(&self, path: &str) -> Result<&[u8], LoadError> {
@@ -126,6 +150,25 @@ impl LoadedPack {
             error,
         })
     }
+}
+
+/// Maps a pack file for reading (a regular file, not empty).
+fn map(path: &Path) -> Result<Source, LoadError> {
+    let io = |error| LoadError::Io {
+        path: path.display().to_string(),
+        error,
+    };
+    let file = open_regular(path)?;
+    if file.metadata().map_err(io)?.len() == 0 {
+        return Err(LoadError::NotAFile {
+            path: path.display().to_string(),
+            reason: "the file is empty".into(),
+        });
+    }
+    // SAFETY: installed packs are written once and replaced by rename,
+    // never modified in place, so the mapped bytes do not change under us.
+    let map = unsafe { memmap2::Mmap::map(&file) }.map_err(io)?;
+    Ok(Arc::new(map))
 }
 
 /// Opens `path` for reading only if it is a regular file: a FIFO would

@@ -9,7 +9,8 @@ use std::sync::Arc;
 
 use lianpu_kiosk::KioskConfig;
 use lianpu_player::bench;
-use lianpu_player::exhibit::{self, Exhibit};
+use lianpu_player::exhibit::{self, Exhibit, Packs};
+use lianpu_player::installed::{self, Overrides, PackSettings};
 use lianpu_player::library::{Character, LoadedPack};
 use lianpu_player::offscreen::{self, Shot};
 use lianpu_player::show::ShowOptions;
@@ -41,6 +42,52 @@ impl PackArgs {
             None => None,
         };
         Ok(LoadedPack::open(&self.pack, key.as_deref())?)
+    }
+}
+
+const DEFAULT_CONFIG: &str = "/etc/lianpu/kiosk.toml";
+
+/// Where the library is and whom packs must come from, in place of the
+/// config's `[packs]`.
+#[derive(clap::Args)]
+struct LibraryArgs {
+    /// The pack library directory.
+    #[arg(long)]
+    library: Option<PathBuf>,
+    /// A trusted public key file, in place of the config's keys (repeatable).
+    #[arg(long = "trust")]
+    trust: Vec<PathBuf>,
+    /// Also trust the demo key. Its secret half is in the repository, so
+    /// anyone can sign for it: for trying the player, never in a museum.
+    #[arg(long)]
+    demo: bool,
+}
+
+impl LibraryArgs {
+    fn overrides(&self) -> Overrides {
+        Overrides {
+            library: self.library.clone(),
+            trust: self.trust.clone(),
+            demo: self.demo,
+        }
+    }
+
+    /// The settings from `config` (strictly: a technician's command stops
+    /// on a broken config or an unreadable key) or, where that file is
+    /// absent, the defaults.
+    fn settings(&self, config: &std::path::Path) -> Result<PackSettings> {
+        let packs = if config.exists() {
+            exhibit::load_config(config)
+                .map_err(anyhow::Error::msg)?
+                .packs
+        } else {
+            lianpu_kiosk::Packs::default()
+        };
+        let s = self.overrides().settings(&packs);
+        if !s.problems.is_empty() {
+            bail!("{}", s.problems.join("; "));
+        }
+        Ok(s)
     }
 }
 
@@ -89,11 +136,20 @@ enum Command {
         #[arg(short, long)]
         output: PathBuf,
     },
-    /// Run the exhibit: fullscreen, Fifo, the attract loop until a visitor presses.
+    /// Run the exhibit: fullscreen, Fifo, the attract loop until a visitor
+    /// presses. Without --pack it plays the library's current pack (else
+    /// the previous, else the built-in one) and imports packs that appear
+    /// in the config's import directory.
     Play {
+        /// Play this pack file instead of the library's (development).
+        #[arg(long)]
+        pack: Option<PathBuf>,
+        /// With --pack: the minisign public key it must be signed with.
+        #[arg(long, requires = "pack")]
+        key: Option<PathBuf>,
         #[command(flatten)]
-        pack: PackArgs,
-        /// Kiosk config (buttons, idle return, frame rate); the demo panel's when absent.
+        library: LibraryArgs,
+        /// Kiosk config (buttons, hours, packs); the built-in one when absent.
         #[arg(long)]
         config: Option<PathBuf>,
         /// A window of WIDTHxHEIGHT instead of fullscreen (Escape quits).
@@ -138,6 +194,34 @@ enum Command {
         /// Headless: sample memory every this many frames.
         #[arg(long, default_value_t = 1000)]
         sample_every: u64,
+    },
+    /// Install a pack into the library, as a stick in the import directory
+    /// would: its signature first, then every member streamed and hashed
+    /// into staging, the whole checked, then switched in atomically.
+    Import {
+        pack: PathBuf,
+        #[command(flatten)]
+        library: LibraryArgs,
+        /// The kiosk config naming the library, exhibit and trusted keys.
+        #[arg(long, default_value = DEFAULT_CONFIG)]
+        config: PathBuf,
+        /// Install it even if it is not newer than the installed pack.
+        #[arg(long)]
+        force: bool,
+    },
+    /// The installed packs: which is current and previous, their versions and signers.
+    Packs {
+        #[command(flatten)]
+        library: LibraryArgs,
+        #[arg(long, default_value = DEFAULT_CONFIG)]
+        config: PathBuf,
+    },
+    /// Play the previous pack again (the current one becomes the previous).
+    Rollback {
+        #[command(flatten)]
+        library: LibraryArgs,
+        #[arg(long, default_value = DEFAULT_CONFIG)]
+        config: PathBuf,
     },
     /// Check a kiosk config: every mistake with its file and line, and
     /// with --pack, buttons naming characters the pack does not have.
@@ -274,6 +358,8 @@ fn run(cli: Cli) -> Result<()> {
         }
         Command::Play {
             pack,
+            key,
+            library,
             config,
             windowed,
             frames,
@@ -289,9 +375,20 @@ fn run(cli: Cli) -> Result<()> {
             actions_every,
             sample_every,
         } => {
+            let config = config.as_deref().map(exhibit::load_config);
+            let packs = match &pack {
+                Some(p) => Packs::File(Arc::new(
+                    PackArgs {
+                        pack: p.clone(),
+                        key,
+                    }
+                    .open()?,
+                )),
+                None => Packs::Library(library.overrides()),
+            };
             let exhibit = Exhibit {
-                pack: Arc::new(pack.open()?),
-                config: config.as_deref().map(exhibit::load_config),
+                packs,
+                config,
                 windowed: windowed.as_deref().map(parse_size).transpose()?,
                 frames,
                 show: ShowOptions {
@@ -315,6 +412,50 @@ fn run(cli: Cli) -> Result<()> {
                     .transpose()?,
             };
             exhibit.run()?;
+        }
+        Command::Import {
+            pack,
+            library,
+            config,
+            force,
+        } => {
+            let s = library.settings(&config)?;
+            let lib = lianpu_packs::Library::open(&s.library)?;
+            let shown = pack.display().to_string();
+            let mut last = 0u64;
+            let outcome = lianpu_packs::import(&lib, &pack, &s.policy, force, &mut |p| {
+                let pct = 100 * p.done / p.total.max(1);
+                if pct >= last + 25 {
+                    last = pct;
+                    eprintln!("{shown}: {pct}% of {} bytes", p.total);
+                }
+            })
+            .with_context(|| format!("{shown}: refused; nothing installed changed"))?;
+            match outcome {
+                lianpu_packs::Outcome::Installed { summary, path } => {
+                    println!("installed {summary} as {}", path.display())
+                }
+                lianpu_packs::Outcome::AlreadyCurrent { summary } => {
+                    println!("already installed, nothing to do: {summary}")
+                }
+            }
+        }
+        Command::Packs { library, config } => {
+            let s = library.settings(&config)?;
+            for line in installed::list(&s).map_err(anyhow::Error::msg)? {
+                println!("{line}");
+            }
+        }
+        Command::Rollback { library, config } => {
+            let s = library.settings(&config)?;
+            let lib = lianpu_packs::Library::open(&s.library)?;
+            let lock = lib.lock()?;
+            let now = lib.rollback(&lock)?;
+            drop(lock);
+            println!(
+                "rolled back: {} is current; it plays from the player's next start (systemctl restart lianpu-kiosk)",
+                now.display()
+            );
         }
         Command::CheckConfig { config, pack, key } => {
             let shown = config.display().to_string();

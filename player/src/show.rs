@@ -194,6 +194,24 @@ pub struct Show {
     local_time: Option<Civil>,
     open: bool,
     said: Vec<String>,
+    /// A pack installed while playing, being prepared; it replaces the
+    /// playing one when a clip ends.
+    incoming: Option<Incoming>,
+    /// A line for staff while something is under way (an import).
+    notice: Option<String>,
+    /// Where the pack came from, for the staff screen.
+    pack_source: String,
+    /// Packs switched to while playing.
+    pub pack_switches: u64,
+}
+
+/// A new pack with its first character on the way.
+struct Incoming {
+    pack: Arc<LoadedPack>,
+    catalogue: Catalogue,
+    loader: Loader,
+    first: usize,
+    prepared: Option<Prepared>,
 }
 
 /// What is drawn over the face: captions and staff text with their boxes,
@@ -307,6 +325,10 @@ impl Show {
             local_time: None,
             open: true,
             said: Vec::new(),
+            incoming: None,
+            notice: None,
+            pack_source: String::new(),
+            pack_switches: 0,
         };
         for m in show.missing_characters() {
             show.message(now_ms, m);
@@ -354,6 +376,96 @@ impl Show {
     /// the overlay; the target belongs to the caller).
     pub fn gpu_bytes(&self) -> u64 {
         self.current.face.gpu_bytes() + self.layers.gpu_bytes()
+    }
+
+    /// Says where the pack came from on the staff screen.
+    pub fn set_pack_source(&mut self, source: String) {
+        self.pack_source = source;
+    }
+
+    /// A line for staff while something is under way; `None` clears it.
+    pub fn set_notice(&mut self, notice: Option<String>) {
+        self.notice = notice;
+    }
+
+    /// A pack to play from the end of the current clip (its first
+    /// character is prepared meanwhile, off the frame loop).
+    pub fn offer_pack(&mut self, pack: Arc<LoadedPack>, now_ms: u64) {
+        let Some(catalogue) = catalogue(&pack) else {
+            self.message(
+                now_ms,
+                "the new pack has no character with a scheme and a clip: not played".into(),
+            );
+            return;
+        };
+        let first = Kiosk::new(catalogue.clone(), self.config.idle_return_ms, now_ms).showing();
+        let mut loader = Loader::new(pack.clone());
+        loader.want(
+            first.character,
+            &catalogue.characters[first.character].id,
+            first.scheme,
+        );
+        self.incoming = Some(Incoming {
+            pack,
+            catalogue,
+            loader,
+            first: first.character,
+            prepared: None,
+        });
+    }
+
+    /// Switches to the incoming pack once it is prepared and a clip has
+    /// just begun (or the exhibit is closed).
+    fn follow_incoming(&mut self, gpu: &Gpu, renderer: &Renderer, now_ms: u64) {
+        let Some(inc) = self.incoming.as_mut() else {
+            return;
+        };
+        if inc.prepared.is_none() {
+            match inc.loader.ready() {
+                Some(Ok(p)) => inc.prepared = Some(p),
+                Some(Err(e)) => {
+                    self.incoming = None;
+                    self.message(
+                        now_ms,
+                        format!("the new pack cannot be shown: {e:#}; playing on"),
+                    );
+                    return;
+                }
+                None => return,
+            }
+        }
+        let showing = self.kiosk.showing();
+        let clip_began = self.look.is_some_and(|l| l.3 != showing.started_ms);
+        if self.open && !clip_began {
+            return;
+        }
+        let inc = self.incoming.take().expect("checked above");
+        let prepared = inc.prepared.expect("checked above");
+        match Show::make_current(gpu, renderer, &inc.pack, inc.first, prepared) {
+            Ok(current) => {
+                self.current = current;
+                self.kiosk = Kiosk::new(inc.catalogue, self.config.idle_return_ms, now_ms);
+                self.loader = inc.loader;
+                self.layers.text = text_layer(gpu, renderer, &inc.pack);
+                self.text_shown = Default::default();
+                let m = &inc.pack.manifest;
+                let line = format!(
+                    "now playing {} {} (sequence {})",
+                    m.name, m.version, m.sequence
+                );
+                tracing::info!("{line}");
+                self.pack_source = format!("installed while playing: {} {}", m.name, m.version);
+                self.pack = inc.pack;
+                self.pack_switches += 1;
+                for m in self.missing_characters() {
+                    self.message(now_ms, m);
+                }
+            }
+            Err(e) => self.message(
+                now_ms,
+                format!("the new pack cannot be shown: {e:#}; playing on"),
+            ),
+        }
     }
 
     /// Plays the clips' sound from now on (the window does; headless runs
@@ -611,6 +723,7 @@ impl Show {
         self.frames_seen += 1;
         self.follow_hours(now_ms);
         self.kiosk.tick(now_ms);
+        self.follow_incoming(gpu, renderer, now_ms);
         self.follow_kiosk(gpu, renderer, now_ms);
 
         let showing = self.kiosk.showing();
@@ -733,6 +846,9 @@ impl Show {
                 "LIANPU STAFF - {} {} (sequence {})",
                 m.name, m.version, m.sequence
             ));
+            if !self.pack_source.is_empty() {
+                lines.push(format!("pack: {}", self.pack_source));
+            }
             lines.push(format!("GPU {} - {:?}", self.adapter, self.colour_format));
             let frames = self.stats.frames();
             lines.push(format!(
@@ -753,6 +869,7 @@ impl Show {
                 self.options.shape
             ));
         }
+        lines.extend(self.notice.iter().cloned());
         lines.extend(self.messages.iter().map(|(_, m)| format!("! {m}")));
         let lines: Vec<(String, bool)> = lines
             .into_iter()

@@ -24,11 +24,50 @@ use crate::show::{Show, ShowOptions};
 use crate::systemd::Systemd;
 
 /// Input from outside the window (the control panel's thread).
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone)]
 pub enum Control {
     Act(Action),
     /// Something staff should see (a panel unplugged, garbled input).
     Message(String),
+    /// A line for staff while something is under way; `None` clears it.
+    Notice(Option<String>),
+    /// A pack installed while playing: it plays from the end of the clip.
+    Pack(Arc<LoadedPack>),
+}
+
+impl std::fmt::Debug for Control {
+    fn fmt(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+        match self {
+            Control::Act(a) => write!(f, "Act({a:?})"),
+            Control::Message(m) => write!(f, "Message({m:?})"),
+            Control::Notice(n) => write!(f, "Notice({n:?})"),
+            Control::Pack(p) => write!(f, "Pack({} {})", p.manifest.name, p.manifest.version),
+        }
+    }
+}
+
+impl PartialEq for Control {
+    fn eq(&self, other: &Control) -> bool {
+        match (self, other) {
+            (Control::Act(a), Control::Act(b)) => a == b,
+            (Control::Message(a), Control::Message(b)) => a == b,
+            (Control::Notice(a), Control::Notice(b)) => a == b,
+            (Control::Pack(a), Control::Pack(b)) => Arc::ptr_eq(a, b),
+            _ => false,
+        }
+    }
+}
+
+impl Control {
+    /// Hands the control to the show.
+    pub fn apply(self, show: &mut Show, now_ms: u64) {
+        match self {
+            Control::Act(a) => show.act(&a, now_ms),
+            Control::Message(m) => show.message(now_ms, m),
+            Control::Notice(n) => show.set_notice(n),
+            Control::Pack(p) => show.offer_pack(p, now_ms),
+        }
+    }
 }
 
 pub struct Controls {
@@ -55,6 +94,11 @@ pub struct PlayOptions {
     pub hang_after: Option<u64>,
     /// Said on the staff screen at start (a config that did not parse).
     pub notes: Vec<String>,
+    /// Where the pack came from, for the staff screen.
+    pub pack_source: String,
+    /// The import thread: a staff long press installs a pack it refused
+    /// as not newer.
+    pub imports: Option<Arc<lianpu_packs::watch::Service>>,
 }
 
 #[derive(Debug, Default, Serialize)]
@@ -216,6 +260,7 @@ impl App {
                 for note in &self.opts.notes {
                     show.message(self.now_ms(), note.clone());
                 }
+                show.set_pack_source(self.opts.pack_source.clone());
                 self.show = Some(show);
             }
         }
@@ -266,10 +311,12 @@ impl App {
         };
         if let Some(c) = &self.opts.controls {
             while let Ok(event) = c.events.try_recv() {
-                match event {
-                    Control::Act(a) => show.act(&a, now),
-                    Control::Message(m) => show.message(now, m),
+                if matches!(event, Control::Act(Action::Staff)) {
+                    if let Some(i) = &self.opts.imports {
+                        i.force();
+                    }
                 }
+                event.apply(show, now);
             }
         }
         let frame = match gfx.surface.get_current_texture() {

@@ -205,37 +205,9 @@ impl<'a> Pack<'a> {
         let entries = read_container(data)?;
         let manifest_bytes = manifest_in(data, &entries)?;
         let sig = capped(data, &entries, SIGNATURE, MAX_SIGNATURE_BYTES)
-            .ok_or(PackError::Unsigned)?
-            .map_err(|len| {
-                PackError::Signature(format!(
-                    "{SIGNATURE} is {len} bytes; a minisign signature is under {MAX_SIGNATURE_BYTES}"
-                ))
-            })?;
-        if trusted_keys.is_empty() {
-            return Err(PackError::Signature("no trusted key is configured".into()));
-        }
-        let mut last_error = None;
-        let mut signer = None;
-        for (i, key) in trusted_keys.iter().enumerate() {
-            match verify_manifest(manifest_bytes, sig, key) {
-                Ok(comment) => {
-                    signer = Some((i, comment));
-                    break;
-                }
-                Err(e) => last_error = Some(e),
-            }
-        }
-        let Some((signer, comment)) = signer else {
-            return Err(match last_error {
-                Some(e) if trusted_keys.len() == 1 => e,
-                _ => PackError::Signature(format!(
-                    "signed by none of the {} trusted keys",
-                    trusted_keys.len()
-                )),
-            });
-        };
-        let manifest = parse_manifest(manifest_bytes)?;
-        check_trusted_comment(&comment, &manifest)?;
+            .map(|s| s.map_err(signature_too_long))
+            .transpose()?;
+        let (manifest, signer) = authenticate(manifest_bytes, sig, trusted_keys)?;
         let pack = Pack {
             manifest,
             data,
@@ -440,6 +412,61 @@ impl<'a> Pack<'a> {
         }
         Ok(())
     }
+}
+
+fn signature_too_long(len: usize) -> PackError {
+    PackError::Signature(format!(
+        "{SIGNATURE} is {len} bytes; a minisign signature is under {MAX_SIGNATURE_BYTES}"
+    ))
+}
+
+/// Authenticates a pack from its first two members alone (the manifest's
+/// bytes and its signature file's, both within their caps), as a reader
+/// streaming a pack from a stick does before it copies anything: the
+/// signature is checked against each trusted key in turn, and only then
+/// is the manifest parsed and its trusted comment matched. Returns the
+/// manifest and the index of the key that signed it.
+pub fn authenticate(
+    manifest: &[u8],
+    signature: Option<&[u8]>,
+    trusted_keys: &[&str],
+) -> Result<(Manifest, usize), PackError> {
+    if manifest.len() > MAX_MANIFEST_BYTES {
+        return Err(PackError::Manifest(format!(
+            "{} bytes, over the {MAX_MANIFEST_BYTES} a manifest may have",
+            manifest.len()
+        )));
+    }
+    let sig = signature.ok_or(PackError::Unsigned)?;
+    if sig.len() > MAX_SIGNATURE_BYTES {
+        return Err(signature_too_long(sig.len()));
+    }
+    if trusted_keys.is_empty() {
+        return Err(PackError::Signature("no trusted key is configured".into()));
+    }
+    let mut last_error = None;
+    let mut signer = None;
+    for (i, key) in trusted_keys.iter().enumerate() {
+        match verify_manifest(manifest, sig, key) {
+            Ok(comment) => {
+                signer = Some((i, comment));
+                break;
+            }
+            Err(e) => last_error = Some(e),
+        }
+    }
+    let Some((signer, comment)) = signer else {
+        return Err(match last_error {
+            Some(e) if trusted_keys.len() == 1 => e,
+            _ => PackError::Signature(format!(
+                "signed by none of the {} trusted keys",
+                trusted_keys.len()
+            )),
+        });
+    };
+    let manifest = parse_manifest(manifest)?;
+    check_trusted_comment(&comment, &manifest)?;
+    Ok((manifest, signer))
 }
 
 fn check_trusted_comment(comment: &str, manifest: &Manifest) -> Result<(), PackError> {

@@ -67,6 +67,18 @@ struct RawConfig {
     sound: Option<RawSound>,
     hours: Option<RawHours>,
     light: Option<RawLight>,
+    packs: Option<RawPacks>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawPacks {
+    exhibit: Option<S<String>>,
+    library: Option<S<String>>,
+    import: Option<S<String>>,
+    #[serde(default)]
+    keys: Vec<S<String>>,
+    builtin: Option<S<String>>,
 }
 
 #[derive(Deserialize)]
@@ -177,9 +189,40 @@ pub struct KioskConfig {
     pub display_off: Vec<String>,
     pub display_on: Vec<String>,
     pub light: Light,
+    pub packs: Packs,
     /// The line of each button's press and long-press entry (for
     /// messages about them).
     pub lines: ButtonLines,
+}
+
+/// Where content comes from and whom it must come from (`[packs]`).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Packs {
+    /// The pack name this kiosk shows; packs named otherwise are refused.
+    /// `None`: any name (the sequence is compared within a name).
+    pub exhibit: Option<String>,
+    /// The installed packs (current, previous), on the kiosk's disk.
+    pub library: String,
+    /// The directory watched for packs: where sticks are mounted, or a
+    /// folder a sync tool fills. `None`: no imports while playing.
+    pub import: Option<String>,
+    /// Public key files (minisign) whose packs are accepted.
+    pub keys: Vec<String>,
+    /// The pack the package installs, played when nothing installed
+    /// verifies.
+    pub builtin: Option<String>,
+}
+
+impl Default for Packs {
+    fn default() -> Packs {
+        Packs {
+            exhibit: None,
+            library: "/var/lib/lianpu/library".into(),
+            import: None,
+            keys: Vec::new(),
+            builtin: Some("/usr/share/lianpu/demo.lpk".into()),
+        }
+    }
 }
 
 #[derive(Clone, Debug, Default, PartialEq)]
@@ -342,6 +385,45 @@ impl Checker<'_> {
         Ok(hours)
     }
 
+    fn packs(&self, raw: &Option<RawPacks>) -> Result<Packs, ConfigError> {
+        let d = Packs::default();
+        let Some(raw) = raw else {
+            return Ok(d);
+        };
+        let path = |v: &S<String>, key: &str| -> Result<String, ConfigError> {
+            let p = v.get_ref();
+            if !p.starts_with('/') || p.contains('\0') {
+                return Err(self.at(v, format!("{key} = {p:?}: give an absolute path")));
+            }
+            Ok(p.clone())
+        };
+        let exhibit = match &raw.exhibit {
+            Some(e) if e.get_ref().trim().is_empty() => {
+                return Err(self.at(e, "exhibit is empty: give the pack name this kiosk shows"))
+            }
+            Some(e) => Some(e.get_ref().clone()),
+            None => None,
+        };
+        Ok(Packs {
+            exhibit,
+            library: match &raw.library {
+                Some(l) => path(l, "library")?,
+                None => d.library,
+            },
+            import: raw.import.as_ref().map(|i| path(i, "import")).transpose()?,
+            keys: raw
+                .keys
+                .iter()
+                .map(|k| path(k, "keys"))
+                .collect::<Result<_, _>>()?,
+            builtin: match &raw.builtin {
+                Some(b) if b.get_ref().is_empty() => None,
+                Some(b) => Some(path(b, "builtin")?),
+                None => d.builtin,
+            },
+        })
+    }
+
     fn light(&self, raw: &Option<RawLight>) -> Result<Light, ConfigError> {
         let d = Light::default();
         let Some(raw) = raw else {
@@ -417,6 +499,7 @@ impl KioskConfig {
             frames_per_second: fps,
             crossfade_ms: (crossfade * 1000.0) as u64,
             light: c.light(&raw.light)?,
+            packs: c.packs(&raw.packs)?,
             sound: c.sound(raw.sound)?,
             hours,
             display_off,

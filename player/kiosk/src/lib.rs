@@ -10,6 +10,6 @@ pub mod kiosk;
 pub mod schedule;
 
 pub use catalogue::{Catalogue, CharacterInfo, ClipInfo};
-pub use config::{Action, ButtonMap, ConfigError, KioskConfig, Light};
+pub use config::{Action, ButtonMap, ConfigError, KioskConfig, Light, Packs};
 pub use kiosk::{Kiosk, Mode, Showing};
 pub use schedule::{Civil, Hours, Sound};

@@ -1,0 +1,577 @@
+//! Importing a pack into the library, in the order that lets nothing
+//! unauthenticated be parsed and nothing incomplete be installed:
+//!
+//! 1. the first two tar members (the manifest and its signature, both
+//!    capped) are read and the signature checked against the trusted keys:
+//!    an unsigned or forged pack is refused before anything else is read;
+//! 2. the manifest is held to this kiosk: its exhibit, a sequence above the
+//!    installed one (unless forced), and room on the library's disk;
+//! 3. the rest is streamed into `staging/`, every member's size and SHA-256
+//!    checked against the manifest as it passes (memory stays flat, however
+//!    large the pack);
+//! 4. the staged file is synced and then checked whole, as the player will
+//!    read it: container, signature, hashes, and every member parsed;
+//! 5. only then is it moved into the library and made current.
+//!
+//! Any failure removes the staged file; what was installed is untouched.
+
+use std::collections::HashMap;
+use std::fs::File;
+use std::io::{self, BufReader, Read, Write};
+use std::path::{Path, PathBuf};
+
+use lianpu_format::pack::{
+    authenticate, hex_sha256, Manifest, Pack, PackError, MANIFEST, MAX_MANIFEST_BYTES,
+    MAX_SIGNATURE_BYTES, SIGNATURE,
+};
+use sha2::{Digest, Sha256};
+
+use crate::files::{free_bytes, open_regular, sync_dir, FileError};
+use crate::store::{Library, StoreError};
+
+const BLOCK: u64 = 512;
+/// Room kept free on the library's disk beyond the pack itself.
+pub const SPARE_BYTES: u64 = 4 << 20;
+const PROGRESS_EVERY: u64 = 4 << 20;
+
+/// A public key packs may be signed with, and the name staff know it by.
+#[derive(Clone, Debug)]
+pub struct TrustedKey {
+    pub name: String,
+    pub text: String,
+}
+
+/// What a kiosk accepts.
+#[derive(Clone, Debug, Default)]
+pub struct Policy {
+    /// The manifest name packs must carry (`[packs] exhibit`); `None`:
+    /// any, with the sequence compared only against a pack of the same name.
+    pub exhibit: Option<String>,
+    pub keys: Vec<TrustedKey>,
+}
+
+impl Policy {
+    fn key_texts(&self) -> Vec<&str> {
+        self.keys.iter().map(|k| k.text.as_str()).collect()
+    }
+}
+
+/// A pack as its manifest describes it.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct Summary {
+    pub name: String,
+    pub version: String,
+    pub sequence: u64,
+    pub created: String,
+    pub characters: usize,
+    /// The trusted key that signed it.
+    pub signer: String,
+    pub bytes: u64,
+}
+
+impl Summary {
+    fn of(m: &Manifest, signer: &str, bytes: u64) -> Summary {
+        Summary {
+            name: m.name.clone(),
+            version: m.version.clone(),
+            sequence: m.sequence,
+            created: m.created.clone(),
+            characters: m.characters.len(),
+            signer: signer.to_string(),
+            bytes,
+        }
+    }
+}
+
+impl std::fmt::Display for Summary {
+    fn fmt(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+        write!(
+            f,
+            "{} version {} (sequence {}, {} characters, {:.1} MB, signed by {})",
+            self.name,
+            self.version,
+            self.sequence,
+            self.characters,
+            self.bytes as f64 / 1e6,
+            self.signer
+        )
+    }
+}
+
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub enum Outcome {
+    /// Installed and made current.
+    Installed { summary: Summary, path: PathBuf },
+    /// The very same pack is already current: nothing changed.
+    AlreadyCurrent { summary: Summary },
+}
+
+/// How far a copy is.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Progress {
+    pub done: u64,
+    pub total: u64,
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum ImportError {
+    #[error(transparent)]
+    File(#[from] FileError),
+    #[error("cannot read {path}: {error} (was the stick pulled out?)")]
+    Read { path: String, error: io::Error },
+    #[error("{path} ended after {read} of its {size} bytes (the stick was pulled out, or the file is still being copied)")]
+    Truncated { path: String, read: u64, size: u64 },
+    #[error("{path} is not a pack: {reason}")]
+    NotAPack { path: String, reason: String },
+    #[error("{path}: {error}")]
+    Pack { path: String, error: PackError },
+    #[error("the pack is for the exhibit {found:?}; this kiosk shows {expected:?}")]
+    OtherExhibit { found: String, expected: String },
+    #[error("{found} is not newer than the installed {installed}: refused (staff can force it)")]
+    Stale {
+        found: Box<Summary>,
+        installed: Box<Summary>,
+    },
+    #[error("the pack needs {need} bytes and the library's disk has {free} free")]
+    NoSpace { need: u64, free: u64 },
+    #[error("cannot write the pack into the library at {path}: {error}")]
+    Write { path: String, error: io::Error },
+    #[error(transparent)]
+    Store(#[from] StoreError),
+}
+
+impl ImportError {
+    /// A pack refused only for being older: staff may force it.
+    pub fn is_stale(&self) -> bool {
+        matches!(self, ImportError::Stale { .. })
+    }
+}
+
+/// The first member's or second member's header and content.
+struct Member {
+    path: String,
+    size: u64,
+}
+
+/// Reads a tar stream member by member, counting bytes and copying them
+/// to `copy` once it is set.
+struct Stream<R> {
+    inner: R,
+    read: u64,
+    size: u64,
+    path: String,
+    copy: Option<File>,
+    copy_path: PathBuf,
+    /// Bytes read before there was a copy to write them to (the head).
+    recorded: Vec<u8>,
+    progress_at: u64,
+}
+
+impl<R: Read> Stream<R> {
+    fn read_exact(&mut self, buf: &mut [u8]) -> Result<(), ImportError> {
+        let mut at = 0;
+        while at < buf.len() {
+            match self.inner.read(&mut buf[at..]) {
+                Ok(0) => {
+                    return Err(ImportError::Truncated {
+                        path: self.path.clone(),
+                        read: self.read + at as u64,
+                        size: self.size,
+                    })
+                }
+                Ok(n) => at += n,
+                Err(e) if e.kind() == io::ErrorKind::Interrupted => {}
+                Err(error) => {
+                    return Err(ImportError::Read {
+                        path: self.path.clone(),
+                        error,
+                    })
+                }
+            }
+        }
+        self.read += buf.len() as u64;
+        match &mut self.copy {
+            Some(out) => out.write_all(buf).map_err(|error| ImportError::Write {
+                path: self.copy_path.display().to_string(),
+                error,
+            })?,
+            None => self.recorded.extend_from_slice(buf),
+        }
+        Ok(())
+    }
+
+    /// The next member's header; `None` at the archive's end marker.
+    fn header(&mut self) -> Result<Option<Member>, ImportError> {
+        let mut block = [0u8; BLOCK as usize];
+        self.read_exact(&mut block)?;
+        if block.iter().all(|&b| b == 0) {
+            return Ok(None);
+        }
+        let bad = |reason: String| ImportError::NotAPack {
+            path: self.path.clone(),
+            reason,
+        };
+        let h = tar::Header::from_byte_slice(&block);
+        let sum = h.cksum().map_err(|_| {
+            bad(format!(
+                "a damaged tar header at byte {}",
+                self.read - BLOCK
+            ))
+        })?;
+        let computed: u32 = block[..148].iter().map(|&b| u32::from(b)).sum::<u32>()
+            + 8 * u32::from(b' ')
+            + block[156..].iter().map(|&b| u32::from(b)).sum::<u32>();
+        if sum != computed {
+            return Err(bad(format!(
+                "the tar header at byte {} fails its checksum",
+                self.read - BLOCK
+            )));
+        }
+        if h.entry_type() != tar::EntryType::Regular {
+            return Err(bad(format!(
+                "the member at byte {} is not a regular file (packs hold only files, with no extended headers)",
+                self.read - BLOCK
+            )));
+        }
+        let path = String::from_utf8(h.path_bytes().into_owned())
+            .map_err(|_| bad("a member's name is not UTF-8".into()))?;
+        let size = h
+            .size()
+            .map_err(|_| bad(format!("{path}: its size is not a number")))?;
+        if size > self.size {
+            return Err(bad(format!(
+                "{path}: {size} bytes, more than the whole file"
+            )));
+        }
+        Ok(Some(Member { path, size }))
+    }
+
+    /// A member's content and its padding, to `sink` in pieces.
+    fn content(
+        &mut self,
+        size: u64,
+        mut sink: impl FnMut(&[u8]),
+        progress: &mut dyn FnMut(Progress),
+    ) -> Result<(), ImportError> {
+        let mut buf = vec![0u8; 1 << 16];
+        let mut left = size;
+        while left > 0 {
+            let n = left.min(buf.len() as u64) as usize;
+            self.read_exact(&mut buf[..n])?;
+            sink(&buf[..n]);
+            left -= n as u64;
+            if self.read >= self.progress_at {
+                self.progress_at = self.read + PROGRESS_EVERY;
+                progress(Progress {
+                    done: self.read,
+                    total: self.size,
+                });
+            }
+        }
+        let pad = (BLOCK - size % BLOCK) % BLOCK;
+        let mut padding = [0u8; BLOCK as usize];
+        self.read_exact(&mut padding[..pad as usize])
+    }
+
+    /// A small member whole (the manifest, the signature), within `cap`.
+    fn small(&mut self, m: &Member, cap: usize) -> Result<Vec<u8>, ImportError> {
+        if m.size > cap as u64 {
+            return Err(ImportError::Pack {
+                path: self.path.clone(),
+                error: PackError::Manifest(format!(
+                    "{} is {} bytes, over the {cap} it may have",
+                    m.path, m.size
+                )),
+            });
+        }
+        let mut v = Vec::with_capacity(m.size as usize);
+        self.content(m.size, |b| v.extend_from_slice(b), &mut |_| {})?;
+        Ok(v)
+    }
+}
+
+/// The manifest of a pack file, read from its head and authenticated
+/// (nothing past the signature is read).
+pub fn read_head(path: &Path, policy: &Policy) -> Result<(Manifest, Summary), ImportError> {
+    let file = open_regular(path)?;
+    let size = file
+        .metadata()
+        .map_err(|error| ImportError::Read {
+            path: path.display().to_string(),
+            error,
+        })?
+        .len();
+    let mut s = Stream {
+        inner: BufReader::new(file),
+        read: 0,
+        size,
+        path: path.display().to_string(),
+        copy: None,
+        copy_path: PathBuf::new(),
+        recorded: Vec::new(),
+        progress_at: 0,
+    };
+    let (manifest, signer) = head(&mut s, policy)?;
+    let summary = Summary::of(&manifest, &policy.keys[signer].name, size);
+    Ok((manifest, summary))
+}
+
+/// Reads and authenticates the manifest: returns it and its signer.
+fn head<R: Read>(s: &mut Stream<R>, policy: &Policy) -> Result<(Manifest, usize), ImportError> {
+    let pack_err = |path: &str, error| ImportError::Pack {
+        path: path.to_string(),
+        error,
+    };
+    let first = s.header()?.ok_or_else(|| ImportError::NotAPack {
+        path: s.path.clone(),
+        reason: "it is an empty tar archive".into(),
+    })?;
+    if first.path != MANIFEST {
+        return Err(pack_err(&s.path, PackError::NoManifest));
+    }
+    let manifest = s.small(&first, MAX_MANIFEST_BYTES)?;
+    let signature = match s.header()? {
+        Some(m) if m.path == SIGNATURE => Some(s.small(&m, MAX_SIGNATURE_BYTES)?),
+        _ => None,
+    };
+    authenticate(&manifest, signature.as_deref(), &policy.key_texts())
+        .map_err(|e| pack_err(&s.path, e))
+}
+
+/// A file name for the library: the pack's name made plain, its sequence,
+/// and a digest of its manifest (two different packs never share one).
+fn library_name(m: &Manifest, manifest_digest: &str) -> String {
+    let plain: String = m
+        .name
+        .chars()
+        .take(48)
+        .map(|c| {
+            if c.is_ascii_alphanumeric() || c == '-' || c == '_' {
+                c
+            } else {
+                '_'
+            }
+        })
+        .collect();
+    format!("{plain}-{}-{}.lpk", m.sequence, &manifest_digest[..12])
+}
+
+/// Imports the pack at `source` into `library` (see the module's notes
+/// for the order). `force` installs a pack that is not newer.
+pub fn import(
+    library: &Library,
+    source: &Path,
+    policy: &Policy,
+    force: bool,
+    progress: &mut dyn FnMut(Progress),
+) -> Result<Outcome, ImportError> {
+    let file = open_regular(source)?;
+    let size = file
+        .metadata()
+        .map_err(|error| ImportError::Read {
+            path: source.display().to_string(),
+            error,
+        })?
+        .len();
+    let mut s = Stream {
+        inner: BufReader::with_capacity(1 << 20, file),
+        read: 0,
+        size,
+        path: source.display().to_string(),
+        copy: None,
+        copy_path: PathBuf::new(),
+        recorded: Vec::new(),
+        progress_at: 0,
+    };
+    let (manifest, signer) = head(&mut s, policy)?;
+    let summary = Summary::of(&manifest, &policy.keys[signer].name, size);
+    if let Some(expected) = &policy.exhibit {
+        if &manifest.name != expected {
+            return Err(ImportError::OtherExhibit {
+                found: manifest.name,
+                expected: expected.clone(),
+            });
+        }
+    }
+
+    let lock = library.lock()?;
+    // What an import killed earlier left behind goes first: its space
+    // counts towards this one.
+    library.collect_garbage(&lock)?;
+    if let Some(current) = library.current()? {
+        if let Ok((installed, installed_summary)) = read_head(&current, policy) {
+            if installed.name == manifest.name {
+                if installed == manifest {
+                    return Ok(Outcome::AlreadyCurrent { summary });
+                }
+                if manifest.sequence <= installed.sequence && !force {
+                    return Err(ImportError::Stale {
+                        found: Box::new(summary),
+                        installed: Box::new(installed_summary),
+                    });
+                }
+            }
+        }
+    }
+    let free = free_bytes(&library.staging_dir()).map_err(|error| ImportError::Write {
+        path: library.root().display().to_string(),
+        error,
+    })?;
+    if size + SPARE_BYTES > free {
+        return Err(ImportError::NoSpace {
+            need: size + SPARE_BYTES,
+            free,
+        });
+    }
+
+    let staged = library
+        .staging_dir()
+        .join(format!("import-{}.partial", std::process::id()));
+    let result = stage(&mut s, &staged, &manifest, progress)
+        .and_then(|()| check_staged(&staged, policy, &manifest))
+        .and_then(|digest| {
+            let name = library_name(&manifest, &digest);
+            Ok(library.commit(&lock, &staged, &name)?)
+        });
+    match result {
+        Ok(path) => Ok(Outcome::Installed { summary, path }),
+        Err(e) => {
+            let _ = std::fs::remove_file(&staged);
+            Err(e)
+        }
+    }
+}
+
+/// Copies the whole pack into `staged`, checking each member against the
+/// manifest as it streams past, and syncs it.
+fn stage<R: Read>(
+    s: &mut Stream<R>,
+    staged: &Path,
+    manifest: &Manifest,
+    progress: &mut dyn FnMut(Progress),
+) -> Result<(), ImportError> {
+    let write_err = |error| ImportError::Write {
+        path: staged.display().to_string(),
+        error,
+    };
+    let mut out = std::fs::OpenOptions::new()
+        .write(true)
+        .create_new(true)
+        .open(staged)
+        .map_err(write_err)?;
+    out.write_all(&std::mem::take(&mut s.recorded))
+        .map_err(write_err)?;
+    s.copy = Some(out);
+    s.copy_path = staged.to_path_buf();
+    let listed: HashMap<&str, (u64, &str)> = manifest
+        .files
+        .iter()
+        .map(|f| (f.path.as_str(), (f.size, f.sha256.as_str())))
+        .collect();
+    let mut seen = std::collections::HashSet::new();
+    let bad = |path: &str, error| ImportError::Pack {
+        path: path.to_string(),
+        error,
+    };
+    while let Some(m) = s.header()? {
+        let Some(&(size, sha)) = listed.get(m.path.as_str()) else {
+            return Err(bad(&s.path, PackError::Unlisted { path: m.path }));
+        };
+        if size != m.size {
+            return Err(bad(
+                &s.path,
+                PackError::Size {
+                    path: m.path,
+                    expected: size,
+                    actual: m.size,
+                },
+            ));
+        }
+        let mut hasher = Sha256::new();
+        s.content(m.size, |b| hasher.update(b), progress)?;
+        let digest: String = hasher
+            .finalize()
+            .iter()
+            .map(|b| format!("{b:02x}"))
+            .collect();
+        if digest != sha {
+            return Err(bad(&s.path, PackError::Digest { path: m.path }));
+        }
+        if !seen.insert(m.path.clone()) {
+            return Err(ImportError::NotAPack {
+                path: s.path.clone(),
+                reason: format!("{} appears twice", m.path),
+            });
+        }
+    }
+    if let Some(f) = manifest.files.iter().find(|f| !seen.contains(&f.path)) {
+        return Err(bad(
+            &s.path,
+            PackError::Missing {
+                path: f.path.clone(),
+            },
+        ));
+    }
+    // The end marker's second block and any padding after it.
+    let mut rest = [0u8; BLOCK as usize];
+    while s.read < s.size {
+        let n = (s.size - s.read).min(BLOCK) as usize;
+        s.read_exact(&mut rest[..n])?;
+    }
+    let mut extra = [0u8; 1];
+    if s.inner
+        .read(&mut extra)
+        .map_err(|error| ImportError::Read {
+            path: s.path.clone(),
+            error,
+        })?
+        != 0
+    {
+        return Err(ImportError::NotAPack {
+            path: s.path.clone(),
+            reason: "it grew while it was read".into(),
+        });
+    }
+    let out = s.copy.take().expect("set above");
+    out.sync_all().map_err(write_err)?;
+    progress(Progress {
+        done: s.read,
+        total: s.size,
+    });
+    Ok(())
+}
+
+/// Checks the staged file whole, as the player will open it; returns the
+/// manifest's digest.
+fn check_staged(
+    staged: &Path,
+    policy: &Policy,
+    manifest: &Manifest,
+) -> Result<String, ImportError> {
+    let file = File::open(staged).map_err(|error| ImportError::Write {
+        path: staged.display().to_string(),
+        error,
+    })?;
+    // SAFETY: the staged file is ours alone (a private name under the
+    // library's lock) and nothing writes it any more.
+    let map = unsafe { memmap2::Mmap::map(&file) }.map_err(|error| ImportError::Write {
+        path: staged.display().to_string(),
+        error,
+    })?;
+    let err = |error| ImportError::Pack {
+        path: staged.display().to_string(),
+        error,
+    };
+    let (pack, _) = Pack::open_signed(&map, &policy.key_texts()).map_err(err)?;
+    if &pack.manifest != manifest {
+        return Err(err(PackError::Inconsistent(
+            "the manifest changed while the pack was copied".into(),
+        )));
+    }
+    pack.validate_contents().map_err(err)?;
+    sync_dir(staged.parent().unwrap_or(Path::new("."))).map_err(|error| ImportError::Write {
+        path: staged.display().to_string(),
+        error,
+    })?;
+    Ok(hex_sha256(pack.manifest_bytes()))
+}

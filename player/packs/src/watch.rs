@@ -1,0 +1,242 @@
+//! The import directory, watched: a thread that notices a stick (or a
+//! sync tool's new file), waits for it to settle, imports its pack and
+//! says what happened, while the exhibit keeps playing.
+//!
+//! inotify (through `notify`) wakes the thread at once for files written
+//! into the directory; a stick mounted on the directory changes no inode
+//! inotify watches, so the directory is also looked at every `rescan`.
+
+use std::path::{Path, PathBuf};
+use std::sync::mpsc::{self, Receiver, RecvTimeoutError, Sender};
+use std::time::{Duration, Instant};
+
+use crate::import::{import, ImportError, Outcome, Policy, Progress};
+use crate::stick::{find_pack, write_report};
+use crate::store::Library;
+
+#[derive(Clone, Debug)]
+pub struct Settings {
+    pub library: PathBuf,
+    pub import_dir: PathBuf,
+    pub policy: Policy,
+    /// How often the directory is looked at without being woken.
+    pub rescan: Duration,
+    /// How long a directory must stay unchanged before it is read.
+    pub settle: Duration,
+}
+
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub enum Event {
+    /// A pack was found and its import began.
+    Started {
+        file: String,
+    },
+    Progress(Progress),
+    Done(Outcome),
+    /// Nothing installed changed, for this reason.
+    Refused {
+        reason: String,
+        stale: bool,
+    },
+}
+
+/// The watching thread's switch for staff; it stops once the receiver of
+/// its events is dropped.
+pub struct Service {
+    force: Sender<()>,
+}
+
+impl Service {
+    /// Installs the pack last refused as not newer (staff asked for it).
+    pub fn force(&self) {
+        let _ = self.force.send(());
+    }
+
+    /// Starts watching; returns the switch and what the thread says.
+    pub fn spawn(settings: Settings) -> (Service, Receiver<Event>) {
+        let (events_tx, events) = mpsc::channel();
+        let (force, force_rx) = mpsc::channel();
+        std::thread::Builder::new()
+            .name("lianpu-import".into())
+            .spawn(move || run(settings, events_tx, force_rx))
+            .expect("a thread starts");
+        (Service { force }, events)
+    }
+}
+
+/// One entry as far as noticing a change: name, inode, size, time (s, ns).
+type Seen = (String, u64, u64, i64, i64);
+
+/// What the directory holds, as far as deciding whether to look again:
+/// its filesystem, and each visible entry's name, inode, size and time.
+fn fingerprint(dir: &Path) -> Option<Vec<Seen>> {
+    use std::os::unix::fs::MetadataExt;
+    let here = std::fs::metadata(dir).ok()?;
+    let mut v = vec![(String::new(), here.dev(), here.ino(), 0, 0)];
+    for e in std::fs::read_dir(dir).ok()?.filter_map(|e| e.ok()) {
+        let name = e.file_name().to_string_lossy().into_owned();
+        if name.starts_with('.') || name == crate::stick::REPORT {
+            continue;
+        }
+        if let Ok(m) = std::fs::metadata(e.path()) {
+            v.push((name, m.ino(), m.len(), m.mtime(), m.mtime_nsec()));
+        } else {
+            v.push((name, 0, 0, 0, 0));
+        }
+    }
+    v.sort();
+    Some(v)
+}
+
+fn run(settings: Settings, events: Sender<Event>, force: Receiver<()>) {
+    let (wake_tx, wake) = mpsc::channel();
+    // Kept for the thread's life: dropping it stops the watch.
+    let _watcher = {
+        use notify::Watcher;
+        let mut w = notify::recommended_watcher(move |_| {
+            let _ = wake_tx.send(());
+        });
+        match &mut w {
+            Ok(w) => {
+                if let Err(e) = w.watch(&settings.import_dir, notify::RecursiveMode::NonRecursive) {
+                    tracing::info!(
+                        "not watching {} with inotify ({e}); looking every {:?}",
+                        settings.import_dir.display(),
+                        settings.rescan
+                    );
+                }
+            }
+            Err(e) => tracing::warn!(
+                "inotify is not available ({e}); looking every {:?}",
+                settings.rescan
+            ),
+        }
+        w
+    };
+    let mut handled = None;
+    let mut stale: Option<PathBuf> = None;
+    loop {
+        let woken = wake.recv_timeout(settings.rescan);
+        if matches!(woken, Err(RecvTimeoutError::Disconnected)) {
+            std::thread::sleep(settings.rescan);
+        }
+        while wake.try_recv().is_ok() {}
+        if force.try_recv().is_ok() {
+            if let Some(p) = stale.take() {
+                if handle(&settings, &p, true, &events).is_err() {
+                    return;
+                }
+            }
+        }
+        let seen = fingerprint(&settings.import_dir);
+        if seen == handled {
+            continue;
+        }
+        // A stick being mounted or a file still being written: wait until
+        // the directory holds still.
+        let settle_from = Instant::now();
+        std::thread::sleep(settings.settle);
+        let now = fingerprint(&settings.import_dir);
+        if now != seen {
+            tracing::debug!(
+                "import directory still changing after {:?}",
+                settle_from.elapsed()
+            );
+            continue;
+        }
+        handled = now;
+        if handled.is_none() {
+            continue;
+        }
+        stale = None;
+        match find_pack(&settings.import_dir) {
+            Ok(None) => {}
+            Ok(Some(pack)) => match handle(&settings, &pack, false, &events) {
+                Ok(true) => stale = Some(pack),
+                Ok(false) => {}
+                Err(()) => return,
+            },
+            Err(e) => {
+                if refuse(&settings.import_dir, &e, false, &events).is_err() {
+                    return;
+                }
+            }
+        }
+        // The report written back changes nothing that is looked at.
+        handled = fingerprint(&settings.import_dir);
+    }
+}
+
+fn refuse(
+    dir: &Path,
+    why: &dyn std::fmt::Display,
+    stale: bool,
+    events: &Sender<Event>,
+) -> Result<(), ()> {
+    let reason = why.to_string();
+    tracing::warn!("import refused: {reason}");
+    report(
+        dir,
+        &format!("refused: {reason}\nnothing installed changed\n"),
+    );
+    events
+        .send(Event::Refused { reason, stale })
+        .map_err(|_| ())
+}
+
+/// Imports `pack`; `Ok(true)` when it was refused only as not newer.
+fn handle(
+    settings: &Settings,
+    pack: &Path,
+    force: bool,
+    events: &Sender<Event>,
+) -> Result<bool, ()> {
+    let file = pack
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    tracing::info!(
+        "importing {}{}",
+        pack.display(),
+        if force { " (forced)" } else { "" }
+    );
+    events
+        .send(Event::Started { file: file.clone() })
+        .map_err(|_| ())?;
+    let result = Library::open(&settings.library)
+        .map_err(ImportError::from)
+        .and_then(|lib| {
+            import(&lib, pack, &settings.policy, force, &mut |p| {
+                let _ = events.send(Event::Progress(p));
+            })
+        });
+    match result {
+        Ok(outcome) => {
+            let line = match &outcome {
+                Outcome::Installed { summary, .. } => format!("installed: {summary}"),
+                Outcome::AlreadyCurrent { summary } => {
+                    format!("already installed, nothing to do: {summary}")
+                }
+            };
+            tracing::info!("{file}: {line}");
+            report(
+                &settings.import_dir,
+                &format!("found: {file}\nverified and {line}\n"),
+            );
+            events.send(Event::Done(outcome)).map_err(|_| ())?;
+            Ok(false)
+        }
+        Err(e) => {
+            let stale = e.is_stale();
+            refuse(&settings.import_dir, &format!("{file}: {e}"), stale, events)?;
+            Ok(stale)
+        }
+    }
+}
+
+fn report(dir: &Path, body: &str) {
+    let text = format!("Lianpu kiosk import report\n\n{body}");
+    if let Err(e) = write_report(dir, &text) {
+        tracing::debug!("no report written to {} ({e})", dir.display());
+    }
+}

@@ -1,0 +1,300 @@
+//! The appliance's packs as the player uses them: which pack plays at
+//! start (the library's current one, else its previous one, else the
+//! built-in pack), the technicians' commands (`import`, `packs`,
+//! `rollback`), and the thread that brings a pack imported while the
+//! exhibit plays to the show.
+
+use std::path::{Path, PathBuf};
+use std::sync::mpsc::Sender;
+use std::sync::Arc;
+use std::time::Duration;
+
+use lianpu_packs::import::{Outcome, Policy, TrustedKey};
+use lianpu_packs::watch::{self, Event, Service};
+use lianpu_packs::Library;
+
+use crate::library::{read_small_text, LoadedPack};
+use crate::window::Control;
+
+/// The demo key, whose secret half is in the repository: trusted for
+/// imports only when staff pass `--demo`.
+pub const DEMO_PUBLIC_KEY: &str = include_str!("../../content/sources/keys/demo.pub");
+const DEMO_KEY_NAME: &str = "the DEMO key (--demo; its secret key is public)";
+
+/// Where the packs are and whom they must come from.
+#[derive(Clone, Debug)]
+pub struct PackSettings {
+    pub library: PathBuf,
+    pub import_dir: Option<PathBuf>,
+    pub policy: Policy,
+    /// The pack the package installs read-only (signed with the demo
+    /// key): played when the library has nothing that verifies.
+    pub builtin: Option<PathBuf>,
+    pub demo_trusted: bool,
+    /// Trusted keys that could not be read: said on screen; the others
+    /// still count.
+    pub problems: Vec<String>,
+}
+
+impl PackSettings {
+    /// From the config's `[packs]`, with `keys` (files) in place of the
+    /// config's when given, and the demo key added with `demo`.
+    pub fn new(packs: &lianpu_kiosk::Packs, keys: &[PathBuf], demo: bool) -> PackSettings {
+        let files: Vec<PathBuf> = if keys.is_empty() {
+            packs.keys.iter().map(PathBuf::from).collect()
+        } else {
+            keys.to_vec()
+        };
+        let mut trusted = Vec::new();
+        let mut problems = Vec::new();
+        for f in &files {
+            let text = match read_small_text(f, lianpu_format::pack::MAX_PUBLIC_KEY_BYTES) {
+                Ok(t) => t,
+                Err(e) => {
+                    problems.push(format!("trusted key: {e}"));
+                    continue;
+                }
+            };
+            if let Err(e) = lianpu_format::pack::parse_public_key(&text) {
+                problems.push(format!("trusted key {}: {e}", f.display()));
+                continue;
+            }
+            let name = f
+                .file_stem()
+                .map(|s| s.to_string_lossy().into_owned())
+                .unwrap_or_else(|| f.display().to_string());
+            trusted.push(TrustedKey { name, text });
+        }
+        if demo {
+            tracing::warn!(
+                "{DEMO_KEY_NAME} is trusted: anyone can sign a pack this kiosk installs"
+            );
+            trusted.push(TrustedKey {
+                name: DEMO_KEY_NAME.into(),
+                text: DEMO_PUBLIC_KEY.into(),
+            });
+        }
+        PackSettings {
+            library: PathBuf::from(&packs.library),
+            import_dir: packs.import.as_ref().map(PathBuf::from),
+            policy: Policy {
+                exhibit: packs.exhibit.clone(),
+                keys: trusted,
+            },
+            builtin: packs.builtin.as_ref().map(PathBuf::from),
+            demo_trusted: demo,
+            problems,
+        }
+    }
+
+    fn key_texts(&self) -> Vec<&str> {
+        self.policy.keys.iter().map(|k| k.text.as_str()).collect()
+    }
+
+    /// Opens `path` as a pack signed by one of the trusted keys; returns
+    /// it and its signer's name.
+    pub fn open(&self, path: &Path) -> Result<(LoadedPack, String), crate::library::LoadError> {
+        let keys = self.key_texts();
+        let (pack, signer) = LoadedPack::open_signed(path, &keys)?;
+        Ok((pack, self.policy.keys[signer].name.clone()))
+    }
+}
+
+/// The command line's changes to the config's `[packs]`.
+#[derive(Clone, Debug, Default)]
+pub struct Overrides {
+    pub library: Option<PathBuf>,
+    /// Trusted key files in place of the config's.
+    pub trust: Vec<PathBuf>,
+    /// Also trust the demo key.
+    pub demo: bool,
+}
+
+impl Overrides {
+    pub fn settings(&self, packs: &lianpu_kiosk::Packs) -> PackSettings {
+        let mut packs = packs.clone();
+        if let Some(l) = &self.library {
+            packs.library = l.display().to_string();
+        }
+        PackSettings::new(&packs, &self.trust, self.demo)
+    }
+}
+
+/// The pack the exhibit starts on, and what staff should read about it.
+pub struct Start {
+    pub pack: Arc<LoadedPack>,
+    /// Where it came from, for the staff screen: "current pack, signed by museum".
+    pub source: String,
+    /// Problems met on the way (a current pack that failed).
+    pub notes: Vec<String>,
+}
+
+/// The library's current pack, else its previous one, else the built-in
+/// pack: the first that verifies. `Err` lists why none did.
+pub fn choose_start(s: &PackSettings) -> Result<Start, Vec<String>> {
+    let lib = Library::at(&s.library);
+    let mut notes = Vec::new();
+    let links = [("current", lib.current()), ("previous", lib.previous())];
+    for (which, link) in links {
+        let path = match link {
+            Ok(Some(p)) => p,
+            Ok(None) => continue,
+            Err(e) => {
+                notes.push(e.to_string());
+                continue;
+            }
+        };
+        match s.open(&path) {
+            Ok((pack, signer)) => {
+                let m = &pack.manifest;
+                let source = format!(
+                    "{which} pack {} {} (sequence {}), signed by {signer}",
+                    m.name, m.version, m.sequence
+                );
+                if which != "current" {
+                    notes.push(format!("playing the {source} instead"));
+                }
+                return Ok(Start {
+                    pack: Arc::new(pack),
+                    source,
+                    notes,
+                });
+            }
+            Err(e) => notes.push(format!("the {which} pack does not verify: {e}")),
+        }
+    }
+    if let Some(builtin) = &s.builtin {
+        // The built-in pack comes with the package, read-only, signed
+        // with the demo key: it is trusted as part of the software, not
+        // as an import.
+        match LoadedPack::open_signed(builtin, &[DEMO_PUBLIC_KEY]) {
+            Ok((pack, _)) => {
+                let source = format!(
+                    "built-in pack {} {} ({})",
+                    pack.manifest.name,
+                    pack.manifest.version,
+                    builtin.display()
+                );
+                if !notes.is_empty() || lib.current().ok().flatten().is_some() {
+                    notes.push(format!("playing the {source}"));
+                }
+                return Ok(Start {
+                    pack: Arc::new(pack),
+                    source,
+                    notes,
+                });
+            }
+            Err(e) => notes.push(format!("the built-in pack does not verify: {e}")),
+        }
+    }
+    if notes.is_empty() {
+        notes.push(format!(
+            "no pack is installed in {} and there is no built-in pack",
+            s.library.display()
+        ));
+    }
+    Err(notes)
+}
+
+/// Watches the import directory while the exhibit plays; packs it
+/// installs are opened here (off the frame loop) and handed to the show
+/// with its notices through `controls`. Returns the service's force
+/// switch (staff's long press installs a pack refused as not newer).
+pub fn spawn_imports(s: &PackSettings, controls: Sender<Control>) -> Option<Arc<Service>> {
+    let dir = s.import_dir.clone()?;
+    let (service, events) = Service::spawn(watch::Settings {
+        library: s.library.clone(),
+        import_dir: dir,
+        policy: s.policy.clone(),
+        rescan: Duration::from_secs(2),
+        settle: Duration::from_millis(800),
+    });
+    let settings = s.clone();
+    std::thread::Builder::new()
+        .name("lianpu-import-bridge".into())
+        .spawn(move || {
+            while let Ok(event) = events.recv() {
+                let sent = match event {
+                    Event::Started { file } => {
+                        controls.send(Control::Notice(Some(format!("importing {file}"))))
+                    }
+                    Event::Progress(p) => controls.send(Control::Notice(Some(format!(
+                        "importing: {:.0}% of {:.1} MB",
+                        100.0 * p.done as f64 / p.total.max(1) as f64,
+                        p.total as f64 / 1e6
+                    )))),
+                    Event::Done(Outcome::Installed { summary, path }) => {
+                        let _ = controls.send(Control::Notice(None));
+                        match settings.open(&path) {
+                            Ok((pack, _)) => {
+                                let _ = controls.send(Control::Message(format!(
+                                    "installed {summary}: it starts after this clip"
+                                )));
+                                controls.send(Control::Pack(Arc::new(pack)))
+                            }
+                            Err(e) => controls.send(Control::Message(format!(
+                                "installed {summary}, but it does not open: {e}"
+                            ))),
+                        }
+                    }
+                    Event::Done(Outcome::AlreadyCurrent { summary }) => {
+                        let _ = controls.send(Control::Notice(None));
+                        controls.send(Control::Message(format!("already installed: {summary}")))
+                    }
+                    Event::Refused { reason, stale } => {
+                        let _ = controls.send(Control::Notice(None));
+                        let hint = if stale {
+                            "; a staff long press installs it anyway"
+                        } else {
+                            ""
+                        };
+                        controls.send(Control::Message(format!("import refused: {reason}{hint}")))
+                    }
+                };
+                if sent.is_err() {
+                    return;
+                }
+            }
+        })
+        .expect("a thread starts");
+    Some(Arc::new(service))
+}
+
+/// `lianpu-player packs`: every installed pack, which is current and
+/// previous, and who signed it (verified from its head).
+pub fn list(s: &PackSettings) -> Result<Vec<String>, String> {
+    let lib = Library::at(&s.library);
+    let current = lib.current().map_err(|e| e.to_string())?;
+    let previous = lib.previous().map_err(|e| e.to_string())?;
+    let mut lines = Vec::new();
+    for p in lib.installed().map_err(|e| e.to_string())? {
+        let role = if Some(&p) == current.as_ref() {
+            "current "
+        } else if Some(&p) == previous.as_ref() {
+            "previous"
+        } else {
+            "        "
+        };
+        let what = match lianpu_packs::read_head(&p, &s.policy) {
+            Ok((_, summary)) => summary.to_string(),
+            Err(e) => format!("NOT VERIFIED: {e}"),
+        };
+        let name = p.file_name().unwrap_or_default().to_string_lossy();
+        lines.push(format!("{role}  {name}  {what}"));
+    }
+    if lines.is_empty() {
+        lines.push(format!("no pack is installed in {}", s.library.display()));
+    }
+    if let Some(b) = &s.builtin {
+        lines.push(format!(
+            "built-in  {} ({})",
+            b.display(),
+            if b.is_file() {
+                "played when no installed pack verifies"
+            } else {
+                "missing"
+            }
+        ));
+    }
+    Ok(lines)
+}

@@ -1,0 +1,297 @@
+//! The technicians' commands on a real library: `import`, `packs`,
+//! `rollback`; the player killed with SIGKILL at random points of an
+//! import, a hundred times; and which pack `play` starts on when the
+//! installed ones are damaged.
+
+mod common;
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+use std::time::Instant;
+
+use lianpu_content::packing::assemble;
+use lianpu_content::signing::{keygen, SecretKey};
+use lianpu_format::pack::Pack;
+use lianpu_packs::Library;
+
+struct Kiosk {
+    dir: tempfile::TempDir,
+    config: PathBuf,
+    public: String,
+    secret: SecretKey,
+}
+
+impl Kiosk {
+    /// A kiosk config naming a library, the exhibit and a trusted key,
+    /// all in a scratch directory; `builtin` as the built-in pack.
+    fn new(builtin: Option<&Path>) -> Kiosk {
+        let dir = tempfile::tempdir().unwrap();
+        let (public, secret) = keygen(None).unwrap();
+        let key = dir.path().join("museum.pub");
+        std::fs::write(&key, &public).unwrap();
+        let config = dir.path().join("kiosk.toml");
+        std::fs::write(
+            &config,
+            format!(
+                "[packs]\nexhibit = \"lianpu-demo\"\nlibrary = \"{}\"\nkeys = [\"{}\"]\nbuiltin = \"{}\"\n",
+                dir.path().join("library").display(),
+                key.display(),
+                builtin.map_or(String::new(), |b| b.display().to_string()),
+            ),
+        )
+        .unwrap();
+        Kiosk {
+            dir,
+            config,
+            public,
+            secret: SecretKey::from_text(&secret, None).unwrap(),
+        }
+    }
+
+    fn library(&self) -> Library {
+        Library::at(&self.dir.path().join("library"))
+    }
+
+    /// The demo pack as release `sequence`, signed with this kiosk's key.
+    fn pack(&self, sequence: u64) -> PathBuf {
+        let path = self.dir.path().join(format!("release-{sequence}.lpk"));
+        std::fs::write(&path, release(sequence, Some(&self.secret))).unwrap();
+        path
+    }
+
+    fn player(&self, args: &[&str]) -> Command {
+        let mut c = Command::new(env!("CARGO_BIN_EXE_lianpu-player"));
+        c.args(args).arg("--config").arg(&self.config);
+        c
+    }
+
+    fn run(&self, args: &[&str]) -> Output {
+        let out = self.player(args).output().unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(!err.contains("panicked"), "{err}");
+        out
+    }
+
+    /// The current pack's sequence, the pack read whole and verified.
+    fn current_sequence(&self) -> Option<u64> {
+        let path = self.library().current().unwrap()?;
+        let bytes = std::fs::read(path).unwrap();
+        let (pack, _) = Pack::open_signed(&bytes, &[self.public.as_str()]).unwrap();
+        pack.validate_contents().unwrap();
+        Some(pack.manifest.sequence)
+    }
+}
+
+fn release(sequence: u64, key: Option<&SecretKey>) -> Vec<u8> {
+    let demo = Pack::open(common::demo_pack_bytes()).unwrap();
+    let mut m = demo.manifest.clone();
+    m.sequence = sequence;
+    m.version = format!("2027.{sequence}");
+    let files: Vec<(String, Vec<u8>)> = m
+        .files
+        .iter()
+        .map(|f| (f.path.clone(), demo.file(&f.path).unwrap().to_vec()))
+        .collect();
+    assemble(&m, &files, key, 0).unwrap()
+}
+
+fn text(o: &Output) -> String {
+    format!(
+        "{}{}",
+        String::from_utf8_lossy(&o.stdout),
+        String::from_utf8_lossy(&o.stderr)
+    )
+}
+
+#[test]
+fn import_packs_and_rollback() {
+    let k = Kiosk::new(None);
+    let (one, two) = (k.pack(1), k.pack(2));
+    let o = k.run(&["import", one.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", text(&o));
+    assert!(text(&o).contains("installed"), "{}", text(&o));
+    let o = k.run(&["import", two.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", text(&o));
+    assert_eq!(k.current_sequence(), Some(2));
+
+    let o = k.run(&["packs"]);
+    let listing = text(&o);
+    assert!(o.status.success(), "{listing}");
+    let line = |role: &str| {
+        listing
+            .lines()
+            .find(|l| l.starts_with(role))
+            .unwrap_or_else(|| panic!("no {role} line in {listing}"))
+            .to_string()
+    };
+    assert!(line("current").contains("sequence 2"), "{listing}");
+    assert!(line("current").contains("signed by museum"), "{listing}");
+    assert!(line("previous").contains("sequence 1"), "{listing}");
+
+    // Older than what is installed: refused, exit 1, unless forced.
+    let o = k.run(&["import", one.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(1), "{}", text(&o));
+    assert!(text(&o).contains("not newer"), "{}", text(&o));
+
+    let o = k.run(&["rollback"]);
+    assert!(o.status.success(), "{}", text(&o));
+    assert_eq!(k.current_sequence(), Some(1));
+    let o = k.run(&["rollback"]);
+    assert!(o.status.success(), "{}", text(&o));
+    assert_eq!(k.current_sequence(), Some(2));
+
+    // The demo key is not trusted without --demo.
+    let demo_signed = k.dir.path().join("demo-signed.lpk");
+    let demo_key = SecretKey::from_text(
+        &std::fs::read_to_string(
+            Path::new(env!("CARGO_MANIFEST_DIR")).join("../content/sources/keys/demo.key"),
+        )
+        .unwrap(),
+        None,
+    )
+    .unwrap();
+    std::fs::write(&demo_signed, release(3, Some(&demo_key))).unwrap();
+    let o = k.run(&["import", demo_signed.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(1), "{}", text(&o));
+    assert_eq!(k.current_sequence(), Some(2));
+    let o = k.run(&["import", "--demo", demo_signed.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", text(&o));
+    assert!(text(&o).contains("DEMO key"), "{}", text(&o));
+}
+
+/// xorshift64*: the kill points, the same every run.
+struct Rng(u64);
+impl Rng {
+    fn next(&mut self) -> u64 {
+        self.0 ^= self.0 >> 12;
+        self.0 ^= self.0 << 25;
+        self.0 ^= self.0 >> 27;
+        self.0.wrapping_mul(0x2545_f491_4f6c_dd1d)
+    }
+}
+
+#[test]
+fn an_import_killed_at_any_point_loses_nothing() {
+    let k = Kiosk::new(None);
+    let (one, two) = (k.pack(1), k.pack(2));
+    assert!(k.run(&["import", one.to_str().unwrap()]).status.success());
+    // How long a whole import takes here, to spread the kills over it.
+    let t0 = Instant::now();
+    assert!(k.run(&["import", two.to_str().unwrap()]).status.success());
+    let whole = t0.elapsed();
+    let lib = k.library();
+    let lock = lib.lock().unwrap();
+    lib.rollback(&lock).unwrap();
+    drop(lock);
+
+    let mut rng = Rng(0x9e37_79b9_7f4a_7c15);
+    let (mut old, mut new, mut finished) = (0, 0, 0);
+    for _ in 0..100 {
+        let mut child = k
+            .player(&["import", two.to_str().unwrap()])
+            .stdout(std::process::Stdio::null())
+            .stderr(std::process::Stdio::null())
+            .spawn()
+            .unwrap();
+        let at = whole.mul_f64((rng.next() % 1000) as f64 / 1000.0 * 1.6);
+        std::thread::sleep(at);
+        if child.try_wait().unwrap().is_some() {
+            finished += 1;
+        }
+        let _ = child.kill();
+        child.wait().unwrap();
+        // Whatever the instant, the current pack is whole and verified.
+        match k.current_sequence() {
+            Some(1) => old += 1,
+            Some(2) => {
+                new += 1;
+                let lock = lib.lock().unwrap();
+                lib.rollback(&lock).unwrap();
+            }
+            s => panic!("current pack after a kill: {s:?}"),
+        }
+        assert!(k.run(&["packs"]).status.success());
+    }
+    println!(
+        "100 imports killed (SIGKILL) at random points over {:.0} ms: old pack kept {old}, new pack installed {new} ({finished} had finished); never a partial or missing pack",
+        whole.as_secs_f64() * 1000.0
+    );
+    assert!(
+        old > 0 && new > 0,
+        "the kills did not spread over the import"
+    );
+    // The next import clears what the killed ones left in staging.
+    assert!(k.run(&["import", two.to_str().unwrap()]).status.success());
+    assert_eq!(
+        std::fs::read_dir(k.dir.path().join("library/staging"))
+            .unwrap()
+            .count(),
+        0
+    );
+}
+
+/// `play` starts on the current pack; a damaged current pack is said and
+/// the previous one plays; with both damaged, the built-in pack plays.
+#[test]
+fn play_starts_on_what_verifies() {
+    let demo_key = SecretKey::from_text(
+        &std::fs::read_to_string(
+            Path::new(env!("CARGO_MANIFEST_DIR")).join("../content/sources/keys/demo.key"),
+        )
+        .unwrap(),
+        None,
+    )
+    .unwrap();
+    let builtin_dir = tempfile::tempdir().unwrap();
+    let builtin = builtin_dir.path().join("demo.lpk");
+    std::fs::write(&builtin, release(7, Some(&demo_key))).unwrap();
+    let k = Kiosk::new(Some(&builtin));
+    let play = |k: &Kiosk| {
+        let o = k.run(&[
+            "play",
+            "--headless",
+            "--frames",
+            "3",
+            "--size",
+            "32x18",
+            "--no-sound",
+        ]);
+        (o.status.success(), text(&o))
+    };
+    // Nothing installed: the built-in pack.
+    let (ok, out) = play(&k);
+    assert!(ok, "{out}");
+    assert!(out.contains("built-in pack lianpu-demo 2027.7"), "{out}");
+
+    for s in [1, 2] {
+        assert!(k
+            .run(&["import", k.pack(s).to_str().unwrap()])
+            .status
+            .success());
+    }
+    let (ok, out) = play(&k);
+    assert!(
+        ok && out.contains("current pack lianpu-demo 2027.2"),
+        "{out}"
+    );
+
+    let damage = |p: &Path| {
+        let mut b = std::fs::read(p).unwrap();
+        let n = b.len();
+        b[n / 2] ^= 0x20;
+        // Installed packs are never changed in place: a new inode.
+        std::fs::remove_file(p).unwrap();
+        std::fs::write(p, b).unwrap();
+    };
+    damage(&k.library().current().unwrap().unwrap());
+    let (ok, out) = play(&k);
+    assert!(ok, "{out}");
+    assert!(out.contains("the current pack does not verify"), "{out}");
+    assert!(out.contains("previous pack lianpu-demo 2027.1"), "{out}");
+
+    damage(&k.library().previous().unwrap().unwrap());
+    let (ok, out) = play(&k);
+    assert!(ok, "{out}");
+    assert!(out.contains("the previous pack does not verify"), "{out}");
+    assert!(out.contains("built-in pack"), "{out}");
+}
