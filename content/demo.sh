@@ -54,8 +54,10 @@ PY
     fi
 done
 if [ -z "${XDG_RUNTIME_DIR:-}" ]; then
-    export XDG_RUNTIME_DIR="/tmp/xdg-runtime-$(id -u)"
-    mkdir -p -m 700 "$XDG_RUNTIME_DIR"
+    XDG_RUNTIME_DIR="/tmp/xdg-runtime-$(id -u)"
+    export XDG_RUNTIME_DIR
+    mkdir -p "$XDG_RUNTIME_DIR"
+    chmod 700 "$XDG_RUNTIME_DIR"
 fi
 "$player" contact-sheet --pack "$pack" --key content/sources/keys/demo.pub --cell 200 -o "$out/contact-sheet.png" 2>/dev/null \
     || echo "no GPU: no contact sheet"

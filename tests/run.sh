@@ -1,8 +1,9 @@
 #!/usr/bin/env bash
 # Every test of the project, on a fresh Debian 12 machine: installs what the
-# tests need when it is missing, then runs formatting and lint checks, a
-# short fuzz run of every reader, and the whole cargo test suite (last, so
-# its summary closes the output). `--quick` skips the fuzz run.
+# tests need when it is missing, then runs formatting and lint checks, the
+# deployment checks, the whole cargo test suite, and a short fuzz run of
+# every reader (seeded with a pack from the compiler the tests built).
+# `--quick` skips the fuzz run.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -13,8 +14,10 @@ quick=0
 # Vulkan; Xvfb and xwd: the window tests' X display and its screenshots; qemu: the panel logic on an
 # emulated micro:bit; llvm: the firmware's size; pyserial: the client
 # printed in PROTOCOL.md, run against the simulated panel; ALSA's headers:
-# rodio; Noto Sans CJK: the caption font the demo pack carries a subset of.
-apt_packages=(minisign tar mesa-vulkan-drivers libvulkan1 xvfb xauth x11-apps qemu-system-arm llvm python3 python3-serial libasound2-dev pkg-config fonts-noto-cjk)
+# rodio; Noto Sans CJK: the caption font the demo pack carries a subset of;
+# e2fsprogs: the import tests' loop-mounted sticks and disks; shellcheck
+# and systemd (systemd-analyze): deploy/check.sh.
+apt_packages=(minisign tar mesa-vulkan-drivers libvulkan1 xvfb xauth x11-apps qemu-system-arm llvm python3 python3-serial libasound2-dev pkg-config fonts-noto-cjk e2fsprogs shellcheck systemd)
 missing=()
 for p in "${apt_packages[@]}"; do
     dpkg -s "$p" >/dev/null 2>&1 || missing+=("$p")
@@ -34,8 +37,10 @@ rustup component list --installed 2>/dev/null | grep -q rustfmt || rustup compon
 
 # Mesa's Vulkan loader wants a runtime directory; CI shells have none.
 if [ -z "${XDG_RUNTIME_DIR:-}" ]; then
-    export XDG_RUNTIME_DIR="/tmp/xdg-runtime-$(id -u)"
-    mkdir -p -m 700 "$XDG_RUNTIME_DIR"
+    XDG_RUNTIME_DIR="/tmp/xdg-runtime-$(id -u)"
+    export XDG_RUNTIME_DIR
+    mkdir -p "$XDG_RUNTIME_DIR"
+    chmod 700 "$XDG_RUNTIME_DIR"
 fi
 
 echo "== the panel protocol on the firmware's target (thumbv6m-none-eabi, no_std)"
@@ -56,12 +61,16 @@ for fw in controller_fw/firmware controller_fw/qemu-microbit controller_fw/usb; 
     (cd "$fw" && cargo fmt --check && cargo clippy --release -q -- -D warnings)
 done
 
-if [ $quick -eq 0 ]; then
-    echo "== fuzz smoke (${FUZZ_SECONDS:-15}s per reader)"
-    command -v cargo-fuzz >/dev/null || cargo install cargo-fuzz --locked -q
-    cargo build --release -q -p lianpu-content
-    FUZZ_SECONDS=${FUZZ_SECONDS:-15} bash content/fuzz/run-smoke.sh "$PWD/target/release/lianpu-content"
-fi
+echo "== deploy/check.sh (scripts, systemd units)"
+bash deploy/check.sh
 
 echo "== cargo test"
 cargo test --workspace
+
+if [ $quick -eq 0 ]; then
+    echo "== fuzz smoke (${FUZZ_SECONDS:-15}s per reader)"
+    command -v cargo-fuzz >/dev/null || cargo install cargo-fuzz --locked -q
+    # The compiler the tests built makes the seed pack: no release build.
+    FUZZ_SECONDS=${FUZZ_SECONDS:-15} bash content/fuzz/run-smoke.sh "$PWD/target/debug/lianpu-content"
+fi
+echo "== every test passed"

@@ -25,6 +25,11 @@ impl Kiosk {
     /// A kiosk config naming a library, the exhibit and a trusted key,
     /// all in a scratch directory; `builtin` as the built-in pack.
     fn new(builtin: Option<&Path>) -> Kiosk {
+        Kiosk::with(builtin, "")
+    }
+
+    /// The same, with more lines for `[packs]`.
+    fn with(builtin: Option<&Path>, packs: &str) -> Kiosk {
         let dir = tempfile::tempdir().unwrap();
         let (public, secret) = keygen(None).unwrap();
         let key = dir.path().join("museum.pub");
@@ -33,10 +38,11 @@ impl Kiosk {
         std::fs::write(
             &config,
             format!(
-                "[packs]\nexhibit = \"lianpu-demo\"\nlibrary = \"{}\"\nkeys = [\"{}\"]\nbuiltin = \"{}\"\n",
+                "[packs]\nexhibit = \"lianpu-demo\"\nlibrary = \"{}\"\nkeys = [\"{}\"]\nbuiltin = \"{}\"\n{}\n",
                 dir.path().join("library").display(),
                 key.display(),
                 builtin.map_or(String::new(), |b| b.display().to_string()),
+                packs.replace("DIR", &dir.path().display().to_string()),
             ),
         )
         .unwrap();
@@ -294,4 +300,34 @@ fn play_starts_on_what_verifies() {
     assert!(ok, "{out}");
     assert!(out.contains("the previous pack does not verify"), "{out}");
     assert!(out.contains("built-in pack"), "{out}");
+}
+
+/// A newer pack in the import directory while the exhibit plays: the show
+/// goes on, then switches to it at the end of a clip.
+#[test]
+fn a_pack_imported_while_playing_starts_after_a_clip() {
+    let k = Kiosk::with(None, "import = \"DIR/stick\"");
+    std::fs::create_dir(k.dir.path().join("stick")).unwrap();
+    assert!(k
+        .run(&["import", k.pack(1).to_str().unwrap()])
+        .status
+        .success());
+    std::fs::copy(k.pack(2), k.dir.path().join("stick/release-2.lpk")).unwrap();
+    let o = k.run(&[
+        "play",
+        "--headless",
+        "--frames",
+        "1500",
+        "--size",
+        "32x18",
+        "--no-sound",
+    ]);
+    let out = text(&o);
+    assert!(o.status.success(), "{out}");
+    assert!(out.contains("current pack lianpu-demo 2027.1"), "{out}");
+    assert!(out.contains("1 pack switches"), "{out}");
+    assert_eq!(k.current_sequence(), Some(2));
+    let report =
+        std::fs::read_to_string(k.dir.path().join("stick/lianpu-import-report.txt")).unwrap();
+    assert!(report.contains("installed"), "{report}");
 }

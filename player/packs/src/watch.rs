@@ -115,11 +115,16 @@ fn run(settings: Settings, events: Sender<Event>, force: Receiver<()>) {
     };
     let mut handled = None;
     let mut stale: Option<PathBuf> = None;
+    // A stick already in at start is looked at at once.
+    let mut first = true;
     loop {
-        let woken = wake.recv_timeout(settings.rescan);
-        if matches!(woken, Err(RecvTimeoutError::Disconnected)) {
-            std::thread::sleep(settings.rescan);
+        if !first {
+            let woken = wake.recv_timeout(settings.rescan);
+            if matches!(woken, Err(RecvTimeoutError::Disconnected)) {
+                std::thread::sleep(settings.rescan);
+            }
         }
+        first = false;
         while wake.try_recv().is_ok() {}
         if force.try_recv().is_ok() {
             if let Some(p) = stale.take() {

@@ -1,0 +1,122 @@
+//! The import directory watched by its thread: a pack written into it is
+//! noticed, imported and reported; a bad one is refused and reported; a
+//! stale one waits for staff to force it.
+
+mod common;
+
+use std::sync::mpsc::Receiver;
+use std::time::{Duration, Instant};
+
+use common::*;
+use lianpu_packs::stick::REPORT;
+use lianpu_packs::watch::{Event, Service, Settings};
+use lianpu_packs::{Library, Outcome};
+
+/// Events until one that `done` accepts, within a minute.
+fn until(events: &Receiver<Event>, done: impl Fn(&Event) -> bool) -> Vec<Event> {
+    let end = Instant::now() + Duration::from_secs(60);
+    let mut seen = Vec::new();
+    while Instant::now() < end {
+        if let Ok(e) = events.recv_timeout(Duration::from_millis(200)) {
+            let stop = done(&e);
+            seen.push(e);
+            if stop {
+                return seen;
+            }
+        }
+    }
+    panic!("no such event within a minute; saw {seen:?}");
+}
+
+#[test]
+fn packs_dropped_in_the_import_directory_are_imported_or_refused() {
+    let tmp = tempfile::tempdir().unwrap();
+    let s = signer();
+    let policy = policy(&s);
+    let import_dir = tmp.path().join("import");
+    std::fs::create_dir(&import_dir).unwrap();
+    let library = tmp.path().join("library");
+    let (service, events) = Service::spawn(Settings {
+        library: library.clone(),
+        import_dir: import_dir.clone(),
+        policy: policy.clone(),
+        rescan: Duration::from_millis(300),
+        settle: Duration::from_millis(200),
+    });
+
+    // Written under a hidden name and renamed, as sync tools do.
+    let publish = |name: &str, bytes: &[u8]| {
+        let tmp_name = import_dir.join(format!(".{name}.part"));
+        std::fs::write(&tmp_name, bytes).unwrap();
+        std::fs::rename(&tmp_name, import_dir.join(name)).unwrap();
+    };
+    publish("hall-2.lpk", &pack(EXHIBIT, 2, Some(&s.secret)));
+    let seen = until(&events, |e| {
+        matches!(e, Event::Done(_) | Event::Refused { .. })
+    });
+    assert!(matches!(seen[0], Event::Started { .. }), "{seen:?}");
+    assert!(
+        seen.iter().any(|e| matches!(e, Event::Progress(_))),
+        "{seen:?}"
+    );
+    assert!(
+        matches!(seen.last(), Some(Event::Done(Outcome::Installed { summary, .. })) if summary.sequence == 2),
+        "{seen:?}"
+    );
+    let lib = Library::at(&library);
+    assert_eq!(current_sequence(&lib, &policy), Some(2));
+    let report = std::fs::read_to_string(import_dir.join(REPORT)).unwrap();
+    assert!(
+        report.contains("hall-2.lpk") && report.contains("installed"),
+        "{report}"
+    );
+
+    // Replaced by a damaged newer release: refused, said, nothing changes.
+    std::fs::remove_file(import_dir.join("hall-2.lpk")).unwrap();
+    let mut bad = pack(EXHIBIT, 3, Some(&s.secret));
+    let n = bad.len();
+    bad[n - 2048] ^= 0x10;
+    publish("hall-3.lpk", &bad);
+    let seen = until(&events, |e| matches!(e, Event::Refused { .. }));
+    match seen.last() {
+        Some(Event::Refused { reason, stale }) => {
+            assert!(!stale);
+            assert!(reason.contains("hall-3.lpk"), "{reason}");
+        }
+        e => panic!("{e:?}"),
+    }
+    assert_eq!(current_sequence(&lib, &policy), Some(2));
+    let report = std::fs::read_to_string(import_dir.join(REPORT)).unwrap();
+    assert!(
+        report.contains("refused") && report.contains("nothing installed changed"),
+        "{report}"
+    );
+
+    // An older release waits for staff, then installs when forced.
+    std::fs::remove_file(import_dir.join("hall-3.lpk")).unwrap();
+    publish("hall-1.lpk", &pack(EXHIBIT, 1, Some(&s.secret)));
+    let seen = until(&events, |e| matches!(e, Event::Refused { .. }));
+    assert!(
+        matches!(seen.last(), Some(Event::Refused { stale: true, .. })),
+        "{seen:?}"
+    );
+    // Nothing more happens while the stick stays in.
+    assert!(events.recv_timeout(Duration::from_millis(1500)).is_err());
+    assert_eq!(current_sequence(&lib, &policy), Some(2));
+    service.force();
+    let seen = until(&events, |e| matches!(e, Event::Done(_)));
+    assert!(
+        matches!(seen.last(), Some(Event::Done(Outcome::Installed { summary, .. })) if summary.sequence == 1),
+        "{seen:?}"
+    );
+    assert_eq!(current_sequence(&lib, &policy), Some(1));
+
+    // Two packs at once: neither is read.
+    publish("other.lpk", &pack(EXHIBIT, 9, Some(&s.secret)));
+    let seen = until(&events, |e| matches!(e, Event::Refused { .. }));
+    match seen.last() {
+        Some(Event::Refused { reason, .. }) => assert!(reason.contains("2 packs"), "{reason}"),
+        e => panic!("{e:?}"),
+    }
+    assert_eq!(current_sequence(&lib, &policy), Some(1));
+}
