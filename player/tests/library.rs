@@ -331,3 +331,64 @@ fn a_pack_imported_while_playing_starts_after_a_clip() {
         std::fs::read_to_string(k.dir.path().join("stick/lianpu-import-report.txt")).unwrap();
     assert!(report.contains("installed"), "{report}");
 }
+
+/// Nothing installed verifies and there is no built-in pack: the player
+/// does not exit (into a restart loop with nothing on screen); it waits
+/// for a pack in the import directory, then plays it.
+#[test]
+fn with_nothing_to_play_the_player_waits_for_a_pack() {
+    let k = Kiosk::with(None, "import = \"DIR/stick\"");
+    let stick = k.dir.path().join("stick");
+    std::fs::create_dir(&stick).unwrap();
+    let log = k.dir.path().join("play.log");
+    let mut child = Command::new("xvfb-run")
+        .args(["-a", "-s", "-screen 0 640x480x24"])
+        .arg(env!("CARGO_BIN_EXE_lianpu-player"))
+        .args([
+            "play",
+            "--windowed",
+            "160x120",
+            "--frames",
+            "20",
+            "--no-hid",
+            "--no-sound",
+            "--panel",
+            "/nonexistent",
+            "--config",
+        ])
+        .arg(&k.config)
+        .stdout(std::fs::File::create(&log).unwrap())
+        .stderr(std::fs::File::create(log.with_extension("err")).unwrap())
+        .spawn()
+        .unwrap();
+    let output = || {
+        format!(
+            "{}{}",
+            std::fs::read_to_string(&log).unwrap_or_default(),
+            std::fs::read_to_string(log.with_extension("err")).unwrap_or_default()
+        )
+    };
+    std::thread::sleep(std::time::Duration::from_secs(4));
+    assert!(
+        child.try_wait().unwrap().is_none(),
+        "it exited: {}",
+        output()
+    );
+    std::fs::copy(k.pack(1), stick.join("first.lpk")).unwrap();
+    let end = Instant::now() + std::time::Duration::from_secs(120);
+    let status = loop {
+        if let Some(s) = child.try_wait().unwrap() {
+            break s;
+        }
+        if Instant::now() > end {
+            let _ = child.kill();
+            panic!("still waiting after the pack arrived: {}", output());
+        }
+        std::thread::sleep(std::time::Duration::from_millis(200));
+    };
+    let out = output();
+    assert!(status.success(), "{out}");
+    assert!(out.contains("no pack to play"), "{out}");
+    assert!(out.contains("imported while waiting for content"), "{out}");
+    assert_eq!(k.current_sequence(), Some(1));
+}
