@@ -22,6 +22,8 @@ use crate::show::ShowOptions;
 use crate::systemd::Systemd;
 use crate::window::{self, Control, Controls, PlayOptions};
 
+const DEMO_WARNING: &str = "the DEMO key is trusted";
+
 /// A config as read: its value, or why it could not be read.
 pub type ConfigRead = Result<KioskConfig, String>;
 
@@ -119,15 +121,19 @@ impl Exhibit {
                 let s = overrides.settings(&config.packs);
                 notes.extend(s.problems.iter().cloned());
                 if s.demo_trusted {
-                    notes.push(
-                        "the DEMO key is trusted (--demo): anyone can sign a pack this kiosk installs"
-                            .into(),
-                    );
+                    notes.push(format!(
+                        "{DEMO_WARNING}: anyone can sign a pack this kiosk installs"
+                    ));
                 }
                 match installed::choose_start(&s) {
                     Ok(start) => {
                         notes.extend(start.notes);
-                        (start.pack, start.source, Some(s))
+                        let mut source = start.source;
+                        // On the staff screen for as long as it is true.
+                        if s.demo_trusted {
+                            source = format!("{source} - {DEMO_WARNING}");
+                        }
+                        (start.pack, source, Some(s))
                     }
                     Err(why) => {
                         if self.headless.is_some() {

@@ -21,6 +21,13 @@ use crate::window::Control;
 pub const DEMO_PUBLIC_KEY: &str = include_str!("../../content/sources/keys/demo.pub");
 const DEMO_KEY_NAME: &str = "the DEMO key (--demo; its secret key is public)";
 
+/// A public key file's key line (its comment aside).
+fn key_line(text: &str) -> Option<&str> {
+    text.lines()
+        .map(str::trim)
+        .find(|l| !l.is_empty() && !l.starts_with("untrusted comment:"))
+}
+
 /// Where the packs are and whom they must come from.
 #[derive(Clone, Debug)]
 pub struct PackSettings {
@@ -47,6 +54,7 @@ impl PackSettings {
         };
         let mut trusted = Vec::new();
         let mut problems = Vec::new();
+        let mut demo_named = false;
         for f in &files {
             let text = match read_small_text(f, lianpu_format::pack::MAX_PUBLIC_KEY_BYTES) {
                 Ok(t) => t,
@@ -63,6 +71,15 @@ impl PackSettings {
                 .file_stem()
                 .map(|s| s.to_string_lossy().into_owned())
                 .unwrap_or_else(|| f.display().to_string());
+            // The demo key under another name is still the demo key.
+            if key_line(&text) == key_line(DEMO_PUBLIC_KEY) {
+                demo_named = true;
+                trusted.push(TrustedKey {
+                    name: format!("{name} (the DEMO key: its secret key is public)"),
+                    text,
+                });
+                continue;
+            }
             trusted.push(TrustedKey { name, text });
         }
         if demo {
@@ -82,7 +99,7 @@ impl PackSettings {
                 keys: trusted,
             },
             builtin: packs.builtin.as_ref().map(PathBuf::from),
-            demo_trusted: demo,
+            demo_trusted: demo || demo_named,
             problems,
         }
     }

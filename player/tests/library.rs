@@ -163,6 +163,16 @@ fn import_packs_and_rollback() {
     let o = k.run(&["import", "--demo", demo_signed.to_str().unwrap()]);
     assert!(o.status.success(), "{}", text(&o));
     assert!(text(&o).contains("DEMO key"), "{}", text(&o));
+    // The demo key installed as if it were the museum's is still named.
+    let o = k.run(&[
+        "packs",
+        "--trust",
+        Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("../content/sources/keys/demo.pub")
+            .to_str()
+            .unwrap(),
+    ]);
+    assert!(text(&o).contains("the DEMO key"), "{}", text(&o));
 }
 
 /// xorshift64*: the kill points, the same every run.
