@@ -17,6 +17,7 @@ use lianpu_render::{Gpu, Renderer, OFFSCREEN_FORMAT};
 use crate::headless::{self, HeadlessOptions};
 use crate::installed::{self, PackSettings};
 use crate::library::LoadedPack;
+use crate::metrics::Metrics;
 use crate::panel::{self, PanelSource};
 use crate::show::ShowOptions;
 use crate::systemd::Systemd;
@@ -76,7 +77,7 @@ fn write_report(path: &Option<PathBuf>, report: &impl serde::Serialize) -> Resul
 /// its watchdog fed, and wait for a pack in the import directory.
 fn wait_for_content(s: &PackSettings, why: &[String]) -> Result<Arc<LoadedPack>> {
     let (tx, rx): (Sender<Control>, Receiver<Control>) = std::sync::mpsc::channel();
-    let _service = installed::spawn_imports(s, tx).with_context(|| {
+    let _service = installed::spawn_imports(s, tx, None).with_context(|| {
         format!(
             "no pack to play ({}) and no import directory to wait on",
             why.join("; ")
@@ -146,6 +147,19 @@ impl Exhibit {
                 }
             }
         };
+        let metrics = config.metrics_listen.as_ref().and_then(|listen| {
+            let m = Arc::new(Metrics::new());
+            match crate::metrics::serve(listen, m.clone()) {
+                Ok(addr) => {
+                    println!("metrics: http://{addr}/metrics");
+                    Some(m)
+                }
+                Err(e) => {
+                    notes.push(e);
+                    None
+                }
+            }
+        });
         println!("pack: {pack_source}");
         for n in &notes {
             tracing::warn!("{n}");
@@ -157,7 +171,7 @@ impl Exhibit {
             let (tx, rx) = std::sync::mpsc::channel();
             let _imports = settings
                 .as_ref()
-                .and_then(|s| installed::spawn_imports(s, tx));
+                .and_then(|s| installed::spawn_imports(s, tx, metrics.clone()));
             let r = headless::run(
                 &gpu,
                 &renderer,
@@ -172,6 +186,7 @@ impl Exhibit {
                     sample_every: h.sample_every,
                     controls: Some(rx),
                     pack_source,
+                    metrics,
                 },
             )?;
             for line in r.lines() {
@@ -183,7 +198,7 @@ impl Exhibit {
         let (leds, leds_rx) = std::sync::mpsc::channel();
         let imports = settings
             .as_ref()
-            .and_then(|s| installed::spawn_imports(s, events_tx.clone()));
+            .and_then(|s| installed::spawn_imports(s, events_tx.clone(), metrics.clone()));
         panel::spawn(
             PanelSource {
                 serial: Some(self.panel),
@@ -209,6 +224,7 @@ impl Exhibit {
             notes,
             pack_source,
             imports,
+            metrics,
         })?;
         println!(
             "{} frames at {}x{} on {} ({}): median {:.1} ms, p99 {:.1} ms, {} missed, {} splats, threshold {:.2} px",

@@ -60,6 +60,7 @@ pub struct HeadlessOptions {
     /// Packs imported while playing, and the import's notices.
     pub controls: Option<std::sync::mpsc::Receiver<crate::window::Control>>,
     pub pack_source: String,
+    pub metrics: Option<std::sync::Arc<crate::metrics::Metrics>>,
 }
 
 #[derive(Debug, Default, Serialize)]
@@ -118,6 +119,9 @@ pub fn run(gpu: &Gpu, renderer: &Renderer, opts: HeadlessOptions) -> Result<Head
         opts.show,
         0,
     )?;
+    if let Some(m) = &opts.metrics {
+        show.set_metrics(m.clone());
+    }
     show.set_pack_source(opts.pack_source.clone());
     let interval_ms = 1000.0 / opts.config.frames_per_second as f64;
     let characters: Vec<String> = show

@@ -14,6 +14,7 @@ use lianpu_packs::watch::{self, Event, Service};
 use lianpu_packs::Library;
 
 use crate::library::{read_small_text, LoadedPack};
+use crate::metrics::Metrics;
 use crate::window::Control;
 
 /// The demo key, whose secret half is in the repository: trusted for
@@ -217,7 +218,11 @@ pub fn choose_start(s: &PackSettings) -> Result<Start, Vec<String>> {
 /// installs are opened here (off the frame loop) and handed to the show
 /// with its notices through `controls`. Returns the service's force
 /// switch (staff's long press installs a pack refused as not newer).
-pub fn spawn_imports(s: &PackSettings, controls: Sender<Control>) -> Option<Arc<Service>> {
+pub fn spawn_imports(
+    s: &PackSettings,
+    controls: Sender<Control>,
+    metrics: Option<Arc<Metrics>>,
+) -> Option<Arc<Service>> {
     let dir = s.import_dir.clone()?;
     let (service, events) = Service::spawn(watch::Settings {
         library: s.library.clone(),
@@ -231,6 +236,14 @@ pub fn spawn_imports(s: &PackSettings, controls: Sender<Control>) -> Option<Arc<
         .name("lianpu-import-bridge".into())
         .spawn(move || {
             while let Ok(event) = events.recv() {
+                if let Some(m) = &metrics {
+                    match &event {
+                        Event::Done(Outcome::Installed { .. }) => m.import("installed"),
+                        Event::Done(Outcome::AlreadyCurrent { .. }) => m.import("already_current"),
+                        Event::Refused { .. } => m.import("refused"),
+                        _ => {}
+                    }
+                }
                 let sent = match event {
                     Event::Started { file } => {
                         controls.send(Control::Notice(Some(format!("importing {file}"))))

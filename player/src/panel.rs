@@ -33,6 +33,8 @@ pub struct PanelSession {
     /// Button messages or reports missed (gaps in their sequence numbers).
     pub lost: u64,
     last_reported_garble: u64,
+    /// Garbled frames when the player was last told.
+    last_garbled: u64,
     /// From the panel's last Stats: frames it dropped, scans it rejected.
     pub panel_drops: (u64, u16),
 }
@@ -49,6 +51,7 @@ impl PanelSession {
             last_seq: None,
             lost: 0,
             last_reported_garble: 0,
+            last_garbled: 0,
             panel_drops: (0, 0),
         }
     }
@@ -81,6 +84,13 @@ impl PanelSession {
             }
         }
         let garbled = self.garbled();
+        if garbled != self.last_garbled {
+            self.last_garbled = garbled;
+            out.push(Control::Panel {
+                connected: true,
+                garbled,
+            });
+        }
         // Say so once per burst, not once per byte.
         if garbled >= self.last_reported_garble + 100
             || (garbled > 0 && self.last_reported_garble == 0)
@@ -349,11 +359,19 @@ pub enum Ended {
 fn report_end(events: &Sender<Control>, why: Ended) -> bool {
     match why {
         Ended::PlayerGone => false,
-        Ended::Unplugged(e) => events
-            .send(Control::Message(format!(
-                "panel unplugged ({e}); waiting for it"
-            )))
-            .is_ok(),
+        Ended::Unplugged(e) => {
+            events
+                .send(Control::Panel {
+                    connected: false,
+                    garbled: 0,
+                })
+                .is_ok()
+                && events
+                    .send(Control::Message(format!(
+                        "panel unplugged ({e}); waiting for it"
+                    )))
+                    .is_ok()
+        }
     }
 }
 
@@ -451,6 +469,13 @@ pub fn session(
     let mut session = PanelSession::new(map.clone(), GestureConfig::default());
     if let Err(e) = link.write(&link.greeting(last_leds)) {
         return Ended::Unplugged(e.to_string());
+    }
+    let connected = Control::Panel {
+        connected: true,
+        garbled: 0,
+    };
+    if events.send(connected).is_err() {
+        return Ended::PlayerGone;
     }
     let mut buf = [0u8; 4096];
     loop {

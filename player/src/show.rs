@@ -10,6 +10,7 @@ use std::sync::mpsc::{self, Receiver};
 use std::sync::{Arc, Mutex};
 use std::time::Instant;
 
+use crate::metrics::Metrics;
 use anyhow::{Context, Result};
 use lianpu_anim::clip;
 use lianpu_anim::lod::{FrameStats, LodConfig, LodController};
@@ -203,6 +204,7 @@ pub struct Show {
     pack_source: String,
     /// Packs switched to while playing.
     pub pack_switches: u64,
+    metrics: Option<Arc<Metrics>>,
 }
 
 /// A new pack with its first character on the way.
@@ -329,6 +331,7 @@ impl Show {
             notice: None,
             pack_source: String::new(),
             pack_switches: 0,
+            metrics: None,
         };
         for m in show.missing_characters() {
             show.message(now_ms, m);
@@ -380,7 +383,24 @@ impl Show {
 
     /// Says where the pack came from on the staff screen.
     pub fn set_pack_source(&mut self, source: String) {
+        if let Some(m) = &self.metrics {
+            m.set_pack(&self.pack.manifest, &source);
+        }
         self.pack_source = source;
+    }
+
+    /// Keeps `metrics` up to date from now on.
+    pub fn set_metrics(&mut self, metrics: Arc<Metrics>) {
+        metrics.set_pack(&self.pack.manifest, &self.pack_source);
+        self.metrics = Some(metrics);
+    }
+
+    /// The panel's connection, as its thread last saw it.
+    pub fn panel_state(&self, connected: bool, garbled: u64) {
+        if let Some(m) = &self.metrics {
+            m.panel_connected.set(connected as i64);
+            m.panel_garbled.set(garbled as i64);
+        }
     }
 
     /// A line for staff while something is under way; `None` clears it.
@@ -454,8 +474,9 @@ impl Show {
                     m.name, m.version, m.sequence
                 );
                 tracing::info!("{line}");
-                self.pack_source = format!("installed while playing: {} {}", m.name, m.version);
+                let source = format!("installed while playing: {} {}", m.name, m.version);
                 self.pack = inc.pack;
+                self.set_pack_source(source);
                 self.pack_switches += 1;
                 for m in self.missing_characters() {
                     self.message(now_ms, m);
@@ -690,8 +711,13 @@ impl Show {
     /// display refresh.
     pub fn record_present(&mut self, seconds: f32) {
         let interval = self.lod.config.interval;
-        self.stats
-            .record(seconds, self.splats.unwrap_or(0), interval * 1.5);
+        let splats = self.splats.unwrap_or(0);
+        self.stats.record(seconds, splats, interval * 1.5);
+        if let Some(m) = &self.metrics {
+            m.frame(seconds, seconds > interval * 1.5, splats);
+            m.audio_open
+                .set(self.audio.as_ref().is_some_and(|a| a.has_device()) as i64);
+        }
     }
 
     /// Draws the frame at `now_ms` (animation time, advanced by whole

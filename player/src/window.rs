@@ -33,6 +33,11 @@ pub enum Control {
     Notice(Option<String>),
     /// A pack installed while playing: it plays from the end of the clip.
     Pack(Arc<LoadedPack>),
+    /// The panel's connection and its garbled frames so far (for metrics).
+    Panel {
+        connected: bool,
+        garbled: u64,
+    },
 }
 
 impl std::fmt::Debug for Control {
@@ -42,6 +47,9 @@ impl std::fmt::Debug for Control {
             Control::Message(m) => write!(f, "Message({m:?})"),
             Control::Notice(n) => write!(f, "Notice({n:?})"),
             Control::Pack(p) => write!(f, "Pack({} {})", p.manifest.name, p.manifest.version),
+            Control::Panel { connected, garbled } => {
+                write!(f, "Panel {{ connected: {connected}, garbled: {garbled} }}")
+            }
         }
     }
 }
@@ -53,6 +61,16 @@ impl PartialEq for Control {
             (Control::Message(a), Control::Message(b)) => a == b,
             (Control::Notice(a), Control::Notice(b)) => a == b,
             (Control::Pack(a), Control::Pack(b)) => Arc::ptr_eq(a, b),
+            (
+                Control::Panel {
+                    connected: a,
+                    garbled: x,
+                },
+                Control::Panel {
+                    connected: b,
+                    garbled: y,
+                },
+            ) => a == b && x == y,
             _ => false,
         }
     }
@@ -66,6 +84,7 @@ impl Control {
             Control::Message(m) => show.message(now_ms, m),
             Control::Notice(n) => show.set_notice(n),
             Control::Pack(p) => show.offer_pack(p, now_ms),
+            Control::Panel { connected, garbled } => show.panel_state(connected, garbled),
         }
     }
 }
@@ -99,6 +118,7 @@ pub struct PlayOptions {
     /// The import thread: a staff long press installs a pack it refused
     /// as not newer.
     pub imports: Option<Arc<lianpu_packs::watch::Service>>,
+    pub metrics: Option<Arc<crate::metrics::Metrics>>,
 }
 
 #[derive(Debug, Default, Serialize)]
@@ -259,6 +279,9 @@ impl App {
                 }
                 for note in &self.opts.notes {
                     show.message(self.now_ms(), note.clone());
+                }
+                if let Some(m) = &self.opts.metrics {
+                    show.set_metrics(m.clone());
                 }
                 show.set_pack_source(self.opts.pack_source.clone());
                 self.show = Some(show);

@@ -68,6 +68,13 @@ struct RawConfig {
     hours: Option<RawHours>,
     light: Option<RawLight>,
     packs: Option<RawPacks>,
+    metrics: Option<RawMetrics>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawMetrics {
+    listen: Option<S<String>>,
 }
 
 #[derive(Deserialize)]
@@ -190,6 +197,9 @@ pub struct KioskConfig {
     pub display_on: Vec<String>,
     pub light: Light,
     pub packs: Packs,
+    /// Where the Prometheus metrics are served (`[metrics] listen`,
+    /// `HOST:PORT`); `None`: not served.
+    pub metrics_listen: Option<String>,
     /// The line of each button's press and long-press entry (for
     /// messages about them).
     pub lines: ButtonLines,
@@ -500,6 +510,22 @@ impl KioskConfig {
             crossfade_ms: (crossfade * 1000.0) as u64,
             light: c.light(&raw.light)?,
             packs: c.packs(&raw.packs)?,
+            metrics_listen: match raw.metrics.and_then(|m| m.listen) {
+                Some(l) if l.get_ref().is_empty() => None,
+                Some(l) => match l.get_ref().parse::<std::net::SocketAddr>() {
+                    Ok(_) => Some(l.get_ref().clone()),
+                    Err(_) => {
+                        return Err(c.at(
+                            &l,
+                            format!(
+                                "listen = {:?}: give an address and port, e.g. \"127.0.0.1:9477\"",
+                                l.get_ref()
+                            ),
+                        ))
+                    }
+                },
+                None => None,
+            },
             sound: c.sound(raw.sound)?,
             hours,
             display_off,
