@@ -12,7 +12,7 @@ use lianpu_anim::frame::Frame;
 use lianpu_anim::pose::{self, Deformed};
 use lianpu_format::colours::ColourColumn;
 use lianpu_format::features::FeatureTable;
-use lianpu_format::pack::{CharacterEntry, Manifest, Pack, PackError};
+use lianpu_format::pack::{CharacterEntry, CharacterParts, Manifest, Pack, PackError};
 use lianpu_format::poses::PoseLibrary;
 use lianpu_format::track::Track;
 use lianpu_format::tree::SplatTree;
@@ -37,6 +37,8 @@ pub enum LoadError {
     MissingFile(String),
     #[error("{file}: {error}")]
     Format { file: String, error: FormatError },
+    #[error(transparent)]
+    Part(#[from] PackError),
 }
 
 pub struct LoadedPack {
@@ -304,15 +306,13 @@ impl Character {
         pack: &'p LoadedPack,
         id: &str,
     ) -> Result<(Character, SplatTree<'p>), LoadError> {
-        let entry = pack.entry(id)?.clone();
         let format = |file: &str| {
             let file = file.to_string();
             move |error| LoadError::Format { file, error }
         };
-        let tree = pack.tree(&entry)?;
-        let features =
-            FeatureTable::parse(pack.file(&entry.features)?).map_err(format(&entry.features))?;
-        let poses = PoseLibrary::parse(pack.file(&entry.poses)?).map_err(format(&entry.poses))?;
+        let parts = CharacterParts::parse(pack.entry(id)?, |p| pack.file(p).ok())?;
+        let entry = parts.entry.clone();
+        let (tree, features, poses) = (parts.tree, parts.features, parts.poses);
         let tracks = entry
             .clips
             .iter()

@@ -1,11 +1,9 @@
 //! `inspect` and `verify`: a human (or JSON) summary of a pack.
 
 use lianpu_format::action_units::names_in_mask;
-use lianpu_format::features::FeatureTable;
-use lianpu_format::pack::{Pack, PackError};
-use lianpu_format::poses::PoseLibrary;
+use lianpu_format::pack::{CharacterParts, Pack, PackError};
 use lianpu_format::track::Track;
-use lianpu_format::tree::{NodeKind, SplatTree};
+use lianpu_format::tree::NodeKind;
 use serde::Serialize;
 
 #[derive(Serialize)]
@@ -80,11 +78,12 @@ pub fn summarise(bytes: &[u8]) -> Result<PackSummary, PackError> {
     };
     let mut characters = Vec::new();
     for c in &m.characters {
-        let tree_bytes = file(&c.tree)?;
-        let tree = SplatTree::parse(tree_bytes).map_err(fmt(&c.tree))?;
-        let features = FeatureTable::parse(file(&c.features)?).map_err(fmt(&c.features))?;
-        let pose_bytes = file(&c.poses)?;
-        let poses = PoseLibrary::parse(pose_bytes).map_err(fmt(&c.poses))?;
+        let CharacterParts {
+            tree,
+            features,
+            poses,
+            ..
+        } = CharacterParts::parse(c, |p| pack.file(p))?;
         let (mut clusters, mut regions) = (0, 0);
         for i in 0..tree.node_count() {
             match tree.node(i).kind {
@@ -122,10 +121,10 @@ pub fn summarise(bytes: &[u8]) -> Result<PackSummary, PackError> {
             cluster_nodes: clusters,
             region_nodes: regions,
             depth: tree.level_count(),
-            tree_bytes: tree_bytes.len(),
-            bytes_per_node_geometry: tree_bytes.len() as f64 / nodes,
+            tree_bytes: file(&c.tree)?.len(),
+            bytes_per_node_geometry: file(&c.tree)?.len() as f64 / nodes,
             bytes_per_node_per_scheme: scheme_bytes as f64 / nodes / c.schemes.len().max(1) as f64,
-            pose_library_bytes: pose_bytes.len(),
+            pose_library_bytes: file(&c.poses)?.len(),
             residual_bytes: poses
                 .poses
                 .iter()

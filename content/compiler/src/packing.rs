@@ -4,11 +4,12 @@
 use std::io::Write;
 use std::path::Path;
 
-use lianpu_format::pack::{hex_sha256, FileEntry, Manifest, Pack, PackError, MANIFEST, SIGNATURE};
+use lianpu_format::pack::{Manifest, Pack, PackError};
 
 use crate::signing::SecretKey;
 
-pub use lianpu_format::pack::trusted_comment;
+// The writer is the format's, beside its reader.
+pub use lianpu_format::pack::{file_entries, manifest_json, tar_bytes, trusted_comment};
 
 /// Where a character's files live inside the pack (FORMAT.md, "Layout").
 pub struct Layout {
@@ -49,56 +50,6 @@ impl Layout {
 
 /// Where the captions' font lives in a pack.
 pub const CAPTION_FONT: &str = "fonts/captions.otf";
-
-pub fn file_entries(files: &[(String, Vec<u8>)]) -> Vec<FileEntry> {
-    files
-        .iter()
-        .map(|(p, b)| FileEntry {
-            path: p.clone(),
-            size: b.len() as u64,
-            sha256: hex_sha256(b),
-        })
-        .collect()
-}
-
-/// The pack bytes: manifest, signature (if a key is given), then the files
-/// in path order, each with fixed owner, mode and time.
-pub fn tar_bytes(
-    manifest_json: &[u8],
-    signature: Option<&str>,
-    files: &[(String, Vec<u8>)],
-    mtime: u64,
-) -> std::io::Result<Vec<u8>> {
-    let mut b = tar::Builder::new(Vec::new());
-    let mut add = |path: &str, data: &[u8]| -> std::io::Result<()> {
-        let mut h = tar::Header::new_ustar();
-        h.set_path(path)?;
-        h.set_size(data.len() as u64);
-        h.set_mode(0o644);
-        h.set_uid(0);
-        h.set_gid(0);
-        h.set_mtime(mtime);
-        h.set_entry_type(tar::EntryType::Regular);
-        h.set_cksum();
-        b.append(&h, data)
-    };
-    add(MANIFEST, manifest_json)?;
-    if let Some(s) = signature {
-        add(SIGNATURE, s.as_bytes())?;
-    }
-    let mut sorted: Vec<&(String, Vec<u8>)> = files.iter().collect();
-    sorted.sort_by(|a, b| a.0.cmp(&b.0));
-    for (p, d) in sorted {
-        add(p, d)?;
-    }
-    b.into_inner()
-}
-
-pub fn manifest_json(m: &Manifest) -> Vec<u8> {
-    let mut v = serde_json::to_vec_pretty(m).expect("a manifest always serialises");
-    v.push(b'\n');
-    v
-}
 
 pub fn assemble(
     manifest: &Manifest,

@@ -4,9 +4,9 @@
 use glam::{Mat3, Vec3};
 use lianpu_format::colours::ColourColumn;
 use lianpu_format::features::FeatureTable;
-use lianpu_format::pack::{Pack, PackError};
+use lianpu_format::pack::{CharacterParts, Pack, PackError};
 use lianpu_format::poses::PoseLibrary;
-use lianpu_format::tree::{NodeKind, SplatTree};
+use lianpu_format::tree::NodeKind;
 use resvg::tiny_skia::Pixmap;
 
 use crate::binding::Frame;
@@ -39,12 +39,12 @@ pub fn sub_centre(frames: &[Frame], n: &lianpu_format::tree::Node) -> Vec3 {
 pub fn render(bytes: &[u8], view: &View) -> Result<Pixmap, PackError> {
     let pack = Pack::open(bytes)?;
     let bad = |m: String| PackError::Inconsistent(m);
-    let c = pack
-        .manifest
-        .characters
-        .iter()
-        .find(|c| c.id == view.character)
-        .ok_or_else(|| bad(format!("no character {:?} in this pack", view.character)))?;
+    let CharacterParts {
+        entry: c,
+        tree,
+        features,
+        poses,
+    } = pack.character(view.character)?;
     let s = c
         .schemes
         .iter()
@@ -63,9 +63,6 @@ pub fn render(bytes: &[u8], view: &View) -> Result<Pixmap, PackError> {
         let path = p.to_owned();
         move |error| PackError::Format { path, error }
     };
-    let tree = SplatTree::parse(get(&c.tree)?).map_err(fmt(&c.tree))?;
-    let features = FeatureTable::parse(get(&c.features)?).map_err(fmt(&c.features))?;
-    let poses = PoseLibrary::parse(get(&c.poses)?).map_err(fmt(&c.poses))?;
     let colours = ColourColumn::parse(get(&s.file)?, tree.header.tree_id, tree.node_count())
         .map_err(fmt(&s.file))?;
     let weights = match view.pose {

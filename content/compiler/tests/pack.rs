@@ -8,12 +8,11 @@ use glam::Vec3;
 use lianpu_content::binding::Frame;
 use lianpu_content::build;
 use lianpu_content::preview::posed_frames;
-use lianpu_format::features::FeatureTable;
 use lianpu_format::pack::{Pack, PackError};
 use lianpu_format::poses::PoseLibrary;
 use lianpu_format::quant;
 use lianpu_format::track::Track;
-use lianpu_format::tree::{NodeKind, SplatTree};
+use lianpu_format::tree::NodeKind;
 
 #[test]
 fn demo_pack_holds_what_the_exhibit_needs() {
@@ -138,13 +137,9 @@ fn tree_invariants_hold_for_every_character_at_full_count() {
     assert_eq!(pack.manifest.characters.len(), 4);
     for (c, internals) in pack.manifest.characters.iter().zip(&built.internals) {
         assert!(c.samples >= 99_000, "{}: {} samples", c.id, c.samples);
-        let tree = SplatTree::parse(pack.file(&c.tree).unwrap()).unwrap();
-        let features = FeatureTable::parse(pack.file(&c.features).unwrap()).unwrap();
-        let frames: Vec<Frame> = posed_frames(
-            &features,
-            &PoseLibrary::parse(pack.file(&c.poses).unwrap()).unwrap(),
-            &[],
-        );
+        let parts = pack.character(&c.id).unwrap();
+        let (tree, features) = (&parts.tree, &parts.features);
+        let frames: Vec<Frame> = posed_frames(features, &parts.poses, &[]);
         let centre_of = |i: usize| -> (Vec3, f32) {
             let n = tree.node(i);
             match n.kind {

@@ -167,6 +167,56 @@ pub enum PackError {
     Format { path: String, error: FormatError },
     #[error("{0}")]
     Inconsistent(String),
+    #[error("no character {id:?} in this pack; it has {has}")]
+    NoCharacter { id: String, has: String },
+}
+
+/// One character's parts parsed from a pack: its entry, its tree (borrowing
+/// the pack's bytes), its feature table and its pose library. Every reader
+/// of a character starts here.
+pub struct CharacterParts<'a, 'm> {
+    pub entry: &'m CharacterEntry,
+    pub tree: SplatTree<'a>,
+    pub features: FeatureTable,
+    pub poses: PoseLibrary,
+}
+
+impl<'a, 'm> CharacterParts<'a, 'm> {
+    /// Parses `entry`'s parts from the members `file` finds by path.
+    pub fn parse(
+        entry: &'m CharacterEntry,
+        file: impl Fn(&str) -> Option<&'a [u8]>,
+    ) -> Result<CharacterParts<'a, 'm>, PackError> {
+        let get = |path: &str| file(path).ok_or_else(|| PackError::Missing { path: path.into() });
+        let fmt = |path: &str| {
+            let path = path.to_owned();
+            move |error| PackError::Format { path, error }
+        };
+        Ok(CharacterParts {
+            entry,
+            tree: SplatTree::parse(get(&entry.tree)?).map_err(fmt(&entry.tree))?,
+            features: FeatureTable::parse(get(&entry.features)?).map_err(fmt(&entry.features))?,
+            poses: PoseLibrary::parse(get(&entry.poses)?).map_err(fmt(&entry.poses))?,
+        })
+    }
+}
+
+impl Manifest {
+    /// Character `id`'s entry.
+    pub fn character(&self, id: &str) -> Result<&CharacterEntry, PackError> {
+        self.characters
+            .iter()
+            .find(|c| c.id == id)
+            .ok_or_else(|| PackError::NoCharacter {
+                id: id.into(),
+                has: self
+                    .characters
+                    .iter()
+                    .map(|c| c.id.as_str())
+                    .collect::<Vec<_>>()
+                    .join(", "),
+            })
+    }
 }
 
 /// A pack opened over its bytes. `open` checks the container, the manifest
@@ -257,6 +307,11 @@ impl<'a> Pack<'a> {
         self.entries.get(path).map(|r| &self.data[r.clone()])
     }
 
+    /// Character `id`, its parts parsed.
+    pub fn character(&self, id: &str) -> Result<CharacterParts<'a, '_>, PackError> {
+        CharacterParts::parse(self.manifest.character(id)?, |p| self.file(p))
+    }
+
     /// Byte range of a file inside the pack, for memory-mapping in place.
     pub fn file_range(&self, path: &str) -> Option<Range<usize>> {
         self.entries.get(path).cloned()
@@ -301,9 +356,12 @@ impl<'a> Pack<'a> {
                     c.id
                 )));
             }
-            let tree = SplatTree::parse(get(&c.tree)?).map_err(fmt(&c.tree))?;
-            let features = FeatureTable::parse(get(&c.features)?).map_err(fmt(&c.features))?;
-            let poses = PoseLibrary::parse(get(&c.poses)?).map_err(fmt(&c.poses))?;
+            let CharacterParts {
+                tree,
+                features,
+                poses,
+                ..
+            } = CharacterParts::parse(c, |p| self.file(p))?;
             let h = tree.header;
             let inconsistent = |what: String| {
                 Err(PackError::Inconsistent(format!(
@@ -467,6 +525,60 @@ pub fn authenticate(
     let manifest = parse_manifest(manifest)?;
     check_trusted_comment(&comment, &manifest)?;
     Ok((manifest, signer))
+}
+
+// Writing a pack (the compiler signs and writes the file).
+
+/// The manifest's file list for `files` (path, bytes).
+pub fn file_entries(files: &[(String, Vec<u8>)]) -> Vec<FileEntry> {
+    files
+        .iter()
+        .map(|(p, b)| FileEntry {
+            path: p.clone(),
+            size: b.len() as u64,
+            sha256: hex_sha256(b),
+        })
+        .collect()
+}
+
+/// The pack bytes: manifest, signature (if a key is given), then the files
+/// in path order, each with fixed owner, mode and time.
+pub fn tar_bytes(
+    manifest_json: &[u8],
+    signature: Option<&str>,
+    files: &[(String, Vec<u8>)],
+    mtime: u64,
+) -> std::io::Result<Vec<u8>> {
+    let mut b = tar::Builder::new(Vec::new());
+    let mut add = |path: &str, data: &[u8]| -> std::io::Result<()> {
+        let mut h = tar::Header::new_ustar();
+        h.set_path(path)?;
+        h.set_size(data.len() as u64);
+        h.set_mode(0o644);
+        h.set_uid(0);
+        h.set_gid(0);
+        h.set_mtime(mtime);
+        h.set_entry_type(tar::EntryType::Regular);
+        h.set_cksum();
+        b.append(&h, data)
+    };
+    add(MANIFEST, manifest_json)?;
+    if let Some(s) = signature {
+        add(SIGNATURE, s.as_bytes())?;
+    }
+    let mut sorted: Vec<&(String, Vec<u8>)> = files.iter().collect();
+    sorted.sort_by(|a, b| a.0.cmp(&b.0));
+    for (p, d) in sorted {
+        add(p, d)?;
+    }
+    b.into_inner()
+}
+
+/// The manifest as a pack stores it: pretty JSON and a final newline.
+pub fn manifest_json(m: &Manifest) -> Vec<u8> {
+    let mut v = serde_json::to_vec_pretty(m).expect("a manifest always serialises");
+    v.push(b'\n');
+    v
 }
 
 fn check_trusted_comment(comment: &str, manifest: &Manifest) -> Result<(), PackError> {
