@@ -69,7 +69,6 @@ cargo test --workspace
 
 if [ $quick -eq 0 ]; then
     echo "== fuzz smoke (${FUZZ_SECONDS:-15}s per reader)"
-    command -v cargo-fuzz >/dev/null || cargo install cargo-fuzz --locked -q
     # The compiler the tests built makes the seed pack: no release build.
     FUZZ_SECONDS=${FUZZ_SECONDS:-15} bash content/fuzz/run-smoke.sh "$PWD/target/debug/lianpu-content"
 fi
