@@ -8,7 +8,7 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
-scripts=(deploy/*.sh tests/run.sh .ci/run content/*.sh content/fuzz/run-smoke.sh player/*.sh controller_fw/*/build.sh)
+scripts=(deploy/*.sh deploy/debian/postinst deploy/debian/prerm tests/run.sh .ci/run content/*.sh content/fuzz/run-smoke.sh player/*.sh controller_fw/*/build.sh)
 for s in "${scripts[@]}"; do
     bash -n "$s"
 done
