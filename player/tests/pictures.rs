@@ -108,10 +108,24 @@ fn a_scheme_switch_changes_colours_where_the_paint_differs_and_nowhere_else() {
     let (a, b, m) = (&pictures[0], &pictures[1], &pictures[2]);
     let (mut same_paint, mut same_paint_changed, mut new_paint, mut new_paint_changed) =
         (0, 0, 0, 0);
+    // Splats land in the list in the order the GPU's atomics give, so
+    // where a same-paint splat overlaps a repainted one the blend at their
+    // edge can differ from render to render: only pixels whose whole 3x3
+    // neighbourhood is marked alike are judged.
+    let side = SIZE as usize;
+    let white = |i: usize| m[4 * i] > 20;
+    let uniform = |i: usize| {
+        let (x, y) = (i % side, i / side);
+        (x.saturating_sub(1)..=(x + 1).min(side - 1))
+            .flat_map(|nx| {
+                (y.saturating_sub(1)..=(y + 1).min(side - 1)).map(move |ny| ny * side + nx)
+            })
+            .all(|j| white(j) == white(i))
+    };
     for i in 0..(SIZE * SIZE) as usize {
         let px = |p: &Vec<u8>| [p[4 * i], p[4 * i + 1], p[4 * i + 2]];
         let mark = px(m);
-        if !is_face(&mark) {
+        if !is_face(&mark) || !uniform(i) {
             continue;
         }
         let changed = px(a).iter().zip(px(b)).any(|(x, y)| x.abs_diff(y) > 2);
