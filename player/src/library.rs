@@ -176,43 +176,17 @@ fn map(path: &Path) -> Result<Source, LoadError> {
 /// Opens `path` for reading only if it is a regular file: a FIFO would
 /// block forever and a device (`/dev/zero`) never ends.
 pub fn open_regular(path: &Path) -> Result<std::fs::File, LoadError> {
-    let io = |error| LoadError::Io {
-        path: path.display().to_string(),
-        error,
-    };
-    let not_a_file = |kind: std::fs::FileType| {
-        let what = if kind.is_dir() {
-            "a directory"
-        } else {
-            "not a regular file (a FIFO, socket or device)"
-        };
-        LoadError::NotAFile {
-            path: path.display().to_string(),
-            reason: format!("is {what}; give a file"),
-        }
-    };
-    // O_NONBLOCK: opening a FIFO does not wait for a writer, so what was
-    // opened can be looked at (fstat, never racing the path) and refused.
-    use std::os::unix::fs::OpenOptionsExt;
-    let file = match std::fs::OpenOptions::new()
-        .read(true)
-        .custom_flags(libc::O_NONBLOCK)
-        .open(path)
-    {
-        Ok(file) => file,
-        // A socket cannot be opened: say what it is rather than why not.
-        Err(e) => {
-            return Err(match std::fs::metadata(path) {
-                Ok(meta) if !meta.is_file() => not_a_file(meta.file_type()),
-                _ => io(e),
-            })
-        }
-    };
-    let kind = file.metadata().map_err(io)?.file_type();
-    if !kind.is_file() {
-        return Err(not_a_file(kind));
-    }
-    Ok(file)
+    use lianpu_packs::files::FileError;
+    lianpu_packs::files::open_regular(path).map_err(|e| match e {
+        FileError::Io { path, error } => LoadError::Io { path, error },
+        FileError::NotAFile { path, kind } => LoadError::NotAFile {
+            path,
+            reason: match kind {
+                "a directory" => "is a directory; give a file".into(),
+                other => format!("is not a regular file ({other}); give a file"),
+            },
+        },
+    })
 }
 
 /// Reads a small text file (a public key), refusing anything but a

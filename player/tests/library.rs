@@ -88,6 +88,12 @@ impl Kiosk {
     }
 }
 
+/// The demo key pair's secret half (committed, and so public).
+fn demo_key() -> SecretKey {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../content/sources/keys/demo.key");
+    SecretKey::from_text(&std::fs::read_to_string(path).unwrap(), None).unwrap()
+}
+
 fn release(sequence: u64, key: Option<&SecretKey>) -> Vec<u8> {
     let demo = Pack::open(common::demo_pack_bytes()).unwrap();
     let mut m = demo.manifest.clone();
@@ -148,14 +154,7 @@ fn import_packs_and_rollback() {
 
     // The demo key is not trusted without --demo.
     let demo_signed = k.dir.path().join("demo-signed.lpk");
-    let demo_key = SecretKey::from_text(
-        &std::fs::read_to_string(
-            Path::new(env!("CARGO_MANIFEST_DIR")).join("../content/sources/keys/demo.key"),
-        )
-        .unwrap(),
-        None,
-    )
-    .unwrap();
+    let demo_key = demo_key();
     std::fs::write(&demo_signed, release(3, Some(&demo_key))).unwrap();
     let o = k.run(&["import", demo_signed.to_str().unwrap()]);
     assert_eq!(o.status.code(), Some(1), "{}", text(&o));
@@ -250,14 +249,7 @@ fn an_import_killed_at_any_point_loses_nothing() {
 /// the previous one plays; with both damaged, the built-in pack plays.
 #[test]
 fn play_starts_on_what_verifies() {
-    let demo_key = SecretKey::from_text(
-        &std::fs::read_to_string(
-            Path::new(env!("CARGO_MANIFEST_DIR")).join("../content/sources/keys/demo.key"),
-        )
-        .unwrap(),
-        None,
-    )
-    .unwrap();
+    let demo_key = demo_key();
     let builtin_dir = tempfile::tempdir().unwrap();
     let builtin = builtin_dir.path().join("demo.lpk");
     std::fs::write(&builtin, release(7, Some(&demo_key))).unwrap();

@@ -167,6 +167,31 @@ struct Stream<R> {
     progress_at: u64,
 }
 
+impl Stream<BufReader<File>> {
+    /// `path` opened to be read as a stream (a regular file only),
+    /// through a buffer of `buffer` bytes.
+    fn open(path: &Path, buffer: usize) -> Result<Self, ImportError> {
+        let file = open_regular(path)?;
+        let size = file
+            .metadata()
+            .map_err(|error| ImportError::Read {
+                path: path.display().to_string(),
+                error,
+            })?
+            .len();
+        Ok(Stream {
+            inner: BufReader::with_capacity(buffer, file),
+            read: 0,
+            size,
+            path: path.display().to_string(),
+            copy: None,
+            copy_path: PathBuf::new(),
+            recorded: Vec::new(),
+            progress_at: 0,
+        })
+    }
+}
+
 impl<R: Read> Stream<R> {
     fn read_exact(&mut self, buf: &mut [u8]) -> Result<(), ImportError> {
         let mut at = 0;
@@ -293,24 +318,8 @@ impl<R: Read> Stream<R> {
 /// The manifest of a pack file, read from its head and authenticated
 /// (nothing past the signature is read).
 pub fn read_head(path: &Path, policy: &Policy) -> Result<(Manifest, Summary), ImportError> {
-    let file = open_regular(path)?;
-    let size = file
-        .metadata()
-        .map_err(|error| ImportError::Read {
-            path: path.display().to_string(),
-            error,
-        })?
-        .len();
-    let mut s = Stream {
-        inner: BufReader::new(file),
-        read: 0,
-        size,
-        path: path.display().to_string(),
-        copy: None,
-        copy_path: PathBuf::new(),
-        recorded: Vec::new(),
-        progress_at: 0,
-    };
+    let mut s = Stream::open(path, 1 << 16)?;
+    let size = s.size;
     let (manifest, signer) = head(&mut s, policy)?;
     let summary = Summary::of(&manifest, &policy.keys[signer].name, size);
     Ok((manifest, summary))
@@ -365,24 +374,8 @@ pub fn import(
     force: bool,
     progress: &mut dyn FnMut(Progress),
 ) -> Result<Outcome, ImportError> {
-    let file = open_regular(source)?;
-    let size = file
-        .metadata()
-        .map_err(|error| ImportError::Read {
-            path: source.display().to_string(),
-            error,
-        })?
-        .len();
-    let mut s = Stream {
-        inner: BufReader::with_capacity(1 << 20, file),
-        read: 0,
-        size,
-        path: source.display().to_string(),
-        copy: None,
-        copy_path: PathBuf::new(),
-        recorded: Vec::new(),
-        progress_at: 0,
-    };
+    let mut s = Stream::open(source, 1 << 20)?;
+    let size = s.size;
     let (manifest, signer) = head(&mut s, policy)?;
     let summary = Summary::of(&manifest, &policy.keys[signer].name, size);
     if let Some(expected) = &policy.exhibit {
