@@ -274,3 +274,41 @@ fn fifos_devices_and_directories_are_not_read() {
         assert!(e.to_string().contains("not a file"), "{}: {e}", p.display());
     }
 }
+
+/// Signed by the trusted key, every hash right, but a member that does
+/// not parse: refused by the whole check before it is installed.
+#[test]
+fn a_signed_pack_whose_contents_do_not_parse_is_refused() {
+    use lianpu_content::packing::{assemble, file_entries};
+    let tmp = tempfile::tempdir().unwrap();
+    let s = signer();
+    let policy = policy(&s);
+    let lib = Library::open(&tmp.path().join("library")).unwrap();
+    let demo =
+        lianpu_format::pack::Pack::open(lianpu_content::build::demo_pack_for_tests()).unwrap();
+    let mut m = demo.manifest.clone();
+    m.name = EXHIBIT.into();
+    let tree = m.characters[0].tree.clone();
+    let files: Vec<(String, Vec<u8>)> = m
+        .files
+        .iter()
+        .map(|f| {
+            let bytes = if f.path == tree {
+                b"not a splat tree".to_vec()
+            } else {
+                demo.file(&f.path).unwrap().to_vec()
+            };
+            (f.path.clone(), bytes)
+        })
+        .collect();
+    m.files = file_entries(&files);
+    let p = write(
+        tmp.path(),
+        "broken.lpk",
+        &assemble(&m, &files, Some(&s.secret), 0).unwrap(),
+    );
+    let e = import(&lib, &p, &policy, false, &mut quiet()).unwrap_err();
+    assert!(e.to_string().contains(&tree), "{e}");
+    assert_eq!(lib.current().unwrap(), None);
+    assert!(staging_is_empty(&lib));
+}
