@@ -432,9 +432,10 @@ fn run(cli: Cli) -> Result<()> {
             })
             .with_context(|| format!("{shown}: refused; nothing installed changed"))?;
             match outcome {
-                lianpu_packs::Outcome::Installed { summary, path } => {
-                    println!("installed {summary} as {}", path.display())
-                }
+                lianpu_packs::Outcome::Installed { summary, path } => println!(
+                    "installed {summary} as {}; a running player shows it from its next start (systemctl restart lianpu-kiosk)",
+                    path.display()
+                ),
                 lianpu_packs::Outcome::AlreadyCurrent { summary } => {
                     println!("already installed, nothing to do: {summary}")
                 }

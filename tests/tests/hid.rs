@@ -145,6 +145,14 @@ fn a_hid_panel_pulled_and_plugged_back_gets_its_leds_again() {
         matches!(why, Ended::Unplugged(ref e) if e.contains("disconnected")),
         "{why:?}"
     );
+    // Each session first says the panel is connected (for the metrics).
+    assert_eq!(
+        actions.try_recv().ok(),
+        Some(Control::Panel {
+            connected: true,
+            garbled: 0
+        })
+    );
     assert_eq!(
         actions.try_recv().ok(),
         Some(Control::Act(Action::Character("bao-zheng".into())))
@@ -165,8 +173,15 @@ fn a_hid_panel_pulled_and_plugged_back_gets_its_leds_again() {
         Some(&lit),
         "the LEDs were not set again after the replug"
     );
+    let after: Vec<Control> = actions.try_iter().collect();
     assert_eq!(
-        actions.try_recv().ok(),
-        Some(Control::Act(Action::Character("guan-yu".into())))
+        after,
+        [
+            Control::Panel {
+                connected: true,
+                garbled: 0
+            },
+            Control::Act(Action::Character("guan-yu".into()))
+        ]
     );
 }

@@ -102,6 +102,8 @@ fn pack(key: &SecretKey, total: Option<u64>) -> Vec<u8> {
         let grown = files[i].1.len() as u64 + total.saturating_sub(now);
         files[i].1 = silence(grown);
         m.files = lianpu_content::packing::file_entries(&files);
+        // A later release than the plain one, so either can follow the other.
+        m.sequence += 1;
     }
     assemble(&m, &files, Some(key), 0).unwrap()
 }
@@ -122,6 +124,13 @@ fn main() {
         .unwrap_or(1.0);
     let dir = tempfile::tempdir_in(std::env::var("BENCH_DIR").unwrap_or_else(|_| "target".into()))
         .unwrap();
+    // --keep DIR: leave the packs and the public key there (for a run of
+    // the player importing while it plays).
+    let keep = args
+        .iter()
+        .position(|a| a == "--keep")
+        .and_then(|i| args.get(i + 1))
+        .map(PathBuf::from);
     let (public, secret) = keygen(None).unwrap();
     let key_path = dir.path().join("bench.pub");
     std::fs::write(&key_path, public).unwrap();
@@ -167,7 +176,14 @@ fn main() {
             f[1] / (1024.0 * 1024.0),
             f[2] / (1024.0 * 1024.0)
         );
-        std::fs::remove_file(&path).unwrap();
+        match &keep {
+            Some(k) => {
+                std::fs::create_dir_all(k).unwrap();
+                std::fs::rename(&path, k.join(format!("pack-{n}.lpk"))).unwrap();
+                std::fs::copy(&key_path, k.join("bench.pub")).unwrap();
+            }
+            None => std::fs::remove_file(&path).unwrap(),
+        }
         let _ = std::fs::remove_dir_all(dir.path().join(format!("library-{n}")));
     }
 }
