@@ -46,12 +46,14 @@ fi
 echo "== the panel protocol on the firmware's target (thumbv6m-none-eabi, no_std)"
 rustup target list --installed 2>/dev/null | grep -q thumbv6m-none-eabi || rustup target add thumbv6m-none-eabi
 cargo build -q -p lianpu-panel-protocol --target thumbv6m-none-eabi
+# The firmware workspaces keep their builds in their own target folders
+# (the qemu test reads its image there), whatever CARGO_TARGET_DIR says.
 echo "== the panel firmware (RP2040): ELF, UF2 and size"
-bash controller_fw/firmware/build.sh
+(unset CARGO_TARGET_DIR; bash controller_fw/firmware/build.sh)
 echo "== the panel's USB device read back on the host (its own workspace)"
-(cd controller_fw/usb && cargo test -q)
+(unset CARGO_TARGET_DIR; cd controller_fw/usb && cargo test -q)
 echo "== the panel logic for the emulated micro:bit (qemu test)"
-bash controller_fw/qemu-microbit/build.sh
+(unset CARGO_TARGET_DIR; bash controller_fw/qemu-microbit/build.sh)
 
 echo "== cargo fmt --check"
 cargo fmt --all --check
@@ -70,6 +72,6 @@ cargo test --workspace
 if [ $quick -eq 0 ]; then
     echo "== fuzz smoke (${FUZZ_SECONDS:-15}s per reader)"
     # The compiler the tests built makes the seed pack: no release build.
-    FUZZ_SECONDS=${FUZZ_SECONDS:-15} bash content/fuzz/run-smoke.sh "$PWD/target/debug/lianpu-content"
+    FUZZ_SECONDS=${FUZZ_SECONDS:-15} bash content/fuzz/run-smoke.sh "${CARGO_TARGET_DIR:-$PWD/target}/debug/lianpu-content"
 fi
 echo "== every test passed"
