@@ -129,12 +129,7 @@ impl Exhibit {
                 match installed::choose_start(&s) {
                     Ok(start) => {
                         notes.extend(start.notes);
-                        let mut source = start.source;
-                        // On the staff screen for as long as it is true.
-                        if s.demo_trusted {
-                            source = format!("{source} - {DEMO_WARNING}");
-                        }
-                        (start.pack, source, Some(s))
+                        (start.pack, start.source, Some(s))
                     }
                     Err(why) => {
                         if self.headless.is_some() {
@@ -147,6 +142,11 @@ impl Exhibit {
                 }
             }
         };
+        // On the staff screen for as long as it is true, whatever pack plays.
+        let trust_warning = settings
+            .as_ref()
+            .filter(|s| s.demo_trusted)
+            .map(|_| DEMO_WARNING.to_string());
         let metrics = config.metrics_listen.as_ref().and_then(|listen| {
             let m = Arc::new(Metrics::new());
             match crate::metrics::serve(listen, m.clone()) {
@@ -186,6 +186,7 @@ impl Exhibit {
                     sample_every: h.sample_every,
                     controls: Some(rx),
                     pack_source,
+                    trust_warning,
                     metrics,
                 },
             )?;
@@ -223,6 +224,7 @@ impl Exhibit {
             hang_after: self.hang_after,
             notes,
             pack_source,
+            trust_warning,
             imports,
             metrics,
         })?;

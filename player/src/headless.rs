@@ -60,6 +60,8 @@ pub struct HeadlessOptions {
     /// Packs imported while playing, and the import's notices.
     pub controls: Option<std::sync::mpsc::Receiver<crate::window::Control>>,
     pub pack_source: String,
+    /// A standing warning about whom packs are trusted from.
+    pub trust_warning: Option<String>,
     pub metrics: Option<std::sync::Arc<crate::metrics::Metrics>>,
 }
 
@@ -123,6 +125,7 @@ pub fn run(gpu: &Gpu, renderer: &Renderer, opts: HeadlessOptions) -> Result<Head
         show.set_metrics(m.clone());
     }
     show.set_pack_source(opts.pack_source.clone());
+    show.set_trust_warning(opts.trust_warning.clone());
     let interval_ms = 1000.0 / opts.config.frames_per_second as f64;
     let characters: Vec<String> = show
         .kiosk

@@ -9,6 +9,7 @@ use std::sync::mpsc::Sender;
 use std::sync::Arc;
 use std::time::Duration;
 
+use lianpu_format::pack::parse_public_key;
 use lianpu_packs::import::{Outcome, Policy, TrustedKey};
 use lianpu_packs::watch::{self, Event, Service};
 use lianpu_packs::Library;
@@ -21,13 +22,6 @@ use crate::window::Control;
 /// imports only when staff pass `--demo`.
 pub const DEMO_PUBLIC_KEY: &str = include_str!("../../content/sources/keys/demo.pub");
 const DEMO_KEY_NAME: &str = "the DEMO key (--demo; its secret key is public)";
-
-/// A public key file's key line (its comment aside).
-fn key_line(text: &str) -> Option<&str> {
-    text.lines()
-        .map(str::trim)
-        .find(|l| !l.is_empty() && !l.starts_with("untrusted comment:"))
-}
 
 /// Where the packs are and whom they must come from.
 #[derive(Clone, Debug)]
@@ -56,6 +50,7 @@ impl PackSettings {
         let mut trusted = Vec::new();
         let mut problems = Vec::new();
         let mut demo_named = false;
+        let demo_key = parse_public_key(DEMO_PUBLIC_KEY).map(|k| k.to_base64());
         for f in &files {
             let text = match read_small_text(f, lianpu_format::pack::MAX_PUBLIC_KEY_BYTES) {
                 Ok(t) => t,
@@ -64,16 +59,19 @@ impl PackSettings {
                     continue;
                 }
             };
-            if let Err(e) = lianpu_format::pack::parse_public_key(&text) {
-                problems.push(format!("trusted key {}: {e}", f.display()));
-                continue;
-            }
+            let key = match parse_public_key(&text) {
+                Ok(k) => k.to_base64(),
+                Err(e) => {
+                    problems.push(format!("trusted key {}: {e}", f.display()));
+                    continue;
+                }
+            };
             let name = f
                 .file_stem()
                 .map(|s| s.to_string_lossy().into_owned())
                 .unwrap_or_else(|| f.display().to_string());
             // The demo key under another name is still the demo key.
-            if key_line(&text) == key_line(DEMO_PUBLIC_KEY) {
+            if demo_key.as_ref() == Ok(&key) {
                 demo_named = true;
                 trusted.push(TrustedKey {
                     name: format!("{name} (the DEMO key: its secret key is public)"),
@@ -105,14 +103,10 @@ impl PackSettings {
         }
     }
 
-    fn key_texts(&self) -> Vec<&str> {
-        self.policy.keys.iter().map(|k| k.text.as_str()).collect()
-    }
-
     /// Opens `path` as a pack signed by one of the trusted keys; returns
     /// it and its signer's name.
     pub fn open(&self, path: &Path) -> Result<(LoadedPack, String), crate::library::LoadError> {
-        let keys = self.key_texts();
+        let keys = self.policy.key_texts();
         let (pack, signer) = LoadedPack::open_signed(path, &keys)?;
         Ok((pack, self.policy.keys[signer].name.clone()))
     }

@@ -202,6 +202,9 @@ pub struct Show {
     notice: Option<String>,
     /// Where the pack came from, for the staff screen.
     pack_source: String,
+    /// Said beside the pack on the staff screen whatever pack plays (the
+    /// demo key trusted).
+    trust_warning: Option<String>,
     /// Packs switched to while playing.
     pub pack_switches: u64,
     metrics: Option<Arc<Metrics>>,
@@ -330,6 +333,7 @@ impl Show {
             incoming: None,
             notice: None,
             pack_source: String::new(),
+            trust_warning: None,
             pack_switches: 0,
             metrics: None,
         };
@@ -387,6 +391,10 @@ impl Show {
             m.set_pack(&self.pack.manifest, &source);
         }
         self.pack_source = source;
+    }
+
+    pub fn set_trust_warning(&mut self, warning: Option<String>) {
+        self.trust_warning = warning;
     }
 
     /// Keeps `metrics` up to date from now on.
@@ -710,11 +718,11 @@ impl Show {
     /// one's: a frame later than one and a half intervals missed its
     /// display refresh.
     pub fn record_present(&mut self, seconds: f32) {
-        let interval = self.lod.config.interval;
+        let late = self.lod.config.interval * 1.5;
         let splats = self.splats.unwrap_or(0);
-        self.stats.record(seconds, splats, interval * 1.5);
+        self.stats.record(seconds, splats, late);
         if let Some(m) = &self.metrics {
-            m.frame(seconds, seconds > interval * 1.5, splats);
+            m.frame(seconds, seconds > late, splats);
             m.audio_open
                 .set(self.audio.as_ref().is_some_and(|a| a.has_device()) as i64);
         }
@@ -873,7 +881,9 @@ impl Show {
                 m.name, m.version, m.sequence
             ));
             if !self.pack_source.is_empty() {
-                lines.push(format!("pack: {}", self.pack_source));
+                let warning = self.trust_warning.as_deref().unwrap_or_default();
+                let dash = if warning.is_empty() { "" } else { " - " };
+                lines.push(format!("pack: {}{dash}{warning}", self.pack_source));
             }
             lines.push(format!("GPU {} - {:?}", self.adapter, self.colour_format));
             let frames = self.stats.frames();

@@ -115,6 +115,8 @@ pub struct PlayOptions {
     pub notes: Vec<String>,
     /// Where the pack came from, for the staff screen.
     pub pack_source: String,
+    /// A standing warning about whom packs are trusted from.
+    pub trust_warning: Option<String>,
     /// The import thread: a staff long press installs a pack it refused
     /// as not newer.
     pub imports: Option<Arc<lianpu_packs::watch::Service>>,
@@ -284,6 +286,7 @@ impl App {
                     show.set_metrics(m.clone());
                 }
                 show.set_pack_source(self.opts.pack_source.clone());
+                show.set_trust_warning(self.opts.trust_warning.clone());
                 self.show = Some(show);
             }
         }

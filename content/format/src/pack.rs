@@ -692,8 +692,13 @@ fn check_signature_layout(sig: &str) -> Result<(), PackError> {
 }
 
 pub fn hex_sha256(bytes: &[u8]) -> String {
-    let d = Sha256::digest(bytes);
-    d.iter().map(|b| format!("{b:02x}")).collect()
+    hex_digest(&Sha256::digest(bytes))
+}
+
+/// A digest as the manifest writes it: lower-case hex (for a reader that
+/// hashes a member in pieces).
+pub fn hex_digest(digest: &[u8]) -> String {
+    digest.iter().map(|b| format!("{b:02x}")).collect()
 }
 
 /// Accepts a minisign public key file (comment line plus key line) or the

@@ -21,7 +21,7 @@ use std::io::{self, BufReader, Read, Write};
 use std::path::{Path, PathBuf};
 
 use lianpu_format::pack::{
-    authenticate, hex_sha256, Manifest, Pack, PackError, MANIFEST, MAX_MANIFEST_BYTES,
+    authenticate, hex_digest, hex_sha256, Manifest, Pack, PackError, MANIFEST, MAX_MANIFEST_BYTES,
     MAX_SIGNATURE_BYTES, SIGNATURE,
 };
 use sha2::{Digest, Sha256};
@@ -51,7 +51,8 @@ pub struct Policy {
 }
 
 impl Policy {
-    fn key_texts(&self) -> Vec<&str> {
+    /// The trusted keys' texts, in order (a signer's index is into these).
+    pub fn key_texts(&self) -> Vec<&str> {
         self.keys.iter().map(|k| k.text.as_str()).collect()
     }
 }
@@ -298,12 +299,18 @@ impl<R: Read> Stream<R> {
         self.read_exact(&mut padding[..pad as usize])
     }
 
-    /// A small member whole (the manifest, the signature), within `cap`.
-    fn small(&mut self, m: &Member, cap: usize) -> Result<Vec<u8>, ImportError> {
+    /// A small member whole (the manifest, the signature), within `cap`;
+    /// `too_big` says what is wrong with a larger one.
+    fn small(
+        &mut self,
+        m: &Member,
+        cap: usize,
+        too_big: fn(String) -> PackError,
+    ) -> Result<Vec<u8>, ImportError> {
         if m.size > cap as u64 {
             return Err(ImportError::Pack {
                 path: self.path.clone(),
-                error: PackError::Manifest(format!(
+                error: too_big(format!(
                     "{} is {} bytes, over the {cap} it may have",
                     m.path, m.size
                 )),
@@ -338,9 +345,11 @@ fn head<R: Read>(s: &mut Stream<R>, policy: &Policy) -> Result<(Manifest, usize)
     if first.path != MANIFEST {
         return Err(pack_err(&s.path, PackError::NoManifest));
     }
-    let manifest = s.small(&first, MAX_MANIFEST_BYTES)?;
+    let manifest = s.small(&first, MAX_MANIFEST_BYTES, PackError::Manifest)?;
     let signature = match s.header()? {
-        Some(m) if m.path == SIGNATURE => Some(s.small(&m, MAX_SIGNATURE_BYTES)?),
+        Some(m) if m.path == SIGNATURE => {
+            Some(s.small(&m, MAX_SIGNATURE_BYTES, PackError::Signature)?)
+        }
         _ => None,
     };
     authenticate(&manifest, signature.as_deref(), &policy.key_texts())
@@ -480,21 +489,17 @@ fn stage<R: Read>(
                 },
             ));
         }
-        let mut hasher = Sha256::new();
-        s.content(m.size, |b| hasher.update(b), progress)?;
-        let digest: String = hasher
-            .finalize()
-            .iter()
-            .map(|b| format!("{b:02x}"))
-            .collect();
-        if digest != sha {
-            return Err(bad(&s.path, PackError::Digest { path: m.path }));
-        }
+        // A name seen before is refused before its content is read.
         if !seen.insert(m.path.clone()) {
             return Err(ImportError::NotAPack {
                 path: s.path.clone(),
                 reason: format!("{} appears twice", m.path),
             });
+        }
+        let mut hasher = Sha256::new();
+        s.content(m.size, |b| hasher.update(b), progress)?;
+        if hex_digest(&hasher.finalize()) != sha {
+            return Err(bad(&s.path, PackError::Digest { path: m.path }));
         }
     }
     if let Some(f) = manifest.files.iter().find(|f| !seen.contains(&f.path)) {
