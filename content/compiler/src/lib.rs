@@ -14,6 +14,7 @@ pub mod hierarchy;
 pub mod inspect;
 pub mod packing;
 pub mod paint;
+pub mod ply;
 pub mod poses;
 pub mod preview;
 pub mod regions;

@@ -7,7 +7,7 @@ use anyhow::{bail, Context, Result};
 use clap::{Parser, Subcommand};
 use lianpu_content::character::Options;
 use lianpu_content::signing::{self, SecretKey};
-use lianpu_content::{build, inspect, packing, preview, Progress};
+use lianpu_content::{build, inspect, packing, ply, preview, Progress};
 use lianpu_format::pack::{Pack, MANIFEST};
 
 #[derive(Parser)]
@@ -104,6 +104,29 @@ enum Command {
         #[arg(short, long)]
         output: PathBuf,
     },
+    /// Write one character's posed samples as a 3D Gaussian Splatting PLY
+    /// (for SuperSplat and other splat viewers).
+    ExportPly {
+        pack: PathBuf,
+        #[arg(long)]
+        character: String,
+        #[arg(long)]
+        scheme: String,
+        #[arg(long)]
+        pose: Option<String>,
+        /// Head rotation X,Y,Z in degrees.
+        #[arg(long, value_delimiter = ',', default_values_t = [0.0, 0.0, 0.0])]
+        rotate: Vec<f32>,
+        #[arg(short, long)]
+        output: PathBuf,
+    },
+}
+
+fn rotation(rotate: &[f32]) -> Result<[f32; 3]> {
+    match rotate {
+        &[x, y, z] => Ok([x, y, z]),
+        _ => bail!("--rotate takes three angles, X,Y,Z in degrees"),
+    }
 }
 
 fn password(var: &Option<String>) -> Result<Option<String>> {
@@ -329,15 +352,14 @@ fn run(cli: Cli) -> Result<()> {
             size,
             output,
         } => {
-            if rotate.len() != 3 {
-                bail!("--rotate takes three angles, X,Y,Z in degrees");
-            }
             let bytes = read(&pack)?;
             let view = preview::View {
-                character: &character,
-                scheme: &scheme,
-                pose: pose.as_deref(),
-                rotate: [rotate[0], rotate[1], rotate[2]],
+                posing: preview::Posing {
+                    character: &character,
+                    scheme: &scheme,
+                    pose: pose.as_deref(),
+                    rotate: rotation(&rotate)?,
+                },
                 size,
             };
             let pix =
@@ -348,6 +370,36 @@ fn run(cli: Cli) -> Result<()> {
                 cli.json,
                 serde_json::json!({"wrote": output, "width": pix.width(), "height": pix.height()}),
                 &format!("wrote {}", output.display()),
+            );
+        }
+        Command::ExportPly {
+            pack,
+            character,
+            scheme,
+            pose,
+            rotate,
+            output,
+        } => {
+            let bytes = read(&pack)?;
+            let posing = preview::Posing {
+                character: &character,
+                scheme: &scheme,
+                pose: pose.as_deref(),
+                rotate: rotation(&rotate)?,
+            };
+            let mut ply = Vec::new();
+            let done = ply::export(&bytes, &posing, &mut ply)
+                .with_context(|| format!("{}", pack.display()))?;
+            packing::write_atomic(&output, &ply)?;
+            say(
+                cli.json,
+                serde_json::json!({"wrote": output, "splats": done.splats, "bytes": done.bytes}),
+                &format!(
+                    "wrote {} ({} splats, {} bytes)",
+                    output.display(),
+                    done.splats,
+                    done.bytes
+                ),
             );
         }
     }

@@ -7,16 +7,23 @@ use lianpu_format::features::FeatureTable;
 use lianpu_format::pack::{CharacterParts, Pack, PackError};
 use lianpu_format::poses::PoseLibrary;
 use lianpu_format::tree::NodeKind;
+use lianpu_model::pose::{self, Deformed};
 use resvg::tiny_skia::Pixmap;
 
 use crate::binding::Frame;
 
-pub struct View<'a> {
+/// Which character, in which scheme and pose, turned how: what a preview
+/// draws and an export writes.
+pub struct Posing<'a> {
     pub character: &'a str,
     pub scheme: &'a str,
     pub pose: Option<&'a str>,
     /// Head rotation about X, Y, Z, degrees.
     pub rotate: [f32; 3],
+}
+
+pub struct View<'a> {
+    pub posing: Posing<'a>,
     pub size: u32,
 }
 
@@ -31,28 +38,39 @@ pub fn posed_frames(
     lianpu_model::pose::blended_frames(features, poses, &neutral, weights)
 }
 
-/// Model-space centre of a Sub node.
-pub fn sub_centre(frames: &[Frame], n: &lianpu_format::tree::Node) -> Vec3 {
-    frames[n.region as usize].to_model(Vec3::new(n.alpha, n.beta, n.d))
+/// One sample as the player draws it at full detail.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct PosedSample {
+    /// The tree node it is.
+    pub node: u32,
+    pub position: Vec3,
+    /// Unit normal (stored neutral, turned with the head).
+    pub normal: Vec3,
+    /// The radius it is drawn at.
+    pub radius: f32,
+    /// sRGB, as the colour column holds it.
+    pub colour: [u8; 4],
 }
 
-pub fn render(bytes: &[u8], view: &View) -> Result<Pixmap, PackError> {
-    let pack = Pack::open(bytes)?;
+/// Every sample of a character posed as the player poses it (blended
+/// frames, residuals, the drawn radius with its stretch cap), turned by
+/// the head rotation, in tree order.
+pub fn posed_samples(pack: &Pack, posing: &Posing) -> Result<Vec<PosedSample>, PackError> {
     let bad = |m: String| PackError::Inconsistent(m);
     let CharacterParts {
         entry: c,
         tree,
         features,
         poses,
-    } = pack.character(view.character)?;
+    } = pack.character(posing.character)?;
     let s = c
         .schemes
         .iter()
-        .find(|s| s.id == view.scheme)
+        .find(|s| s.id == posing.scheme)
         .ok_or_else(|| {
             bad(format!(
                 "character {} has no scheme {:?}",
-                c.id, view.scheme
+                c.id, posing.scheme
             ))
         })?;
     let get = |p: &str| {
@@ -65,7 +83,7 @@ pub fn render(bytes: &[u8], view: &View) -> Result<Pixmap, PackError> {
     };
     let colours = ColourColumn::parse(get(&s.file)?, tree.header.tree_id, tree.node_count())
         .map_err(fmt(&s.file))?;
-    let weights = match view.pose {
+    let weights = match posing.pose {
         None => Vec::new(),
         Some(p) => vec![(
             poses
@@ -75,27 +93,36 @@ pub fn render(bytes: &[u8], view: &View) -> Result<Pixmap, PackError> {
             1.0,
         )],
     };
-    let frames = posed_frames(&features, &poses, &weights);
-    let rot = Mat3::from_rotation_z(view.rotate[2].to_radians())
-        * Mat3::from_rotation_y(view.rotate[1].to_radians())
-        * Mat3::from_rotation_x(view.rotate[0].to_radians());
-
-    let mut leaves = Vec::with_capacity(tree.header.sample_count as usize);
-    let (mut lo, mut hi) = (Vec3::MAX, Vec3::MIN);
+    let neutral = pose::frames(&features, &pose::points(&features, &poses, &[]));
+    let def = Deformed::new(&features, &poses, &neutral, &weights)
+        .with_residuals_from_tree(&tree, &poses);
+    let rot = Mat3::from_rotation_z(posing.rotate[2].to_radians())
+        * Mat3::from_rotation_y(posing.rotate[1].to_radians())
+        * Mat3::from_rotation_x(posing.rotate[0].to_radians());
+    let mut out = Vec::with_capacity(tree.header.sample_count as usize);
     for i in 0..tree.node_count() {
         let n = tree.node(i);
         if n.kind == NodeKind::Sub && n.children == 0 {
-            let p = rot * sub_centre(&frames, &n);
-            lo = lo.min(p);
-            hi = hi.max(p);
-            leaves.push((
-                p,
-                rot * Vec3::from(n.normal),
-                n.radius,
-                colours.get(i).unwrap_or([255, 0, 255, 255]),
-            ));
+            let (centre, radius) = def.sub_sphere(i as u32, &n);
+            out.push(PosedSample {
+                node: i as u32,
+                position: rot * centre,
+                normal: (rot * Vec3::from(n.normal)).normalize_or_zero(),
+                radius: def.drawn_radius(&n, radius),
+                colour: colours.get(i).unwrap_or([255, 0, 255, 255]),
+            });
         }
     }
+    Ok(out)
+}
+
+pub fn render(bytes: &[u8], view: &View) -> Result<Pixmap, PackError> {
+    let pack = Pack::open(bytes)?;
+    let bad = |m: String| PackError::Inconsistent(m);
+    let leaves = posed_samples(&pack, &view.posing)?;
+    let (lo, hi) = leaves.iter().fold((Vec3::MAX, Vec3::MIN), |(lo, hi), s| {
+        (lo.min(s.position), hi.max(s.position))
+    });
     let size = view.size.max(16);
     let extent = (hi - lo).truncate().max_element().max(1e-6) * 1.08;
     let centre = 0.5 * (lo + hi);
@@ -103,7 +130,14 @@ pub fn render(bytes: &[u8], view: &View) -> Result<Pixmap, PackError> {
     let mut depth = vec![f32::MIN; (size * size) as usize];
     let mut rgba = vec![[24u8, 24, 28, 255]; (size * size) as usize];
     let light = Vec3::new(-0.3, 0.4, 1.0).normalize();
-    for (p, n, r, col) in leaves {
+    for PosedSample {
+        position: p,
+        normal: n,
+        radius: r,
+        colour: col,
+        ..
+    } in leaves
+    {
         let sx = (p.x - centre.x) * scale + size as f32 * 0.5;
         let sy = (centre.y - p.y) * scale + size as f32 * 0.5;
         let sr = (r * scale * 0.9).max(0.7);

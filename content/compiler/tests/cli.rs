@@ -248,3 +248,181 @@ fn preview_draws_a_face() {
     assert!(!d.join("x.png").exists());
     assert!(String::from_utf8_lossy(&missing.stderr).contains("no character \"nobody\""));
 }
+
+/// The PLY read back with a PLY parser: one Gaussian per sample, in tree
+/// order, as a vector of the 17 3DGS properties.
+fn read_ply(path: &Path) -> (Vec<String>, Vec<[f32; 17]>) {
+    use ply_rs_bw::parser::Parser;
+    use ply_rs_bw::ply::{DefaultElement, Property};
+    let bytes = std::fs::read(path).unwrap();
+    let ply = Parser::<DefaultElement>::new()
+        .read_ply(&mut &bytes[..])
+        .expect("the PLY parses");
+    let def = &ply.header.elements["vertex"];
+    let names: Vec<String> = def.properties.keys().cloned().collect();
+    let rows = ply.payload["vertex"]
+        .iter()
+        .map(|e| {
+            let mut row = [0f32; 17];
+            for (k, name) in names.iter().enumerate().take(17) {
+                match e[name] {
+                    Property::Float(v) => row[k] = v,
+                    ref other => panic!("{name} is {other:?}, not a float"),
+                }
+            }
+            row
+        })
+        .collect();
+    (names, rows)
+}
+
+#[test]
+fn export_ply_writes_the_posed_samples_as_3dgs_gaussians() {
+    use lianpu_format::colours::ColourColumn;
+    use lianpu_format::pack::Pack;
+    use lianpu_format::tree::NodeKind;
+
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let built = build_with(&demo_sources(), 4000, None).unwrap();
+    std::fs::write(d.join("demo.lpk"), &built.bytes).unwrap();
+    let export = |extra: &[&str], out: &str| {
+        let mut args = vec![
+            "export-ply",
+            "demo.lpk",
+            "--character",
+            "guan-yu",
+            "--scheme",
+            "classic",
+            "-o",
+            out,
+        ];
+        args.extend_from_slice(extra);
+        ok(lianpu(&args, d))
+    };
+    let said = export(&[], "neutral.ply");
+    let (names, rows) = read_ply(&d.join("neutral.ply"));
+    assert_eq!(
+        names,
+        [
+            "x", "y", "z", "nx", "ny", "nz", "f_dc_0", "f_dc_1", "f_dc_2", "opacity", "scale_0",
+            "scale_1", "scale_2", "rot_0", "rot_1", "rot_2", "rot_3"
+        ]
+    );
+
+    // Against the compiler's own samples and the pack's colour column.
+    let pack = Pack::open(&built.bytes).unwrap();
+    let at = pack
+        .manifest
+        .characters
+        .iter()
+        .position(|c| c.id == "guan-yu")
+        .unwrap();
+    let internals = &built.internals[at];
+    let parts = pack.character("guan-yu").unwrap();
+    let tree = &parts.tree;
+    let scheme = parts
+        .entry
+        .schemes
+        .iter()
+        .find(|s| s.id == "classic")
+        .unwrap();
+    let colours = ColourColumn::parse(
+        pack.file(&scheme.file).unwrap(),
+        tree.header.tree_id,
+        tree.node_count(),
+    )
+    .unwrap();
+    let leaves: Vec<usize> = (0..tree.node_count())
+        .filter(|&i| {
+            let n = tree.node(i);
+            n.kind == NodeKind::Sub && n.children == 0
+        })
+        .collect();
+    assert_eq!(rows.len(), tree.header.sample_count as usize);
+    assert_eq!(rows.len(), leaves.len());
+    assert!(said.contains(&format!("{} splats", rows.len())), "{said}");
+    let sh_c0 = 0.282_094_8f32;
+    let mut worst = 0.0f32;
+    for (row, &i) in rows.iter().zip(&leaves) {
+        let s = &internals.samples[internals.tree.sample_of_node[i].unwrap() as usize];
+        let p = glam::Vec3::new(row[0], row[1], row[2]);
+        worst = worst.max(p.distance(s.position));
+        let want = colours.get(i).unwrap();
+        for k in 0..3 {
+            let c = ((row[6 + k] * sh_c0 + 0.5) * 255.0).round();
+            assert_eq!(c, want[k] as f32, "colour {k} of node {i}");
+        }
+        // Flat along the normal: +Z turned by the rotation is the normal,
+        // and the third scale is the smallest.
+        let q = glam::Quat::from_xyzw(row[14], row[15], row[16], row[13]);
+        let n = glam::Vec3::new(row[3], row[4], row[5]);
+        assert!(
+            (q * glam::Vec3::Z).distance(n) < 1e-3,
+            "node {i}: rotation misses the normal"
+        );
+        assert!((n.length() - 1.0).abs() < 1e-3);
+        assert!(row[12] < row[10] - 2.0 && row[10] == row[11]);
+        // The sigma of the player's Gaussian at the sample's radius.
+        let sigma = tree.node(i).radius / 2.4f32.sqrt();
+        assert!(
+            (row[10].exp() / sigma - 1.0).abs() < 0.02,
+            "node {i}: scale {}",
+            row[10]
+        );
+        assert!(1.0 / (1.0 + (-row[9]).exp()) > 0.95, "opacity");
+    }
+    let (lo, hi) = rows
+        .iter()
+        .fold((glam::Vec3::MAX, glam::Vec3::MIN), |(lo, hi), r| {
+            let p = glam::Vec3::new(r[0], r[1], r[2]);
+            (lo.min(p), hi.max(p))
+        });
+    let extent = (hi - lo).length();
+    // Within the quantisation of the tree.
+    assert!(
+        worst < 1e-3 * extent,
+        "a sample is {worst} from where it was compiled (head {extent} across)"
+    );
+
+    // The head turned 90 degrees about Y: x becomes z, z becomes -x.
+    export(&["--rotate", "0,90,0"], "turned.ply");
+    let (_, turned) = read_ply(&d.join("turned.ply"));
+    assert_eq!(turned.len(), rows.len());
+    for (a, b) in rows.iter().zip(&turned) {
+        assert!(
+            (b[0] - a[2]).abs() < 1e-3 && (b[2] + a[0]).abs() < 1e-3 && (b[1] - a[1]).abs() < 1e-3
+        );
+    }
+
+    // A pose moves samples (the jaw drops), and keeps every one.
+    export(&["--pose", "big_aah"], "aah.ply");
+    let (_, aah) = read_ply(&d.join("aah.ply"));
+    assert_eq!(aah.len(), rows.len());
+    let moved = rows
+        .iter()
+        .zip(&aah)
+        .map(|(a, b)| glam::Vec3::new(a[0] - b[0], a[1] - b[1], a[2] - b[2]).length())
+        .fold(0.0f32, f32::max);
+    assert!(
+        moved > 0.02 * extent,
+        "big_aah moved no sample more than {moved} (head {extent} across)"
+    );
+
+    let missing = lianpu(
+        &[
+            "export-ply",
+            "demo.lpk",
+            "--character",
+            "guan-yu",
+            "--scheme",
+            "nope",
+            "-o",
+            "x.ply",
+        ],
+        d,
+    );
+    assert_eq!(missing.status.code(), Some(1));
+    assert!(!d.join("x.ply").exists());
+    assert!(String::from_utf8_lossy(&missing.stderr).contains("no scheme \"nope\""));
+}
