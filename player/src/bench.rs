@@ -168,14 +168,21 @@ impl<'a> Bench<'a> {
             let cut_kind = match path {
                 Cut::Uploaded => {
                     let spheres = pose::spheres(tree, &def, &self.character.neutral);
-                    let c = cut(tree, first, &spheres, &camera, settings.threshold_px);
+                    let drawn = pose::drawn_radii(tree, &def, &spheres);
+                    let c = cut(
+                        tree,
+                        first,
+                        &spheres,
+                        &drawn,
+                        &camera,
+                        settings.threshold_px,
+                    );
                     let splats: Vec<_> = c
                         .nodes
                         .iter()
                         .map(|&i| {
-                            let (c, r) = spheres[i as usize];
-                            let r = def.drawn_radius(&tree.node(i as usize), r);
-                            splat_for(tree, i, (c, r), &self.colours)
+                            let centre = spheres[i as usize].0;
+                            splat_for(tree, i, (centre, drawn[i as usize]), &self.colours)
                         })
                         .collect();
                     last_splats = splats.len() as u32;

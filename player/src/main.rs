@@ -120,6 +120,10 @@ enum Command {
         /// Level-of-detail threshold: splats smaller than this many pixels.
         #[arg(long, default_value_t = 1.0)]
         threshold: f32,
+        /// Draw splats at most this many pixels across with the compute
+        /// rasteriser (0: every splat by the raster draw).
+        #[arg(long, default_value_t = 0.0)]
+        small: f32,
         /// The paint as it is, without the portrait lights.
         #[arg(long)]
         unlit: bool,
@@ -299,6 +303,7 @@ fn run(cli: Cli) -> Result<()> {
             shape,
             size,
             threshold,
+            small,
             unlit,
             output,
         } => {
@@ -324,6 +329,7 @@ fn run(cli: Cli) -> Result<()> {
                 zoom,
                 shape,
                 threshold_px: threshold,
+                small_px: small,
                 light: if unlit {
                     Lighting::UNLIT
                 } else {

@@ -18,6 +18,9 @@ pub struct Shot {
     pub zoom: f32,
     pub shape: Shape,
     pub threshold_px: f32,
+    /// Splats at most this many pixels across are drawn by the compute
+    /// rasteriser (0: every splat by the raster draw).
+    pub small_px: f32,
     pub light: Lighting,
 }
 
@@ -29,6 +32,7 @@ impl Default for Shot {
             zoom: 1.0,
             shape: Shape::Round,
             threshold_px: 1.0,
+            small_px: 0.0,
             light: Lighting::default(),
         }
     }
@@ -55,7 +59,14 @@ pub fn render(
     );
     let view = View {
         camera: &camera,
-        cut: Cut::Lod(shot.threshold_px),
+        cut: if shot.small_px > 0.0 {
+            Cut::Hybrid {
+                threshold_px: shot.threshold_px,
+                small_px: shot.small_px,
+            }
+        } else {
+            Cut::Lod(shot.threshold_px)
+        },
         shape: shot.shape,
         light: shot.light,
     };

@@ -63,7 +63,7 @@ fn golden_pictures_of_neutral_and_posed_faces() {
     for (name, id, scheme, pose, rotation, shape) in cases {
         let ch = rig.character(id);
         let mut face = rig.face(&ch, scheme);
-        let s = Shot {
+        let mut s = Shot {
             weights: ch.parse_pose(pose).unwrap(),
             rotation,
             shape,
@@ -73,6 +73,21 @@ fn golden_pictures_of_neutral_and_posed_faces() {
         // Scored over the face: the background is most of the picture and
         // would hide a face gone dark.
         assert_golden(name, SIZE, SIZE, &rgba, is_face);
+        // The hybrid path (splats up to 3 px across drawn in compute) looks
+        // as the raster draw does: against the same golden.
+        s.small_px = 3.0;
+        let (hybrid, drawn) = shot(&rig, &mut face, &ch, &s, SIZE);
+        let [large, small] = face.read_counts(&rig.gpu).unwrap();
+        assert_eq!((large + small) as usize, drawn);
+        if shape == Shape::Gaussian {
+            assert_eq!(small, 0, "{name}: the Gaussian stays with the raster draw");
+        } else {
+            assert!(
+                small > large,
+                "{name}: only {small} of {drawn} splats were drawn in compute"
+            );
+        }
+        assert_golden_as(name, "hybrid", SIZE, SIZE, &hybrid, is_face);
     }
     assert_eq!(rig.gpu.error_count(), 0);
 }

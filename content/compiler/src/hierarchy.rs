@@ -6,7 +6,7 @@ use std::collections::VecDeque;
 
 use glam::{Vec2, Vec3};
 use lianpu_format::quant;
-use lianpu_format::tree::{NodeKind, NodeRecord, TreeData, UpperNode, NO_REGION};
+use lianpu_format::tree::{cone_class, NodeKind, NodeRecord, TreeData, UpperNode, NO_REGION};
 
 use crate::binding::{Binding, Frame};
 use crate::samples::Sample;
@@ -421,6 +421,7 @@ pub fn build(
                 radius: a.q.3,
                 region: a.region,
                 children,
+                cone: 0,
             },
             kind => {
                 upper.push(UpperNode {
@@ -435,6 +436,7 @@ pub fn build(
                     upper: upper.len() as u32 - 1,
                     region: a.region,
                     children,
+                    cone: 0,
                 }
             }
         });
@@ -445,6 +447,7 @@ pub fn build(
         leaves.push(a.leaves);
         spheres.push((a.centre, a.radius));
     }
+    set_cones(&mut records, &upper, &parent);
     let mut data = TreeData {
         tree_id: 0,
         region_count: frames.len() as u32,
@@ -463,6 +466,42 @@ pub fn build(
         leaves,
         spheres,
     })
+}
+
+/// Each node's normal-cone class: the largest angle between its normal and
+/// the normal of any sample below it, as a reader decodes both, so that the
+/// cut may drop a whole subtree that faces away from the eye.
+fn set_cones(records: &mut [NodeRecord], upper: &[UpperNode], parent: &[u32]) {
+    let normal = |r: &NodeRecord| -> Vec3 {
+        match *r {
+            NodeRecord::Sub { normal, .. } => Vec3::from(quant::decode_normal(normal)),
+            NodeRecord::Upper { upper: u, .. } => Vec3::from(upper[u as usize].normal),
+        }
+    };
+    let normals: Vec<Vec3> = records.iter().map(normal).collect();
+    let mut worst = vec![0.0f32; records.len()];
+    for (leaf, r) in records.iter().enumerate() {
+        if !matches!(r, NodeRecord::Sub { children: 0, .. }) {
+            continue;
+        }
+        let n = normals[leaf];
+        let mut at = leaf;
+        loop {
+            // A hundredth of a degree for a reader's own rounding.
+            let deg = n.dot(normals[at]).clamp(-1.0, 1.0).acos().to_degrees() + 0.01;
+            worst[at] = worst[at].max(deg);
+            if at == 0 {
+                break;
+            }
+            at = parent[at] as usize;
+        }
+    }
+    for (r, &w) in records.iter_mut().zip(&worst) {
+        let class = cone_class(w);
+        match r {
+            NodeRecord::Sub { cone, .. } | NodeRecord::Upper { cone, .. } => *cone = class,
+        }
+    }
 }
 
 fn sha2_prefix(bytes: &[u8]) -> [u8; 8] {

@@ -41,16 +41,29 @@ impl<'a> Bytes<'a> {
         header_len: usize,
         what: &'static str,
     ) -> Result<(), FormatError> {
+        self.file_header_from(magic, version..=version, header_len, what)
+            .map(|_| ())
+    }
+
+    /// As `file_header`, for a reader of several versions: returns the
+    /// file's.
+    pub fn file_header_from(
+        &mut self,
+        magic: [u8; 4],
+        versions: std::ops::RangeInclusive<u16>,
+        header_len: usize,
+        what: &'static str,
+    ) -> Result<u16, FormatError> {
         let found: [u8; 4] = self.array("magic")?;
         if found != magic {
             return Err(FormatError::BadMagic { what, found });
         }
         let v = self.u16("version")?;
-        if v != version {
+        if !versions.contains(&v) {
             return Err(FormatError::Version {
                 what,
                 found: v,
-                supported: version,
+                supported: *versions.end(),
             });
         }
         let len = self.u16("header length")?;
@@ -61,7 +74,7 @@ impl<'a> Bytes<'a> {
                 format!("{what}: {len}, expected {header_len}"),
             ));
         }
-        Ok(())
+        Ok(v)
     }
 
     /// Splits off the next `len` bytes as a sub-reader.

@@ -6,7 +6,9 @@ use crate::quant;
 use crate::FormatError;
 
 pub const MAGIC: [u8; 4] = *b"LPST";
-pub const VERSION: u16 = 1;
+/// Version 2 gives the node bits 29 to 31 a meaning: the normal cone.
+/// Version 1 files (those bits zero: no cone) are still read.
+pub const VERSION: u16 = 2;
 pub const HEADER_LEN: usize = 64;
 pub const NODE_LEN: usize = 12;
 pub const UPPER_LEN: usize = 32;
@@ -28,6 +30,19 @@ pub enum NodeKind {
     Sub = 2,
 }
 
+/// Half-angle bounds, in degrees, of the normal-cone classes stored in a
+/// node's bits 29 to 31. Class 0 bounds nothing (the node is never culled
+/// as facing away); class k bounds the angle between the node's normal and
+/// every sample normal below it by `CONE_DEGREES[k]`.
+pub const CONE_DEGREES: [f32; 8] = [f32::INFINITY, 2.0, 5.0, 10.0, 20.0, 35.0, 55.0, 80.0];
+
+/// The smallest class whose bound holds `degrees` (0 when none does).
+pub fn cone_class(degrees: f32) -> u8 {
+    (1..8)
+        .find(|&k| degrees <= CONE_DEGREES[k])
+        .map_or(0, |k| k as u8)
+}
+
 /// One node as the compiler hands it to the writer.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum NodeRecord {
@@ -36,6 +51,7 @@ pub enum NodeRecord {
         upper: u32,
         region: u16,
         children: u8,
+        cone: u8,
     },
     Sub {
         alpha: u16,
@@ -45,6 +61,7 @@ pub enum NodeRecord {
         radius: u8,
         region: u16,
         children: u8,
+        cone: u8,
     },
 }
 
@@ -117,7 +134,8 @@ impl TreeData {
                     upper,
                     region,
                     children,
-                } => (upper, 0u32, pack_w2(region, 0, children, kind)),
+                    cone,
+                } => (upper, 0u32, pack_w2(region, 0, children, kind, cone)),
                 NodeRecord::Sub {
                     alpha,
                     beta,
@@ -126,10 +144,11 @@ impl TreeData {
                     radius,
                     region,
                     children,
+                    cone,
                 } => (
                     alpha as u32 | (beta as u32) << 16,
                     d as u16 as u32 | (normal as u32) << 16,
-                    pack_w2(region, radius, children, NodeKind::Sub),
+                    pack_w2(region, radius, children, NodeKind::Sub, cone),
                 ),
             };
             out.put_u32(w0);
@@ -140,8 +159,12 @@ impl TreeData {
     }
 }
 
-fn pack_w2(region: u16, radius: u8, children: u8, kind: NodeKind) -> u32 {
-    region as u32 | (radius as u32) << 16 | (children as u32) << 24 | (kind as u32) << 27
+fn pack_w2(region: u16, radius: u8, children: u8, kind: NodeKind, cone: u8) -> u32 {
+    region as u32
+        | (radius as u32) << 16
+        | (children as u32) << 24
+        | (kind as u32) << 27
+        | ((cone & 7) as u32) << 29
 }
 
 /// A decoded node.
@@ -158,10 +181,15 @@ pub struct Node {
     pub normal: [f32; 3],
     /// Neutral-pose radius, in model units (centimetres for the demo rig).
     pub radius: f32,
+    /// Normal-cone class (`CONE_DEGREES`); for cluster and region nodes it
+    /// is about the upper table's normal.
+    pub cone: u8,
 }
 
 #[derive(Clone, Copy, Debug)]
 pub struct TreeHeader {
+    /// 1 (no normal cones) or 2.
+    pub version: u16,
     pub node_count: u32,
     pub upper_count: u32,
     pub level_count: u32,
@@ -196,7 +224,7 @@ impl std::fmt::Debug for SplatTree<'_> {
 impl<'a> SplatTree<'a> {
     pub fn parse_header(data: &'a [u8]) -> Result<TreeHeader, FormatError> {
         let mut b = Bytes::new(data);
-        b.file_header(MAGIC, VERSION, HEADER_LEN, "splat tree")?;
+        let version = b.file_header_from(MAGIC, 1..=VERSION, HEADER_LEN, "splat tree")?;
         let node_count = b.u32("node count")?;
         let upper_count = b.u32("upper node count")?;
         let level_count = b.u32("level count")?;
@@ -246,6 +274,7 @@ impl<'a> SplatTree<'a> {
             ));
         }
         Ok(TreeHeader {
+            version,
             node_count,
             upper_count,
             level_count,
@@ -522,7 +551,8 @@ impl<'a> SplatTree<'a> {
                 ))
             }
         };
-        if w2 >> 29 != 0 {
+        let cone = (w2 >> 29) as u8;
+        if cone != 0 && self.header.version < 2 {
             return Err(FormatError::invalid(
                 "node reserved bits",
                 self.node_offset(i) + 8,
@@ -543,6 +573,7 @@ impl<'a> SplatTree<'a> {
                 d: quant::decode_d(w1 as u16 as i16, self.header.d_scale),
                 normal: quant::decode_normal((w1 >> 16) as u16),
                 radius: quant::decode_radius(rq, self.header.radius_min),
+                cone,
             },
             _ => {
                 if w1 != 0 || rq != 0 {
@@ -562,6 +593,7 @@ impl<'a> SplatTree<'a> {
                     d: 0.0,
                     normal: [0.0, 0.0, 1.0],
                     radius: 0.0,
+                    cone,
                 }
             }
         })

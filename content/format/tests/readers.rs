@@ -17,6 +17,7 @@ fn sub(region: u16, children: u8, a: f32, b: f32) -> NodeRecord {
         radius: 10,
         region,
         children,
+        cone: if children == 0 { 1 } else { 3 },
     }
 }
 
@@ -42,18 +43,21 @@ fn small_tree() -> TreeData {
                 upper: 0,
                 region: NO_REGION,
                 children: 2,
+                cone: 0,
             },
             NodeRecord::Upper {
                 kind: NodeKind::Region,
                 upper: 1,
                 region: 0,
                 children: 2,
+                cone: 0,
             },
             NodeRecord::Upper {
                 kind: NodeKind::Region,
                 upper: 2,
                 region: 1,
                 children: 2,
+                cone: 0,
             },
             sub(0, 0, 0.2, 0.3),
             sub(0, 0, 0.6, 0.1),
@@ -63,6 +67,52 @@ fn small_tree() -> TreeData {
             sub(1, 0, 0.4, 0.3),
             sub(1, 0, 0.6, 0.2),
         ],
+    }
+}
+
+#[test]
+fn tree_cones_round_trip_and_a_version_1_tree_must_leave_them_zero() {
+    let bytes = small_tree().encode();
+    let t = SplatTree::parse(&bytes).unwrap();
+    assert_eq!(t.header.version, 2);
+    let cones: Vec<u8> = (0..t.node_count()).map(|i| t.node(i).cone).collect();
+    assert_eq!(cones, [0, 0, 0, 1, 1, 1, 3, 1, 1, 1]);
+    // The same file as version 1: cone bits there are damage.
+    let mut v1 = bytes.clone();
+    v1[4..6].copy_from_slice(&1u16.to_le_bytes());
+    let err = SplatTree::parse(&v1).unwrap_err().to_string();
+    assert!(err.contains("reserved"), "{err}");
+    // A version 1 tree with the bits clear still reads: no node has a cone.
+    let mut clear = small_tree();
+    for n in &mut clear.nodes {
+        match n {
+            NodeRecord::Sub { cone, .. } | NodeRecord::Upper { cone, .. } => *cone = 0,
+        }
+    }
+    let mut v1 = clear.encode();
+    v1[4..6].copy_from_slice(&1u16.to_le_bytes());
+    let t = SplatTree::parse(&v1).unwrap();
+    assert_eq!(t.header.version, 1);
+    assert!((0..t.node_count()).all(|i| t.node(i).cone == 0));
+    // A later version is refused by name.
+    let mut v3 = bytes;
+    v3[4..6].copy_from_slice(&3u16.to_le_bytes());
+    let err = SplatTree::parse(&v3).unwrap_err().to_string();
+    assert!(err.contains("version 3"), "{err}");
+}
+
+#[test]
+fn cone_classes_round_up() {
+    use lianpu_format::tree::{cone_class, CONE_DEGREES};
+    assert_eq!(cone_class(0.0), 1);
+    assert_eq!(cone_class(2.0), 1);
+    assert_eq!(cone_class(2.01), 2);
+    assert_eq!(cone_class(79.0), 7);
+    assert_eq!(cone_class(80.5), 0);
+    assert_eq!(cone_class(f32::NAN), 0);
+    for k in 1..8u8 {
+        assert!(CONE_DEGREES[k as usize] >= CONE_DEGREES[k as usize - 1] || k == 1);
+        assert_eq!(cone_class(CONE_DEGREES[k as usize]), k);
     }
 }
 

@@ -403,3 +403,13 @@ pub fn spheres(tree: &SplatTree, def: &Deformed, neutral: &[Frame]) -> Vec<(Vec3
         })
         .collect()
 }
+
+/// The radius each node is drawn at (`Deformed::drawn_radius`), given the
+/// bounding spheres `spheres` of `spheres()`: what the cut measures.
+pub fn drawn_radii(tree: &SplatTree, def: &Deformed, spheres: &[(Vec3, f32)]) -> Vec<f32> {
+    spheres
+        .iter()
+        .enumerate()
+        .map(|(i, &(_, r))| def.drawn_radius(&tree.node(i), r))
+        .collect()
+}

@@ -5,7 +5,7 @@
 //! Every root-to-leaf path that is not culled is drawn exactly once.
 
 use glam::{Mat4, Vec3, Vec4};
-use lianpu_format::tree::SplatTree;
+use lianpu_format::tree::{NodeKind, SplatTree, CONE_DEGREES};
 
 #[derive(Clone, Copy, Debug)]
 pub struct Camera {
@@ -49,16 +49,25 @@ impl Camera {
     }
 
     /// Projected diameter in pixels, measured at the sphere's nearest depth
-    /// (`z - r`), infinite when the eye is inside. A child sphere inside its
-    /// parent is never nearer nor larger, so this size never grows from
-    /// parent to child: a per-node test "small enough, and my parent was
-    /// not" then gives a proper cut, as the recursion does.
+    /// (`z - r`), infinite when the eye is inside.
     pub fn projected_px(&self, centre: Vec3, radius: f32) -> f32 {
+        self.splat_px(centre, radius, radius)
+    }
+
+    /// The diameter in pixels of a splat of radius `drawn` at the centre
+    /// of a bounding sphere of radius `bound`, measured at the sphere's
+    /// nearest depth: what the cut compares with its threshold. The drawn
+    /// radius never grows from parent to child (a child's bounding sphere
+    /// lies inside its parent's and the two share a region's stretch), nor
+    /// does a child's sphere come nearer, so this size never grows either:
+    /// a per-node test "small enough, and my parent was not" gives the
+    /// recursion's cut.
+    pub fn splat_px(&self, centre: Vec3, bound: f32, drawn: f32) -> f32 {
         let z = -self.view.transform_point3(centre).z;
-        if z <= radius {
+        if z <= bound {
             return f32::INFINITY;
         }
-        2.0 * radius * self.focal_px / (z - radius)
+        2.0 * drawn * self.focal_px / (z - bound)
     }
 }
 
@@ -76,6 +85,46 @@ impl Camera {
     }
 }
 
+impl Camera {
+    /// Every normal within `cone` radians of `normal`, seen from anywhere
+    /// in the sphere (`centre`, `radius`), faces away from the eye by more
+    /// than the leaves' margin (`BACK_FACING_COS`): the whole subtree is
+    /// hidden behind the front surface. The cone widens by the angle the
+    /// sphere subtends, since its points see the eye from other directions.
+    pub fn cone_faces_away(&self, centre: Vec3, radius: f32, normal: Vec3, cone: f32) -> bool {
+        let p = self.view.transform_point3(centre);
+        let dist = p.length();
+        if dist <= radius {
+            return false;
+        }
+        let total = BACK_FACING_MARGIN + cone + (radius / dist).asin();
+        if total >= std::f32::consts::FRAC_PI_2 {
+            return false;
+        }
+        let n = self.view.transform_vector3(normal);
+        n.dot(-p) < -total.sin() * dist
+    }
+}
+
+/// The angle past edge-on that `BACK_FACING_COS` allows, asin(0.25).
+const BACK_FACING_MARGIN: f32 = 0.252_680_26;
+
+/// The half-angle, in radians, of normal-cone class `class` (infinite for
+/// class 0: no bound).
+pub fn cone_radians(class: u8) -> f32 {
+    CONE_DEGREES[(class & 7) as usize].to_radians()
+}
+
+/// A node's normal: a sub node's own, or its upper-table entry's.
+pub fn node_normal(tree: &SplatTree, node: &lianpu_format::tree::Node) -> Vec3 {
+    match node.kind {
+        NodeKind::Sub => Vec3::from(node.normal),
+        _ => tree
+            .upper(node.upper)
+            .map_or(Vec3::Z, |u| Vec3::from(u.normal)),
+    }
+}
+
 pub fn sphere_outside(planes: &[Vec4; 6], centre: Vec3, radius: f32) -> bool {
     planes
         .iter()
@@ -90,12 +139,14 @@ pub struct Cut {
     pub culled: usize,
 }
 
-/// The cut for spheres `spheres` (deformed, one per node) seen by `camera`,
-/// drawing nodes smaller than `threshold_px` pixels across.
+/// The cut for spheres `spheres` (deformed bounding spheres, one per
+/// node) seen by `camera`, drawing nodes whose splats (of radius `drawn`,
+/// one per node) are smaller than `threshold_px` pixels across.
 pub fn cut(
     tree: &SplatTree,
     first_children: &[u32],
     spheres: &[(Vec3, f32)],
+    drawn: &[f32],
     camera: &Camera,
     threshold_px: f32,
 ) -> Cut {
@@ -114,7 +165,13 @@ pub fn cut(
             out.culled += 1;
             continue;
         }
-        if n.children == 0 || camera.projected_px(c, r) < threshold_px {
+        if n.children > 0
+            && camera.cone_faces_away(c, r, node_normal(tree, &n), cone_radians(n.cone))
+        {
+            out.culled += 1;
+            continue;
+        }
+        if n.children == 0 || camera.splat_px(c, r, drawn[i as usize]) < threshold_px {
             out.nodes.push(i);
             continue;
         }

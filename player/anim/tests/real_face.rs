@@ -2,7 +2,7 @@
 
 use glam::Vec3;
 use lianpu_anim::clip;
-use lianpu_anim::cut::{cut, sphere_outside, Camera};
+use lianpu_anim::cut::{cone_radians, cut, node_normal, sphere_outside, Camera};
 use lianpu_anim::pose::{self, Deformed};
 use lianpu_format::features::FeatureTable;
 use lianpu_format::pack::Pack;
@@ -50,11 +50,26 @@ fn pose_index(f: &Face, name: &str) -> u16 {
     f.poses.find(name).unwrap() as u16
 }
 
-fn deformed(f: &Face, weights: &[(u16, f32)]) -> Vec<(Vec3, f32)> {
+/// Deformed bounding spheres, and the radii the nodes are drawn at.
+fn deformed(f: &Face, weights: &[(u16, f32)]) -> (Vec<(Vec3, f32)>, Vec<f32>) {
     let neutral = pose::frames(&f.features, &pose::points(&f.features, &f.poses, &[]));
     let d = Deformed::new(&f.features, &f.poses, &neutral, weights)
         .with_residuals_from_tree(&f.tree, &f.poses);
-    pose::spheres(&f.tree, &d, &neutral)
+    let spheres = pose::spheres(&f.tree, &d, &neutral);
+    let drawn = pose::drawn_radii(&f.tree, &d, &spheres);
+    (spheres, drawn)
+}
+
+/// A node the cut drops as facing away: a leaf by its own normal, an inner
+/// node by its normal cone.
+fn hidden(f: &Face, spheres: &[(Vec3, f32)], camera: &Camera, n: u32) -> bool {
+    let node = f.tree.node(n as usize);
+    let (c, r) = spheres[n as usize];
+    if node.children == 0 {
+        camera.faces_away(c, Vec3::from(node.normal))
+    } else {
+        camera.cone_faces_away(c, r, node_normal(&f.tree, &node), cone_radians(node.cone))
+    }
 }
 
 fn front_camera(distance: f32) -> Camera {
@@ -87,15 +102,10 @@ fn assert_proper(f: &Face, spheres: &[(Vec3, f32)], camera: &Camera, drawn: &[u3
             path.push(f.parent[*path.last().unwrap() as usize]);
         }
         path.reverse();
-        let back = |n: u32| {
-            let node = f.tree.node(n as usize);
-            node.children == 0
-                && camera.faces_away(spheres[n as usize].0, glam::Vec3::from(node.normal))
-        };
         let stop = path.iter().position(|&n| {
             is_drawn[n as usize]
                 || sphere_outside(&planes, spheres[n as usize].0, spheres[n as usize].1)
-                || back(n)
+                || hidden(f, spheres, camera, n)
         });
         let stop =
             stop.unwrap_or_else(|| panic!("leaf {leaf}: nothing on its path is drawn or culled"));
@@ -119,11 +129,11 @@ fn cut_is_proper_and_refines_with_the_threshold() {
             (pose_index(&f, "look_left"), 1.0),
         ],
     ] {
-        let spheres = deformed(&f, &weights);
+        let (spheres, drawn) = deformed(&f, &weights);
         let camera = front_camera(90.0);
         let mut last = 0;
         for threshold in [16.0, 4.0, 1.0, 0.0] {
-            let c = cut(&f.tree, &f.first, &spheres, &camera, threshold);
+            let c = cut(&f.tree, &f.first, &spheres, &drawn, &camera, threshold);
             assert_proper(&f, &spheres, &camera, &c.nodes);
             assert!(
                 c.nodes.len() > last,
@@ -138,6 +148,7 @@ fn cut_is_proper_and_refines_with_the_threshold() {
                 n.children == 0 && !camera.faces_away(spheres[i].0, glam::Vec3::from(n.normal))
             })
             .count();
+        // So no normal cone drops a sample that faces the eye.
         assert_eq!(
             last, facing,
             "at 0 px the whole face in view draws every sample that faces the eye"
@@ -154,7 +165,7 @@ fn cut_is_proper_and_refines_with_the_threshold() {
 fn a_close_up_culls_most_of_the_face() {
     let pack = Pack::open(demo_pack()).unwrap();
     let f = face(&pack, "guan-yu");
-    let spheres = deformed(&f, &[]);
+    let (spheres, drawn) = deformed(&f, &[]);
     // Nose tip at about (0, 0.4, 13); look at it from 8 cm with a narrow lens.
     let camera = Camera::looking_at(
         Vec3::new(0.0, 0.4, 21.0),
@@ -165,7 +176,7 @@ fn a_close_up_culls_most_of_the_face() {
         0.5,
         200.0,
     );
-    let c = cut(&f.tree, &f.first, &spheres, &camera, 0.0);
+    let c = cut(&f.tree, &f.first, &spheres, &drawn, &camera, 0.0);
     assert_proper(&f, &spheres, &camera, &c.nodes);
     let share = c.nodes.len() as f64 / f.tree.header.sample_count as f64;
     assert!(
@@ -180,7 +191,7 @@ fn a_close_up_culls_most_of_the_face() {
 fn deformed_children_stay_inside_their_parents() {
     let pack = Pack::open(demo_pack()).unwrap();
     let f = face(&pack, "cao-cao");
-    let spheres = deformed(
+    let (spheres, _) = deformed(
         &f,
         &[
             (pose_index(&f, "surprise"), 1.0),
@@ -259,7 +270,7 @@ fn reference_clip_plays_by_the_clock() {
 fn projected_size_never_grows_from_parent_to_child() {
     let pack = Pack::open(demo_pack()).unwrap();
     let f = face(&pack, "sun-wukong");
-    let spheres = deformed(&f, &[(pose_index(&f, "big_aah"), 1.0)]);
+    let (spheres, drawn) = deformed(&f, &[(pose_index(&f, "big_aah"), 1.0)]);
     let camera = Camera::looking_at(
         Vec3::new(8.0, 2.0, 30.0),
         Vec3::new(0.0, 0.0, 8.0),
@@ -271,29 +282,72 @@ fn projected_size_never_grows_from_parent_to_child() {
     );
     // So a per-node test (the GPU's) selects the same cut as the recursion.
     let threshold = 3.0;
-    let c = cut(&f.tree, &f.first, &spheres, &camera, threshold);
+    let c = cut(&f.tree, &f.first, &spheres, &drawn, &camera, threshold);
     let planes = camera.planes();
     let mut per_node = Vec::new();
     for i in 0..f.tree.node_count() {
-        let (pc, pr) = spheres[f.parent[i] as usize];
         let (cc, cr) = spheres[i];
-        let size = camera.projected_px(cc, cr);
+        let px = |n: usize| camera.splat_px(spheres[n].0, spheres[n].1, drawn[n]);
+        let parent = f.parent[i] as usize;
         assert!(
-            size <= camera.projected_px(pc, pr) * (1.0 + 1e-4) || i == 0,
+            px(i) <= px(parent) * (1.0 + 1e-4) || i == 0,
             "node {i} looks larger than its parent"
         );
-        let small = |n: usize| {
-            f.tree.node(n).children == 0
-                || camera.projected_px(spheres[n].0, spheres[n].1) < threshold
-        };
-        let parent_small = i != 0 && camera.projected_px(pc, pr) < threshold;
-        let node = f.tree.node(i);
-        let back = node.children == 0 && camera.faces_away(cc, glam::Vec3::from(node.normal));
-        if !sphere_outside(&planes, cc, cr) && !back && small(i) && !parent_small {
+        let small = |n: usize| f.tree.node(n).children == 0 || px(n) < threshold;
+        let parent_small = i != 0 && px(parent) < threshold;
+        // Nothing on the path above is hidden or culled.
+        let mut above = Vec::new();
+        let mut at = i;
+        while at != 0 {
+            at = f.parent[at] as usize;
+            above.push(at);
+        }
+        let dropped_above = above.iter().any(|&a| {
+            sphere_outside(&planes, spheres[a].0, spheres[a].1)
+                || hidden(&f, &spheres, &camera, a as u32)
+        });
+        if !sphere_outside(&planes, cc, cr)
+            && !hidden(&f, &spheres, &camera, i as u32)
+            && !dropped_above
+            && small(i)
+            && !parent_small
+        {
             per_node.push(i as u32);
         }
     }
     let mut recursive = c.nodes.clone();
     recursive.sort_unstable();
     assert_eq!(per_node, recursive);
+}
+
+#[test]
+fn normal_cones_drop_what_faces_away_and_nothing_that_faces_the_eye() {
+    let pack = Pack::open(demo_pack()).unwrap();
+    let f = face(&pack, "guan-yu");
+    let (spheres, drawn) = deformed(&f, &[]);
+    let camera = front_camera(90.0);
+    // Every leaf below a node faces away: drawing that node is waste.
+    let mut all_away = vec![true; f.tree.node_count()];
+    for i in (0..f.tree.node_count()).rev() {
+        let n = f.tree.node(i);
+        all_away[i] = if n.children == 0 {
+            camera.faces_away(spheres[i].0, Vec3::from(n.normal))
+        } else {
+            (f.first[i]..f.first[i] + n.children as u32).all(|c| all_away[c as usize])
+        };
+    }
+    for threshold in [8.0, 3.0] {
+        let c = cut(&f.tree, &f.first, &spheres, &drawn, &camera, threshold);
+        assert_proper(&f, &spheres, &camera, &c.nodes);
+        let wasted = c.nodes.iter().filter(|&&n| all_away[n as usize]).count();
+        let dropped = (0..f.tree.node_count() as u32)
+            .filter(|&n| f.tree.node(n as usize).children > 0 && hidden(&f, &spheres, &camera, n))
+            .count();
+        assert!(dropped > 0, "no inner node was dropped by its cone");
+        assert!(
+            wasted * 25 < c.nodes.len(),
+            "{threshold} px: {wasted} of {} drawn nodes face away entirely",
+            c.nodes.len()
+        );
+    }
 }

@@ -25,7 +25,9 @@ struct Uniforms {
     // draw-everything path).
     flags: u32,
     residual_count: u32,
-    _pad0: u32,
+    // Splats at most this many pixels across go to the small list, drawn
+    // by the compute rasteriser (raster.wgsl); 0: none.
+    small_px: f32,
     _pad1: u32,
     _pad2: u32,
 }
@@ -59,8 +61,10 @@ struct DrawArgs {
     instance_count: u32,
     first_vertex: u32,
     first_instance: u32,
+    // Large splats, from the start of the list.
     splats: atomic<u32>,
-    _pad0: u32,
+    // Small splats, from the end of the list (raster.wgsl draws them).
+    small: atomic<u32>,
     _pad1: u32,
     _pad2: u32,
 }
@@ -110,7 +114,8 @@ fn residual_of(node: u32) -> vec3<f32> {
 
 // Only `advance` binds the indirect arguments: a dispatch may not read a
 // buffer as arguments while it is bound for writing.
-@group(1) @binding(2) var<storage, read_write> visit_groups: array<u32, 3>;
+// Then the compute rasteriser's workgroups, from the small splats.
+@group(1) @binding(2) var<storage, read_write> visit_groups: array<u32, 6>;
 
 fn oct_decode(q: u32) -> vec3<f32> {
     let x = f32(q & 0xffu) / 255.0 * 2.0 - 1.0;
@@ -131,7 +136,15 @@ struct Node {
     children: u32,
     // The radius a splat of this node is drawn at.
     drawn: f32,
+    // The normal cone's half-angle, radians (infinite: no bound).
+    cone: f32,
 }
+
+// As lianpu_format::tree::CONE_DEGREES, in radians.
+const CONE_RADIANS = array<f32, 8>(1e30, 0.034906585, 0.08726646, 0.17453292, 0.34906585, 0.61086524, 0.9599311, 1.3962634);
+// As lianpu_anim::cut's BACK_FACING_MARGIN, asin(0.25).
+const BACK_FACING_MARGIN: f32 = 0.25268026;
+const HALF_PI: f32 = 1.5707964;
 
 // As lianpu_anim::pose::MAX_DRAW_STRETCH.
 const MAX_DRAW_STRETCH: f32 = 2.0;
@@ -143,6 +156,8 @@ fn node_at(i: u32) -> Node {
     let kind = (w2 >> 27u) & 3u;
     var out: Node;
     out.children = select((w2 >> 24u) & 7u, 0u, i >= u.leaf_from);
+    var cones = CONE_RADIANS;
+    out.cone = cones[w2 >> 29u];
     if (kind != 2u) {
         let up = cut_upper[w0];
         out.sphere = up.sphere;
@@ -188,20 +203,46 @@ fn faces_away(n: Node) -> bool {
     return dot(m, -p) < -0.25 * length(p);
 }
 
-fn projected_px(s: vec4<f32>) -> f32 {
-    let z = -(u.view * vec4<f32>(s.xyz, 1.0)).z;
-    if (z <= s.w) {
+// As lianpu_anim::cut::Camera::cone_faces_away.
+fn cone_faces_away(n: Node) -> bool {
+    let p = (u.view * vec4<f32>(n.sphere.xyz, 1.0)).xyz;
+    let dist = length(p);
+    if (dist <= n.sphere.w) {
+        return false;
+    }
+    let total = BACK_FACING_MARGIN + n.cone + asin(n.sphere.w / dist);
+    if (total >= HALF_PI) {
+        return false;
+    }
+    let m = (u.view * vec4<f32>(n.normal, 0.0)).xyz;
+    return dot(m, -p) < -sin(total) * dist;
+}
+
+// As lianpu_anim::cut::Camera::splat_px: the drawn splat's diameter at the
+// bounding sphere's nearest depth.
+fn splat_px(n: Node) -> f32 {
+    let z = -(u.view * vec4<f32>(n.sphere.xyz, 1.0)).z;
+    if (z <= n.sphere.w) {
         return 1e30;
     }
-    return 2.0 * s.w * u.focal_px / (z - s.w);
+    return 2.0 * n.drawn * u.focal_px / (z - n.sphere.w);
 }
 
 // Appends are counted per workgroup first, so each workgroup makes one
 // global atomic add per list instead of one per node.
 var<workgroup> wg_splats: atomic<u32>;
+var<workgroup> wg_small: atomic<u32>;
 var<workgroup> wg_children: atomic<u32>;
 var<workgroup> wg_splat_base: u32;
+var<workgroup> wg_small_base: u32;
 var<workgroup> wg_child_base: u32;
+
+// The drawn splat's diameter in pixels at its centre's depth, as the
+// rasteriser will see it.
+fn drawn_px(n: Node) -> f32 {
+    let z = -(u.view * vec4<f32>(n.sphere.xyz, 1.0)).z;
+    return 2.0 * n.drawn * u.focal_px / max(z, 1e-6);
+}
 
 @compute @workgroup_size(64)
 fn visit(
@@ -211,6 +252,7 @@ fn visit(
 ) {
     if (lid == 0u) {
         atomicStore(&wg_splats, 0u);
+        atomicStore(&wg_small, 0u);
         atomicStore(&wg_children, 0u);
     }
     workgroupBarrier();
@@ -228,28 +270,45 @@ fn visit(
             action = 0u;
         } else if (n.children == 0u) {
             action = select(1u, 0u, cull && faces_away(n));
-        } else if (!everything && projected_px(n.sphere) < u.threshold_px) {
+        } else if (cull && cone_faces_away(n)) {
+            action = 0u;
+        } else if (!everything && splat_px(n) < u.threshold_px) {
             action = 1u;
         } else {
             action = 2u;
         }
     }
+    // 3: draw this node in compute.
+    if (action == 1u && u.small_px > 0.0 && drawn_px(n) <= u.small_px) {
+        action = 3u;
+    }
     var local = 0u;
     if (action == 1u) {
         local = atomicAdd(&wg_splats, 1u);
+    } else if (action == 3u) {
+        local = atomicAdd(&wg_small, 1u);
     } else if (action == 2u) {
         local = atomicAdd(&wg_children, n.children);
     }
     workgroupBarrier();
     if (lid == 0u) {
         wg_splat_base = atomicAdd(&cut_draw.splats, atomicLoad(&wg_splats));
+        wg_small_base = atomicAdd(&cut_draw.small, atomicLoad(&wg_small));
         wg_child_base = atomicAdd(&cut_frontier.next_count, atomicLoad(&wg_children));
     }
     workgroupBarrier();
+    let splat = Splat(vec4<f32>(n.sphere.xyz, n.drawn), pack4x8snorm(vec4<f32>(n.normal, 0.0)), cut_colours[i], i, 0u);
     if (action == 1u) {
         let slot = wg_splat_base + local;
         if (slot < u.splat_capacity) {
-            cut_splats[slot] = Splat(vec4<f32>(n.sphere.xyz, n.drawn), pack4x8snorm(vec4<f32>(n.normal, 0.0)), cut_colours[i], i, 0u);
+            cut_splats[slot] = splat;
+        }
+    } else if (action == 3u) {
+        // Past the budget the two ends meet: a slot may be written twice,
+        // and the counts below keep the ranges apart.
+        let back = wg_small_base + local;
+        if (back < u.splat_capacity) {
+            cut_splats[u.splat_capacity - 1u - back] = splat;
         }
     } else if (action == 2u) {
         let at = wg_child_base + local;
@@ -272,6 +331,12 @@ fn advance() {
     visit_groups[0] = min(groups, 65535u);
     visit_groups[1] = (groups + 65534u) / 65535u;
     visit_groups[2] = 1u;
-    cut_draw.vertex_count = 6u * min(atomicLoad(&cut_draw.splats), u.splat_capacity);
+    let large = min(atomicLoad(&cut_draw.splats), u.splat_capacity);
+    cut_draw.vertex_count = 6u * large;
     cut_draw.instance_count = 1u;
+    let small = min(atomicLoad(&cut_draw.small), u.splat_capacity - large);
+    let raster = (small + 63u) / 64u;
+    visit_groups[3] = min(raster, 65535u);
+    visit_groups[4] = (raster + 65534u) / 65535u;
+    visit_groups[5] = 1u;
 }

@@ -32,7 +32,8 @@ pub(crate) struct CutUniforms {
     pub leaf_from: u32,
     pub flags: u32,
     pub residual_count: u32,
-    pub _pad: [u32; 3],
+    pub small_px: f32,
+    pub _pad: [u32; 2],
 }
 
 #[repr(C)]
@@ -335,10 +336,11 @@ impl Face {
             std::mem::size_of::<FrontierState>() as u64,
             storage,
         );
+        // The cut's next dispatch, then the compute rasteriser's.
         let visit_groups = buffer(
             device,
             "cut_visit_groups",
-            12,
+            24,
             storage | wgpu::BufferUsages::INDIRECT,
         );
         let frontier_a = buffer(device, "frontier_a", 4 * frontier_capacity as u64, storage);
@@ -429,7 +431,11 @@ impl Face {
                 resource: visit_groups.as_entire_binding(),
             }],
         });
-        let draw_bind = bind(&renderer.draw_layout, "draw", &[&draw_uniforms, &splats]);
+        let draw_bind = bind(
+            &renderer.draw_layout,
+            "draw",
+            &[&draw_uniforms, &splats, &draw_args],
+        );
         let count_reader = CountReader {
             staging: device.create_buffer(&wgpu::BufferDescriptor {
                 label: Some("splat_count"),
@@ -605,6 +611,7 @@ impl Face {
     /// none is in flight and returns the latest that has arrived.
     pub fn recent_splat_count(&mut self, gpu: &Gpu) -> Option<u32> {
         use std::sync::atomic::Ordering;
+        let capacity = self.splat_capacity;
         let r = &mut self.count_reader;
         match r.state.load(Ordering::Acquire) {
             0 => {
@@ -621,8 +628,10 @@ impl Face {
             }
             2 => {
                 if let Ok(view) = r.staging.slice(..).get_mapped_range() {
-                    let count = u32::from_le_bytes(view[0..4].try_into().expect("4 bytes"));
-                    r.last = Some(count.min(self.splat_capacity));
+                    let word = |k: usize| {
+                        u32::from_le_bytes(view[4 * k..4 * k + 4].try_into().expect("4 bytes"))
+                    };
+                    r.last = Some(clamp_counts(capacity, word(0), word(1)).iter().sum());
                 }
                 r.staging.unmap();
                 r.state.store(0, Ordering::Release);
@@ -638,17 +647,50 @@ impl Face {
         Ok(self.read_splats(gpu)?.iter().map(|s| s.node).collect())
     }
 
-    /// The splats the last frame drew (a read-back, outside any frame).
-    pub fn read_splats(&self, gpu: &Gpu) -> Result<Vec<Splat>, RenderError> {
-        let args = crate::read_buffer(gpu, &self.draw_args, 32)?;
-        let count =
-            u32::from_le_bytes(args[16..20].try_into().expect("4 bytes")).min(self.splat_capacity);
-        if count == 0 {
-            return Ok(Vec::new());
-        }
-        let bytes = crate::read_buffer(gpu, &self.splats, count as u64 * SPLAT_BYTES)?;
-        Ok(bytemuck::pod_collect_to_vec(&bytes))
+    /// The large and small splat counts the cut wrote (each raw, past
+    /// the budget), as the draw and the rasteriser clamp them.
+    fn counts(&self, large: u32, small: u32) -> [u32; 2] {
+        clamp_counts(self.splat_capacity, large, small)
     }
+
+    /// How many splats the last frame drew by the raster draw and by the
+    /// compute rasteriser (a read-back, outside any frame).
+    pub fn read_counts(&self, gpu: &Gpu) -> Result<[u32; 2], RenderError> {
+        let args = crate::read_buffer(gpu, &self.draw_args, 32)?;
+        let word = |k: usize| u32::from_le_bytes(args[4 * k..4 * k + 4].try_into().expect("4"));
+        Ok(self.counts(word(4), word(5)))
+    }
+
+    /// The splats the last frame drew (a read-back, outside any frame):
+    /// the large ones, then the small ones the compute rasteriser drew.
+    pub fn read_splats(&self, gpu: &Gpu) -> Result<Vec<Splat>, RenderError> {
+        let [large, small] = self.read_counts(gpu)?;
+        let mut out = Vec::with_capacity((large + small) as usize);
+        if large > 0 {
+            let bytes = crate::read_buffer(gpu, &self.splats, large as u64 * SPLAT_BYTES)?;
+            out.extend(bytemuck::pod_collect_to_vec::<u8, Splat>(&bytes));
+        }
+        if small > 0 {
+            // The small list ends at the buffer's end: the last slot is
+            // the first small splat.
+            let from = (self.splat_capacity - small) as u64 * SPLAT_BYTES;
+            let bytes =
+                crate::read_buffer_from(gpu, &self.splats, from, small as u64 * SPLAT_BYTES)?;
+            out.extend(
+                bytemuck::pod_collect_to_vec::<u8, Splat>(&bytes)
+                    .into_iter()
+                    .rev(),
+            );
+        }
+        Ok(out)
+    }
+}
+
+/// The two ends of a splat list of `capacity` meet past the budget: the
+/// large splats keep theirs, the small ones what is left.
+fn clamp_counts(capacity: u32, large: u32, small: u32) -> [u32; 2] {
+    let large = large.min(capacity);
+    [large, small.min(capacity - large)]
 }
 
 /// What the CPU reference path uploads for node `i` at `sphere`.

@@ -43,6 +43,16 @@ pub(crate) fn read_buffer(
     src: &wgpu::Buffer,
     size: u64,
 ) -> Result<Vec<u8>, RenderError> {
+    read_buffer_from(gpu, src, 0, size)
+}
+
+/// `size` bytes of `src` from byte `from`.
+pub(crate) fn read_buffer_from(
+    gpu: &Gpu,
+    src: &wgpu::Buffer,
+    from: u64,
+    size: u64,
+) -> Result<Vec<u8>, RenderError> {
     let staging = gpu.device.create_buffer(&wgpu::BufferDescriptor {
         label: Some("readback"),
         size,
@@ -50,7 +60,7 @@ pub(crate) fn read_buffer(
         mapped_at_creation: false,
     });
     let mut enc = gpu.device.create_command_encoder(&Default::default());
-    enc.copy_buffer_to_buffer(src, 0, &staging, 0, size);
+    enc.copy_buffer_to_buffer(src, from, &staging, 0, size);
     gpu.queue.submit([enc.finish()]);
     map_read(gpu, &staging)
 }

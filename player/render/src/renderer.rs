@@ -31,6 +31,8 @@ pub(crate) struct DrawUniforms {
     splat_capacity: u32,
     ambient: f32,
     _pad: u32,
+    /// Width, height, focal length (pixels), largest compute-drawn splat.
+    viewport: [f32; 4],
 }
 
 /// Which splats a frame draws.
@@ -39,6 +41,10 @@ pub enum Cut {
     /// The GPU's own cut: frustum culling and level of detail, splats
     /// smaller than this many pixels across.
     Lod(f32),
+    /// The same cut, with the splats at most `small_px` pixels across
+    /// drawn by the compute rasteriser and the rest by the raster draw
+    /// (opaque shapes; the Gaussian stays with the raster draw).
+    Hybrid { threshold_px: f32, small_px: f32 },
     /// Every leaf, no culling (the benchmark's draw-everything path).
     Everything,
     /// What `Face::upload_splats` put there (the CPU reference path).
@@ -106,6 +112,11 @@ pub struct Renderer {
     pub(crate) accum_layout: wgpu::BindGroupLayout,
     pub(crate) frontier_layout: wgpu::BindGroupLayout,
     pub(crate) advance_layout: wgpu::BindGroupLayout,
+    pub(crate) raster_layout: wgpu::BindGroupLayout,
+    pub(crate) resolve_layout: wgpu::BindGroupLayout,
+    raster_depth: wgpu::ComputePipeline,
+    raster_colour: wgpu::ComputePipeline,
+    resolve: wgpu::RenderPipeline,
     visit: wgpu::ComputePipeline,
     advance: wgpu::ComputePipeline,
     opaque: wgpu::RenderPipeline,
@@ -173,9 +184,21 @@ impl Renderer {
             entries: &[entry(2, c, rw)],
         });
         let vf = wgpu::ShaderStages::VERTEX_FRAGMENT;
+        let v = wgpu::ShaderStages::VERTEX;
+        let f = wgpu::ShaderStages::FRAGMENT;
+        // The uniforms, the splat list and its counts, for the draw and the
+        // compute rasteriser alike.
         let draw_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
             label: Some("draw"),
-            entries: &[entry(0, vf, ro), entry(1, wgpu::ShaderStages::VERTEX, ro)],
+            entries: &[entry(0, vf | c, ro), entry(1, v | c, ro), entry(2, c, ro)],
+        });
+        let raster_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+            label: Some("raster"),
+            entries: &[entry(0, c, rw), entry(1, c, rw)],
+        });
+        let resolve_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+            label: Some("resolve"),
+            entries: &[entry(0, f, ro), entry(1, f, ro)],
         });
         let accum_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
             label: Some("accum"),
@@ -210,7 +233,49 @@ impl Renderer {
         };
         let visit = compute("visit", &frontier_layout);
         let advance = compute("advance", &advance_layout);
-        let module = device.create_shader_module(wgpu::include_wgsl!("splat.wgsl"));
+        let with_common = |label, body: &'static str| {
+            device.create_shader_module(wgpu::ShaderModuleDescriptor {
+                label: Some(label),
+                source: wgpu::ShaderSource::Wgsl(
+                    [include_str!("splat_common.wgsl"), body].concat().into(),
+                ),
+            })
+        };
+        let module = with_common("splat", include_str!("splat.wgsl"));
+        let raster_module = with_common("raster", include_str!("raster.wgsl"));
+        let raster_pass = |entry: &str| {
+            device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
+                label: Some(entry),
+                layout: Some(&layout(&[Some(&draw_layout), Some(&raster_layout)])),
+                module: &raster_module,
+                entry_point: Some(entry),
+                compilation_options: Default::default(),
+                cache: None,
+            })
+        };
+        let raster_depth = raster_pass("raster_depth_pass");
+        let raster_colour = raster_pass("raster_colour_pass");
+        let resolve = device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
+            label: Some("resolve"),
+            layout: Some(&layout(&[Some(&draw_layout), None, Some(&resolve_layout)])),
+            vertex: wgpu::VertexState {
+                module: &raster_module,
+                entry_point: Some("vs_resolve"),
+                compilation_options: Default::default(),
+                buffers: &[],
+            },
+            primitive: wgpu::PrimitiveState::default(),
+            depth_stencil: depth(true, wgpu::CompareFunction::Always),
+            multisample: Default::default(),
+            fragment: Some(wgpu::FragmentState {
+                module: &raster_module,
+                entry_point: Some("fs_resolve"),
+                compilation_options: Default::default(),
+                targets: &[Some(colour_format.into())],
+            }),
+            multiview_mask: None,
+            cache: None,
+        });
         let splat_layout = layout(&[Some(&draw_layout)]);
         let pipeline = |label: &str,
                         vs: &str,
@@ -316,6 +381,11 @@ impl Renderer {
             accum_layout,
             frontier_layout,
             advance_layout,
+            raster_layout,
+            resolve_layout,
+            raster_depth,
+            raster_colour,
+            resolve,
             visit,
             advance,
             opaque,
@@ -362,10 +432,16 @@ impl Renderer {
             shape,
             light,
         } = *view;
-        let (threshold_px, flags) = match cut {
-            Cut::Lod(t) => (t, 0),
-            Cut::Everything | Cut::Uploaded => (0.0, 3),
+        let (threshold_px, flags, small_px) = match cut {
+            Cut::Lod(t) => (t, 0, 0.0),
+            Cut::Hybrid {
+                threshold_px,
+                small_px,
+            } if shape != Shape::Gaussian => (threshold_px, 0, small_px.max(0.0)),
+            Cut::Hybrid { threshold_px, .. } => (threshold_px, 0, 0.0),
+            Cut::Everything | Cut::Uploaded => (0.0, 3, 0.0),
         };
+        let hybrid = small_px > 0.0;
         gpu.queue.write_buffer(
             &face.cut_uniforms,
             0,
@@ -382,7 +458,8 @@ impl Renderer {
                 leaf_from: face.leaf_from,
                 flags,
                 residual_count: face.residual_count,
-                _pad: [0; 3],
+                small_px,
+                _pad: [0; 2],
             }),
         );
         let inv: Mat4 = camera.view.inverse();
@@ -407,6 +484,12 @@ impl Renderer {
                 splat_capacity: face.splat_capacity,
                 ambient: light.ambient,
                 _pad: 0,
+                viewport: [
+                    attachments.width as f32,
+                    attachments.height as f32,
+                    camera.focal_px,
+                    small_px,
+                ],
             }),
         );
         let mut enc = gpu
@@ -449,6 +532,20 @@ impl Renderer {
                 pass.set_pipeline(&self.advance);
                 pass.set_bind_group(1, &face.advance_bind, &[]);
                 pass.dispatch_workgroups(1, 1, 1);
+            }
+        }
+        if hybrid {
+            enc.clear_buffer(&attachments.raster_depth, 0, None);
+            let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
+                label: Some("raster"),
+                timestamp_writes: None,
+            });
+            pass.set_bind_group(0, &face.draw_bind, &[]);
+            pass.set_bind_group(1, &attachments.raster_bind, &[]);
+            for pipeline in [&self.raster_depth, &self.raster_colour] {
+                pass.set_pipeline(pipeline);
+                // The cut's last `advance` sized it from the small splats.
+                pass.dispatch_workgroups_indirect(&face.visit_groups, 12);
             }
         }
         let clear = wgpu::Color {
@@ -526,6 +623,12 @@ impl Renderer {
                 ),
                 ..Default::default()
             });
+            if hybrid {
+                pass.set_pipeline(&self.resolve);
+                pass.set_bind_group(0, &face.draw_bind, &[]);
+                pass.set_bind_group(2, &attachments.resolve_bind, &[]);
+                pass.draw(0..3, 0..1);
+            }
             pass.set_pipeline(if shape == Shape::Sphere {
                 &self.sphere
             } else {

@@ -13,6 +13,12 @@ pub struct Attachments {
     pub(crate) depth_view: wgpu::TextureView,
     pub(crate) accum_view: wgpu::TextureView,
     pub(crate) accum_bind: wgpu::BindGroup,
+    /// The compute rasteriser's per-pixel depth (inverted bits, 0 empty).
+    pub(crate) raster_depth: wgpu::Buffer,
+    /// It and the colour buffer, written by the rasteriser, read by the
+    /// resolve.
+    pub(crate) raster_bind: wgpu::BindGroup,
+    pub(crate) resolve_bind: wgpu::BindGroup,
 }
 
 fn texture(
@@ -63,12 +69,41 @@ impl Attachments {
                 resource: wgpu::BindingResource::TextureView(&accum_view),
             }],
         });
+        let pixels = (width as u64 * height as u64 * 4).max(16);
+        let raster = |label| {
+            gpu.device.create_buffer(&wgpu::BufferDescriptor {
+                label: Some(label),
+                size: pixels,
+                usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST,
+                mapped_at_creation: false,
+            })
+        };
+        let (raster_depth, raster_colour) = (raster("raster_depth"), raster("raster_colour"));
+        let bind = |label, layout| {
+            gpu.device.create_bind_group(&wgpu::BindGroupDescriptor {
+                label: Some(label),
+                layout,
+                entries: &[
+                    wgpu::BindGroupEntry {
+                        binding: 0,
+                        resource: raster_depth.as_entire_binding(),
+                    },
+                    wgpu::BindGroupEntry {
+                        binding: 1,
+                        resource: raster_colour.as_entire_binding(),
+                    },
+                ],
+            })
+        };
         Attachments {
             width,
             height,
             depth_view: depth.create_view(&Default::default()),
             accum_view,
             accum_bind,
+            raster_bind: bind("raster", &renderer.raster_layout),
+            resolve_bind: bind("resolve", &renderer.resolve_layout),
+            raster_depth,
         }
     }
 }

@@ -147,7 +147,8 @@ fn gpu_cut_equals_cpu_cut() {
                 let mut on_gpu = face.read_cut(&gpu).unwrap();
                 on_gpu.sort_unstable();
                 let spheres = pose::spheres(&ch.tree, &def, &ch.neutral);
-                let mut on_cpu = cut(&ch.tree, &first, &spheres, camera, threshold).nodes;
+                let drawn = pose::drawn_radii(&ch.tree, &def, &spheres);
+                let mut on_cpu = cut(&ch.tree, &first, &spheres, &drawn, camera, threshold).nodes;
                 on_cpu.sort_unstable();
                 let differ = on_gpu.len().abs_diff(on_cpu.len())
                     + on_gpu
@@ -185,6 +186,35 @@ fn gpu_cut_equals_cpu_cut() {
                             node.radius
                         );
                     }
+                }
+                // The hybrid path draws the same cut, split between the
+                // raster draw and the compute rasteriser by size.
+                let small_px = 2.0 * threshold;
+                let hybrid = View {
+                    cut: Cut::Hybrid {
+                        threshold_px: threshold,
+                        small_px,
+                    },
+                    ..view
+                };
+                renderer.render_to(&gpu, &face, &hybrid, &target);
+                let mut split = face.read_cut(&gpu).unwrap();
+                split.sort_unstable();
+                assert_eq!(
+                    split, on_cpu,
+                    "view {v}, pose {weights:?}: the hybrid cut differs"
+                );
+                let [large, small] = face.read_counts(&gpu).unwrap();
+                assert!(small > 0, "view {v}: nothing was drawn in compute");
+                let small_list = &face.read_splats(&gpu).unwrap()[large as usize..];
+                for sp in small_list {
+                    let centre = glam::Vec3::new(sp.sphere[0], sp.sphere[1], sp.sphere[2]);
+                    let z = -camera.view.transform_point3(centre).z;
+                    assert!(
+                        2.0 * sp.sphere[3] * camera.focal_px / z <= small_px * (1.0 + 1e-4),
+                        "node {} in the small list is larger than {small_px} px",
+                        sp.node
+                    );
                 }
             }
         }

@@ -94,9 +94,29 @@ pub fn read_png(path: &std::path::Path) -> Option<(u32, u32, Vec<u8>)> {
 /// failure, `NAME-actual.png` and `NAME-difference.png` are written next to
 /// the golden.
 pub fn assert_golden(name: &str, w: u32, h: u32, rgba: &[u8], counts: fn(&[u8]) -> bool) {
+    assert_golden_as(name, "", w, h, rgba, counts)
+}
+
+/// As `assert_golden`, for another way of drawing the same picture: it is
+/// judged against the same golden, and on failure writes
+/// `NAME-HOW-actual.png` and `NAME-HOW-difference.png` beside it.
+pub fn assert_golden_as(
+    name: &str,
+    how: &str,
+    w: u32,
+    h: u32,
+    rgba: &[u8],
+    counts: fn(&[u8]) -> bool,
+) {
     let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/golden");
     let path = dir.join(format!("{name}.png"));
-    if std::env::var_os("LIANPU_BLESS").is_some() {
+    let name = &if how.is_empty() {
+        name.to_owned()
+    } else {
+        format!("{name}-{how}")
+    };
+    // Only the primary drawing makes the golden; the others are judged.
+    if std::env::var_os("LIANPU_BLESS").is_some() && how.is_empty() {
         lianpu_player::offscreen::write_png(&path, w, h, rgba).unwrap();
         return;
     }

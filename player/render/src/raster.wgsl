@@ -1,0 +1,208 @@
+// Small splats rasterised in compute, after Schütz, Kerbl and Wimmer,
+// "Rendering point clouds with compute shaders" (2021): a splat a few
+// pixels across costs a software rasteriser more in triangle setup than in
+// pixels, and tiny primitives are slow on real GPUs too. One thread per
+// small splat (the cut puts them at the end of the splat list): the first
+// pass keeps each pixel's nearest depth with an atomic max of its inverted
+// bits, the second writes the colour of the splat that won the pixel, and a
+// fullscreen resolve writes colour and depth into the targets, where the
+// large splats' draw is depth-tested against them. No sort, no read-back.
+
+// As cut.wgsl's DrawArgs (read here, written by the cut).
+struct Counts {
+    vertex_count: u32,
+    instance_count: u32,
+    first_vertex: u32,
+    first_instance: u32,
+    // Large splats, from the start of the list.
+    splats: u32,
+    // Small splats, from the end of the list.
+    small: u32,
+    _pad0: u32,
+    _pad1: u32,
+}
+
+@group(0) @binding(2) var<storage, read> raster_counts: Counts;
+// Per pixel: bits of (1 - depth), 0 where nothing was drawn. Positive
+// floats order as their bits, so an atomic max keeps the nearest.
+@group(1) @binding(0) var<storage, read_write> raster_depth: array<atomic<u32>>;
+// Per pixel: the winner's lit colour, sRGB-encoded RGBA8.
+@group(1) @binding(1) var<storage, read_write> raster_colour: array<u32>;
+@group(2) @binding(0) var<storage, read> resolve_depth: array<u32>;
+@group(2) @binding(1) var<storage, read> resolve_colour: array<u32>;
+
+// The most pixels a small splat's footprint spans on each axis.
+const MAX_SPAN: i32 = 9;
+
+struct Footprint {
+    inside: bool,
+    // Centre and radius in pixels; the pixel box.
+    centre: vec2<f32>,
+    radius: f32,
+    lo: vec2<i32>,
+    hi: vec2<i32>,
+    key: u32,
+}
+
+fn small_count() -> u32 {
+    let cap = draw_u.splat_capacity;
+    let large = min(raster_counts.splats, cap);
+    return min(raster_counts.small, cap - large);
+}
+
+fn footprint(s: Splat) -> Footprint {
+    var f: Footprint;
+    f.inside = false;
+    let clip = draw_u.view_proj * vec4<f32>(s.sphere.xyz, 1.0);
+    if (clip.w <= 0.0) {
+        return f;
+    }
+    let ndc = clip.xyz / clip.w;
+    if (ndc.z < 0.0 || ndc.z >= 1.0) {
+        return f;
+    }
+    let size = draw_u.viewport.xy;
+    f.centre = vec2<f32>((ndc.x * 0.5 + 0.5) * size.x, (0.5 - ndc.y * 0.5) * size.y);
+    f.radius = s.sphere.w * draw_u.viewport.z / clip.w;
+    let half_span = f32(MAX_SPAN / 2);
+    let r = min(f.radius, half_span);
+    f.lo = max(vec2<i32>(floor(f.centre - vec2<f32>(r))), vec2<i32>(0));
+    f.hi = min(vec2<i32>(ceil(f.centre + vec2<f32>(r))), vec2<i32>(size) - vec2<i32>(1));
+    f.key = bitcast<u32>(1.0 - ndc.z);
+    f.inside = f.key != 0u;
+    return f;
+}
+
+// The pixel whose centre is `p` lies in the splat (as the raster draw's
+// fragment test: a disc, or the whole square for the square shape).
+fn covers(f: Footprint, p: vec2<i32>) -> bool {
+    let d = vec2<f32>(p) + vec2<f32>(0.5) - f.centre;
+    if (draw_u.shape == SQUARE) {
+        return max(abs(d.x), abs(d.y)) <= f.radius;
+    }
+    return dot(d, d) <= f.radius * f.radius;
+}
+
+fn small_splat(gid: vec3<u32>, groups: vec3<u32>) -> i32 {
+    let k = gid.x + gid.y * groups.x * 64u;
+    if (k >= small_count()) {
+        return -1;
+    }
+    return i32(draw_u.splat_capacity - 1u - k);
+}
+
+// The sphere shape's surface at pixel `p`, as fs_sphere finds it: its
+// normal, and the depth key of that point (the splat's own elsewhere).
+struct Surface {
+    normal: vec3<f32>,
+    key: u32,
+}
+
+fn sphere_surface(f: Footprint, s: Splat, p: vec2<i32>) -> Surface {
+    var out: Surface;
+    out.key = f.key;
+    out.normal = normalize(unpack4x8snorm(s.normal).xyz + vec3<f32>(0.0, 0.0, 1e-4));
+    if (draw_u.shape != SPHERE) {
+        return out;
+    }
+    let corner = (vec2<f32>(p) + vec2<f32>(0.5) - f.centre) / max(f.radius, 1e-6) * vec2<f32>(1.0, -1.0);
+    let z = sqrt(max(1.0 - dot(corner, corner), 0.0));
+    let n = corner.x * draw_u.right.xyz + corner.y * draw_u.up.xyz + z * draw_u.toward.xyz;
+    let clip = draw_u.view_proj * vec4<f32>(s.sphere.xyz + n * s.sphere.w, 1.0);
+    out.normal = n;
+    out.key = max(bitcast<u32>(1.0 - clip.z / clip.w), 1u);
+    return out;
+}
+
+@compute @workgroup_size(64)
+fn raster_depth_pass(
+    @builtin(global_invocation_id) gid: vec3<u32>,
+    @builtin(num_workgroups) groups: vec3<u32>,
+) {
+    let at = small_splat(gid, groups);
+    if (at < 0) {
+        return;
+    }
+    let s = draw_splats[at];
+    let f = footprint(s);
+    if (!f.inside) {
+        return;
+    }
+    let width = u32(draw_u.viewport.x);
+    for (var y = f.lo.y; y <= f.hi.y; y++) {
+        for (var x = f.lo.x; x <= f.hi.x; x++) {
+            let p = vec2<i32>(x, y);
+            if (covers(f, p)) {
+                atomicMax(&raster_depth[u32(y) * width + u32(x)], sphere_surface(f, s, p).key);
+            }
+        }
+    }
+}
+
+fn linear_to_srgb(c: vec3<f32>) -> vec3<f32> {
+    let lo = c * 12.92;
+    let hi = 1.055 * pow(c, vec3<f32>(1.0 / 2.4)) - 0.055;
+    return select(hi, lo, c <= vec3<f32>(0.0031308));
+}
+
+@compute @workgroup_size(64)
+fn raster_colour_pass(
+    @builtin(global_invocation_id) gid: vec3<u32>,
+    @builtin(num_workgroups) groups: vec3<u32>,
+) {
+    let at = small_splat(gid, groups);
+    if (at < 0) {
+        return;
+    }
+    let s = draw_splats[at];
+    let f = footprint(s);
+    if (!f.inside) {
+        return;
+    }
+    let paint = srgb_to_linear(unpack4x8unorm(s.colour).rgb);
+    let half = normalize(draw_u.key.xyz + draw_u.toward.xyz);
+    let width = u32(draw_u.viewport.x);
+    for (var y = f.lo.y; y <= f.hi.y; y++) {
+        for (var x = f.lo.x; x <= f.hi.x; x++) {
+            let p = vec2<i32>(x, y);
+            let i = u32(y) * width + u32(x);
+            if (!covers(f, p)) {
+                continue;
+            }
+            let surface = sphere_surface(f, s, p);
+            // Splats at the same depth write the same pixel in either order.
+            if (atomicLoad(&raster_depth[i]) != surface.key) {
+                continue;
+            }
+            var lit = paint * lambert(surface.normal);
+            if (draw_u.shape == SPHERE) {
+                lit += vec3<f32>(0.25 * draw_u.key.w * pow(max(dot(surface.normal, half), 0.0), 24.0));
+            }
+            raster_colour[i] = pack4x8unorm(vec4<f32>(linear_to_srgb(clamp(lit, vec3<f32>(0.0), vec3<f32>(1.0))), 1.0));
+        }
+    }
+}
+
+struct Resolved {
+    @location(0) colour: vec4<f32>,
+    @builtin(frag_depth) depth: f32,
+}
+
+@vertex
+fn vs_resolve(@builtin(vertex_index) v: u32) -> @builtin(position) vec4<f32> {
+    let xy = vec2<f32>(f32((v << 1u) & 2u), f32(v & 2u)) * 2.0 - 1.0;
+    return vec4<f32>(xy, 0.0, 1.0);
+}
+
+@fragment
+fn fs_resolve(@builtin(position) p: vec4<f32>) -> Resolved {
+    let i = u32(p.y) * u32(draw_u.viewport.x) + u32(p.x);
+    let key = resolve_depth[i];
+    if (key == 0u) {
+        discard;
+    }
+    var out: Resolved;
+    out.colour = vec4<f32>(srgb_to_linear(unpack4x8unorm(resolve_colour[i]).rgb), 1.0);
+    out.depth = 1.0 - bitcast<f32>(key);
+    return out;
+}

@@ -1,0 +1,70 @@
+// What the splat draw and the compute rasteriser share (prepended to
+// splat.wgsl and raster.wgsl): the per-frame parameters, the splat list,
+// and the shading.
+
+struct Uniforms {
+    view_proj: mat4x4<f32>,
+    right: vec4<f32>,
+    up: vec4<f32>,
+    // Unit vector from the scene towards the eye.
+    toward: vec4<f32>,
+    // Towards the key and fill lights; their strengths in w.
+    key: vec4<f32>,
+    fill: vec4<f32>,
+    background: vec4<f32>,
+    shape: u32,
+    splat_capacity: u32,
+    ambient: f32,
+    _pad1: u32,
+    // Width and height in pixels, the camera's focal length in pixels, and
+    // the largest splat (pixels across) rasterised in compute.
+    viewport: vec4<f32>,
+}
+
+struct Splat {
+    sphere: vec4<f32>,
+    normal: u32,
+    colour: u32,
+    node: u32,
+    _pad: u32,
+}
+
+const SQUARE: u32 = 0u;
+const ROUND: u32 = 1u;
+const QUAD: u32 = 2u;
+const TRIANGLE: u32 = 3u;
+const GAUSSIAN: u32 = 4u;
+const SPHERE: u32 = 5u;
+
+// The Gaussian's footprint reaches past the sample's sphere so neighbours
+// blend; the weight at the sphere's edge is exp(-GAUSS_K).
+const GAUSS_REACH: f32 = 1.6;
+const GAUSS_K: f32 = 1.2;
+
+@group(0) @binding(0) var<storage, read> draw_u: Uniforms;
+@group(0) @binding(1) var<storage, read> draw_splats: array<Splat>;
+
+struct VsOut {
+    @builtin(position) position: vec4<f32>,
+    // Position in the splat, in units of its radius.
+    @location(0) corner: vec2<f32>,
+    @location(1) colour: vec3<f32>,
+    @location(2) @interpolate(flat) centre: vec4<f32>,
+    @location(3) shade: f32,
+}
+
+// Colour columns hold sRGB; targets are sRGB formats that encode on write
+// (or linear float for the accumulation), so shade in linear light.
+fn srgb_to_linear(c: vec3<f32>) -> vec3<f32> {
+    let lo = c / 12.92;
+    let hi = pow((c + 0.055) / 1.055, vec3<f32>(2.4));
+    return select(hi, lo, c <= vec3<f32>(0.04045));
+}
+
+// Key, fill and ambient on the splat's normal (all six shapes).
+fn lambert(n: vec3<f32>) -> f32 {
+    return draw_u.ambient
+        + draw_u.key.w * max(dot(n, draw_u.key.xyz), 0.0)
+        + draw_u.fill.w * max(dot(n, draw_u.fill.xyz), 0.0);
+}
+
