@@ -1,9 +1,11 @@
-//! `lianpu-player bench`: fixed scenes drawn three ways in the same run:
-//! the GPU path (the kiosk's: one compute cut, one indirect draw), the CPU
-//! reference path (the QSplat recursion on the CPU, its splats uploaded
-//! and drawn by the same draw) and a draw-everything path (every leaf, no
-//! culling, no level of detail). Each frame is timed from the start of its
-//! CPU work to the GPU finishing it. Figures, not a test.
+//! `lianpu-player bench`: fixed scenes drawn four ways in the same run:
+//! the GPU path (the kiosk's: one compute cut, one indirect draw), the
+//! hybrid path (the same cut, its small splats drawn by the compute
+//! rasteriser), the CPU reference path (the QSplat recursion on the CPU,
+//! its splats uploaded and drawn by the same draw) and a draw-everything
+//! path (every leaf, no culling, no level of detail). Each frame is timed
+//! from the start of its CPU work to the GPU finishing it. Figures, not a
+//! test.
 
 use std::time::Instant;
 
@@ -25,26 +27,39 @@ pub struct Scene {
     pub width: u32,
     pub height: u32,
     pub zoom: f32,
+    /// Framed as the kiosk frames a face (crown to chin over 80% of the
+    /// height), not as the whole bounding sphere.
+    pub portrait: bool,
 }
 
-pub const SCENES: [Scene; 3] = [
+pub const SCENES: [Scene; 4] = [
     Scene {
         name: "whole face 1280x720",
         width: 1280,
         height: 720,
         zoom: 1.0,
+        portrait: false,
     },
     Scene {
         name: "whole face 1920x1080",
         width: 1920,
         height: 1080,
         zoom: 1.0,
+        portrait: false,
     },
     Scene {
         name: "close-up 1280x720",
         width: 1280,
         height: 720,
         zoom: 6.0,
+        portrait: false,
+    },
+    Scene {
+        name: "portrait 1280x720",
+        width: 1280,
+        height: 720,
+        zoom: 1.0,
+        portrait: true,
     },
 ];
 
@@ -55,6 +70,8 @@ pub struct Settings {
     /// at 4 M samples finish on a software rasteriser.
     pub max_seconds: f32,
     pub threshold_px: f32,
+    /// The hybrid path's largest compute-drawn splat, pixels across.
+    pub small_px: f32,
     pub shape: Shape,
 }
 
@@ -73,11 +90,18 @@ pub struct SceneFigures {
     pub samples: u32,
     pub nodes: u32,
     pub gpu: PathFigures,
+    pub hybrid: PathFigures,
+    /// Of the hybrid path's splats, those drawn in compute.
+    pub hybrid_small: u32,
     pub cpu: PathFigures,
     pub everything: PathFigures,
     /// Share of the samples the GPU path did not draw (culled or merged
     /// into coarser splats).
     pub cull_ratio: f32,
+    /// Pixels the GPU path's picture covers (not background).
+    pub covered_px: u32,
+    /// The GPU path's splats per covered pixel.
+    pub splats_per_px: f32,
 }
 
 #[derive(Debug, Serialize)]
@@ -158,13 +182,12 @@ impl<'a> Bench<'a> {
         for frame in 0..settings.frames + 2 {
             let t0 = Instant::now();
             let (def, rotation) = self.pose(frame);
-            let camera = scene::framing(
-                scene::whole_sphere(self.character.bounds),
-                rotation,
-                scene.zoom,
-                scene.width,
-                scene.height,
-            );
+            let head = if scene.portrait {
+                self.character.head
+            } else {
+                scene::whole_sphere(self.character.bounds)
+            };
+            let camera = scene::framing(head, rotation, scene.zoom, scene.width, scene.height);
             let cut_kind = match path {
                 Cut::Uploaded => {
                     let spheres = pose::spheres(tree, &def, &self.character.neutral);
@@ -238,6 +261,13 @@ pub fn run_scenes(
     for scene in scenes {
         let target = Target::new(gpu, renderer, scene.width, scene.height);
         let gpu_path = bench.run_path(scene, &target, settings, Cut::Lod(settings.threshold_px))?;
+        let covered_px = covered(&target.read_rgba(gpu)?);
+        let hybrid = Cut::Hybrid {
+            threshold_px: settings.threshold_px,
+            small_px: settings.small_px,
+        };
+        let hybrid_path = bench.run_path(scene, &target, settings, hybrid)?;
+        let hybrid_small = bench.face.read_counts(gpu)?[1];
         let cpu_path = bench.run_path(scene, &target, settings, Cut::Uploaded)?;
         let everything = bench.run_path(scene, &target, settings, Cut::Everything)?;
         let samples = header.sample_count;
@@ -247,7 +277,11 @@ pub fn run_scenes(
             samples,
             nodes: header.node_count,
             cull_ratio: 1.0 - gpu_path.splats as f32 / samples as f32,
+            covered_px,
+            splats_per_px: gpu_path.splats as f32 / covered_px.max(1) as f32,
             gpu: gpu_path,
+            hybrid: hybrid_path,
+            hybrid_small,
             cpu: cpu_path,
             everything,
         };
@@ -351,15 +385,26 @@ pub fn run_controller(
     })
 }
 
+/// Pixels of an offscreen picture that are not the background.
+fn covered(rgba: &[u8]) -> u32 {
+    let bg = crate::offscreen::background_rgba();
+    rgba.chunks_exact(4)
+        .filter(|p| (0..3).any(|k| p[k].abs_diff(bg[k]) > 2))
+        .count() as u32
+}
+
 pub fn table_header() -> String {
     format!(
-        "{:<22} {:>9} {:>22} {:>22} {:>22} {:>9} {:>6}",
+        "{:<22} {:>9} {:>22} {:>22} {:>22} {:>22} {:>9} {:>8} {:>9} {:>6}",
         "scene",
         "samples",
         "GPU ms med/p99",
+        "hybrid ms med/p99",
         "CPU ref ms med/p99",
         "everything ms med/p99",
         "splats",
+        "small",
+        "splats/px",
         "cull"
     )
 }
@@ -367,13 +412,16 @@ pub fn table_header() -> String {
 pub fn table_row(f: &SceneFigures) -> String {
     let p = |p: &PathFigures| format!("{:.1}/{:.1} ({})", p.median_ms, p.p99_ms, p.frames);
     format!(
-        "{:<22} {:>9} {:>22} {:>22} {:>22} {:>9} {:>5.0}%",
+        "{:<22} {:>9} {:>22} {:>22} {:>22} {:>22} {:>9} {:>8} {:>9.2} {:>5.0}%",
         f.scene,
         f.samples,
         p(&f.gpu),
+        p(&f.hybrid),
         p(&f.cpu),
         p(&f.everything),
         f.gpu.splats,
+        f.hybrid_small,
+        f.splats_per_px,
         f.cull_ratio * 100.0
     )
 }

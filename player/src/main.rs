@@ -251,6 +251,10 @@ enum Command {
         max_seconds: f32,
         #[arg(long, default_value_t = 1.0)]
         threshold: f32,
+        /// The hybrid path draws splats at most this many pixels across
+        /// with the compute rasteriser.
+        #[arg(long, default_value_t = 3.0)]
+        small: f32,
         /// Only the scenes whose name contains this (e.g. 1280x720).
         #[arg(long)]
         scenes: Option<String>,
@@ -502,6 +506,7 @@ fn run(cli: Cli) -> Result<()> {
             frames,
             max_seconds,
             threshold,
+            small,
             scenes,
             shape,
             controller_fps,
@@ -527,6 +532,7 @@ fn run(cli: Cli) -> Result<()> {
                     frames,
                     max_seconds,
                     threshold_px: threshold,
+                    small_px: small,
                     shape,
                 },
                 scenes.as_deref(),

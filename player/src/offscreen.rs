@@ -76,6 +76,18 @@ pub fn render(
     Ok((rgba, drawn))
 }
 
+/// The background as an sRGB offscreen picture stores it.
+pub fn background_rgba() -> [u8; 3] {
+    lianpu_render::BACKGROUND.map(|c| {
+        let s = if c <= 0.003_130_8 {
+            12.92 * c
+        } else {
+            1.055 * c.powf(1.0 / 2.4) - 0.055
+        };
+        (s * 255.0).round() as u8
+    })
+}
+
 pub fn write_png(path: &Path, width: u32, height: u32, rgba: &[u8]) -> Result<()> {
     let file =
         std::fs::File::create(path).with_context(|| format!("cannot write {}", path.display()))?;

@@ -140,8 +140,20 @@ struct Node {
     cone: f32,
 }
 
-// As lianpu_format::tree::CONE_DEGREES, in radians.
-const CONE_RADIANS = array<f32, 8>(1e30, 0.034906585, 0.08726646, 0.17453292, 0.34906585, 0.61086524, 0.9599311, 1.3962634);
+// As lianpu_format::tree::CONE_DEGREES, in radians (a switch: a constant
+// array indexed at run time is copied per call on some drivers).
+fn cone_radians(k: u32) -> f32 {
+    switch k {
+        case 1u: { return 0.034906585; }
+        case 2u: { return 0.08726646; }
+        case 3u: { return 0.17453292; }
+        case 4u: { return 0.34906585; }
+        case 5u: { return 0.61086524; }
+        case 6u: { return 0.9599311; }
+        case 7u: { return 1.3962634; }
+        default: { return 1e30; }
+    }
+}
 // As lianpu_anim::cut's BACK_FACING_MARGIN, asin(0.25).
 const BACK_FACING_MARGIN: f32 = 0.25268026;
 const HALF_PI: f32 = 1.5707964;
@@ -156,8 +168,7 @@ fn node_at(i: u32) -> Node {
     let kind = (w2 >> 27u) & 3u;
     var out: Node;
     out.children = select((w2 >> 24u) & 7u, 0u, i >= u.leaf_from);
-    var cones = CONE_RADIANS;
-    out.cone = cones[w2 >> 29u];
+    out.cone = cone_radians(w2 >> 29u);
     if (kind != 2u) {
         let up = cut_upper[w0];
         out.sphere = up.sphere;
@@ -297,18 +308,18 @@ fn visit(
         wg_child_base = atomicAdd(&cut_frontier.next_count, atomicLoad(&wg_children));
     }
     workgroupBarrier();
-    let splat = Splat(vec4<f32>(n.sphere.xyz, n.drawn), pack4x8snorm(vec4<f32>(n.normal, 0.0)), cut_colours[i], i, 0u);
-    if (action == 1u) {
-        let slot = wg_splat_base + local;
-        if (slot < u.splat_capacity) {
-            cut_splats[slot] = splat;
+    if (action == 1u || action == 3u) {
+        // Small splats fill the list from its end. Past the budget the two
+        // ends meet: a slot may be written twice, and the counts `advance`
+        // and the readers clamp keep the ranges apart.
+        var slot = wg_splat_base + local;
+        if (action == 3u) {
+            slot = u.splat_capacity - 1u - (wg_small_base + local);
         }
-    } else if (action == 3u) {
-        // Past the budget the two ends meet: a slot may be written twice,
-        // and the counts below keep the ranges apart.
-        let back = wg_small_base + local;
-        if (back < u.splat_capacity) {
-            cut_splats[u.splat_capacity - 1u - back] = splat;
+        if (wg_splat_base + local < u.splat_capacity || action == 3u) {
+            if (action == 1u || wg_small_base + local < u.splat_capacity) {
+                cut_splats[slot] = Splat(vec4<f32>(n.sphere.xyz, n.drawn), pack4x8snorm(vec4<f32>(n.normal, 0.0)), cut_colours[i], i, 0u);
+            }
         }
     } else if (action == 2u) {
         let at = wg_child_base + local;

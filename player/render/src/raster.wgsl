@@ -26,10 +26,10 @@ struct Counts {
 // Per pixel: bits of (1 - depth), 0 where nothing was drawn. Positive
 // floats order as their bits, so an atomic max keeps the nearest.
 @group(1) @binding(0) var<storage, read_write> raster_depth: array<atomic<u32>>;
-// Per pixel: the winner's lit colour, sRGB-encoded RGBA8.
-@group(1) @binding(1) var<storage, read_write> raster_colour: array<u32>;
+// Per pixel: the winner's lit linear colour, half floats (`shade`).
+@group(1) @binding(1) var<storage, read_write> raster_colour: array<vec2<u32>>;
 @group(2) @binding(0) var<storage, read> resolve_depth: array<u32>;
-@group(2) @binding(1) var<storage, read> resolve_colour: array<u32>;
+@group(2) @binding(1) var<storage, read> resolve_colour: array<vec2<u32>>;
 
 // The most pixels a small splat's footprint spans on each axis.
 const MAX_SPAN: i32 = 9;
@@ -129,20 +129,27 @@ fn raster_depth_pass(
         return;
     }
     let width = u32(draw_u.viewport.x);
+    let sphere = draw_u.shape == SPHERE;
     for (var y = f.lo.y; y <= f.hi.y; y++) {
         for (var x = f.lo.x; x <= f.hi.x; x++) {
             let p = vec2<i32>(x, y);
             if (covers(f, p)) {
-                atomicMax(&raster_depth[u32(y) * width + u32(x)], sphere_surface(f, s, p).key);
+                var key = f.key;
+                if (sphere) {
+                    key = sphere_surface(f, s, p).key;
+                }
+                atomicMax(&raster_depth[u32(y) * width + u32(x)], key);
             }
         }
     }
 }
 
-fn linear_to_srgb(c: vec3<f32>) -> vec3<f32> {
-    let lo = c * 12.92;
-    let hi = 1.055 * pow(c, vec3<f32>(1.0 / 2.4)) - 0.055;
-    return select(hi, lo, c <= vec3<f32>(0.0031308));
+// Lit linear colour plus highlight as half floats, as the colour buffer
+// holds it (no transfer function per splat: on a software rasteriser its
+// powers cost more than the pixels).
+fn shade(lit: vec3<f32>) -> vec2<u32> {
+    let c = clamp(lit, vec3<f32>(0.0), vec3<f32>(1.0));
+    return vec2<u32>(pack2x16float(c.rg), pack2x16float(vec2<f32>(c.b, 1.0)));
 }
 
 @compute @workgroup_size(64)
@@ -160,25 +167,30 @@ fn raster_colour_pass(
         return;
     }
     let paint = srgb_to_linear(unpack4x8unorm(s.colour).rgb);
+    let sphere = draw_u.shape == SPHERE;
     let half = normalize(draw_u.key.xyz + draw_u.toward.xyz);
+    let normal = normalize(unpack4x8snorm(s.normal).xyz + vec3<f32>(0.0, 0.0, 1e-4));
+    let whole = shade(paint * lambert(normal));
     let width = u32(draw_u.viewport.x);
     for (var y = f.lo.y; y <= f.hi.y; y++) {
         for (var x = f.lo.x; x <= f.hi.x; x++) {
             let p = vec2<i32>(x, y);
-            let i = u32(y) * width + u32(x);
             if (!covers(f, p)) {
                 continue;
             }
-            let surface = sphere_surface(f, s, p);
+            let i = u32(y) * width + u32(x);
+            var key = f.key;
+            var colour = whole;
+            if (sphere) {
+                let surface = sphere_surface(f, s, p);
+                key = surface.key;
+                let highlight = 0.25 * draw_u.key.w * pow(max(dot(surface.normal, half), 0.0), 24.0);
+                colour = shade(paint * lambert(surface.normal) + vec3<f32>(highlight));
+            }
             // Splats at the same depth write the same pixel in either order.
-            if (atomicLoad(&raster_depth[i]) != surface.key) {
-                continue;
+            if (atomicLoad(&raster_depth[i]) == key) {
+                raster_colour[i] = colour;
             }
-            var lit = paint * lambert(surface.normal);
-            if (draw_u.shape == SPHERE) {
-                lit += vec3<f32>(0.25 * draw_u.key.w * pow(max(dot(surface.normal, half), 0.0), 24.0));
-            }
-            raster_colour[i] = pack4x8unorm(vec4<f32>(linear_to_srgb(clamp(lit, vec3<f32>(0.0), vec3<f32>(1.0))), 1.0));
         }
     }
 }
@@ -202,7 +214,8 @@ fn fs_resolve(@builtin(position) p: vec4<f32>) -> Resolved {
         discard;
     }
     var out: Resolved;
-    out.colour = vec4<f32>(srgb_to_linear(unpack4x8unorm(resolve_colour[i]).rgb), 1.0);
+    let c = resolve_colour[i];
+    out.colour = vec4<f32>(unpack2x16float(c.x), unpack2x16float(c.y).x, 1.0);
     out.depth = 1.0 - bitcast<f32>(key);
     return out;
 }

@@ -69,16 +69,16 @@ impl Attachments {
                 resource: wgpu::BindingResource::TextureView(&accum_view),
             }],
         });
-        let pixels = (width as u64 * height as u64 * 4).max(16);
-        let raster = |label| {
+        let pixels = width as u64 * height as u64;
+        let raster = |label, bytes_per_pixel: u64| {
             gpu.device.create_buffer(&wgpu::BufferDescriptor {
                 label: Some(label),
-                size: pixels,
+                size: (pixels * bytes_per_pixel).max(16),
                 usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST,
                 mapped_at_creation: false,
             })
         };
-        let (raster_depth, raster_colour) = (raster("raster_depth"), raster("raster_colour"));
+        let (raster_depth, raster_colour) = (raster("raster_depth", 4), raster("raster_colour", 8));
         let bind = |label, layout| {
             gpu.device.create_bind_group(&wgpu::BindGroupDescriptor {
                 label: Some(label),
