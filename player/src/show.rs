@@ -786,7 +786,10 @@ impl Show {
             );
             let view = View {
                 camera: &camera,
-                cut: Cut::Lod(self.lod.threshold_px()),
+                cut: Cut::Hybrid {
+                    threshold_px: self.lod.threshold_px(),
+                    small_px: self.config.compute_splats_px,
+                },
                 shape: self.options.shape,
                 light: lighting(&self.config.light),
             };

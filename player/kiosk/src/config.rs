@@ -63,6 +63,7 @@ struct RawConfig {
     long_press: Option<S<Vec<S<String>>>>,
     idle_return_s: Option<S<f32>>,
     frames_per_second: Option<S<f32>>,
+    compute_splats_px: Option<S<f32>>,
     crossfade_s: Option<S<f32>>,
     sound: Option<RawSound>,
     hours: Option<RawHours>,
@@ -186,6 +187,9 @@ pub struct KioskConfig {
     /// No input for this long: back to the attract loop.
     pub idle_return_ms: u64,
     pub frames_per_second: f32,
+    /// Splats at most this many pixels across are drawn by the compute
+    /// rasteriser, the rest by the raster draw (0: all by the raster draw).
+    pub compute_splats_px: f32,
     /// A switch of character, scheme or clip blends the old picture into
     /// the new over this long (0: a cut).
     pub crossfade_ms: u64,
@@ -483,6 +487,13 @@ impl KioskConfig {
             1.0..=240.0,
             "",
         )?;
+        let compute_splats_px = c.number(
+            &raw.compute_splats_px,
+            "compute_splats_px",
+            0.0,
+            0.0..=8.0,
+            " pixels",
+        )?;
         let crossfade = c.number(&raw.crossfade_s, "crossfade_s", 0.4, 0.0..=5.0, " seconds")?;
         let hours = c.hours(&raw.hours)?;
         let (display_off, display_on) = raw
@@ -507,6 +518,7 @@ impl KioskConfig {
             },
             idle_return_ms: (idle * 1000.0) as u64,
             frames_per_second: fps,
+            compute_splats_px,
             crossfade_ms: (crossfade * 1000.0) as u64,
             light: c.light(&raw.light)?,
             packs: c.packs(&raw.packs)?,

@@ -32,6 +32,10 @@ struct Uniforms {
     _pad2: u32,
 }
 
+// As face.rs's CutFlags.
+const FLAG_NO_CULLING: u32 = 1u;
+const FLAG_NO_DETAIL: u32 = 2u;
+
 struct Region {
     a: vec4<f32>, // xyz corner A, w stretch
     b: vec4<f32>, // xyz corner B, w residual reach
@@ -275,8 +279,8 @@ fn visit(
     if (k < cut_frontier.count) {
         i = frontier_in[k];
         n = node_at(i);
-        let cull = (u.flags & 1u) == 0u;
-        let everything = (u.flags & 2u) != 0u;
+        let cull = (u.flags & FLAG_NO_CULLING) == 0u;
+        let everything = (u.flags & FLAG_NO_DETAIL) != 0u;
         if (cull && outside(n.sphere)) {
             action = 0u;
         } else if (n.children == 0u) {

@@ -36,6 +36,19 @@ pub(crate) struct CutUniforms {
     pub _pad: [u32; 2],
 }
 
+/// `CutUniforms::flags`, as cut.wgsl's `FLAG_` constants.
+pub(crate) struct CutFlags;
+
+impl CutFlags {
+    /// No frustum or back-face culling.
+    pub const NO_CULLING: u32 = 1;
+    /// No level of detail: every leaf (the benchmark's draw-everything).
+    pub const NO_DETAIL: u32 = 2;
+}
+
+// The WGSL structs these mirror have these sizes (std430 layout).
+const _: () = assert!(std::mem::size_of::<CutUniforms>() == 272);
+
 #[repr(C)]
 #[derive(Clone, Copy, Pod, Zeroable)]
 struct RegionGpu {

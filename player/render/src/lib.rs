@@ -82,3 +82,60 @@ pub(crate) fn map_read(gpu: &Gpu, buf: &wgpu::Buffer) -> Result<Vec<u8>, RenderE
     buf.unmap();
     Ok(out)
 }
+
+#[cfg(test)]
+mod layout_tests {
+    //! The Rust structs uploaded to the GPU have the sizes naga gives the
+    //! WGSL structs they mirror (the const assertions beside them pin the
+    //! same numbers at compile time).
+    use wgpu::naga;
+
+    fn struct_sizes(source: &str) -> std::collections::HashMap<String, u32> {
+        let module = naga::front::wgsl::parse_str(source).expect("the shader parses");
+        let mut layouter = naga::proc::Layouter::default();
+        layouter
+            .update(module.to_ctx())
+            .expect("the layout is computed");
+        module
+            .types
+            .iter()
+            .filter_map(|(h, t)| t.name.clone().map(|n| (n, layouter[h].size)))
+            .collect()
+    }
+
+    #[test]
+    fn uploaded_structs_match_their_wgsl() {
+        use std::mem::size_of;
+        let cut = struct_sizes(include_str!("cut.wgsl"));
+        assert_eq!(
+            cut["Uniforms"] as usize,
+            size_of::<crate::face::CutUniforms>()
+        );
+        assert_eq!(cut["Splat"] as usize, size_of::<crate::face::Splat>());
+        assert_eq!(
+            cut["Frontier"] as usize,
+            size_of::<crate::face::FrontierState>()
+        );
+        assert_eq!(cut["DrawArgs"] as usize, 4 * crate::face::DRAW_ARGS.len());
+        let draw = struct_sizes(
+            &[
+                include_str!("splat_common.wgsl"),
+                include_str!("splat.wgsl"),
+            ]
+            .concat(),
+        );
+        assert_eq!(
+            draw["Uniforms"] as usize,
+            size_of::<crate::renderer::DrawUniforms>()
+        );
+        assert_eq!(draw["Splat"] as usize, size_of::<crate::face::Splat>());
+        let raster = struct_sizes(
+            &[
+                include_str!("splat_common.wgsl"),
+                include_str!("raster.wgsl"),
+            ]
+            .concat(),
+        );
+        assert_eq!(raster["Counts"] as usize, 4 * crate::face::DRAW_ARGS.len());
+    }
+}

@@ -5,7 +5,7 @@ use bytemuck::{Pod, Zeroable};
 use glam::{Mat4, Vec3};
 use lianpu_anim::cut::Camera;
 
-use crate::face::{CutUniforms, Face, FrontierState, DRAW_ARGS};
+use crate::face::{CutFlags, CutUniforms, Face, FrontierState, DRAW_ARGS};
 use crate::gpu::Gpu;
 use crate::shape::Shape;
 use crate::target::Attachments;
@@ -34,6 +34,9 @@ pub(crate) struct DrawUniforms {
     /// Width, height, focal length (pixels), largest compute-drawn splat.
     viewport: [f32; 4],
 }
+
+// As splat_common.wgsl's Uniforms (std430).
+const _: () = assert!(std::mem::size_of::<DrawUniforms>() == 192);
 
 /// Which splats a frame draws.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -439,7 +442,9 @@ impl Renderer {
                 small_px,
             } if shape != Shape::Gaussian => (threshold_px, 0, small_px.max(0.0)),
             Cut::Hybrid { threshold_px, .. } => (threshold_px, 0, 0.0),
-            Cut::Everything | Cut::Uploaded => (0.0, 3, 0.0),
+            Cut::Everything | Cut::Uploaded => {
+                (0.0, CutFlags::NO_CULLING | CutFlags::NO_DETAIL, 0.0)
+            }
         };
         let hybrid = small_px > 0.0;
         gpu.queue.write_buffer(
@@ -519,6 +524,7 @@ impl Renderer {
                 label: Some("cut"),
                 timestamp_writes: None,
             });
+            pass.push_debug_group("cut");
             pass.set_bind_group(0, &face.cut_bind, &[]);
             let loaded_levels = face
                 .levels
@@ -533,6 +539,7 @@ impl Renderer {
                 pass.set_bind_group(1, &face.advance_bind, &[]);
                 pass.dispatch_workgroups(1, 1, 1);
             }
+            pass.pop_debug_group();
         }
         if hybrid {
             enc.clear_buffer(&attachments.raster_depth, 0, None);
@@ -540,6 +547,7 @@ impl Renderer {
                 label: Some("raster"),
                 timestamp_writes: None,
             });
+            pass.push_debug_group("raster small splats");
             pass.set_bind_group(0, &face.draw_bind, &[]);
             pass.set_bind_group(1, &attachments.raster_bind, &[]);
             for pipeline in [&self.raster_depth, &self.raster_colour] {
@@ -547,6 +555,7 @@ impl Renderer {
                 // The cut's last `advance` sized it from the small splats.
                 pass.dispatch_workgroups_indirect(&face.visit_groups, 12);
             }
+            pass.pop_debug_group();
         }
         let clear = wgpu::Color {
             r: BACKGROUND[0],
@@ -624,11 +633,14 @@ impl Renderer {
                 ..Default::default()
             });
             if hybrid {
+                pass.push_debug_group("resolve small splats");
                 pass.set_pipeline(&self.resolve);
                 pass.set_bind_group(0, &face.draw_bind, &[]);
                 pass.set_bind_group(2, &attachments.resolve_bind, &[]);
                 pass.draw(0..3, 0..1);
+                pass.pop_debug_group();
             }
+            pass.push_debug_group("draw splats");
             pass.set_pipeline(if shape == Shape::Sphere {
                 &self.sphere
             } else {
@@ -636,6 +648,7 @@ impl Renderer {
             });
             pass.set_bind_group(0, &face.draw_bind, &[]);
             pass.draw_indirect(&face.draw_args, 0);
+            pass.pop_debug_group();
         }
         gpu.queue.submit([enc.finish()]);
     }
