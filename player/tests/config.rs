@@ -37,27 +37,27 @@ fn check_config_names_every_mistake_with_file_and_line() {
         )),
         "{text}"
     );
-    std::fs::write(&config, "idle_return_s = 45\n[sound]\nvolume = 7\n").unwrap();
-    let out = Command::new(env!("CARGO_BIN_EXE_lianpu-player"))
-        .arg("check-config")
-        .arg(&config)
-        .output()
-        .unwrap();
-    let text = String::from_utf8_lossy(&out.stdout);
-    assert_eq!(out.status.code(), Some(1), "{text}");
-    assert!(text.contains(":3: volume = 7: must be 0 to 1"), "{text}");
-    std::fs::write(&config, "compute_splats_px = 20\n").unwrap();
-    let out = Command::new(env!("CARGO_BIN_EXE_lianpu-player"))
-        .arg("check-config")
-        .arg(&config)
-        .output()
-        .unwrap();
-    let text = String::from_utf8_lossy(&out.stdout);
-    assert_eq!(out.status.code(), Some(1), "{text}");
-    assert!(
-        text.contains(":1: compute_splats_px = 20: must be 0 to 8 pixels"),
-        "{text}"
-    );
+    // A config with one out-of-range number is refused, naming its line.
+    for (toml, says) in [
+        (
+            "idle_return_s = 45\n[sound]\nvolume = 7\n",
+            ":3: volume = 7: must be 0 to 1",
+        ),
+        (
+            "compute_splats_px = 20\n",
+            ":1: compute_splats_px = 20: must be 0 to 8 pixels",
+        ),
+    ] {
+        std::fs::write(&config, toml).unwrap();
+        let out = Command::new(env!("CARGO_BIN_EXE_lianpu-player"))
+            .arg("check-config")
+            .arg(&config)
+            .output()
+            .unwrap();
+        let text = String::from_utf8_lossy(&out.stdout);
+        assert_eq!(out.status.code(), Some(1), "{text}");
+        assert!(text.contains(says), "{text}");
+    }
     // The shipped config is checked against the demo pack.
     let shipped = concat!(env!("CARGO_MANIFEST_DIR"), "/../deploy/kiosk.toml");
     let out = Command::new(env!("CARGO_BIN_EXE_lianpu-player"))

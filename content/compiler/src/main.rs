@@ -89,16 +89,8 @@ enum Command {
     },
     /// Draw one character from the front on the CPU, to a PNG.
     Preview {
-        pack: PathBuf,
-        #[arg(long)]
-        character: String,
-        #[arg(long)]
-        scheme: String,
-        #[arg(long)]
-        pose: Option<String>,
-        /// Head rotation X,Y,Z in degrees.
-        #[arg(long, value_delimiter = ',', default_values_t = [0.0, 0.0, 0.0])]
-        rotate: Vec<f32>,
+        #[command(flatten)]
+        posing: PosingArgs,
         #[arg(long, default_value_t = 512)]
         size: u32,
         #[arg(short, long)]
@@ -107,25 +99,42 @@ enum Command {
     /// Write one character's posed samples as a 3D Gaussian Splatting PLY
     /// (for SuperSplat and other splat viewers).
     ExportPly {
-        pack: PathBuf,
-        #[arg(long)]
-        character: String,
-        #[arg(long)]
-        scheme: String,
-        #[arg(long)]
-        pose: Option<String>,
-        /// Head rotation X,Y,Z in degrees.
-        #[arg(long, value_delimiter = ',', default_values_t = [0.0, 0.0, 0.0])]
-        rotate: Vec<f32>,
+        #[command(flatten)]
+        posing: PosingArgs,
         #[arg(short, long)]
         output: PathBuf,
     },
 }
 
-fn rotation(rotate: &[f32]) -> Result<[f32; 3]> {
-    match rotate {
-        &[x, y, z] => Ok([x, y, z]),
-        _ => bail!("--rotate takes three angles, X,Y,Z in degrees"),
+/// Which character of which pack, in which scheme and pose, turned how.
+#[derive(clap::Args)]
+struct PosingArgs {
+    pack: PathBuf,
+    #[arg(long)]
+    character: String,
+    #[arg(long)]
+    scheme: String,
+    #[arg(long)]
+    pose: Option<String>,
+    /// Head rotation X,Y,Z in degrees.
+    #[arg(long, value_delimiter = ',', default_values_t = [0.0, 0.0, 0.0])]
+    rotate: Vec<f32>,
+}
+
+impl PosingArgs {
+    /// The pack's bytes and the posing.
+    fn read(&self) -> Result<(Vec<u8>, preview::Posing<'_>)> {
+        let rotate = match self.rotate[..] {
+            [x, y, z] => [x, y, z],
+            _ => bail!("--rotate takes three angles, X,Y,Z in degrees"),
+        };
+        let posing = preview::Posing {
+            character: &self.character,
+            scheme: &self.scheme,
+            pose: self.pose.as_deref(),
+            rotate,
+        };
+        Ok((read(&self.pack)?, posing))
     }
 }
 
@@ -344,26 +353,14 @@ fn run(cli: Cli) -> Result<()> {
             );
         }
         Command::Preview {
-            pack,
-            character,
-            scheme,
-            pose,
-            rotate,
+            posing,
             size,
             output,
         } => {
-            let bytes = read(&pack)?;
-            let view = preview::View {
-                posing: preview::Posing {
-                    character: &character,
-                    scheme: &scheme,
-                    pose: pose.as_deref(),
-                    rotate: rotation(&rotate)?,
-                },
-                size,
-            };
-            let pix =
-                preview::render(&bytes, &view).with_context(|| format!("{}", pack.display()))?;
+            let (bytes, pose) = posing.read()?;
+            let view = preview::View { posing: pose, size };
+            let pix = preview::render(&bytes, &view)
+                .with_context(|| format!("{}", posing.pack.display()))?;
             let png = pix.encode_png().context("cannot encode the PNG")?;
             packing::write_atomic(&output, &png)?;
             say(
@@ -372,24 +369,11 @@ fn run(cli: Cli) -> Result<()> {
                 &format!("wrote {}", output.display()),
             );
         }
-        Command::ExportPly {
-            pack,
-            character,
-            scheme,
-            pose,
-            rotate,
-            output,
-        } => {
-            let bytes = read(&pack)?;
-            let posing = preview::Posing {
-                character: &character,
-                scheme: &scheme,
-                pose: pose.as_deref(),
-                rotate: rotation(&rotate)?,
-            };
+        Command::ExportPly { posing, output } => {
+            let (bytes, pose) = posing.read()?;
             let mut ply = Vec::new();
-            let done = ply::export(&bytes, &posing, &mut ply)
-                .with_context(|| format!("{}", pack.display()))?;
+            let done = ply::export(&bytes, &pose, &mut ply)
+                .with_context(|| format!("{}", posing.pack.display()))?;
             packing::write_atomic(&output, &ply)?;
             say(
                 cli.json,

@@ -83,12 +83,21 @@ fn covers(f: Footprint, p: vec2<i32>) -> bool {
     return dot(d, d) <= f.radius * f.radius;
 }
 
-fn small_splat(gid: vec3<u32>, groups: vec3<u32>) -> i32 {
+// This thread's small splat and its footprint (`inside` false: none).
+struct Small {
+    splat: Splat,
+    f: Footprint,
+}
+
+fn small_splat(gid: vec3<u32>, groups: vec3<u32>) -> Small {
+    var out: Small;
+    out.f.inside = false;
     let k = gid.x + gid.y * groups.x * 64u;
-    if (k >= small_count()) {
-        return -1;
+    if (k < small_count()) {
+        out.splat = draw_splats[draw_u.splat_capacity - 1u - k];
+        out.f = footprint(out.splat);
     }
-    return i32(draw_u.splat_capacity - 1u - k);
+    return out;
 }
 
 // The sphere shape's surface at pixel `p`, as fs_sphere finds it: its
@@ -119,12 +128,9 @@ fn raster_depth_pass(
     @builtin(global_invocation_id) gid: vec3<u32>,
     @builtin(num_workgroups) groups: vec3<u32>,
 ) {
-    let at = small_splat(gid, groups);
-    if (at < 0) {
-        return;
-    }
-    let s = draw_splats[at];
-    let f = footprint(s);
+    let small = small_splat(gid, groups);
+    let s = small.splat;
+    let f = small.f;
     if (!f.inside) {
         return;
     }
@@ -157,12 +163,9 @@ fn raster_colour_pass(
     @builtin(global_invocation_id) gid: vec3<u32>,
     @builtin(num_workgroups) groups: vec3<u32>,
 ) {
-    let at = small_splat(gid, groups);
-    if (at < 0) {
-        return;
-    }
-    let s = draw_splats[at];
-    let f = footprint(s);
+    let small = small_splat(gid, groups);
+    let s = small.splat;
+    let f = small.f;
     if (!f.inside) {
         return;
     }
