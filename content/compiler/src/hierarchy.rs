@@ -1,10 +1,11 @@
 //! The bounding-sphere hierarchy: root, one balanced subtree per action
-//! unit down to the region spheres, then the 1-to-4 subdivision of each
-//! region's triangle down to its samples, laid out breadth-first.
+//! unit down to the region spheres, then each region's samples split into
+//! balanced quarters in model space down to single samples, laid out
+//! breadth-first.
 
 use std::collections::VecDeque;
 
-use glam::{Vec2, Vec3};
+use glam::Vec3;
 use lianpu_format::quant;
 use lianpu_format::tree::{cone_class, NodeKind, NodeRecord, TreeData, UpperNode, NO_REGION};
 
@@ -47,14 +48,6 @@ struct Builder<'a> {
     bindings: &'a [Binding],
 }
 
-const MAX_GEOMETRIC_LEVELS: u32 = 4;
-
-const SUB_TRI: [Vec2; 3] = [
-    Vec2::new(1.0, 0.0),
-    Vec2::new(0.0, 1.0),
-    Vec2::new(0.0, 0.0),
-];
-
 impl Builder<'_> {
     fn push(
         &mut self,
@@ -83,81 +76,32 @@ impl Builder<'_> {
         self.push(NodeKind::Sub, region, NO_UNIT, Vec::new(), Some(s))
     }
 
-    /// Children of a node covering sub-triangle `tri` of a region.
-    /// `depth` counts subdivision steps, `level` the nodes made below the
-    /// region: past `MAX_GEOMETRIC_LEVELS` (uneven splits of clustered
-    /// samples) the samples are split into balanced quarters instead, so the
-    /// tree stays shallow.
-    fn split(
-        &mut self,
-        region: u16,
-        ids: &[u32],
-        tri: [Vec2; 3],
-        depth: u32,
-        level: u32,
-    ) -> Vec<u32> {
+    /// Children of a node over samples `ids` of a region: the samples
+    /// halved twice in model space, each time across the longest side of
+    /// their bounds, into at most four balanced groups, down to single
+    /// samples. Not by subdividing the region's triangle in its (alpha,
+    /// beta) plane, as the thesis did: samples on two sheets of a curved
+    /// surface (the front and back of an ear, lips, eyelids) share those
+    /// coordinates, and a node holding both was a sphere around both; at
+    /// 1 M samples an 8 px cut drew 114 k splats that way and 53 k this way
+    /// (`lianpu-player bench --threshold 8`).
+    fn split(&mut self, region: u16, ids: &[u32]) -> Vec<u32> {
         if ids.len() <= 4 {
             return ids.iter().map(|&s| self.leaf(region, s)).collect();
         }
-        let ab = |s: u32| {
-            let l = self.bindings[s as usize].local;
-            Vec2::new(l.x, l.y)
-        };
-        let groups: Vec<(Vec<u32>, [Vec2; 3])> = if depth >= 24 || level >= MAX_GEOMETRIC_LEVELS {
-            let mut sorted = ids.to_vec();
-            sorted.sort_by(|&a, &b| ab(a).x.total_cmp(&ab(b).x).then(a.cmp(&b)));
-            let back = sorted.split_off(sorted.len() / 2);
-            [sorted, back]
-                .into_iter()
-                .flat_map(|mut half| {
-                    half.sort_by(|&a, &b| ab(a).y.total_cmp(&ab(b).y).then(a.cmp(&b)));
-                    let top = half.split_off(half.len() / 2);
-                    [(half, tri), (top, tri)]
-                })
-                .filter(|g| !g.0.is_empty())
-                .collect()
-        } else {
-            let m01 = 0.5 * (tri[0] + tri[1]);
-            let m12 = 0.5 * (tri[1] + tri[2]);
-            let m20 = 0.5 * (tri[2] + tri[0]);
-            let subs = [
-                [tri[0], m01, m20],
-                [m01, tri[1], m12],
-                [m20, m12, tri[2]],
-                [m01, m12, m20],
-            ];
-            let centroids = subs.map(|t| (t[0] + t[1] + t[2]) / 3.0);
-            let mut groups: Vec<(Vec<u32>, [Vec2; 3])> =
-                subs.iter().map(|&t| (Vec::new(), t)).collect();
-            for &s in ids {
-                // Samples bound outside the triangle go with its nearest edge.
-                let mut p = ab(s).max(Vec2::ZERO);
-                if p.x + p.y > 1.0 {
-                    p /= p.x + p.y;
-                }
-                let k = (0..4)
-                    .min_by(|&a, &b| {
-                        centroids[a]
-                            .distance_squared(p)
-                            .total_cmp(&centroids[b].distance_squared(p))
-                    })
-                    .unwrap_or(0);
-                groups[k].0.push(s);
-            }
-            groups.retain(|g| !g.0.is_empty());
-            groups
-        };
-        if groups.len() == 1 {
-            let (g, t) = groups.into_iter().next().unwrap_or_default();
-            return self.split(region, &g, t, depth + 1, level);
-        }
+        let groups: Vec<Vec<u32>> = self
+            .halve_samples(ids.to_vec())
+            .into_iter()
+            .flat_map(|half| self.halve_samples(half))
+            .filter(|g| !g.is_empty())
+            .collect();
         groups
             .into_iter()
-            .map(|(g, t)| {
+            .map(|g| {
                 if g.len() == 1 {
                     self.leaf(region, g[0])
                 } else {
-                    let children = self.split(region, &g, t, depth + 1, level + 1);
+                    let children = self.split(region, &g);
                     self.push(NodeKind::Sub, region, NO_UNIT, children, None)
                 }
             })
@@ -183,6 +127,18 @@ impl Builder<'_> {
             .map(|g| self.cluster(g, unit, false))
             .collect();
         self.push(NodeKind::Cluster, NO_REGION, unit, children, None)
+    }
+
+    /// Samples `ids` halved across the longest side of their bounds.
+    fn halve_samples(&self, mut ids: Vec<u32>) -> [Vec<u32>; 2] {
+        let at = |s: u32| self.samples[s as usize].position;
+        let (lo, hi) = ids.iter().fold((Vec3::MAX, Vec3::MIN), |(lo, hi), &s| {
+            (lo.min(at(s)), hi.max(at(s)))
+        });
+        let axis = (hi - lo).max_position();
+        ids.sort_by(|&a, &b| at(a)[axis].total_cmp(&at(b)[axis]).then(a.cmp(&b)));
+        let back = ids.split_off(ids.len() / 2);
+        [ids, back]
     }
 
     fn halve(&self, mut ids: Vec<u32>) -> [Vec<u32>; 2] {
@@ -341,7 +297,7 @@ pub fn build(
         if ids.is_empty() {
             continue;
         }
-        let children = bld.split(r as u16, ids, SUB_TRI, 0, 0);
+        let children = bld.split(r as u16, ids);
         let node = bld.push(NodeKind::Region, r as u16, units[r], children, None);
         bld.fit(node);
         by_unit[units[r] as usize].push(node);
