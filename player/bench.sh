@@ -17,7 +17,11 @@ mkdir -p "$out"
 packs=()
 for n in ${BENCH_SAMPLES:-100000 1000000 4000000}; do
     p="$out/guan-yu-$n.lpk"
-    [ -f "$p" ] || target/release/lianpu-content build content/sources/bench.toml --samples "$n" -o "$p" >/dev/null
+    # Rebuilt when the compiler is newer: a tree from an older compiler
+    # would measure the old hierarchy.
+    if [ ! -f "$p" ] || [ target/release/lianpu-content -nt "$p" ]; then
+        target/release/lianpu-content build content/sources/bench.toml --samples "$n" -o "$p" >/dev/null
+    fi
     packs+=(--pack "$p")
 done
 target/release/lianpu-player bench "${packs[@]}" --json "$out/bench.json" "$@"
