@@ -306,7 +306,7 @@ impl Character {
             .fold((f32::MIN, f32::MIN), |(y, z), c| (y.max(c.y), z.max(c.z)));
         let head = portrait_head(&features, crown, front, bounds);
         let viewer_left = lianpu_anim::split::viewer_left(&spheres, bounds.0.x);
-        let residual_nodes = pose::ResidualNodes::new(&tree, &poses);
+        let residual_nodes = pose::ResidualNodes::new(&tree, &features, &poses);
         let character = Character {
             entry,
             features,

@@ -127,10 +127,10 @@ pub struct Deformed {
     /// map, in model units, at these weights.
     pub residual_reach: Vec<f32>,
     alone: Vec<Alone>,
-    /// Per tree node: the model-space offset of a sample with residuals
-    /// (filled by `with_residuals` or `with_residuals_from_tree`; without
-    /// one of them, no residual is applied).
-    offsets: std::collections::HashMap<u32, Vec3>,
+    /// The model-space offsets of the samples with residuals, sorted by
+    /// node (filled by `with_residuals` or `with_residuals_from_tree`;
+    /// without one of them, no residual is applied).
+    offsets: Vec<(u32, Vec3)>,
 }
 
 impl Deformed {
@@ -151,7 +151,7 @@ impl Deformed {
             stretch,
             residual_reach: vec![0.0; features.regions.len()],
             alone,
-            offsets: std::collections::HashMap::new(),
+            offsets: Vec::new(),
         }
     }
 
@@ -167,33 +167,27 @@ impl Deformed {
     /// region and neutral local coordinates), and fills `residual_reach`
     /// so that region spheres still bound the samples they move.
     fn apply_residuals(
-        mut self,
+        self,
         poses: &PoseLibrary,
         place: impl Fn(u32) -> Option<(u16, Vec3)>,
     ) -> Deformed {
-        let scales = poses.residual_scales();
+        let mut sum: Vec<(u32, u16, Vec3)> = Vec::new();
         for a in &self.alone {
-            let Some(p) = poses.poses.get(a.pose as usize) else {
-                continue;
-            };
-            for r in &p.residuals {
-                let Some((region, local)) = place(r.node) else {
-                    continue;
-                };
-                let Some(f) = a.frames.get(region as usize) else {
-                    continue;
-                };
-                let delta = Vec3::from(r.delta(scales));
-                let offset = (f.to_model(local + delta) - f.to_model(local)) * a.weight;
-                *self.offsets.entry(r.node).or_default() += offset;
-            }
+            let at_one = pose_offsets(poses, a.pose, &a.frames, &place);
+            sum = merge_offsets(&sum, &at_one, a.weight);
         }
-        for (&node, offset) in &self.offsets {
-            if let Some((region, _)) = place(node) {
-                let reach = &mut self.residual_reach[region as usize];
+        self.set_offsets(sum)
+    }
+
+    /// This frame's summed offsets, sorted by node, and the reach they
+    /// give each region.
+    fn set_offsets(mut self, sum: Vec<(u32, u16, Vec3)>) -> Deformed {
+        for &(_, region, offset) in &sum {
+            if let Some(reach) = self.residual_reach.get_mut(region as usize) {
                 *reach = reach.max(offset.length());
             }
         }
+        self.offsets = sum.into_iter().map(|(n, _, o)| (n, o)).collect();
         self
     }
 
@@ -208,22 +202,34 @@ impl Deformed {
     }
 
     /// Applies residuals, placing samples from their places gathered once
-    /// per character, without the tree.
+    /// per character, without the tree. With each pose's offsets made
+    /// once (`ResidualNodes::new`), a frame only sums the active poses'
+    /// sorted lists: at 4 M samples the per-pose evaluation of every
+    /// residual took 60 ms a frame.
     pub fn with_residuals(self, nodes: &ResidualNodes, poses: &PoseLibrary) -> Deformed {
-        self.apply_residuals(poses, |node| nodes.places.get(&node).copied())
+        if nodes.per_pose.is_empty() {
+            return self.apply_residuals(poses, |node| nodes.places.get(&node).copied());
+        }
+        let mut sum: Vec<(u32, u16, Vec3)> = Vec::new();
+        for a in &self.alone {
+            if let Some(at_one) = nodes.per_pose.get(a.pose as usize) {
+                sum = merge_offsets(&sum, at_one, a.weight);
+            }
+        }
+        self.set_offsets(sum)
     }
 
     /// The model-space offset residuals give node `node` (zero for most).
     pub fn residual_offset(&self, node: u32) -> Vec3 {
-        self.offsets.get(&node).copied().unwrap_or(Vec3::ZERO)
+        self.offsets
+            .binary_search_by_key(&node, |&(n, _)| n)
+            .map_or(Vec3::ZERO, |k| self.offsets[k].1)
     }
 
     /// This frame's residual offsets, (node, model-space offset), sorted by
     /// node: what the GPU looks samples up in.
-    pub fn residual_list(&self) -> Vec<(u32, Vec3)> {
-        let mut v: Vec<(u32, Vec3)> = self.offsets.iter().map(|(&n, &d)| (n, d)).collect();
-        v.sort_unstable_by_key(|&(n, _)| n);
-        v
+    pub fn residual_list(&self) -> &[(u32, Vec3)] {
+        &self.offsets
     }
 
     /// Deformed centre and radius of a sub node (a sample or inner node
@@ -253,12 +259,83 @@ impl Deformed {
     }
 }
 
+/// A pose's residual offsets at full weight, in model space, on the
+/// triangles the pose gives the regions alone: (node, region, offset),
+/// sorted by node.
+fn pose_offsets(
+    poses: &PoseLibrary,
+    pose: u16,
+    frames: &[Frame],
+    place: &impl Fn(u32) -> Option<(u16, Vec3)>,
+) -> Vec<(u32, u16, Vec3)> {
+    let scales = poses.residual_scales();
+    let Some(p) = poses.poses.get(pose as usize) else {
+        return Vec::new();
+    };
+    let mut out: Vec<(u32, u16, Vec3)> = p
+        .residuals
+        .iter()
+        .filter_map(|r| {
+            let (region, local) = place(r.node)?;
+            let f = frames.get(region as usize)?;
+            let delta = Vec3::from(r.delta(scales));
+            Some((
+                r.node,
+                region,
+                f.to_model(local + delta) - f.to_model(local),
+            ))
+        })
+        .collect();
+    out.sort_by_key(|&(n, _, _)| n);
+    // A node listed twice moves by both.
+    out.dedup_by(|later, kept| {
+        let same = later.0 == kept.0;
+        if same {
+            kept.2 += later.2;
+        }
+        same
+    });
+    out
+}
+
+/// `sum` plus `weight` times `add`, both sorted by node: offsets of a node
+/// in both add.
+fn merge_offsets(
+    sum: &[(u32, u16, Vec3)],
+    add: &[(u32, u16, Vec3)],
+    weight: f32,
+) -> Vec<(u32, u16, Vec3)> {
+    let mut out = Vec::with_capacity(sum.len() + add.len());
+    let (mut i, mut j) = (0, 0);
+    while i < sum.len() || j < add.len() {
+        let take_sum = j == add.len() || (i < sum.len() && sum[i].0 < add[j].0);
+        let take_add = i == sum.len() || (j < add.len() && add[j].0 < sum[i].0);
+        if take_sum {
+            out.push(sum[i]);
+            i += 1;
+        } else if take_add {
+            let (n, r, o) = add[j];
+            out.push((n, r, o * weight));
+            j += 1;
+        } else {
+            let (n, r, o) = sum[i];
+            out.push((n, r, o + add[j].2 * weight));
+            i += 1;
+            j += 1;
+        }
+    }
+    out
+}
+
 /// Where each node that any pose has a residual for sits: its region and
-/// neutral local coordinates. Gathered once per character, so a frame can
-/// bound residual motion without walking the tree.
+/// neutral local coordinates, and (from `new`) each pose's offsets at full
+/// weight. Gathered once per character, so a frame can apply and bound
+/// residual motion without walking the tree or evaluating every residual.
 #[derive(Clone, Debug, Default)]
 pub struct ResidualNodes {
     places: std::collections::HashMap<u32, (u16, Vec3)>,
+    /// Per pose: `pose_offsets` at full weight.
+    per_pose: Vec<Vec<(u32, u16, Vec3)>>,
 }
 
 impl ResidualNodes {
@@ -266,10 +343,11 @@ impl ResidualNodes {
     pub fn from_places(places: impl IntoIterator<Item = (u32, u16, Vec3)>) -> ResidualNodes {
         ResidualNodes {
             places: places.into_iter().map(|(n, r, l)| (n, (r, l))).collect(),
+            per_pose: Vec::new(),
         }
     }
 
-    pub fn new(tree: &SplatTree, poses: &PoseLibrary) -> ResidualNodes {
+    pub fn new(tree: &SplatTree, features: &FeatureTable, poses: &PoseLibrary) -> ResidualNodes {
         let mut places = std::collections::HashMap::new();
         for p in &poses.poses {
             for r in &p.residuals {
@@ -279,7 +357,14 @@ impl ResidualNodes {
                 }
             }
         }
-        ResidualNodes { places }
+        let place = |node: u32| places.get(&node).copied();
+        let per_pose = (0..poses.poses.len())
+            .map(|k| {
+                let alone = frames(features, &points(features, poses, &[(k as u16, 1.0)]));
+                pose_offsets(poses, k as u16, &alone, &place)
+            })
+            .collect();
+        ResidualNodes { places, per_pose }
     }
 }
 

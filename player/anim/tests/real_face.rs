@@ -351,3 +351,76 @@ fn normal_cones_drop_what_faces_away_and_nothing_that_faces_the_eye() {
         );
     }
 }
+
+#[test]
+fn residuals_made_once_per_pose_equal_those_evaluated_per_frame() {
+    let pack = Pack::open(demo_pack()).unwrap();
+    let f = face(&pack, "guan-yu");
+    let neutral = pose::frames(&f.features, &pose::points(&f.features, &f.poses, &[]));
+    let nodes = pose::ResidualNodes::new(&f.tree, &f.features, &f.poses);
+    let weights = [
+        (pose_index(&f, "smile_open"), 0.6),
+        (pose_index(&f, "big_aah"), 0.4),
+        (pose_index(&f, "blink_left"), 1.0),
+    ];
+    let fast =
+        Deformed::new(&f.features, &f.poses, &neutral, &weights).with_residuals(&nodes, &f.poses);
+    let slow = Deformed::new(&f.features, &f.poses, &neutral, &weights)
+        .with_residuals_from_tree(&f.tree, &f.poses);
+    assert!(fast.residual_list().len() > 100);
+    assert_eq!(fast.residual_list().len(), slow.residual_list().len());
+    for (a, b) in fast.residual_list().iter().zip(slow.residual_list()) {
+        assert_eq!(a.0, b.0);
+        assert!(
+            a.1.distance(b.1) <= 1e-6 * (1.0 + b.1.length()),
+            "node {}",
+            a.0
+        );
+        assert_eq!(fast.residual_offset(a.0), a.1);
+    }
+    assert!(fast.residual_list().windows(2).all(|w| w[0].0 < w[1].0));
+    // And both as the design says, summed here from the pose library:
+    // each pose's correction on the triangle it gives the region alone,
+    // times its weight.
+    let scales = f.poses.residual_scales();
+    let mut want: std::collections::HashMap<u32, Vec3> = Default::default();
+    for &(k, w) in &weights {
+        let alone = pose::frames(
+            &f.features,
+            &pose::points(&f.features, &f.poses, &[(k, 1.0)]),
+        );
+        for r in &f.poses.poses[k as usize].residuals {
+            let n = f.tree.node(r.node as usize);
+            let local = Vec3::new(n.alpha, n.beta, n.d);
+            let frame = &alone[n.region as usize];
+            let d = frame.to_model(local + Vec3::from(r.delta(scales))) - frame.to_model(local);
+            *want.entry(r.node).or_default() += d * w;
+        }
+    }
+    let both = want
+        .keys()
+        .filter(|&&n| {
+            weights
+                .iter()
+                .filter(|&&(k, _)| {
+                    f.poses.poses[k as usize]
+                        .residuals
+                        .iter()
+                        .any(|r| r.node == n)
+                })
+                .count()
+                > 1
+        })
+        .count();
+    assert!(both > 0, "no sample has residuals in two of the poses");
+    assert_eq!(want.len(), fast.residual_list().len());
+    for &(n, o) in fast.residual_list() {
+        assert!(
+            o.distance(want[&n]) <= 1e-5 * (1.0 + o.length()),
+            "node {n}: {o} against {}",
+            want[&n]
+        );
+    }
+    assert_eq!(fast.residual_reach, slow.residual_reach);
+    assert_eq!(fast.residual_offset(u32::MAX), Vec3::ZERO);
+}
