@@ -130,32 +130,13 @@ impl Builder<'_> {
     }
 
     /// Samples `ids` halved across the longest side of their bounds.
-    fn halve_samples(&self, mut ids: Vec<u32>) -> [Vec<u32>; 2] {
-        let at = |s: u32| self.samples[s as usize].position;
-        let (lo, hi) = ids.iter().fold((Vec3::MAX, Vec3::MIN), |(lo, hi), &s| {
-            (lo.min(at(s)), hi.max(at(s)))
-        });
-        let axis = (hi - lo).max_position();
-        ids.sort_by(|&a, &b| at(a)[axis].total_cmp(&at(b)[axis]).then(a.cmp(&b)));
-        let back = ids.split_off(ids.len() / 2);
-        [ids, back]
+    fn halve_samples(&self, ids: Vec<u32>) -> [Vec<u32>; 2] {
+        halve_by(ids, |s| self.samples[s as usize].position)
     }
 
-    fn halve(&self, mut ids: Vec<u32>) -> [Vec<u32>; 2] {
-        let (lo, hi) = ids.iter().fold((Vec3::MAX, Vec3::MIN), |(lo, hi), &i| {
-            (
-                lo.min(self.nodes[i as usize].centre),
-                hi.max(self.nodes[i as usize].centre),
-            )
-        });
-        let axis = (hi - lo).max_position();
-        ids.sort_by(|&a, &b| {
-            self.nodes[a as usize].centre[axis]
-                .total_cmp(&self.nodes[b as usize].centre[axis])
-                .then(a.cmp(&b))
-        });
-        let back = ids.split_off(ids.len() / 2);
-        [ids, back]
+    /// Nodes `ids` halved across the longest side of their centres' bounds.
+    fn halve(&self, ids: Vec<u32>) -> [Vec<u32>; 2] {
+        halve_by(ids, |i| self.nodes[i as usize].centre)
     }
 
     /// Float spheres, leaf counts and normals, children before parents.
@@ -422,6 +403,18 @@ pub fn build(
         leaves,
         spheres,
     })
+}
+
+/// `ids` halved across the longest side of the bounds of their positions
+/// `at` (ties broken by id, so builds are deterministic).
+fn halve_by(mut ids: Vec<u32>, at: impl Fn(u32) -> Vec3) -> [Vec<u32>; 2] {
+    let (lo, hi) = ids.iter().fold((Vec3::MAX, Vec3::MIN), |(lo, hi), &i| {
+        (lo.min(at(i)), hi.max(at(i)))
+    });
+    let axis = (hi - lo).max_position();
+    ids.sort_by(|&a, &b| at(a)[axis].total_cmp(&at(b)[axis]).then(a.cmp(&b)));
+    let back = ids.split_off(ids.len() / 2);
+    [ids, back]
 }
 
 /// Each node's normal-cone class: the largest angle between its normal and

@@ -171,17 +171,21 @@ impl Deformed {
         poses: &PoseLibrary,
         place: impl Fn(u32) -> Option<(u16, Vec3)>,
     ) -> Deformed {
-        let mut sum: Vec<(u32, u16, Vec3)> = Vec::new();
-        for a in &self.alone {
-            let at_one = pose_offsets(poses, a.pose, &a.frames, &place);
-            sum = merge_offsets(&sum, &at_one, a.weight);
-        }
-        self.set_offsets(sum)
+        self.sum_residuals(|a| {
+            std::borrow::Cow::Owned(pose_offsets(poses, a.pose, &a.frames, &place))
+        })
     }
 
-    /// This frame's summed offsets, sorted by node, and the reach they
-    /// give each region.
-    fn set_offsets(mut self, sum: Vec<(u32, u16, Vec3)>) -> Deformed {
+    /// Sums each active pose's offsets at full weight (`at_one`) times its
+    /// weight, and the reach they give each region.
+    fn sum_residuals<'a>(
+        mut self,
+        at_one: impl Fn(&Alone) -> std::borrow::Cow<'a, [(u32, u16, Vec3)]>,
+    ) -> Deformed {
+        let mut sum: Vec<(u32, u16, Vec3)> = Vec::new();
+        for a in &self.alone {
+            sum = merge_offsets(&sum, &at_one(a), a.weight);
+        }
         for &(_, region, offset) in &sum {
             if let Some(reach) = self.residual_reach.get_mut(region as usize) {
                 *reach = reach.max(offset.length());
@@ -210,13 +214,9 @@ impl Deformed {
         if nodes.per_pose.is_empty() {
             return self.apply_residuals(poses, |node| nodes.places.get(&node).copied());
         }
-        let mut sum: Vec<(u32, u16, Vec3)> = Vec::new();
-        for a in &self.alone {
-            if let Some(at_one) = nodes.per_pose.get(a.pose as usize) {
-                sum = merge_offsets(&sum, at_one, a.weight);
-            }
-        }
-        self.set_offsets(sum)
+        self.sum_residuals(|a| {
+            std::borrow::Cow::Borrowed(nodes.per_pose.get(a.pose as usize).map_or(&[][..], |l| l))
+        })
     }
 
     /// The model-space offset residuals give node `node` (zero for most).
@@ -305,26 +305,34 @@ fn merge_offsets(
     add: &[(u32, u16, Vec3)],
     weight: f32,
 ) -> Vec<(u32, u16, Vec3)> {
+    use std::cmp::Ordering;
     let mut out = Vec::with_capacity(sum.len() + add.len());
     let (mut i, mut j) = (0, 0);
-    while i < sum.len() || j < add.len() {
-        let take_sum = j == add.len() || (i < sum.len() && sum[i].0 < add[j].0);
-        let take_add = i == sum.len() || (j < add.len() && add[j].0 < sum[i].0);
-        if take_sum {
-            out.push(sum[i]);
-            i += 1;
-        } else if take_add {
-            let (n, r, o) = add[j];
-            out.push((n, r, o * weight));
-            j += 1;
-        } else {
-            let (n, r, o) = sum[i];
-            out.push((n, r, o + add[j].2 * weight));
-            i += 1;
-            j += 1;
+    loop {
+        let order = match (sum.get(i), add.get(j)) {
+            (None, None) => return out,
+            (Some(_), None) => Ordering::Less,
+            (None, Some(_)) => Ordering::Greater,
+            (Some(s), Some(a)) => s.0.cmp(&a.0),
+        };
+        match order {
+            Ordering::Less => {
+                out.push(sum[i]);
+                i += 1;
+            }
+            Ordering::Greater => {
+                let (n, r, o) = add[j];
+                out.push((n, r, o * weight));
+                j += 1;
+            }
+            Ordering::Equal => {
+                let (n, r, o) = sum[i];
+                out.push((n, r, o + add[j].2 * weight));
+                i += 1;
+                j += 1;
+            }
         }
     }
-    out
 }
 
 /// Where each node that any pose has a residual for sits: its region and

@@ -10,7 +10,7 @@ use std::sync::Arc;
 use bytemuck::{Pod, Zeroable};
 use lianpu_anim::frame::Frame;
 use lianpu_anim::pose::{Deformed, UpperTree};
-use lianpu_format::tree::{NodeKind, SplatTree};
+use lianpu_format::tree::SplatTree;
 use wgpu::util::DeviceExt;
 
 use crate::gpu::Gpu;
@@ -660,18 +660,12 @@ impl Face {
         Ok(self.read_splats(gpu)?.iter().map(|s| s.node).collect())
     }
 
-    /// The large and small splat counts the cut wrote (each raw, past
-    /// the budget), as the draw and the rasteriser clamp them.
-    fn counts(&self, large: u32, small: u32) -> [u32; 2] {
-        clamp_counts(self.splat_capacity, large, small)
-    }
-
     /// How many splats the last frame drew by the raster draw and by the
     /// compute rasteriser (a read-back, outside any frame).
     pub fn read_counts(&self, gpu: &Gpu) -> Result<[u32; 2], RenderError> {
         let args = crate::read_buffer(gpu, &self.draw_args, 32)?;
         let word = |k: usize| u32::from_le_bytes(args[4 * k..4 * k + 4].try_into().expect("4"));
-        Ok(self.counts(word(4), word(5)))
+        Ok(clamp_counts(self.splat_capacity, word(4), word(5)))
     }
 
     /// The splats the last frame drew (a read-back, outside any frame):
@@ -708,19 +702,12 @@ fn clamp_counts(capacity: u32, large: u32, small: u32) -> [u32; 2] {
 
 /// What the CPU reference path uploads for node `i` at `sphere`.
 pub fn splat_for(tree: &SplatTree, i: u32, sphere: (glam::Vec3, f32), colours: &[u8]) -> Splat {
-    let node = tree.node(i as usize);
-    let normal = match node.kind {
-        NodeKind::Sub => node.normal,
-        _ => tree
-            .upper(node.upper)
-            .map(|u| u.normal)
-            .unwrap_or([0.0, 0.0, 1.0]),
-    };
+    let normal = lianpu_anim::cut::node_normal(tree, &tree.node(i as usize));
     let snorm = |x: f32| ((x.clamp(-1.0, 1.0) * 127.0).round() as i8) as u8 as u32;
     let c = 4 * i as usize;
     Splat {
         sphere: sphere.0.extend(sphere.1).to_array(),
-        normal: snorm(normal[0]) | snorm(normal[1]) << 8 | snorm(normal[2]) << 16,
+        normal: snorm(normal.x) | snorm(normal.y) << 8 | snorm(normal.z) << 16,
         colour: u32::from_le_bytes(colours[c..c + 4].try_into().expect("4 bytes")),
         node: i,
         _pad: 0,

@@ -101,79 +101,48 @@ fn small_splat(gid: vec3<u32>, groups: vec3<u32>) -> Small {
 }
 
 // The sphere shape's surface at pixel `p`, as fs_sphere finds it: its
-// normal, and the depth key of that point (the splat's own elsewhere).
+// normal, and the depth key of that point.
 struct Surface {
     normal: vec3<f32>,
     key: u32,
 }
 
 fn sphere_surface(f: Footprint, s: Splat, p: vec2<i32>) -> Surface {
-    var out: Surface;
-    out.key = f.key;
-    out.normal = normalize(unpack4x8snorm(s.normal).xyz + vec3<f32>(0.0, 0.0, 1e-4));
-    if (draw_u.shape != SPHERE) {
-        return out;
-    }
     let corner = (vec2<f32>(p) + vec2<f32>(0.5) - f.centre) / max(f.radius, 1e-6) * vec2<f32>(1.0, -1.0);
     let z = sqrt(max(1.0 - dot(corner, corner), 0.0));
     let n = corner.x * draw_u.right.xyz + corner.y * draw_u.up.xyz + z * draw_u.toward.xyz;
     let clip = draw_u.view_proj * vec4<f32>(s.sphere.xyz + n * s.sphere.w, 1.0);
+    var out: Surface;
     out.normal = n;
     out.key = max(bitcast<u32>(1.0 - clip.z / clip.w), 1u);
     return out;
 }
 
-@compute @workgroup_size(64)
-fn raster_depth_pass(
-    @builtin(global_invocation_id) gid: vec3<u32>,
-    @builtin(num_workgroups) groups: vec3<u32>,
-) {
-    let small = small_splat(gid, groups);
-    let s = small.splat;
-    let f = small.f;
-    if (!f.inside) {
-        return;
-    }
-    let width = u32(draw_u.viewport.x);
-    let sphere = draw_u.shape == SPHERE;
-    for (var y = f.lo.y; y <= f.hi.y; y++) {
-        for (var x = f.lo.x; x <= f.hi.x; x++) {
-            let p = vec2<i32>(x, y);
-            if (covers(f, p)) {
-                var key = f.key;
-                if (sphere) {
-                    key = sphere_surface(f, s, p).key;
-                }
-                atomicMax(&raster_depth[u32(y) * width + u32(x)], key);
-            }
-        }
-    }
-}
-
-// Lit linear colour plus highlight as half floats, as the colour buffer
-// holds it (no transfer function per splat: on a software rasteriser its
-// powers cost more than the pixels).
+// Lit linear colour as half floats, as the colour buffer holds it (no
+// transfer function per splat: on a software rasteriser its powers cost
+// more than the pixels).
 fn shade(lit: vec3<f32>) -> vec2<u32> {
     let c = clamp(lit, vec3<f32>(0.0), vec3<f32>(1.0));
     return vec2<u32>(pack2x16float(c.rg), pack2x16float(vec2<f32>(c.b, 1.0)));
 }
 
-@compute @workgroup_size(64)
-fn raster_colour_pass(
-    @builtin(global_invocation_id) gid: vec3<u32>,
-    @builtin(num_workgroups) groups: vec3<u32>,
-) {
+// One pass over this thread's small splat: the depth pass keeps each
+// pixel's nearest key, the colour pass writes where its key won.
+fn raster_small(gid: vec3<u32>, groups: vec3<u32>, colour_pass: bool) {
     let small = small_splat(gid, groups);
     let s = small.splat;
     let f = small.f;
     if (!f.inside) {
         return;
     }
-    let paint = srgb_to_linear(unpack4x8unorm(s.colour).rgb);
     let sphere = draw_u.shape == SPHERE;
+    var paint = vec3<f32>(0.0);
+    var whole = vec2<u32>(0u);
+    if (colour_pass) {
+        paint = srgb_to_linear(unpack4x8unorm(s.colour).rgb);
+        whole = shade(paint * lambert(splat_normal(s)));
+    }
     let half = normalize(draw_u.key.xyz + draw_u.toward.xyz);
-    let normal = normalize(unpack4x8snorm(s.normal).xyz + vec3<f32>(0.0, 0.0, 1e-4));
-    let whole = shade(paint * lambert(normal));
     let width = u32(draw_u.viewport.x);
     for (var y = f.lo.y; y <= f.hi.y; y++) {
         for (var x = f.lo.x; x <= f.hi.x; x++) {
@@ -187,26 +156,40 @@ fn raster_colour_pass(
             if (sphere) {
                 let surface = sphere_surface(f, s, p);
                 key = surface.key;
-                let highlight = 0.25 * draw_u.key.w * pow(max(dot(surface.normal, half), 0.0), 24.0);
-                colour = shade(paint * lambert(surface.normal) + vec3<f32>(highlight));
+                if (colour_pass) {
+                    let highlight = 0.25 * draw_u.key.w * pow(max(dot(surface.normal, half), 0.0), 24.0);
+                    colour = shade(paint * lambert(surface.normal) + vec3<f32>(highlight));
+                }
             }
-            // Splats at the same depth write the same pixel in either order.
-            if (atomicLoad(&raster_depth[i]) == key) {
+            if (!colour_pass) {
+                atomicMax(&raster_depth[i], key);
+            } else if (atomicLoad(&raster_depth[i]) == key) {
+                // Splats at the same depth write the same pixel in either order.
                 raster_colour[i] = colour;
             }
         }
     }
 }
 
+@compute @workgroup_size(64)
+fn raster_depth_pass(
+    @builtin(global_invocation_id) gid: vec3<u32>,
+    @builtin(num_workgroups) groups: vec3<u32>,
+) {
+    raster_small(gid, groups, false);
+}
+
+@compute @workgroup_size(64)
+fn raster_colour_pass(
+    @builtin(global_invocation_id) gid: vec3<u32>,
+    @builtin(num_workgroups) groups: vec3<u32>,
+) {
+    raster_small(gid, groups, true);
+}
+
 struct Resolved {
     @location(0) colour: vec4<f32>,
     @builtin(frag_depth) depth: f32,
-}
-
-@vertex
-fn vs_resolve(@builtin(vertex_index) v: u32) -> @builtin(position) vec4<f32> {
-    let xy = vec2<f32>(f32((v << 1u) & 2u), f32(v & 2u)) * 2.0 - 1.0;
-    return vec4<f32>(xy, 0.0, 1.0);
 }
 
 @fragment

@@ -263,7 +263,7 @@ impl Renderer {
             layout: Some(&layout(&[Some(&draw_layout), None, Some(&resolve_layout)])),
             vertex: wgpu::VertexState {
                 module: &raster_module,
-                entry_point: Some("vs_resolve"),
+                entry_point: Some("vs_full"),
                 compilation_options: Default::default(),
                 buffers: &[],
             },

@@ -28,7 +28,7 @@ fn splat_vertex(vertex: u32, scale: f32, push_back: f32) -> VsOut {
         triangle = vec2<f32>(1.7320508, -1.0);
     }
     let s = draw_splats[inst];
-    let normal = normalize(unpack4x8snorm(s.normal).xyz + vec3<f32>(0.0, 0.0, 1e-4));
+    let normal = splat_normal(s);
     var c = square * scale;
     if (draw_u.shape == TRIANGLE) {
         c = triangle;
@@ -131,11 +131,6 @@ fn fs_gauss(in: VsOut) -> @location(0) vec4<f32> {
 // where the weight is low (the silhouette).
 @group(1) @binding(0) var accum: texture_2d<f32>;
 
-@vertex
-fn vs_full(@builtin(vertex_index) v: u32) -> @builtin(position) vec4<f32> {
-    let xy = vec2<f32>(f32((v << 1u) & 2u), f32(v & 2u)) * 2.0 - 1.0;
-    return vec4<f32>(xy, 0.0, 1.0);
-}
 
 @fragment
 fn fs_normalise(@builtin(position) p: vec4<f32>) -> @location(0) vec4<f32> {

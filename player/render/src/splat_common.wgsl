@@ -68,3 +68,16 @@ fn lambert(n: vec3<f32>) -> f32 {
         + draw_u.fill.w * max(dot(n, draw_u.fill.xyz), 0.0);
 }
 
+
+// A splat's unit normal (nudged off zero, so a zero normal still normalises).
+fn splat_normal(s: Splat) -> vec3<f32> {
+    return normalize(unpack4x8snorm(s.normal).xyz + vec3<f32>(0.0, 0.0, 1e-4));
+}
+
+// One triangle over the whole target (the Gaussian's normalise pass, the
+// compute rasteriser's resolve).
+@vertex
+fn vs_full(@builtin(vertex_index) v: u32) -> @builtin(position) vec4<f32> {
+    let xy = vec2<f32>(f32((v << 1u) & 2u), f32(v & 2u)) * 2.0 - 1.0;
+    return vec4<f32>(xy, 0.0, 1.0);
+}
