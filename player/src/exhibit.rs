@@ -74,18 +74,19 @@ fn write_report(path: &Option<PathBuf>, report: &impl serde::Serialize) -> Resul
 
 /// No pack verifies: rather than exit (and be restarted every few
 /// seconds with nothing on screen), tell systemd the player is up, keep
-/// its watchdog fed, and wait for a pack in the import directory.
+/// its watchdog fed, and wait for a pack in the import directory or one
+/// a technician installs.
 fn wait_for_content(s: &PackSettings, why: &[String]) -> Result<Arc<LoadedPack>> {
     let (tx, rx): (Sender<Control>, Receiver<Control>) = std::sync::mpsc::channel();
-    let _service = installed::spawn_imports(s, tx, None).with_context(|| {
-        format!(
-            "no pack to play ({}) and no import directory to wait on",
-            why.join("; ")
-        )
-    })?;
+    let _service = installed::spawn_imports(s, tx, None);
     tracing::error!(
-        "no pack to play; waiting for one in {}",
-        s.import_dir.as_deref().unwrap_or(Path::new("?")).display()
+        "no pack to play ({}); waiting for one in {}{}",
+        why.join("; "),
+        s.import_dir
+            .as_deref()
+            .map(|d| format!("{} or ", d.display()))
+            .unwrap_or_default(),
+        s.library.display()
     );
     let mut systemd = Systemd::from_env();
     loop {
@@ -171,7 +172,7 @@ impl Exhibit {
             let (tx, rx) = std::sync::mpsc::channel();
             let _imports = settings
                 .as_ref()
-                .and_then(|s| installed::spawn_imports(s, tx, metrics.clone()));
+                .map(|s| installed::spawn_imports(s, tx, metrics.clone()));
             let r = headless::run(
                 &gpu,
                 &renderer,
@@ -199,7 +200,7 @@ impl Exhibit {
         let (leds, leds_rx) = std::sync::mpsc::channel();
         let imports = settings
             .as_ref()
-            .and_then(|s| installed::spawn_imports(s, events_tx.clone(), metrics.clone()));
+            .map(|s| installed::spawn_imports(s, events_tx.clone(), metrics.clone()));
         panel::spawn(
             PanelSource {
                 serial: Some(self.panel),

@@ -208,19 +208,20 @@ pub fn choose_start(s: &PackSettings) -> Result<Start, Vec<String>> {
     Err(notes)
 }
 
-/// Watches the import directory while the exhibit plays; packs it
-/// installs are opened here (off the frame loop) and handed to the show
-/// with its notices through `controls`. Returns the service's force
-/// switch (staff's long press installs a pack refused as not newer).
+/// Watches the import directory and the library while the exhibit
+/// plays; packs it installs, and packs a technician's `import` or
+/// `rollback` makes current, are opened here (off the frame loop) and
+/// handed to the show with its notices through `controls`. Returns the
+/// service's force switch (staff's long press installs a pack refused as
+/// not newer).
 pub fn spawn_imports(
     s: &PackSettings,
     controls: Sender<Control>,
     metrics: Option<Arc<Metrics>>,
-) -> Option<Arc<Service>> {
-    let dir = s.import_dir.clone()?;
+) -> Arc<Service> {
     let (service, events) = Service::spawn(watch::Settings {
         library: s.library.clone(),
-        import_dir: dir,
+        import_dir: s.import_dir.clone(),
         policy: s.policy.clone(),
         rescan: Duration::from_secs(2),
         settle: Duration::from_millis(800),
@@ -265,6 +266,20 @@ pub fn spawn_imports(
                         let _ = controls.send(Control::Notice(None));
                         controls.send(Control::Message(format!("already installed: {summary}")))
                     }
+                    Event::CurrentChanged { path } => match settings.open(&path) {
+                        Ok((pack, signer)) => {
+                            let m = &pack.manifest;
+                            let _ = controls.send(Control::Message(format!(
+                                "the current pack is now {} {} (sequence {}, signed by {signer}): it starts after this clip",
+                                m.name, m.version, m.sequence
+                            )));
+                            controls.send(Control::Pack(Arc::new(pack)))
+                        }
+                        Err(e) => controls.send(Control::Message(format!(
+                            "the library's current pack changed to {}, but it does not verify, so the show keeps what it plays: {e}",
+                            path.display()
+                        ))),
+                    },
                     Event::Refused { reason, stale } => {
                         let _ = controls.send(Control::Notice(None));
                         let hint = if stale {
@@ -281,7 +296,7 @@ pub fn spawn_imports(
             }
         })
         .expect("a thread starts");
-    Some(Arc::new(service))
+    Arc::new(service)
 }
 
 /// `lianpu-player packs`: every installed pack, which is current and

@@ -443,7 +443,7 @@ fn run(cli: Cli) -> Result<()> {
             .with_context(|| format!("{shown}: refused; nothing installed changed"))?;
             match outcome {
                 lianpu_packs::Outcome::Installed { summary, path } => println!(
-                    "installed {summary} as {}; a running player shows it from its next start (systemctl restart lianpu-kiosk)",
+                    "installed {summary} as {}; a running player switches to it after its clip",
                     path.display()
                 ),
                 lianpu_packs::Outcome::AlreadyCurrent { summary } => {
@@ -464,7 +464,7 @@ fn run(cli: Cli) -> Result<()> {
             let now = lib.rollback(&lock)?;
             drop(lock);
             println!(
-                "rolled back: {} is current; it plays from the player's next start (systemctl restart lianpu-kiosk)",
+                "rolled back: {} is current; a running player switches to it after its clip",
                 now.display()
             );
         }

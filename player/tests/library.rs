@@ -394,3 +394,74 @@ fn with_nothing_to_play_the_player_waits_for_a_pack() {
     assert!(out.contains("imported while waiting for content"), "{out}");
     assert_eq!(k.current_sequence(), Some(1));
 }
+
+/// A technician's `rollback` and `import` from a shell, while the exhibit
+/// plays: the running show takes each new current pack up after a clip,
+/// with no restart.
+#[test]
+fn a_rollback_or_import_from_a_shell_reaches_the_running_show() {
+    let k = Kiosk::new(None);
+    for s in [1, 2] {
+        assert!(k
+            .run(&["import", k.pack(s).to_str().unwrap()])
+            .status
+            .success());
+    }
+    let log = k.dir.path().join("play.log");
+    let mut child = k
+        .player(&[
+            "play",
+            "--headless",
+            "--frames",
+            "1000000",
+            "--size",
+            "32x18",
+            "--no-sound",
+        ])
+        .env("LIANPU_LOG", "warn,lianpu_player=info")
+        .stdout(std::fs::File::create(&log).unwrap())
+        .stderr(std::fs::File::create(log.with_extension("err")).unwrap())
+        .spawn()
+        .unwrap();
+    let output = || {
+        format!(
+            "{}{}",
+            std::fs::read_to_string(&log).unwrap_or_default(),
+            std::fs::read_to_string(log.with_extension("err")).unwrap_or_default()
+        )
+    };
+    let wait_for = |needle: &str, child: &mut std::process::Child| {
+        let end = Instant::now() + std::time::Duration::from_secs(90);
+        while !output().contains(needle) {
+            if child.try_wait().unwrap().is_some() || Instant::now() > end {
+                let _ = child.kill();
+                panic!("never said {needle:?}: {}", output());
+            }
+            std::thread::sleep(std::time::Duration::from_millis(200));
+        }
+    };
+    wait_for("current pack lianpu-demo 2027.2", &mut child);
+
+    let o = k.run(&["rollback"]);
+    assert!(o.status.success(), "{}", text(&o));
+    assert!(
+        text(&o).contains("a running player switches to it"),
+        "{}",
+        text(&o)
+    );
+    wait_for("now playing lianpu-demo 2027.1 (sequence 1)", &mut child);
+
+    let o = k.run(&["import", k.pack(3).to_str().unwrap()]);
+    assert!(o.status.success(), "{}", text(&o));
+    wait_for("now playing lianpu-demo 2027.3 (sequence 3)", &mut child);
+    let _ = child.kill();
+    let _ = child.wait();
+    let out = output();
+    assert!(
+        out.contains("the current pack is now lianpu-demo 2027.1 (sequence 1"),
+        "{out}"
+    );
+    // Each change is taken up once.
+    assert_eq!(out.matches("now playing lianpu-demo").count(), 2, "{out}");
+    assert_eq!(k.current_sequence(), Some(3));
+}

@@ -1,10 +1,12 @@
-//! The import directory, watched: a thread that notices a stick (or a
-//! sync tool's new file), waits for it to settle, imports its pack and
-//! says what happened, while the exhibit keeps playing.
+//! The import directory and the library, watched: a thread that notices a
+//! stick (or a sync tool's new file), waits for it to settle, imports its
+//! pack and says what happened, while the exhibit keeps playing; and that
+//! notices when a technician's `import` or `rollback` (another process)
+//! changes the library's current pack.
 //!
 //! inotify (through `notify`) wakes the thread at once for files written
-//! into the directory; a stick mounted on the directory changes no inode
-//! inotify watches, so the directory is also looked at every `rescan`.
+//! into either directory; a stick mounted on the import directory changes
+//! no inode inotify watches, so both are also looked at every `rescan`.
 
 use std::path::{Path, PathBuf};
 use std::sync::mpsc::{self, Receiver, RecvTimeoutError, Sender};
@@ -17,7 +19,8 @@ use crate::store::Library;
 #[derive(Clone, Debug)]
 pub struct Settings {
     pub library: PathBuf,
-    pub import_dir: PathBuf,
+    /// Where sticks are mounted; `None`: only the library is watched.
+    pub import_dir: Option<PathBuf>,
     pub policy: Policy,
     /// How often the directory is looked at without being woken.
     pub rescan: Duration,
@@ -37,6 +40,11 @@ pub enum Event {
     Refused {
         reason: String,
         stale: bool,
+    },
+    /// Another process (a technician's `import` or `rollback`) made this
+    /// pack the library's current one.
+    CurrentChanged {
+        path: PathBuf,
     },
 }
 
@@ -98,12 +106,14 @@ fn run(settings: Settings, events: Sender<Event>, force: Receiver<()>) {
         });
         match &mut w {
             Ok(w) => {
-                if let Err(e) = w.watch(&settings.import_dir, notify::RecursiveMode::NonRecursive) {
-                    tracing::info!(
-                        "not watching {} with inotify ({e}); looking every {:?}",
-                        settings.import_dir.display(),
-                        settings.rescan
-                    );
+                for dir in settings.import_dir.iter().chain([&settings.library]) {
+                    if let Err(e) = w.watch(dir, notify::RecursiveMode::NonRecursive) {
+                        tracing::info!(
+                            "not watching {} with inotify ({e}); looking every {:?}",
+                            dir.display(),
+                            settings.rescan
+                        );
+                    }
                 }
             }
             Err(e) => tracing::warn!(
@@ -113,6 +123,10 @@ fn run(settings: Settings, events: Sender<Event>, force: Receiver<()>) {
         }
         w
     };
+    let library = Library::at(&settings.library);
+    // What was current when the exhibit chose what to play; a change
+    // this thread did not make is a technician's.
+    let mut current = library.current().ok().flatten();
     let mut handled = None;
     let mut stale: Option<PathBuf> = None;
     // A stick already in at start is looked at at once.
@@ -126,14 +140,31 @@ fn run(settings: Settings, events: Sender<Event>, force: Receiver<()>) {
         }
         first = false;
         while wake.try_recv().is_ok() {}
-        if force.try_recv().is_ok() {
-            if let Some(p) = stale.take() {
-                if handle(&settings, &p, true, &events).is_err() {
-                    return;
+        match library.current() {
+            Ok(now) if now != current => {
+                current = now.clone();
+                if let Some(path) = now {
+                    tracing::info!("the library's current pack is now {}", path.display());
+                    if events.send(Event::CurrentChanged { path }).is_err() {
+                        return;
+                    }
                 }
             }
+            Ok(_) => {}
+            Err(e) => tracing::debug!("the library's current link: {e}"),
         }
-        let seen = fingerprint(&settings.import_dir);
+        let Some(import_dir) = settings.import_dir.as_deref() else {
+            continue;
+        };
+        if force.try_recv().is_ok() {
+            if let Some(p) = stale.take() {
+                if handle(&settings, import_dir, &p, true, &events).is_err() {
+                    return;
+                }
+                current = library.current().ok().flatten();
+            }
+        }
+        let seen = fingerprint(import_dir);
         if seen == handled {
             continue;
         }
@@ -141,7 +172,7 @@ fn run(settings: Settings, events: Sender<Event>, force: Receiver<()>) {
         // the directory holds still.
         let settle_from = Instant::now();
         std::thread::sleep(settings.settle);
-        let now = fingerprint(&settings.import_dir);
+        let now = fingerprint(import_dir);
         if now != seen {
             tracing::debug!(
                 "import directory still changing after {:?}",
@@ -154,21 +185,23 @@ fn run(settings: Settings, events: Sender<Event>, force: Receiver<()>) {
             continue;
         }
         stale = None;
-        match find_pack(&settings.import_dir) {
+        match find_pack(import_dir) {
             Ok(None) => {}
-            Ok(Some(pack)) => match handle(&settings, &pack, false, &events) {
+            Ok(Some(pack)) => match handle(&settings, import_dir, &pack, false, &events) {
                 Ok(true) => stale = Some(pack),
                 Ok(false) => {}
                 Err(()) => return,
             },
             Err(e) => {
-                if refuse(&settings.import_dir, &e, false, &events).is_err() {
+                if refuse(import_dir, &e, false, &events).is_err() {
                     return;
                 }
             }
         }
+        // This thread's own install was said as `Done`, not as a change.
+        current = library.current().ok().flatten();
         // The report written back changes nothing that is looked at.
-        handled = fingerprint(&settings.import_dir);
+        handled = fingerprint(import_dir);
     }
 }
 
@@ -192,6 +225,7 @@ fn refuse(
 /// Imports `pack`; `Ok(true)` when it was refused only as not newer.
 fn handle(
     settings: &Settings,
+    import_dir: &Path,
     pack: &Path,
     force: bool,
     events: &Sender<Event>,
@@ -224,16 +258,13 @@ fn handle(
                 }
             };
             tracing::info!("{file}: {line}");
-            report(
-                &settings.import_dir,
-                &format!("found: {file}\nverified and {line}\n"),
-            );
+            report(import_dir, &format!("found: {file}\nverified and {line}\n"));
             events.send(Event::Done(outcome)).map_err(|_| ())?;
             Ok(false)
         }
         Err(e) => {
             let stale = e.is_stale();
-            refuse(&settings.import_dir, &format!("{file}: {e}"), stale, events)?;
+            refuse(import_dir, &format!("{file}: {e}"), stale, events)?;
             Ok(stale)
         }
     }

@@ -1,6 +1,7 @@
 //! The import directory watched by its thread: a pack written into it is
 //! noticed, imported and reported; a bad one is refused and reported; a
-//! stale one waits for staff to force it.
+//! stale one waits for staff to force it; a technician's import or
+//! rollback made beside it is noticed as a change of the current pack.
 
 mod common;
 
@@ -10,7 +11,7 @@ use std::time::{Duration, Instant};
 use common::*;
 use lianpu_packs::stick::REPORT;
 use lianpu_packs::watch::{Event, Service, Settings};
-use lianpu_packs::{Library, Outcome};
+use lianpu_packs::{import, Library, Outcome};
 
 /// Events until one that `done` accepts, within a minute.
 fn until(events: &Receiver<Event>, done: impl Fn(&Event) -> bool) -> Vec<Event> {
@@ -38,7 +39,7 @@ fn packs_dropped_in_the_import_directory_are_imported_or_refused() {
     let library = tmp.path().join("library");
     let (service, events) = Service::spawn(Settings {
         library: library.clone(),
-        import_dir: import_dir.clone(),
+        import_dir: Some(import_dir.clone()),
         policy: policy.clone(),
         rescan: Duration::from_millis(300),
         settle: Duration::from_millis(200),
@@ -110,6 +111,8 @@ fn packs_dropped_in_the_import_directory_are_imported_or_refused() {
         "{seen:?}"
     );
     assert_eq!(current_sequence(&lib, &policy), Some(1));
+    // Its own installs are said once, as done, never again as a change.
+    assert!(events.recv_timeout(Duration::from_millis(1000)).is_err());
 
     // Two packs at once: neither is read.
     publish("other.lpk", &pack(EXHIBIT, 9, Some(&s.secret)));
@@ -118,5 +121,50 @@ fn packs_dropped_in_the_import_directory_are_imported_or_refused() {
         Some(Event::Refused { reason, .. }) => assert!(reason.contains("2 packs"), "{reason}"),
         e => panic!("{e:?}"),
     }
+    assert_eq!(current_sequence(&lib, &policy), Some(1));
+}
+
+/// A technician's `import` and `rollback` run beside the watcher (as the
+/// CLI does, in another process): each new current pack is said once,
+/// with its path, so the exhibit can switch to it; nothing else is said.
+#[test]
+fn a_current_pack_changed_beside_the_watcher_is_said() {
+    let tmp = tempfile::tempdir().unwrap();
+    let s = signer();
+    let policy = policy(&s);
+    let library = tmp.path().join("library");
+    let lib = Library::open(&library).unwrap();
+    let p1 = write(tmp.path(), "one.lpk", &pack(EXHIBIT, 1, Some(&s.secret)));
+    let p2 = write(tmp.path(), "two.lpk", &pack(EXHIBIT, 2, Some(&s.secret)));
+    import(&lib, &p1, &policy, false, &mut |_| {}).unwrap();
+    let (_service, events) = Service::spawn(Settings {
+        library: library.clone(),
+        import_dir: None,
+        policy: policy.clone(),
+        rescan: Duration::from_millis(300),
+        settle: Duration::from_millis(200),
+    });
+    // What was current when it started is no change.
+    assert!(events.recv_timeout(Duration::from_millis(1000)).is_err());
+
+    let installed = match import(&lib, &p2, &policy, false, &mut |_| {}).unwrap() {
+        Outcome::Installed { path, .. } => path,
+        o => panic!("{o:?}"),
+    };
+    let seen = until(&events, |e| matches!(e, Event::CurrentChanged { .. }));
+    assert_eq!(
+        seen,
+        vec![Event::CurrentChanged {
+            path: installed.clone()
+        }]
+    );
+
+    let lock = lib.lock().unwrap();
+    let back = lib.rollback(&lock).unwrap();
+    drop(lock);
+    assert_ne!(back, installed);
+    let seen = until(&events, |e| matches!(e, Event::CurrentChanged { .. }));
+    assert_eq!(seen, vec![Event::CurrentChanged { path: back }]);
+    assert!(events.recv_timeout(Duration::from_millis(1000)).is_err());
     assert_eq!(current_sequence(&lib, &policy), Some(1));
 }
