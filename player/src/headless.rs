@@ -8,12 +8,14 @@ use std::sync::Arc;
 use std::time::Instant;
 
 use anyhow::Result;
+use lianpu_anim::lod::FrameStats;
 use lianpu_kiosk::{Action, KioskConfig};
 use lianpu_render::{Gpu, Renderer, Target};
 use serde::Serialize;
 
 use crate::library::LoadedPack;
 use crate::show::{Show, ShowOptions};
+use crate::window::Control;
 
 /// What the process holds at one moment.
 #[derive(Clone, Copy, Debug, Default, Serialize)]
@@ -81,7 +83,54 @@ pub struct HeadlessReport {
     pub gpu_errors: u64,
     pub messages: u64,
     pub pack_switches: u64,
+    /// Frames drawn while a pack arrived (imported, then opened and
+    /// verified, then its first character prepared), and the others.
+    pub arriving: Phase,
+    pub settled: Phase,
     pub samples: Vec<Resources>,
+}
+
+/// Wall-clock frame times over part of a run.
+#[derive(Debug, Default, Serialize)]
+pub struct Phase {
+    pub frames: u64,
+    /// Wall time of those frames.
+    pub seconds: f64,
+    pub median_ms: f32,
+    pub p99_ms: f32,
+    pub max_ms: f32,
+    pub deadline_misses: u64,
+}
+
+impl Phase {
+    fn of(stats: &FrameStats, seconds: f64) -> Phase {
+        let ms = |q| stats.frame_quantile(q).unwrap_or(0.0) * 1000.0;
+        Phase {
+            frames: stats.frames() as u64,
+            seconds,
+            median_ms: ms(0.5),
+            p99_ms: ms(0.99),
+            max_ms: ms(1.0),
+            deadline_misses: stats.deadline_misses() as u64,
+        }
+    }
+
+    fn line(&self) -> String {
+        format!(
+            "{} frames in {:.1} s, median {:.1} ms, p99 {:.1} ms, max {:.1} ms, {} over the interval",
+            self.frames, self.seconds, self.median_ms, self.p99_ms, self.max_ms, self.deadline_misses
+        )
+    }
+}
+
+/// How far a pack offered by the import thread has come, as its controls
+/// tell: the import's notice, then (notice cleared) the whole pack opened
+/// and verified until its message, then the show preparing it.
+#[derive(Clone, Copy, PartialEq)]
+enum Arrival {
+    Quiet,
+    Importing,
+    Opening,
 }
 
 /// A small deterministic generator (xorshift64*): the soak's visitors.
@@ -152,13 +201,28 @@ pub fn run(gpu: &Gpu, renderer: &Renderer, opts: HeadlessOptions) -> Result<Head
     report.samples.push(sample(&show, 0));
     let mut last_drawn = None;
     let mut last_frame = Instant::now();
+    // Bounded: the quantiles of a long run are over its latest frames.
+    let window = opts.frames.clamp(1, 100_000) as usize;
+    let (mut arriving, mut settled) = (
+        FrameStats::with_window(window),
+        FrameStats::with_window(window),
+    );
+    let mut arrival = Arrival::Quiet;
+    let mut arriving_seconds = 0.0;
     for frame in 0..opts.frames {
         let now_ms = (frame as f64 * interval_ms) as u64;
         if let Some(c) = &opts.controls {
             while let Ok(event) = c.try_recv() {
+                arrival = match (&event, arrival) {
+                    (Control::Notice(Some(_)), _) => Arrival::Importing,
+                    (Control::Notice(None), _) => Arrival::Opening,
+                    (Control::Message(_), Arrival::Opening) => Arrival::Quiet,
+                    (_, a) => a,
+                };
                 event.apply(&mut show, now_ms);
             }
         }
+        let busy = arrival != Arrival::Quiet || show.pack_arriving();
         if opts.action_every > 0 && frame > 0 && frame % opts.action_every == 0 {
             show.act(&visitors.action(&characters), now_ms);
             report.actions += 1;
@@ -172,7 +236,15 @@ pub fn run(gpu: &Gpu, renderer: &Renderer, opts: HeadlessOptions) -> Result<Head
         // the GPU is, which is what the soak's deadline figure measures.
         gpu.wait()?;
         let t = Instant::now();
-        show.record_present((t - last_frame).as_secs_f32());
+        let took = (t - last_frame).as_secs_f32();
+        show.record_present(took);
+        let phase = if busy {
+            arriving_seconds += took as f64;
+            &mut arriving
+        } else {
+            &mut settled
+        };
+        phase.record(took, 0, (interval_ms / 1000.0) as f32);
         last_frame = t;
         if opts.sample_every > 0 && (frame + 1) % opts.sample_every == 0 {
             report.samples.push(sample(&show, frame + 1));
@@ -190,6 +262,8 @@ pub fn run(gpu: &Gpu, renderer: &Renderer, opts: HeadlessOptions) -> Result<Head
     report.gpu_errors = gpu.error_count();
     report.messages = show.messages_shown();
     report.pack_switches = show.pack_switches;
+    report.arriving = Phase::of(&arriving, arriving_seconds);
+    report.settled = Phase::of(&settled, report.wall_seconds - arriving_seconds);
     Ok(report)
 }
 
@@ -206,6 +280,13 @@ impl HeadlessReport {
             self.median_ms, self.p99_ms, self.deadline_misses, self.actions, self.character_switches,
             self.pack_switches, self.gpu_errors, self.messages
         )];
+        if self.arriving.frames > 0 {
+            out.push(format!(
+                "  while a pack arrived: {}; other frames: {}",
+                self.arriving.line(),
+                self.settled.line()
+            ));
+        }
         for s in &self.samples {
             out.push(format!(
                 "  frame {:>8} ({:>7.0} s): RSS {:>8.1} MiB, {:>3} fds, GPU {:>7.1} MiB",

@@ -230,6 +230,8 @@ pub fn spawn_imports(
     std::thread::Builder::new()
         .name("lianpu-import-bridge".into())
         .spawn(move || {
+            // It verifies each new pack whole, as the import does.
+            watch::lower_this_thread();
             while let Ok(event) = events.recv() {
                 if let Some(m) = &metrics {
                     match &event {

@@ -442,6 +442,11 @@ impl Show {
         });
     }
 
+    /// Whether a pack offered while playing is still being prepared.
+    pub fn pack_arriving(&self) -> bool {
+        self.incoming.is_some()
+    }
+
     /// Switches to the incoming pack once it is prepared and a clip has
     /// just begun (or the exhibit is closed).
     fn follow_incoming(&mut self, gpu: &Gpu, renderer: &Renderer, now_ms: u64) {

@@ -66,9 +66,23 @@ impl Service {
         let (force, force_rx) = mpsc::channel();
         std::thread::Builder::new()
             .name("lianpu-import".into())
-            .spawn(move || run(settings, events_tx, force_rx))
+            .spawn(move || {
+                lower_this_thread();
+                run(settings, events_tx, force_rx)
+            })
             .expect("a thread starts");
         (Service { force }, events)
+    }
+}
+
+/// Puts the calling thread at the lowest CPU priority (nice 19): an
+/// import hashes and copies as fast as the disk goes, and on a small
+/// kiosk that would take the frame loop's cores; at nice 19 it takes
+/// what the show leaves. Linux applies nice per thread.
+pub fn lower_this_thread() {
+    let tid = rustix::thread::gettid();
+    if let Err(e) = rustix::process::setpriority_process(Some(tid), 19) {
+        tracing::debug!("the import thread keeps its priority ({e})");
     }
 }
 
@@ -274,5 +288,22 @@ fn report(dir: &Path, body: &str) {
     let text = format!("Lianpu kiosk import report\n\n{body}");
     if let Err(e) = write_report(dir, &text) {
         tracing::debug!("no report written to {} ({e})", dir.display());
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn the_import_thread_runs_at_the_lowest_priority() {
+        let nice = std::thread::spawn(|| {
+            super::lower_this_thread();
+            rustix::process::getpriority_process(Some(rustix::thread::gettid())).unwrap()
+        })
+        .join()
+        .unwrap();
+        assert_eq!(nice, 19);
+        // Only that thread: the caller's own priority is as it was.
+        let here = rustix::process::getpriority_process(Some(rustix::thread::gettid())).unwrap();
+        assert!(here < 19, "{here}");
     }
 }
