@@ -19,11 +19,12 @@ while [ $# -gt 0 ]; do
 done
 [ -n "$key" ] || { echo "give the museum's public key: --key museum.pub" >&2; exit 2; }
 grep -q '^untrusted comment:' "$key" || { echo "$key is not a minisign public key file" >&2; exit 1; }
-command -v cargo-deb >/dev/null || cargo install cargo-deb --locked -q
+# Pinned: a later cargo-deb may refuse the dev profile CI packages.
+command -v cargo-deb >/dev/null || cargo install cargo-deb --version 3.8.0 --locked -q
 dir=target/debian-assets
 mkdir -p "$dir"
 cp "$key" "$dir/museum.pub"
 cargo build -q --profile "$profile" -p lianpu-player -p lianpu-content
-out=target/$([ "$profile" = dev ] && echo debug || echo "$profile")
+out=${CARGO_TARGET_DIR:-target}/$([ "$profile" = dev ] && echo debug || echo "$profile")
 "$out/lianpu-content" build content/sources -o "$dir/demo.lpk" --key content/sources/keys/demo.key >/dev/null
 cargo deb -p lianpu-player --profile "$profile" --no-build --strip

@@ -1,8 +1,9 @@
 #!/usr/bin/env bash
 # Every test of the project, on a fresh Debian 12 machine: installs what the
 # tests need when it is missing, then runs formatting and lint checks, the
-# deployment checks, the whole cargo test suite, and a short fuzz run of
-# every reader (seeded with a pack from the compiler the tests built).
+# deployment checks, the whole cargo test suite, the Debian package built
+# and checked, and a short fuzz run of every reader (seeded with a pack
+# from the compiler the tests built).
 # `--quick` skips the fuzz run.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -16,8 +17,9 @@ quick=0
 # printed in PROTOCOL.md, run against the simulated panel; ALSA's headers:
 # rodio; Noto Sans CJK: the caption font the demo pack carries a subset of;
 # e2fsprogs: the import tests' loop-mounted sticks and disks; shellcheck
-# and systemd (systemd-analyze): deploy/check.sh.
-apt_packages=(minisign tar mesa-vulkan-drivers libvulkan1 xvfb xauth x11-apps qemu-system-arm llvm python3 python3-serial libasound2-dev pkg-config fonts-noto-cjk e2fsprogs shellcheck systemd)
+# and systemd (systemd-analyze): deploy/check.sh; dpkg-dev and binutils:
+# cargo-deb (its dependencies, stripping).
+apt_packages=(minisign tar mesa-vulkan-drivers libvulkan1 xvfb xauth x11-apps qemu-system-arm llvm python3 python3-serial libasound2-dev pkg-config fonts-noto-cjk e2fsprogs shellcheck systemd dpkg-dev binutils)
 missing=()
 for p in "${apt_packages[@]}"; do
     dpkg -s "$p" >/dev/null 2>&1 || missing+=("$p")
@@ -69,9 +71,18 @@ bash deploy/check.sh
 echo "== cargo test"
 cargo test --workspace
 
+echo "== the Debian package: built (cargo-deb, dev profile, a throwaway key), unpacked into a scratch root and checked against deploy/README.md"
+target=${CARGO_TARGET_DIR:-$PWD/target}
+keys=$(mktemp -d)
+"$target/debug/lianpu-content" keygen --public "$keys/museum.pub" --secret "$keys/museum.key" >/dev/null
+rm -f "$target"/debian/lianpu_*.deb
+bash deploy/build-deb.sh --key "$keys/museum.pub" --profile dev
+rm -rf "$keys"
+bash deploy/check-deb.sh "$(ls "$target"/debian/lianpu_*.deb)"
+
 if [ $quick -eq 0 ]; then
     echo "== fuzz smoke (${FUZZ_SECONDS:-15}s per reader)"
     # The compiler the tests built makes the seed pack: no release build.
-    FUZZ_SECONDS=${FUZZ_SECONDS:-15} bash content/fuzz/run-smoke.sh "${CARGO_TARGET_DIR:-$PWD/target}/debug/lianpu-content"
+    FUZZ_SECONDS=${FUZZ_SECONDS:-15} bash content/fuzz/run-smoke.sh "$target/debug/lianpu-content"
 fi
 echo "== every test passed"
