@@ -430,8 +430,10 @@ fn a_rollback_or_import_from_a_shell_reaches_the_running_show() {
             std::fs::read_to_string(log.with_extension("err")).unwrap_or_default()
         )
     };
+    // Generous: the import threads run at nice 19, and the tests beside
+    // this one (a hundred killed imports) keep both cores busy.
     let wait_for = |needle: &str, child: &mut std::process::Child| {
-        let end = Instant::now() + std::time::Duration::from_secs(90);
+        let end = Instant::now() + std::time::Duration::from_secs(300);
         while !output().contains(needle) {
             if child.try_wait().unwrap().is_some() || Instant::now() > end {
                 let _ = child.kill();

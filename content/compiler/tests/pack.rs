@@ -519,3 +519,137 @@ fn blends_follow_the_rig() {
         );
     }
 }
+
+/// Every bit of the demo pack (signed here), as the player verifies it
+/// (`open_signed`, then the contents parsed): each of the 8 bits of every
+/// byte outside the members' contents (tar headers and padding, the end
+/// of the archive, the manifest, the signature) is flipped on its own,
+/// and each one is refused. minisign does not sign its first comment
+/// line, so a bit flipped there may go unnoticed by design; a whole byte
+/// flipped there (not UTF-8 any more) is refused.
+///
+/// Inside a member's contents a flipped bit changes nothing the verifier
+/// reads but that member's SHA-256, so flipping all 19 MB of them bit by
+/// bit (each flip hashing its whole member again) would test SHA-256,
+/// not the verifier: there, all 8 bits of 16 bytes of every member (its
+/// first 4, its last 4 and 8 spread between) go through the same whole
+/// verification. Members the flip does not touch keep their digest, so
+/// each verification hashes only what changed.
+#[test]
+fn every_bit_of_the_demo_pack_is_refused() {
+    let keys = keys();
+    let demo = Pack::open(build::demo_pack_for_tests()).unwrap();
+    let files: Vec<(String, Vec<u8>)> = demo
+        .manifest
+        .files
+        .iter()
+        .map(|f| (f.path.clone(), demo.file(&f.path).unwrap().to_vec()))
+        .collect();
+    let signed =
+        lianpu_content::packing::assemble(&demo.manifest, &files, Some(&keys.secret), 0).unwrap();
+    let pack = Pack::open(&signed).unwrap();
+    // Each listed member's range in the pack and the digest of its bytes.
+    let members: Vec<(String, std::ops::Range<usize>, String)> = pack
+        .manifest
+        .files
+        .iter()
+        .map(|f| {
+            let r = pack.file_range(&f.path).unwrap();
+            (
+                f.path.clone(),
+                r.clone(),
+                lianpu_format::pack::hex_sha256(&signed[r]),
+            )
+        })
+        .collect();
+    let comment = {
+        let range = pack.file_range(lianpu_format::pack::SIGNATURE).unwrap();
+        let line = pack
+            .signature_text()
+            .unwrap()
+            .iter()
+            .position(|&b| b == b'\n')
+            .unwrap();
+        range.start..range.start + line
+    };
+    let accepted = |bytes: &[u8], flipped: usize| -> bool {
+        let mut digest = |path: &str, range: std::ops::Range<usize>, b: &[u8]| match members
+            .iter()
+            .find(|(p, r, _)| p == path && *r == range)
+        {
+            Some((_, r, d)) if !r.contains(&flipped) => d.clone(),
+            _ => lianpu_format::pack::hex_sha256(b),
+        };
+        match Pack::open_signed_with(bytes, &[keys.public.as_str()], &mut digest) {
+            Ok((p, _)) => p.validate_contents().is_ok(),
+            Err(_) => false,
+        }
+    };
+    assert!(
+        accepted(&signed, usize::MAX),
+        "the signed demo pack verifies"
+    );
+
+    let in_contents = |i: usize| members.iter().any(|(_, r, _)| r.contains(&i));
+    let outside: Vec<usize> = (0..signed.len()).filter(|&i| !in_contents(i)).collect();
+    let inside: Vec<usize> = members
+        .iter()
+        .flat_map(|(_, r, _)| {
+            let n = r.len();
+            let spread = (1..=8).map(move |k| r.start + k * n / 9);
+            (r.start..r.start + n.min(4))
+                .chain(r.end - n.min(4)..r.end)
+                .chain(spread)
+        })
+        .collect();
+    // Two threads, each with its own copy to flip.
+    let flip_all = |positions: &[usize]| -> (usize, Vec<String>) {
+        let threads = 2;
+        let chunk = positions.len().div_ceil(threads);
+        std::thread::scope(|scope| {
+            let handles: Vec<_> = positions
+                .chunks(chunk.max(1))
+                .map(|part| {
+                    let mut bytes = signed.clone();
+                    let comment = comment.clone();
+                    let accepted = &accepted;
+                    scope.spawn(move || {
+                        let (mut flips, mut unnoticed) = (0, Vec::new());
+                        for &i in part {
+                            let masks: &[u8] = if comment.contains(&i) {
+                                &[0xFF]
+                            } else {
+                                &[1, 2, 4, 8, 16, 32, 64, 128]
+                            };
+                            for &mask in masks {
+                                bytes[i] ^= mask;
+                                flips += 1;
+                                if accepted(&bytes, i) {
+                                    unnoticed.push(format!("byte {i} ^ {mask:#04x}"));
+                                }
+                                bytes[i] ^= mask;
+                            }
+                        }
+                        (flips, unnoticed)
+                    })
+                })
+                .collect();
+            handles.into_iter().fold((0, Vec::new()), |(f, mut u), h| {
+                let (flips, unnoticed) = h.join().unwrap();
+                u.extend(unnoticed);
+                (f + flips, u)
+            })
+        })
+    };
+    let (outside_flips, unnoticed) = flip_all(&outside);
+    assert!(unnoticed.is_empty(), "went unnoticed: {unnoticed:?}");
+    let (inside_flips, unnoticed) = flip_all(&inside);
+    assert!(unnoticed.is_empty(), "went unnoticed: {unnoticed:?}");
+    println!(
+        "demo pack, {} bytes: {outside_flips} flips of the {} bytes outside the members' contents (every bit; {} comment bytes whole) and {inside_flips} inside {} members' contents, all refused",
+        signed.len(),
+        outside.len(),
+        comment.len(),
+        members.len()
+    );
+}

@@ -252,6 +252,19 @@ impl<'a> Pack<'a> {
     /// the key that signed it. Contents are parsed afterwards, by
     /// [`Pack::validate_contents`] or by whoever reads a file.
     pub fn open_signed(data: &'a [u8], trusted_keys: &[&str]) -> Result<(Self, usize), PackError> {
+        Pack::open_signed_with(data, trusted_keys, &mut |_, _, bytes| hex_sha256(bytes))
+    }
+
+    /// [`Pack::open_signed`], with each member's SHA-256 (hex) asked of
+    /// `digest(path, its byte range in data, its bytes)`. For whoever has
+    /// already hashed exactly those bytes: an import that hashed each
+    /// member as it wrote it, a test flipping bits outside a member. It
+    /// must return the digest of the bytes it is given.
+    pub fn open_signed_with(
+        data: &'a [u8],
+        trusted_keys: &[&str],
+        digest: &mut MemberDigest,
+    ) -> Result<(Self, usize), PackError> {
         let entries = read_container(data)?;
         let manifest_bytes = manifest_in(data, &entries)?;
         let sig = capped(data, &entries, SIGNATURE, MAX_SIGNATURE_BYTES)
@@ -263,11 +276,18 @@ impl<'a> Pack<'a> {
             data,
             entries,
         };
-        pack.check_files()?;
+        pack.check_files_with(digest)?;
         Ok((pack, signer))
     }
 
     fn check_files(&self) -> Result<(), PackError> {
+        self.check_files_with(&mut |_, _, bytes| hex_sha256(bytes))
+    }
+
+    fn check_files_with(
+        &self,
+        digest: &mut MemberDigest,
+    ) -> Result<(), PackError> {
         let mut listed = BTreeMap::new();
         for f in &self.manifest.files {
             if f.path == MANIFEST
@@ -286,9 +306,12 @@ impl<'a> Pack<'a> {
             }
         }
         for (path, f) in listed {
-            let bytes = self
-                .file(path)
+            let range = self
+                .entries
+                .get(path)
+                .cloned()
                 .ok_or_else(|| PackError::Missing { path: path.into() })?;
+            let bytes = &self.data[range.clone()];
             if bytes.len() as u64 != f.size {
                 return Err(PackError::Size {
                     path: path.into(),
@@ -296,7 +319,7 @@ impl<'a> Pack<'a> {
                     actual: bytes.len() as u64,
                 });
             }
-            if hex_sha256(bytes) != f.sha256 {
+            if digest(path, range, bytes) != f.sha256 {
                 return Err(PackError::Digest { path: path.into() });
             }
         }
@@ -541,6 +564,25 @@ pub fn file_entries(files: &[(String, Vec<u8>)]) -> Vec<FileEntry> {
         .collect()
 }
 
+/// Gives a member's SHA-256 (lower-case hex) from its path, its byte
+/// range in the pack and its bytes (see [`Pack::open_signed_with`]).
+pub type MemberDigest<'d> = dyn FnMut(&str, Range<usize>, &[u8]) -> String + 'd;
+
+/// The one header a pack has for a member: ustar, mode 0644, owner 0,
+/// the pack's time; the reader accepts no other encoding of it.
+fn member_header(path: &str, size: u64, mtime: u64) -> std::io::Result<tar::Header> {
+    let mut h = tar::Header::new_ustar();
+    h.set_path(path)?;
+    h.set_size(size);
+    h.set_mode(0o644);
+    h.set_uid(0);
+    h.set_gid(0);
+    h.set_mtime(mtime);
+    h.set_entry_type(tar::EntryType::Regular);
+    h.set_cksum();
+    Ok(h)
+}
+
 /// The pack bytes: manifest, signature (if a key is given), then the files
 /// in path order, each with fixed owner, mode and time.
 pub fn tar_bytes(
@@ -551,16 +593,7 @@ pub fn tar_bytes(
 ) -> std::io::Result<Vec<u8>> {
     let mut b = tar::Builder::new(Vec::new());
     let mut add = |path: &str, data: &[u8]| -> std::io::Result<()> {
-        let mut h = tar::Header::new_ustar();
-        h.set_path(path)?;
-        h.set_size(data.len() as u64);
-        h.set_mode(0o644);
-        h.set_uid(0);
-        h.set_gid(0);
-        h.set_mtime(mtime);
-        h.set_entry_type(tar::EntryType::Regular);
-        h.set_cksum();
-        b.append(&h, data)
+        b.append(&member_header(path, data.len() as u64, mtime)?, data)
     };
     add(MANIFEST, manifest_json)?;
     if let Some(s) = signature {
@@ -782,6 +815,7 @@ fn read_container(data: &[u8]) -> Result<BTreeMap<String, Range<usize>>, PackErr
     let mut entries = BTreeMap::new();
     let mut covered: Vec<Range<usize>> = Vec::new();
     let mut order: Vec<String> = Vec::new();
+    let mut headers = Vec::new();
     // Raw entries: pax and GNU long-name headers come as entries of their
     // own, so they are refused by name instead of being applied.
     let iter = archive.entries().map_err(|e| bad(e.to_string()))?.raw(true);
@@ -832,6 +866,11 @@ fn read_container(data: &[u8]) -> Result<BTreeMap<String, Range<usize>>, PackErr
         if header_at + BLOCK != data_at {
             return Err(bad(format!("{path}: extended headers are not allowed")));
         }
+        let mtime = entry
+            .header()
+            .mtime()
+            .map_err(|e| bad(format!("{path}: its header's time: {e}")))?;
+        headers.push((path.clone(), header_at, size as u64, mtime));
         covered.push(header_at..data_at);
         covered.push(data_at..end);
         if entries.insert(path.clone(), data_at..end).is_some() {
@@ -863,6 +902,24 @@ fn read_container(data: &[u8]) -> Result<BTreeMap<String, Range<usize>>, PackErr
         return Err(bad(
             "the archive's end marker is missing (truncated?)".into()
         ));
+    }
+    // Every field as the writer sets it, so that no byte of a header can
+    // change (another spelling of the same checksum, a mode, an owner
+    // name) while the pack still reads.
+    for (path, at, size, mtime) in headers {
+        let canonical =
+            member_header(&path, size, mtime).map_err(|e| bad(format!("{path}: {e}")))?;
+        if let Some(i) = canonical
+            .as_bytes()
+            .iter()
+            .zip(&data[at..at + BLOCK])
+            .position(|(a, b)| a != b)
+        {
+            return Err(bad(format!(
+                "{path}: its tar header differs at byte {} from the one packs have (ustar, mode 0644, owner 0, checksum as seven octal digits and NUL)",
+                at + i
+            )));
+        }
     }
     Ok(entries)
 }

@@ -100,7 +100,11 @@ fn tar_of(members: &[(&str, tar::EntryType, &[u8])]) -> Vec<u8> {
         let raw = &mut h.as_old_mut().name;
         raw[..name.len()].copy_from_slice(name.as_bytes());
         h.set_size(data.len() as u64);
+        // As a pack's writer sets them (the reader takes no other header).
         h.set_mode(0o644);
+        h.set_uid(0);
+        h.set_gid(0);
+        h.set_mtime(0);
         h.set_entry_type(*kind);
         if *kind == tar::EntryType::Symlink || *kind == tar::EntryType::Link {
             h.set_link_name("../../etc/passwd").unwrap();
@@ -201,6 +205,43 @@ fn members_out_of_the_documented_order_are_refused() {
         (SIGNATURE, R, b"s"),
     ]));
     assert!(err.contains("out of place"), "{err}");
+}
+
+/// A header that spells the same values another way (a space for a
+/// leading zero of the checksum, a space for its final NUL) or sets a
+/// field the writer leaves alone (a mode bit, checksum made good) is
+/// refused, naming the byte.
+#[test]
+fn headers_other_than_the_writers_are_refused() {
+    use tar::EntryType::Regular as R;
+    let good = tar_of(&[(MANIFEST, R, b"{}")]);
+    assert!(
+        !container_error_or_ok(&good).contains("tar header"),
+        "the writer's own header reads"
+    );
+    for (at, to) in [(148usize, b' '), (155, b' '), (100 + 2, b'4')] {
+        let mut bytes = good.clone();
+        assert_ne!(bytes[at], to, "byte {at} changes");
+        bytes[at] = to;
+        if at == 102 {
+            let mut h = tar::Header::from_byte_slice(&bytes[..512]).clone();
+            h.set_cksum();
+            bytes[..512].copy_from_slice(h.as_bytes());
+        }
+        let err = container_error(&bytes);
+        assert!(
+            err.contains(&format!("tar header differs at byte {at}")),
+            "byte {at}: {err}"
+        );
+    }
+}
+
+fn container_error_or_ok(bytes: &[u8]) -> String {
+    match Pack::open(bytes) {
+        Err(PackError::Container(m)) => m,
+        Err(e) => e.to_string(),
+        Ok(_) => String::new(),
+    }
 }
 
 #[test]

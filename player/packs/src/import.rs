@@ -26,7 +26,7 @@ use lianpu_format::pack::{
 };
 use sha2::{Digest, Sha256};
 
-use crate::files::{free_bytes, open_regular, sync_dir, FileError};
+use crate::files::{free_bytes, open_regular, FileError};
 use crate::store::{Library, StoreError};
 
 const BLOCK: u64 = 512;
@@ -430,7 +430,7 @@ pub fn import(
         .staging_dir()
         .join(format!("import-{}.partial", std::process::id()));
     let result = stage(&mut s, &staged, &manifest, progress)
-        .and_then(|()| check_staged(&staged, policy, &manifest))
+        .and_then(|streamed| check_staged(&staged, policy, &manifest, &streamed))
         .and_then(|digest| {
             let name = library_name(&manifest, &digest);
             Ok(library.commit(&lock, &staged, &name)?)
@@ -444,6 +444,10 @@ pub fn import(
     }
 }
 
+/// Each member's byte range in the staged file and the SHA-256 of the
+/// bytes written there, hashed as they streamed past.
+type Streamed = HashMap<String, (std::ops::Range<usize>, String)>;
+
 /// Copies the whole pack into `staged`, checking each member against the
 /// manifest as it streams past, and syncs it.
 fn stage<R: Read>(
@@ -451,7 +455,7 @@ fn stage<R: Read>(
     staged: &Path,
     manifest: &Manifest,
     progress: &mut dyn FnMut(Progress),
-) -> Result<(), ImportError> {
+) -> Result<Streamed, ImportError> {
     let write_err = |error| ImportError::Write {
         path: staged.display().to_string(),
         error,
@@ -471,6 +475,7 @@ fn stage<R: Read>(
         .map(|f| (f.path.as_str(), (f.size, f.sha256.as_str())))
         .collect();
     let mut seen = std::collections::HashSet::new();
+    let mut streamed = Streamed::new();
     let bad = |path: &str, error| ImportError::Pack {
         path: path.to_string(),
         error,
@@ -496,11 +501,15 @@ fn stage<R: Read>(
                 reason: format!("{} appears twice", m.path),
             });
         }
+        let start = s.read as usize;
         let mut hasher = Sha256::new();
         s.content(m.size, |b| hasher.update(b), progress)?;
-        if hex_digest(&hasher.finalize()) != sha {
+        let digest = hex_digest(&hasher.finalize());
+        if digest != sha {
             return Err(bad(&s.path, PackError::Digest { path: m.path }));
         }
+        let range = start..start + m.size as usize;
+        streamed.insert(m.path, (range, digest));
     }
     if let Some(f) = manifest.files.iter().find(|f| !seen.contains(&f.path)) {
         return Err(bad(
@@ -536,15 +545,18 @@ fn stage<R: Read>(
         done: s.read,
         total: s.size,
     });
-    Ok(())
+    Ok(streamed)
 }
 
-/// Checks the staged file whole, as the player will open it; returns the
-/// manifest's digest.
+/// Checks the staged file whole, as the player will open it (its tar
+/// structure, the signature, every member parsed); returns the manifest's
+/// digest. A member found where it was written is not hashed again: its
+/// bytes are those hashed while streaming, synced.
 fn check_staged(
     staged: &Path,
     policy: &Policy,
     manifest: &Manifest,
+    streamed: &Streamed,
 ) -> Result<String, ImportError> {
     let file = File::open(staged).map_err(|error| ImportError::Write {
         path: staged.display().to_string(),
@@ -560,16 +572,19 @@ fn check_staged(
         path: staged.display().to_string(),
         error,
     };
-    let (pack, _) = Pack::open_signed(&map, &policy.key_texts()).map_err(err)?;
+    let mut digest =
+        |path: &str, range: std::ops::Range<usize>, bytes: &[u8]| match streamed.get(path) {
+            Some((r, d)) if *r == range => d.clone(),
+            _ => hex_sha256(bytes),
+        };
+    let (pack, _) = Pack::open_signed_with(&map, &policy.key_texts(), &mut digest).map_err(err)?;
     if &pack.manifest != manifest {
         return Err(err(PackError::Inconsistent(
             "the manifest changed while the pack was copied".into(),
         )));
     }
     pack.validate_contents().map_err(err)?;
-    sync_dir(staged.parent().unwrap_or(Path::new("."))).map_err(|error| ImportError::Write {
-        path: staged.display().to_string(),
-        error,
-    })?;
+    // No sync of staging/ here: the commit renames the file into packs/
+    // and syncs that directory.
     Ok(hex_sha256(pack.manifest_bytes()))
 }
