@@ -61,6 +61,7 @@ pub struct Exhibit {
     pub hid: bool,
     pub sound: bool,
     pub hang_after: Option<u64>,
+    pub lose_gpu_after: Option<u64>,
     pub headless: Option<Headless>,
 }
 
@@ -223,6 +224,7 @@ impl Exhibit {
             }),
             sound: self.sound,
             hang_after: self.hang_after,
+            lose_gpu_after: self.lose_gpu_after,
             notes,
             pack_source,
             trust_warning,

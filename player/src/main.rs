@@ -184,6 +184,10 @@ enum Command {
         /// systemd watchdog test).
         #[arg(long, hide = true)]
         test_hang_after: Option<u64>,
+        /// Tests only: the GPU device is destroyed after this many frames,
+        /// as a driver reset would lose it (the recovery test).
+        #[arg(long, hide = true)]
+        test_lose_gpu_after: Option<u64>,
         /// No window, no panel: the same show offscreen on a simulated
         /// clock (one display interval per frame), printing the process's
         /// memory, descriptors and GPU bytes (soak runs, CI). Needs --frames.
@@ -380,6 +384,7 @@ fn run(cli: Cli) -> Result<()> {
             no_hid,
             no_sound,
             test_hang_after,
+            test_lose_gpu_after,
             headless,
             size,
             actions_every,
@@ -411,6 +416,7 @@ fn run(cli: Cli) -> Result<()> {
                 hid: !no_hid,
                 sound: !no_sound,
                 hang_after: test_hang_after,
+                lose_gpu_after: test_lose_gpu_after,
                 headless: headless
                     .then(|| -> Result<_> {
                         Ok(exhibit::Headless {

@@ -111,6 +111,9 @@ pub struct PlayOptions {
     /// Fault injection for the watchdog test: the frame loop stops (hangs)
     /// after this many frames.
     pub hang_after: Option<u64>,
+    /// Fault injection for the recovery test: the GPU device is destroyed
+    /// once, after this many frames.
+    pub lose_gpu_after: Option<u64>,
     /// Said on the staff screen at start (a config that did not parse).
     pub notes: Vec<String>,
     /// Where the pack came from, for the staff screen.
@@ -403,6 +406,12 @@ impl App {
             loop {
                 std::thread::sleep(std::time::Duration::from_secs(3600));
             }
+        }
+        if self.opts.lose_gpu_after == Some(self.report.frames)
+            && self.report.device_recoveries == 0
+        {
+            tracing::error!("destroying the GPU device, as --test-lose-gpu-after asks");
+            gfx.gpu.device.destroy();
         }
         // Fifo holds the rate on a real display; where presentation does
         // not wait (a virtual display, a faster monitor), wait here for the

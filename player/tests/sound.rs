@@ -102,3 +102,73 @@ fn without_a_sound_card_the_show_plays_silently_and_says_so_once() {
     assert_eq!(said.len(), 1, "{r}");
     assert!(said[0].contains("plays silently"), "{said:?}");
 }
+
+/// A card that fails and comes back (ALSA's file device writing into a
+/// folder that does not exist yet, so its stream fails, until the test
+/// makes the folder): the show goes silent and says so once, looks
+/// again, says the card is back, and the card then receives sound.
+#[test]
+fn a_sound_card_that_comes_back_is_used_again() {
+    let base = std::env::temp_dir().join(format!("lianpu-sound-{}-back", std::process::id()));
+    let card = base.join("card");
+    let _ = std::fs::remove_dir_all(&card);
+    let raw = card.join("out.raw");
+    let dir = home(
+        "back",
+        &format!(
+            "pcm.!default {{\n type plug\n slave.pcm {{\n  type file\n  slave.pcm \"null\"\n  file \"{}\"\n  format \"raw\"\n }}\n}}\n",
+            raw.display()
+        ),
+    );
+    let pack = dir.join("demo.lpk");
+    std::fs::write(&pack, common::demo_pack_bytes()).unwrap();
+    let report = dir.join("report.json");
+    // Long enough for the 5 s retry and a clip after it, even slowly.
+    let mut child = Command::new("xvfb-run")
+        .args(["-a", "-s", "-screen 0 640x480x24"])
+        .arg(env!("CARGO_BIN_EXE_lianpu-player"))
+        .args(["play", "--windowed", "64x48", "--no-hid"])
+        .args(["--panel", "/nonexistent/panel", "--frames", "1500"])
+        .arg("--pack")
+        .arg(&pack)
+        .arg("--report")
+        .arg(&report)
+        .env("HOME", &dir)
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(std::time::Duration::from_secs(2));
+    std::fs::create_dir_all(&card).unwrap();
+    let out = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "play failed: {err}");
+    assert!(!err.contains("panicked"), "{err}");
+    let r: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&report).unwrap()).unwrap();
+    let said = |needle: &str| {
+        r["messages"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .filter(|m| m.as_str().is_some_and(|m| m.contains(needle)))
+            .count()
+    };
+    assert_eq!(
+        said("no sound card") + said("the sound card went away"),
+        1,
+        "{r}"
+    );
+    assert_eq!(said("the sound card is back"), 1, "{r}");
+    assert_eq!(r["audio"]["device"], true, "{r}");
+    assert!(r["audio"]["clips_started"].as_u64().unwrap() >= 1, "{r}");
+    let bytes = std::fs::read(&raw).unwrap_or_default();
+    let sound = bytes
+        .chunks_exact(2)
+        .filter(|s| i16::from_le_bytes([s[0], s[1]]).unsigned_abs() > 64)
+        .count();
+    assert!(
+        sound > 1_000,
+        "{} bytes reached the card after it came back, {sound} samples of them not silent",
+        bytes.len()
+    );
+}

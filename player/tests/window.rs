@@ -14,6 +14,15 @@ fn pack_file(name: &str, bytes: &[u8]) -> std::path::PathBuf {
     path
 }
 
+/// The tests here that draw hold this while they do, one at a time: the
+/// pacing test measures frame times, which other renders beside it on the
+/// same two cores would stretch.
+static DRAWING: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
+fn drawing() -> std::sync::MutexGuard<'static, ()> {
+    DRAWING.lock().unwrap_or_else(|e| e.into_inner())
+}
+
 fn player() -> Command {
     Command::new(env!("CARGO_BIN_EXE_lianpu-player"))
 }
@@ -29,6 +38,7 @@ fn failure(cmd: &mut Command) -> String {
 
 #[test]
 fn the_player_presents_frames_in_a_window() {
+    let _one_at_a_time = drawing();
     let has_xvfb = Command::new("sh")
         .args(["-c", "command -v xvfb-run"])
         .output()
@@ -63,9 +73,48 @@ fn the_player_presents_frames_in_a_window() {
         (Some(160), Some(120))
     );
     assert!(r["splats"].as_u64().unwrap() > 0, "{r}");
-    // Frames are paced to the configured 60 per second even where the
-    // virtual display does not wait.
-    assert!(r["median_ms"].as_f64().unwrap() > 10.0, "{r}");
+}
+
+/// Frames are paced to the configured rate even where the display runs
+/// faster: at 20 per second on Xvfb, whose Fifo presentation alone runs
+/// at 60. The exhibit is closed all week (a weekday left out of [hours]
+/// is closed), so each frame is black and
+/// cheap (an open face would not do: the level-of-detail controller
+/// spends the whole interval on it), and a frame takes one interval
+/// (50 ms), not the display's 16.7 ms (unpaced) nor a multiple of 50.
+#[test]
+fn a_cheap_scene_is_paced_at_the_configured_rate() {
+    let _one_at_a_time = drawing();
+    let pack = pack_file("demo-paced.lpk", common::demo_pack_bytes());
+    let report = pack.with_file_name("report-paced.json");
+    let config = pack.with_file_name("kiosk-20.toml");
+    std::fs::write(
+        &config,
+        "frames_per_second = 20\n[hours]\nmonday = \"closed\"\n",
+    )
+    .unwrap();
+    let out = Command::new("xvfb-run")
+        .args(["-a", "-s", "-screen 0 640x480x24"])
+        .arg(env!("CARGO_BIN_EXE_lianpu-player"))
+        .args(["play", "--windowed", "48x36", "--frames", "90"])
+        .args(["--no-hid", "--no-sound", "--panel", "/nonexistent"])
+        .arg("--pack")
+        .arg(&pack)
+        .arg("--config")
+        .arg(&config)
+        .arg("--report")
+        .arg(&report)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "play failed: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let r: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&report).unwrap()).unwrap();
+    let median = r["median_ms"].as_f64().unwrap();
+    assert!((45.0..=56.0).contains(&median), "{r}");
 }
 
 #[test]
@@ -107,6 +156,106 @@ fn a_truncated_pack_is_refused_before_any_window() {
     );
     assert!(
         err.contains("no character \"nobody\"") && err.contains("guan-yu"),
+        "{err}"
+    );
+}
+
+/// The GPU lost while playing (the device destroyed, as a driver reset
+/// would): the player's own recovery makes a new device and rebuilds the
+/// show on it (`Show::rebuild`, the kiosk state kept), and plays on.
+#[test]
+fn a_lost_gpu_is_recovered_and_the_show_goes_on() {
+    let _one_at_a_time = drawing();
+    let pack = pack_file("demo-lost.lpk", common::demo_pack_bytes());
+    let report = pack.with_file_name("report-lost.json");
+    let out = Command::new("xvfb-run")
+        .args(["-a", "-s", "-screen 0 640x480x24"])
+        .arg(env!("CARGO_BIN_EXE_lianpu-player"))
+        .args(["play", "--windowed", "160x120", "--frames", "40"])
+        .args(["--no-hid", "--no-sound", "--panel", "/nonexistent"])
+        .args(["--test-lose-gpu-after", "10", "--pack"])
+        .arg(&pack)
+        .arg("--report")
+        .arg(&report)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "play failed: {err}");
+    assert!(!err.contains("panicked"), "{err}");
+    assert!(err.contains("GPU device lost"), "{err}");
+    assert!(err.contains("starting again on a new device"), "{err}");
+    let r: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&report).unwrap()).unwrap();
+    assert_eq!(r["device_recoveries"], 1, "{r}");
+    assert_eq!(r["frames"], 40, "{r}");
+    assert!(r["splats"].as_u64().unwrap() > 0, "{r}");
+}
+
+/// The X server going away under the player (Xvfb killed) ends the
+/// process at once, with a non-zero exit, rather than leaving it hung, so
+/// systemd's `Restart=always` starts it again. Which part notices first
+/// is a race: Xlib's I/O error handler exits with 1 ("X connection ...
+/// broken"), or winit's X11 backend panics on the dead connection (101);
+/// neither lets a program carry on with a new connection.
+#[test]
+fn a_display_that_goes_away_ends_the_player_at_once() {
+    let _one_at_a_time = drawing();
+    let pack = pack_file("demo-gone.lpk", common::demo_pack_bytes());
+    let display = format!(":{}", 90 + std::process::id() % 100);
+    let mut xvfb = Command::new("Xvfb")
+        .args([
+            display.as_str(),
+            "-screen",
+            "0",
+            "640x480x24",
+            "-nolisten",
+            "tcp",
+        ])
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(std::time::Duration::from_secs(1));
+    let mut child = player()
+        .env("DISPLAY", &display)
+        .env_remove("WAYLAND_DISPLAY")
+        .args(["play", "--windowed", "160x120", "--frames", "100000"])
+        .args([
+            "--no-hid",
+            "--no-sound",
+            "--panel",
+            "/nonexistent",
+            "--pack",
+        ])
+        .arg(&pack)
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(std::time::Duration::from_secs(4));
+    assert!(
+        child.try_wait().unwrap().is_none(),
+        "it stopped before the display went"
+    );
+    xvfb.kill().unwrap();
+    let _ = xvfb.wait();
+    let gone = std::time::Instant::now();
+    let status = loop {
+        if let Some(s) = child.try_wait().unwrap() {
+            break s;
+        }
+        if gone.elapsed() > std::time::Duration::from_secs(20) {
+            let _ = child.kill();
+            panic!("the player still runs 20 s after its display went away");
+        }
+        std::thread::sleep(std::time::Duration::from_millis(100));
+    };
+    let out = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        matches!(status.code(), Some(1) | Some(101)),
+        "{status:?}: {err}"
+    );
+    assert!(
+        err.contains("X connection") || err.contains("Connection("),
         "{err}"
     );
 }

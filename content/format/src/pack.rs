@@ -284,10 +284,7 @@ impl<'a> Pack<'a> {
         self.check_files_with(&mut |_, _, bytes| hex_sha256(bytes))
     }
 
-    fn check_files_with(
-        &self,
-        digest: &mut MemberDigest,
-    ) -> Result<(), PackError> {
+    fn check_files_with(&self, digest: &mut MemberDigest) -> Result<(), PackError> {
         let mut listed = BTreeMap::new();
         for f in &self.manifest.files {
             if f.path == MANIFEST
