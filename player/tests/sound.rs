@@ -124,7 +124,7 @@ fn a_sound_card_that_comes_back_is_used_again() {
     std::fs::write(&pack, common::demo_pack_bytes()).unwrap();
     let report = dir.join("report.json");
     // Long enough for the 5 s retry and a clip after it, even slowly.
-    let mut child = Command::new("xvfb-run")
+    let child = Command::new("xvfb-run")
         .args(["-a", "-s", "-screen 0 640x480x24"])
         .arg(env!("CARGO_BIN_EXE_lianpu-player"))
         .args(["play", "--windowed", "64x48", "--no-hid"])
