@@ -209,14 +209,14 @@ impl Audio {
         self.device.is_some()
     }
 
-    /// Makes `key`'s sound the one playing, starting `wav` at `clip_ms`
-    /// when the clip is a new one; `None` stops the sound. Returns an
-    /// error message when the sound cannot be decoded (the clip then plays
-    /// silently).
-    pub fn follow(
+    /// Makes `key`'s sound the one playing, starting the clip's WAV (asked
+    /// of `wav` only then) at `clip_ms` when the clip is a new one; `None`
+    /// stops the sound. Returns an error message when the sound cannot be
+    /// decoded (the clip then plays silently).
+    pub fn follow<'w>(
         &mut self,
         key: Option<ClipKey>,
-        wav: Option<&[u8]>,
+        wav: impl FnOnce() -> Option<&'w [u8]>,
         clip_ms: f64,
     ) -> Option<String> {
         if key == self.asked {
@@ -228,7 +228,8 @@ impl Audio {
             self.figures.fades += 1;
             self.fading.push(old);
         }
-        let (key, wav) = (key?, wav?);
+        let key = key?;
+        let wav = wav()?;
         let decoder = match decode(wav) {
             Ok(d) => d,
             Err(e) => {

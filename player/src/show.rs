@@ -575,12 +575,14 @@ impl Show {
             clip: showing.clip,
             started_ms: showing.started_ms,
         });
-        let wav = ready
-            .then(|| self.current.character.tracks.get(showing.clip))
-            .flatten()
-            .map(|(_, t)| t.audio.as_str())
-            .filter(|a| !a.is_empty())
-            .and_then(|a| self.pack.file(a).ok());
+        let (tracks, pack) = (&self.current.character.tracks, &self.pack);
+        let wav = || {
+            tracks
+                .get(showing.clip)
+                .map(|(_, t)| t.audio.as_str())
+                .filter(|a| !a.is_empty())
+                .and_then(|a| pack.file(a).ok())
+        };
         if let Some(m) = audio.follow(key, wav, display_ms) {
             said.get_or_insert(m);
         }

@@ -236,6 +236,8 @@ struct App {
     show: Option<Show>,
     start: Instant,
     last_present: Option<Instant>,
+    /// The local time and when it was read.
+    clock: Option<(Instant, Civil)>,
     report: PlayReport,
     error: Option<anyhow::Error>,
     last_leds: Vec<(u8, LedMode)>,
@@ -379,7 +381,16 @@ impl App {
                 return;
             }
         };
-        show.set_local_time(local_time());
+        // The schedule works in minutes: the zone is read once a second.
+        if self
+            .clock
+            .is_none_or(|(read, _)| read.elapsed() >= std::time::Duration::from_secs(1))
+        {
+            self.clock = Some((Instant::now(), local_time()));
+        }
+        if let Some((_, civil)) = self.clock {
+            show.set_local_time(civil);
+        }
         let info = show.frame(
             &gfx.gpu,
             &gfx.renderer,
@@ -492,6 +503,7 @@ pub fn play(opts: PlayOptions) -> Result<PlayReport> {
         show: None,
         start: Instant::now(),
         last_present: None,
+        clock: None,
         report: PlayReport::default(),
         error: None,
         last_leds: Vec::new(),
