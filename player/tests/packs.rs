@@ -51,6 +51,24 @@ fn render(pack: &Path, key: &Path) -> (Option<i32>, String) {
     (out.status.code(), err)
 }
 
+/// `lianpu-player play` in an Xvfb window for a few frames with `--key`;
+/// its exit code and stderr.
+fn play(pack: &Path, key: &Path) -> (Option<i32>, String) {
+    let out = Command::new("xvfb-run")
+        .args(["-a", "-s", "-screen 0 320x240x24"])
+        .arg(env!("CARGO_BIN_EXE_lianpu-player"))
+        .args(["play", "--windowed", "32x24", "--frames", "3", "--no-hid"])
+        .args(["--no-sound", "--panel", "/nonexistent", "--pack"])
+        .arg(pack)
+        .arg("--key")
+        .arg(key)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr).into_owned();
+    assert!(!err.contains("panicked"), "{err}");
+    (out.status.code(), err)
+}
+
 #[test]
 fn only_packs_signed_by_the_trusted_key_play() {
     let dir = tempfile::tempdir().unwrap();
@@ -89,6 +107,20 @@ fn only_packs_signed_by_the_trusted_key_play() {
         err.contains("does not match its SHA-256") || err.contains("non-zero byte"),
         "{err}"
     );
+
+    // The same four through `play` in a window: the good pack plays, and
+    // each bad one exits 1 naming the cause, before any window opens.
+    let (code, err) = play(&good, &museum.public);
+    assert_eq!(code, Some(0), "{err}");
+    for (pack, key, says) in [
+        (&good, &stranger.public, "signature is not valid"),
+        (&unsigned, &museum.public, "not signed"),
+        (&flipped, &museum.public, "does not match its SHA-256"),
+    ] {
+        let (code, err) = play(pack, key);
+        assert_eq!(code, Some(1), "{}: {err}", pack.display());
+        assert!(err.contains(says), "{}: {err}", pack.display());
+    }
 }
 
 #[test]
