@@ -5,7 +5,7 @@
 use std::path::Path;
 
 use anyhow::{Context, Result};
-use lianpu_render::{Cut, Face, Gpu, Lighting, Renderer, Shape, Target, View};
+use lianpu_render::{CpuText, Cut, Face, Gpu, Lighting, Renderer, Shape, Target, TextBlock, View};
 
 use crate::library::{Character, LoadedPack};
 use crate::scene;
@@ -97,8 +97,9 @@ pub fn write_png(path: &Path, width: u32, height: u32, rgba: &[u8]) -> Result<()
     Ok(())
 }
 
-/// An RGBA canvas with 8x8 bitmap text (ASCII; other characters show as
-/// `?`), enough for labels a curator reads.
+/// An RGBA canvas (sRGB) with text in the pack's caption font, shaped
+/// and drawn as the kiosk's text is (cosmic-text; rasterised here on the
+/// CPU): enough for labels a curator reads, in both scripts.
 pub struct Canvas {
     pub width: u32,
     pub height: u32,
@@ -123,30 +124,28 @@ impl Canvas {
         }
     }
 
-    pub fn text(&mut self, x: u32, y: u32, scale: u32, rgb: [u8; 3], text: &str) {
-        for (k, ch) in text.chars().enumerate() {
-            let glyph = font8x8::legacy::BASIC_LEGACY
-                .get(ch as usize)
-                .copied()
-                .unwrap_or(font8x8::legacy::BASIC_LEGACY[b'?' as usize]);
-            for (gy, bits) in glyph.iter().enumerate() {
-                for gx in 0..8 {
-                    if bits >> gx & 1 == 0 {
-                        continue;
-                    }
-                    for sy in 0..scale {
-                        for sx in 0..scale {
-                            let px = x + (k as u32 * 8 + gx) * scale + sx;
-                            let py = y + gy as u32 * scale + sy;
-                            if px < self.width && py < self.height {
-                                let i = ((py * self.width + px) * 4) as usize;
-                                self.rgba[i..i + 4].copy_from_slice(&[rgb[0], rgb[1], rgb[2], 255]);
-                            }
-                        }
-                    }
-                }
-            }
-        }
+    /// One line of `text`, its em `size_px`, its top left at (x, y),
+    /// clipped at the canvas's right edge.
+    pub fn text(
+        &mut self,
+        fonts: &mut CpuText,
+        x: u32,
+        y: u32,
+        size_px: f32,
+        rgb: [u8; 3],
+        text: &str,
+    ) {
+        let block = TextBlock {
+            text: text.to_string(),
+            size_px,
+            rgb,
+            left: x as f32,
+            top: y as f32,
+            // Wide enough never to wrap: a label is one line.
+            width: 1.0e6,
+            centred: false,
+        };
+        fonts.draw(&block, &mut self.rgba, self.width);
     }
 }
 
@@ -168,8 +167,18 @@ pub fn contact_sheet(
     pack: &LoadedPack,
     cell: u32,
 ) -> Result<(Canvas, SheetFigures)> {
-    let label_h = 14;
-    let header_h = 28;
+    let font = pack
+        .manifest
+        .caption_font
+        .as_ref()
+        .and_then(|f| pack.file(f).ok())
+        .map(<[u8]>::to_vec);
+    if font.is_none() {
+        tracing::warn!("this pack carries no caption font: the contact sheet has no labels");
+    }
+    let mut fonts = CpuText::new(font);
+    let label_h = 22;
+    let header_h = 34;
     let height = header_h
         + pack
             .manifest
@@ -180,9 +189,10 @@ pub fn contact_sheet(
     let width = cell * SHEET_POSES.len() as u32;
     let mut canvas = Canvas::new(width, height, [24, 24, 28]);
     canvas.text(
+        &mut fonts,
+        8,
         6,
-        6,
-        2,
+        18.0,
         [240, 240, 240],
         &format!("{} {}", pack.manifest.name, pack.manifest.version),
     );
@@ -192,13 +202,14 @@ pub fn contact_sheet(
     for entry in &pack.manifest.characters {
         let character = Character::load(pack, &entry.id)?;
         canvas.text(
-            6,
+            &mut fonts,
+            8,
             y + 3,
-            1,
+            13.0,
             [255, 214, 120],
             &format!(
-                "{} ({}) - {} samples, {} levels",
-                entry.name.en, entry.id, entry.samples, entry.levels
+                "{} {} ({}) - {} samples, {} levels",
+                entry.name.zh, entry.name.en, entry.id, entry.samples, entry.levels
             ),
         );
         y += label_h;
@@ -228,9 +239,10 @@ pub fn contact_sheet(
                 let x = col as u32 * cell;
                 canvas.blit(x, y, cell, cell, &rgba);
                 canvas.text(
+                    &mut fonts,
                     x + 4,
-                    y + 4,
-                    1,
+                    y + 3,
+                    11.0,
                     [230, 230, 230],
                     &format!("{} / {pose}", scheme.id),
                 );

@@ -21,12 +21,17 @@ fn caption(rig: &Rig, zh: &str, en: &str, size: (u32, u32)) -> (Vec<u8>, (i32, i
     let mut layer = TextLayer::new(&rig.gpu, OFFSCREEN_FORMAT, Some(font));
     assert_eq!(layer.family(), Some("Noto Sans CJK SC"));
     let panel = text::caption_bar(&mut layer, zh, en, size).unwrap();
+    // The layout shaped each line to measure it; showing them shapes
+    // nothing again.
+    let measured = layer.shapings();
+    assert!(measured >= panel.blocks.len() as u64);
     let target = Target::new(&rig.gpu, &rig.renderer, size.0, size.1);
     rig.renderer.clear(&rig.gpu, &target.colour_view);
     let mut bar = Overlay::new(&rig.gpu, OFFSCREEN_FORMAT);
     bar.fill(&rig.gpu, [40, 40, 40, 255], panel.rect, size);
     bar.draw(&rig.gpu, &target.colour_view);
     layer.set(&rig.gpu, &panel.blocks, size).unwrap();
+    assert_eq!(layer.shapings(), measured, "a block was shaped twice");
     layer.draw(&rig.gpu, &target.colour_view);
     (target.read_rgba(&rig.gpu).unwrap(), panel.rect)
 }

@@ -22,7 +22,7 @@ pub use overlay::Overlay;
 pub use renderer::{Cut, Lighting, Renderer, View, BACKGROUND, OFFSCREEN_FORMAT};
 pub use shape::Shape;
 pub use target::{Attachments, Target};
-pub use text::{TextBlock, TextLayer};
+pub use text::{CpuText, TextBlock, TextLayer};
 
 #[derive(Debug, thiserror::Error)]
 pub enum RenderError {

@@ -2,7 +2,9 @@
 //! and drawn by glyphon from a glyph atlas, in the one font the pack
 //! carries: no system font is looked up, so a kiosk needs none installed
 //! and every kiosk draws the same glyphs. A character the font lacks shows
-//! as the font's placeholder box (glyph 0), never as nothing.
+//! as the font's placeholder box (glyph 0), never as nothing. Pictures
+//! composed in memory (the contact sheet) get the same shaping and font
+//! rasterised on the CPU ([`CpuText`]).
 
 use glyphon::cosmic_text::Align;
 use glyphon::{
@@ -25,6 +27,26 @@ pub struct TextBlock {
     pub centred: bool,
 }
 
+/// What shaping a block depends on: not where it goes, nor its colour.
+#[derive(Clone, Debug, PartialEq)]
+struct ShapeKey {
+    text: String,
+    size_px: u32,
+    width: u32,
+    centred: bool,
+}
+
+impl ShapeKey {
+    fn of(b: &TextBlock) -> ShapeKey {
+        ShapeKey {
+            text: b.text.clone(),
+            size_px: b.size_px.to_bits(),
+            width: b.width.to_bits(),
+            centred: b.centred,
+        }
+    }
+}
+
 pub struct TextLayer {
     font_system: FontSystem,
     swash: SwashCache,
@@ -32,22 +54,53 @@ pub struct TextLayer {
     atlas: TextAtlas,
     renderer: TextRenderer,
     buffers: Vec<(Buffer, TextBlock)>,
+    /// Blocks shaped by `measure` since the last `set`, which takes them
+    /// instead of shaping them again.
+    measured: Vec<(ShapeKey, Buffer)>,
+    shapings: u64,
     family: Option<String>,
+}
+
+/// Only `font` (an OpenType file's bytes): no system font is looked up.
+fn font_system(font: Option<Vec<u8>>) -> (FontSystem, Option<String>) {
+    let mut db = fontdb::Database::new();
+    if let Some(bytes) = font {
+        db.load_font_data(bytes);
+    }
+    let family = db
+        .faces()
+        .next()
+        .and_then(|f| f.families.first().map(|(name, _)| name.clone()));
+    (
+        FontSystem::new_with_locale_and_db("zh-CN".into(), db),
+        family,
+    )
+}
+
+fn shape(font_system: &mut FontSystem, family: &Option<String>, block: &TextBlock) -> Buffer {
+    let metrics = Metrics::new(block.size_px, block.size_px * 1.3);
+    let mut buffer = Buffer::new(font_system, metrics);
+    buffer.set_wrap(Wrap::WordOrGlyph);
+    buffer.set_size(Some(block.width.max(1.0)), None);
+    let attrs = match family {
+        Some(f) => Attrs::new().family(Family::Name(f)),
+        None => Attrs::new(),
+    };
+    buffer.set_text(
+        &block.text,
+        &attrs,
+        Shaping::Advanced,
+        block.centred.then_some(Align::Center),
+    );
+    buffer.shape_until_scroll(font_system, false);
+    buffer
 }
 
 impl TextLayer {
     /// A layer drawing into `format` targets with the font `font` (an
     /// OpenType file's bytes); `None`: no text can be drawn.
     pub fn new(gpu: &Gpu, format: wgpu::TextureFormat, font: Option<Vec<u8>>) -> TextLayer {
-        let mut db = fontdb::Database::new();
-        if let Some(bytes) = font {
-            db.load_font_data(bytes);
-        }
-        let family = db
-            .faces()
-            .next()
-            .and_then(|f| f.families.first().map(|(name, _)| name.clone()));
-        let font_system = FontSystem::new_with_locale_and_db("zh-CN".into(), db);
+        let (font_system, family) = font_system(font);
         let cache = Cache::new(&gpu.device);
         let viewport = Viewport::new(&gpu.device, &cache);
         let mut atlas = TextAtlas::new(&gpu.device, &gpu.queue, &cache, format);
@@ -59,6 +112,8 @@ impl TextLayer {
             atlas,
             renderer,
             buffers: Vec::new(),
+            measured: Vec::new(),
+            shapings: 0,
             family,
         }
     }
@@ -68,32 +123,33 @@ impl TextLayer {
         self.family.as_deref()
     }
 
+    /// The block shaped: taken from what `measure` shaped, else shaped now.
     fn shaped(&mut self, block: &TextBlock) -> Buffer {
-        let metrics = Metrics::new(block.size_px, block.size_px * 1.3);
-        let mut buffer = Buffer::new(&mut self.font_system, metrics);
-        buffer.set_wrap(Wrap::WordOrGlyph);
-        buffer.set_size(Some(block.width.max(1.0)), None);
-        let attrs = match &self.family {
-            Some(f) => Attrs::new().family(Family::Name(f)),
-            None => Attrs::new(),
-        };
-        buffer.set_text(
-            &block.text,
-            &attrs,
-            Shaping::Advanced,
-            block.centred.then_some(Align::Center),
-        );
-        buffer.shape_until_scroll(&mut self.font_system, false);
-        buffer
+        let key = ShapeKey::of(block);
+        match self.measured.iter().position(|(k, _)| *k == key) {
+            Some(i) => self.measured.swap_remove(i).1,
+            None => {
+                self.shapings += 1;
+                shape(&mut self.font_system, &self.family, block)
+            }
+        }
     }
 
-    /// The lines `block` wraps into, its height and its widest line in pixels.
+    /// The lines `block` wraps into, its height and its widest line in
+    /// pixels. The shaped block is kept for the next `set`.
     pub fn measure(&mut self, block: &TextBlock) -> (usize, f32, f32) {
-        let buffer = self.shaped(block);
+        self.shapings += 1;
+        let buffer = shape(&mut self.font_system, &self.family, block);
         let (lines, widest) = buffer
             .layout_runs()
             .fold((0, 0.0f32), |(n, w), run| (n + 1, w.max(run.line_w)));
+        self.measured.push((ShapeKey::of(block), buffer));
         (lines, lines as f32 * block.size_px * 1.3, widest)
+    }
+
+    /// How many times a block was shaped so far.
+    pub fn shapings(&self) -> u64 {
+        self.shapings
     }
 
     /// Shows `blocks` from the next draw on, in a `size` frame.
@@ -104,6 +160,8 @@ impl TextLayer {
         size: (u32, u32),
     ) -> Result<(), glyphon::PrepareError> {
         self.buffers = blocks.iter().map(|b| (self.shaped(b), b.clone())).collect();
+        // Measured and not shown: dropped, so nothing piles up.
+        self.measured.clear();
         self.viewport.update(
             &gpu.queue,
             Resolution {
@@ -150,5 +208,64 @@ impl TextLayer {
                 tracing::warn!("text: {e}");
             }
         });
+    }
+}
+
+/// The text layer's shaping and font, rasterised on the CPU by swash into
+/// an sRGB RGBA picture: for pictures composed in memory.
+pub struct CpuText {
+    font_system: FontSystem,
+    swash: SwashCache,
+    family: Option<String>,
+}
+
+impl CpuText {
+    /// With the font `font` (an OpenType file's bytes); `None`: nothing
+    /// is drawn.
+    pub fn new(font: Option<Vec<u8>>) -> CpuText {
+        let (font_system, family) = font_system(font);
+        CpuText {
+            font_system,
+            swash: SwashCache::new(),
+            family,
+        }
+    }
+
+    pub fn family(&self) -> Option<&str> {
+        self.family.as_deref()
+    }
+
+    /// Blends `block` over `rgba` (`width` pixels a row), clipped to it.
+    pub fn draw(&mut self, block: &TextBlock, rgba: &mut [u8], width: u32) {
+        if self.family.is_none() {
+            return;
+        }
+        let height = (rgba.len() / 4) as u32 / width.max(1);
+        let mut buffer = shape(&mut self.font_system, &self.family, block);
+        let [r, g, b] = block.rgb;
+        let (left, top) = (block.left.round() as i32, block.top.round() as i32);
+        buffer.draw(
+            &mut self.font_system,
+            &mut self.swash,
+            Color::rgb(r, g, b),
+            |x, y, w, h, c| {
+                let a = c.a() as u32;
+                if a == 0 {
+                    return;
+                }
+                for py in (top + y)..(top + y + h as i32) {
+                    for px in (left + x)..(left + x + w as i32) {
+                        if px < 0 || py < 0 || px >= width as i32 || py >= height as i32 {
+                            continue;
+                        }
+                        let i = ((py as u32 * width + px as u32) * 4) as usize;
+                        for (k, v) in [c.r(), c.g(), c.b()].into_iter().enumerate() {
+                            let under = rgba[i + k] as u32;
+                            rgba[i + k] = ((v as u32 * a + under * (255 - a)) / 255) as u8;
+                        }
+                    }
+                }
+            },
+        );
     }
 }
