@@ -676,9 +676,22 @@ impl Show {
         }
     }
 
+    /// A character that cannot be shown: said once, and left out of the
+    /// loop and of visitors' choices until the pack changes (so it is not
+    /// loaded again every frame), while what plays goes on.
+    fn withdraw(&mut self, character: usize, why: &str, now_ms: u64) {
+        let id = self.kiosk.catalogue.characters[character].id.clone();
+        self.kiosk.withdraw(character, now_ms);
+        self.message(
+            now_ms,
+            format!("cannot show {id}: {why}; it is left out until the pack changes"),
+        );
+    }
+
     fn follow_kiosk(&mut self, gpu: &Gpu, renderer: &Renderer, now_ms: u64) {
         let wanted = self.kiosk.showing();
-        if wanted.character != self.current.index {
+        // Withdrawn and nothing else to go to: the face shown stays.
+        if wanted.character != self.current.index && !self.kiosk.is_withdrawn(wanted.character) {
             let id = &self.kiosk.catalogue.characters[wanted.character].id;
             self.loader.want(wanted.character, id, wanted.scheme);
             match self.loader.ready() {
@@ -687,18 +700,14 @@ impl Show {
                     {
                         Ok(c) => self.current = c,
                         Err(e) => {
-                            self.message(now_ms, format!("cannot show {}: {e:#}", wanted.character))
+                            let why = format!("{e:#}");
+                            self.withdraw(wanted.character, &why, now_ms);
                         }
                     }
                 }
                 Some(Err(e)) => {
-                    let id = self.kiosk.catalogue.characters[wanted.character].id.clone();
-                    self.message(now_ms, format!("cannot load {id}: {e:#}"));
-                    // Go on with what plays now: a visitor's choice reverts.
-                    self.kiosk.act(
-                        &Action::Character(self.current.character.entry.id.clone()),
-                        now_ms,
-                    );
+                    let why = format!("{e:#}");
+                    self.withdraw(wanted.character, &why, now_ms);
                 }
                 None => {}
             }

@@ -41,6 +41,9 @@ pub struct Kiosk {
     showing: Showing,
     /// Attract entry to resume at.
     next_entry: usize,
+    /// Characters that could not be shown (a tree the GPU would not
+    /// take): skipped by the loop and by visitors until the pack changes.
+    withdrawn: Vec<bool>,
 }
 
 impl Kiosk {
@@ -48,6 +51,7 @@ impl Kiosk {
         let (character, scheme, clip) = catalogue.attract[0];
         Kiosk {
             next_entry: 1 % catalogue.attract.len(),
+            withdrawn: vec![false; catalogue.characters.len()],
             catalogue,
             idle_return_ms,
             mode: Mode::Attract { entry: 0 },
@@ -98,7 +102,41 @@ impl Kiosk {
         }
     }
 
+    /// `entry`, or the first after it whose character can be shown (all
+    /// withdrawn: `entry` itself).
+    fn playable_entry(&self, entry: usize) -> usize {
+        let n = self.catalogue.attract.len();
+        (0..n)
+            .map(|k| (entry + k) % n)
+            .find(|&e| !self.withdrawn[self.catalogue.attract[e].0])
+            .unwrap_or(entry)
+    }
+
+    /// `character` cannot be shown: the loop and visitors' choices skip
+    /// it from now on, and if it is what shows, the attract loop goes on
+    /// with the next entry that can play (a failure is not a visitor, so
+    /// no idle wait follows). Returns whether anything can still play.
+    pub fn withdraw(&mut self, character: usize, now_ms: u64) -> bool {
+        if let Some(w) = self.withdrawn.get_mut(character) {
+            *w = true;
+        }
+        if self.showing.character == character {
+            let from = match self.mode {
+                Mode::Attract { entry } => entry + 1,
+                Mode::Visitor { .. } => self.next_entry,
+            };
+            self.start_entry(from % self.catalogue.attract.len(), now_ms);
+        }
+        !self.withdrawn[self.showing.character]
+    }
+
+    /// Whether `character` was withdrawn.
+    pub fn is_withdrawn(&self, character: usize) -> bool {
+        self.withdrawn.get(character).copied().unwrap_or(false)
+    }
+
     fn start_entry(&mut self, entry: usize, now_ms: u64) {
+        let entry = self.playable_entry(entry);
         let (character, scheme, clip) = self.catalogue.attract[entry];
         self.mode = Mode::Attract { entry };
         self.next_entry = (entry + 1) % self.catalogue.attract.len();
@@ -117,11 +155,12 @@ impl Kiosk {
             last_input_ms: now_ms,
         };
         let n = self.catalogue.characters.len();
+        let withdrawn = &self.withdrawn;
         let s = &mut self.showing;
         let restart = |s: &mut Showing| s.started_ms = now_ms;
         match action {
             Action::Character(id) => {
-                if let Some(c) = self.catalogue.find(id) {
+                if let Some(c) = self.catalogue.find(id).filter(|&c| !withdrawn[c]) {
                     if c != s.character {
                         *s = Showing {
                             character: c,
@@ -140,8 +179,15 @@ impl Kiosk {
                 } else {
                     n - 1
                 };
+                let mut c = (s.character + step) % n;
+                for _ in 0..n {
+                    if !withdrawn[c] {
+                        break;
+                    }
+                    c = (c + step) % n;
+                }
                 *s = Showing {
-                    character: (s.character + step) % n,
+                    character: c,
                     scheme: 0,
                     clip: 0,
                     started_ms: now_ms,

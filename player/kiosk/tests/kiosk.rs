@@ -257,3 +257,32 @@ fn buttons_naming_characters_a_pack_lacks_are_named_with_their_lines() {
         .check_against(&["guan-yu", "zhang-fei", "nobody"])
         .is_empty());
 }
+
+/// A character that cannot be shown is withdrawn: the loop goes on at
+/// once with the next entry (no visitor's idle wait), skips it after,
+/// and visitors' choices pass it by; with nothing left, nothing plays.
+#[test]
+fn a_withdrawn_character_is_skipped_by_the_loop_and_by_visitors() {
+    let mut k = Kiosk::new(catalogue(), 30_000, 0);
+    assert_eq!(k.showing().character, 0);
+    assert!(k.withdraw(0, 100));
+    assert!(k.is_withdrawn(0));
+    assert_eq!(k.mode(), Mode::Attract { entry: 1 }, "the loop went on");
+    assert_eq!(k.showing().character, 1);
+    assert_eq!(k.showing().started_ms, 100);
+    // The loop comes round to entry 0 again and passes it by.
+    k.tick(100 + 1000 + PAUSE_MS);
+    assert_eq!(k.mode(), Mode::Attract { entry: 1 });
+    assert_eq!(k.showing().started_ms, 100 + 1000 + PAUSE_MS);
+    // A visitor asking for it, or stepping onto it, gets what can play.
+    k.act(&Action::Character("guan-yu".into()), 5000);
+    assert_eq!(k.showing().character, 1);
+    k.act(&Action::NextCharacter, 5100);
+    assert_eq!(k.showing().character, 1);
+    k.act(&Action::PreviousCharacter, 5200);
+    assert_eq!(k.showing().character, 1);
+    // Withdrawn while a visitor watches: back to the loop at once.
+    assert!(matches!(k.mode(), Mode::Visitor { .. }));
+    assert!(!k.withdraw(1, 6000), "nothing is left to play");
+    assert!(matches!(k.mode(), Mode::Attract { .. }));
+}
