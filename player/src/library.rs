@@ -125,6 +125,12 @@ impl LoadedPack {
         ))
     }
 
+    /// The pack's caption font (an OpenType file), if it carries one.
+    pub fn caption_font(&self) -> Option<Vec<u8>> {
+        let path = self.manifest.caption_font.as_ref()?;
+        self.file(path).ok().map(<[u8]>::to_vec)
+    }
+
     pub fn file(&self, path: &str) -> Result<&[u8], LoadError> {
         let r = self
             .files

@@ -167,12 +167,7 @@ pub fn contact_sheet(
     pack: &LoadedPack,
     cell: u32,
 ) -> Result<(Canvas, SheetFigures)> {
-    let font = pack
-        .manifest
-        .caption_font
-        .as_ref()
-        .and_then(|f| pack.file(f).ok())
-        .map(<[u8]>::to_vec);
+    let font = pack.caption_font();
     if font.is_none() {
         tracing::warn!("this pack carries no caption font: the contact sheet has no labels");
     }

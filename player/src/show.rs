@@ -970,12 +970,7 @@ impl Show {
 
 /// The text layer in the pack's own caption font.
 fn text_layer(gpu: &Gpu, renderer: &Renderer, pack: &LoadedPack) -> TextLayer {
-    let font = pack
-        .manifest
-        .caption_font
-        .as_ref()
-        .and_then(|f| pack.file(f).ok())
-        .map(<[u8]>::to_vec);
+    let font = pack.caption_font();
     if font.is_none() {
         tracing::warn!("this pack carries no caption font: no captions or staff text");
     }

@@ -258,6 +258,18 @@ fn pack_round_trips_and_tar_lists_it() {
     }
 }
 
+/// Where the signature's first line (its untrusted comment) lies in the pack.
+fn unsigned_comment(pack: &Pack) -> std::ops::Range<usize> {
+    let range = pack.file_range(lianpu_format::pack::SIGNATURE).unwrap();
+    let line = pack
+        .signature_text()
+        .unwrap()
+        .iter()
+        .position(|&b| b == b'\n')
+        .unwrap();
+    range.start..range.start + line
+}
+
 #[test]
 fn every_damaged_byte_fails_verification() {
     let keys = keys();
@@ -265,19 +277,9 @@ fn every_damaged_byte_fails_verification() {
     let src = tiny_sources(dir.path(), &dome_obj(6));
     let built = build_with(&src, 60, Some(&keys.secret)).unwrap();
     verify(&built.bytes, &keys.public).unwrap();
-    let sig_comment = {
-        // minisign does not sign its first comment line: a one-bit change
-        // there is by design not detectable; a whole-byte change is.
-        let pack = Pack::open(&built.bytes).unwrap();
-        let range = pack.file_range(lianpu_format::pack::SIGNATURE).unwrap();
-        let line = pack
-            .signature_text()
-            .unwrap()
-            .iter()
-            .position(|&b| b == b'\n')
-            .unwrap();
-        range.start..range.start + line
-    };
+    // minisign does not sign its first comment line: a one-bit change
+    // there is by design not detectable; a whole-byte change is.
+    let sig_comment = unsigned_comment(&Pack::open(&built.bytes).unwrap());
     let mut bytes = built.bytes.clone();
     for i in 0..bytes.len() {
         for mask in [0xFFu8, 0x01] {
@@ -562,16 +564,7 @@ fn every_bit_of_the_demo_pack_is_refused() {
             )
         })
         .collect();
-    let comment = {
-        let range = pack.file_range(lianpu_format::pack::SIGNATURE).unwrap();
-        let line = pack
-            .signature_text()
-            .unwrap()
-            .iter()
-            .position(|&b| b == b'\n')
-            .unwrap();
-        range.start..range.start + line
-    };
+    let comment = unsigned_comment(&pack);
     let accepted = |bytes: &[u8], flipped: usize| -> bool {
         let mut digest = |path: &str, range: std::ops::Range<usize>, b: &[u8]| match members
             .iter()
