@@ -18,8 +18,9 @@ quick=0
 # rodio; Noto Sans CJK: the caption font the demo pack carries a subset of;
 # e2fsprogs: the import tests' loop-mounted sticks and disks; shellcheck
 # and systemd (systemd-analyze): deploy/check.sh; dpkg-dev and binutils:
-# cargo-deb (its dependencies, stripping).
-apt_packages=(minisign tar mesa-vulkan-drivers libvulkan1 xvfb xauth x11-apps qemu-system-arm llvm python3 python3-serial libasound2-dev pkg-config fonts-noto-cjk e2fsprogs shellcheck systemd dpkg-dev binutils)
+# cargo-deb (its dependencies, stripping); cage and Xwayland: the player
+# fullscreen under the kiosk compositor (wlroots headless).
+apt_packages=(minisign tar mesa-vulkan-drivers libvulkan1 xvfb xauth x11-apps qemu-system-arm llvm python3 python3-serial libasound2-dev pkg-config fonts-noto-cjk e2fsprogs shellcheck systemd dpkg-dev binutils cage xwayland)
 missing=()
 for p in "${apt_packages[@]}"; do
     dpkg -s "$p" >/dev/null 2>&1 || missing+=("$p")

@@ -263,7 +263,11 @@ impl App {
         let mut attrs = Window::default_attributes().with_title("Lianpu");
         attrs = match self.opts.windowed {
             Some((w, h)) => attrs.with_inner_size(winit::dpi::PhysicalSize::new(w, h)),
-            None => attrs.with_fullscreen(Some(Fullscreen::Borderless(None))),
+            // No decorations: under cage, winit's client-side title bar
+            // (35 px) was drawn above the face even when fullscreen.
+            None => attrs
+                .with_fullscreen(Some(Fullscreen::Borderless(None)))
+                .with_decorations(false),
         };
         let window = Arc::new(el.create_window(attrs).context("cannot open a window")?);
         if self.opts.windowed.is_none() {
