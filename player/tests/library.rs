@@ -89,6 +89,15 @@ impl Kiosk {
 }
 
 /// The demo key pair's secret half (committed, and so public).
+/// The tests that run a player for long hold this, one at a time: the
+/// import threads run at nice 19, so a show and a hundred killed imports
+/// beside them on two cores would starve them for minutes.
+static PLAYING: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
+fn playing() -> std::sync::MutexGuard<'static, ()> {
+    PLAYING.lock().unwrap_or_else(|e| e.into_inner())
+}
+
 fn demo_key() -> SecretKey {
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../content/sources/keys/demo.key");
     SecretKey::from_text(&std::fs::read_to_string(path).unwrap(), None).unwrap()
@@ -187,6 +196,7 @@ impl Rng {
 
 #[test]
 fn an_import_killed_at_any_point_loses_nothing() {
+    let _one_at_a_time = playing();
     let k = Kiosk::new(None);
     let (one, two) = (k.pack(1), k.pack(2));
     assert!(k.run(&["import", one.to_str().unwrap()]).status.success());
@@ -308,6 +318,7 @@ fn play_starts_on_what_verifies() {
 /// goes on, then switches to it at the end of a clip.
 #[test]
 fn a_pack_imported_while_playing_starts_after_a_clip() {
+    let _one_at_a_time = playing();
     let k = Kiosk::with(None, "import = \"DIR/stick\"");
     std::fs::create_dir(k.dir.path().join("stick")).unwrap();
     assert!(k
@@ -339,6 +350,7 @@ fn a_pack_imported_while_playing_starts_after_a_clip() {
 /// for a pack in the import directory, then plays it.
 #[test]
 fn with_nothing_to_play_the_player_waits_for_a_pack() {
+    let _one_at_a_time = playing();
     let k = Kiosk::with(None, "import = \"DIR/stick\"");
     let stick = k.dir.path().join("stick");
     std::fs::create_dir(&stick).unwrap();
@@ -400,6 +412,7 @@ fn with_nothing_to_play_the_player_waits_for_a_pack() {
 /// with no restart.
 #[test]
 fn a_rollback_or_import_from_a_shell_reaches_the_running_show() {
+    let _one_at_a_time = playing();
     let k = Kiosk::new(None);
     for s in [1, 2] {
         assert!(k
@@ -430,8 +443,8 @@ fn a_rollback_or_import_from_a_shell_reaches_the_running_show() {
             std::fs::read_to_string(log.with_extension("err")).unwrap_or_default()
         )
     };
-    // Generous: the import threads run at nice 19, and the tests beside
-    // this one (a hundred killed imports) keep both cores busy.
+    // Generous: the import threads run at nice 19 beside a show that
+    // draws frames back to back.
     let wait_for = |needle: &str, child: &mut std::process::Child| {
         let end = Instant::now() + std::time::Duration::from_secs(300);
         while !output().contains(needle) {
