@@ -14,7 +14,7 @@ host=$(rustc -vV | sed -n 's/^host: //p')
 # and proc macros plain).
 RUSTFLAGS="-Cpasses=sancov-module -Cllvm-args=-sanitizer-coverage-level=4 -Cllvm-args=-sanitizer-coverage-inline-8bit-counters -Cllvm-args=-sanitizer-coverage-pc-table -Cllvm-args=-sanitizer-coverage-trace-compares --cfg fuzzing -Cdebug-assertions -Coverflow-checks" \
     cargo build --release -q --target "$host" --bins
-bin="target/$host/release"
+bin="${CARGO_TARGET_DIR:-target}/$host/release"
 if [ $# -ge 1 ]; then
     tmp=$(mktemp -d)
     trap 'rm -rf "$tmp"' EXIT
