@@ -25,6 +25,10 @@ pub struct Resources {
     /// Show time, seconds.
     pub show_seconds: f64,
     pub rss_bytes: u64,
+    /// Of the RSS: heap and stacks (`RssAnon`), and mapped files such as
+    /// the pack (`RssFile`: clean pages the kernel may drop).
+    pub rss_anon_bytes: u64,
+    pub rss_file_bytes: u64,
     pub open_fds: u64,
     /// Bytes of the GPU buffers and textures the show holds.
     pub gpu_bytes: u64,
@@ -32,11 +36,16 @@ pub struct Resources {
 
 /// Resident set size (`VmRSS`) of this process, bytes; 0 where `/proc` has none.
 pub fn rss_bytes() -> u64 {
+    status_bytes("VmRSS:")
+}
+
+/// A `/proc/self/status` field given in kB, in bytes; 0 where it is not there.
+fn status_bytes(field: &str) -> u64 {
     std::fs::read_to_string("/proc/self/status")
         .ok()
         .and_then(|s| {
             s.lines()
-                .find(|l| l.starts_with("VmRSS:"))
+                .find(|l| l.starts_with(field))
                 .and_then(|l| l.split_whitespace().nth(1)?.parse::<u64>().ok())
         })
         .map_or(0, |kib| kib * 1024)
@@ -195,6 +204,8 @@ pub fn run(gpu: &Gpu, renderer: &Renderer, opts: HeadlessOptions) -> Result<Head
         frame,
         show_seconds: frame as f64 * interval_ms / 1000.0,
         rss_bytes: rss_bytes(),
+        rss_anon_bytes: status_bytes("RssAnon:"),
+        rss_file_bytes: status_bytes("RssFile:"),
         open_fds: open_fds(),
         gpu_bytes: show.gpu_bytes(),
     };
@@ -289,10 +300,12 @@ impl HeadlessReport {
         }
         for s in &self.samples {
             out.push(format!(
-                "  frame {:>8} ({:>7.0} s): RSS {:>8.1} MiB, {:>3} fds, GPU {:>7.1} MiB",
+                "  frame {:>8} ({:>7.0} s): RSS {:>8.1} MiB (heap {:.1}, files {:.1}), {:>3} fds, GPU {:>7.1} MiB",
                 s.frame,
                 s.show_seconds,
                 mib(s.rss_bytes),
+                mib(s.rss_anon_bytes),
+                mib(s.rss_file_bytes),
                 s.open_fds,
                 mib(s.gpu_bytes)
             ));
