@@ -474,7 +474,6 @@ fn stage<R: Read>(
         .iter()
         .map(|f| (f.path.as_str(), (f.size, f.sha256.as_str())))
         .collect();
-    let mut seen = std::collections::HashSet::new();
     let mut streamed = Streamed::new();
     let bad = |path: &str, error| ImportError::Pack {
         path: path.to_string(),
@@ -495,7 +494,7 @@ fn stage<R: Read>(
             ));
         }
         // A name seen before is refused before its content is read.
-        if !seen.insert(m.path.clone()) {
+        if streamed.contains_key(&m.path) {
             return Err(ImportError::NotAPack {
                 path: s.path.clone(),
                 reason: format!("{} appears twice", m.path),
@@ -511,7 +510,11 @@ fn stage<R: Read>(
         let range = start..start + m.size as usize;
         streamed.insert(m.path, (range, digest));
     }
-    if let Some(f) = manifest.files.iter().find(|f| !seen.contains(&f.path)) {
+    if let Some(f) = manifest
+        .files
+        .iter()
+        .find(|f| !streamed.contains_key(&f.path))
+    {
         return Err(bad(
             &s.path,
             PackError::Missing {
