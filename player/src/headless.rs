@@ -34,21 +34,17 @@ pub struct Resources {
     pub gpu_bytes: u64,
 }
 
-/// Resident set size (`VmRSS`) of this process, bytes; 0 where `/proc` has none.
-pub fn rss_bytes() -> u64 {
-    status_bytes("VmRSS:")
-}
-
-/// A `/proc/self/status` field given in kB, in bytes; 0 where it is not there.
-fn status_bytes(field: &str) -> u64 {
-    std::fs::read_to_string("/proc/self/status")
-        .ok()
-        .and_then(|s| {
-            s.lines()
-                .find(|l| l.starts_with(field))
-                .and_then(|l| l.split_whitespace().nth(1)?.parse::<u64>().ok())
-        })
-        .map_or(0, |kib| kib * 1024)
+/// This process's resident memory, from one read of `/proc/self/status`:
+/// `VmRSS`, `RssAnon` and `RssFile` in bytes; 0 where `/proc` has none.
+pub fn resident_bytes() -> [u64; 3] {
+    let status = std::fs::read_to_string("/proc/self/status").unwrap_or_default();
+    ["VmRSS:", "RssAnon:", "RssFile:"].map(|field| {
+        status
+            .lines()
+            .find(|l| l.starts_with(field))
+            .and_then(|l| l.split_whitespace().nth(1)?.parse::<u64>().ok())
+            .map_or(0, |kib| kib * 1024)
+    })
 }
 
 /// Open file descriptors of this process; 0 where `/proc` has none.
@@ -200,14 +196,17 @@ pub fn run(gpu: &Gpu, renderer: &Renderer, opts: HeadlessOptions) -> Result<Head
         ..HeadlessReport::default()
     };
     let started = Instant::now();
-    let sample = |show: &Show, frame: u64| Resources {
-        frame,
-        show_seconds: frame as f64 * interval_ms / 1000.0,
-        rss_bytes: rss_bytes(),
-        rss_anon_bytes: status_bytes("RssAnon:"),
-        rss_file_bytes: status_bytes("RssFile:"),
-        open_fds: open_fds(),
-        gpu_bytes: show.gpu_bytes(),
+    let sample = |show: &Show, frame: u64| {
+        let [rss_bytes, rss_anon_bytes, rss_file_bytes] = resident_bytes();
+        Resources {
+            frame,
+            show_seconds: frame as f64 * interval_ms / 1000.0,
+            rss_bytes,
+            rss_anon_bytes,
+            rss_file_bytes,
+            open_fds: open_fds(),
+            gpu_bytes: show.gpu_bytes(),
+        }
     };
     report.samples.push(sample(&show, 0));
     let mut last_drawn = None;
