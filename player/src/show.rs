@@ -694,21 +694,17 @@ impl Show {
         if wanted.character != self.current.index && !self.kiosk.is_withdrawn(wanted.character) {
             let id = &self.kiosk.catalogue.characters[wanted.character].id;
             self.loader.want(wanted.character, id, wanted.scheme);
-            match self.loader.ready() {
-                Some(Ok(prepared)) => {
-                    match Show::make_current(gpu, renderer, &self.pack, wanted.character, prepared)
-                    {
-                        Ok(c) => self.current = c,
-                        Err(e) => {
-                            let why = format!("{e:#}");
-                            self.withdraw(wanted.character, &why, now_ms);
-                        }
-                    }
-                }
-                Some(Err(e)) => {
-                    let why = format!("{e:#}");
-                    self.withdraw(wanted.character, &why, now_ms);
-                }
+            let made = match self.loader.ready() {
+                Some(Ok(prepared)) => Some(
+                    Show::make_current(gpu, renderer, &self.pack, wanted.character, prepared)
+                        .map_err(|e| format!("{e:#}")),
+                ),
+                Some(Err(e)) => Some(Err(format!("{e:#}"))),
+                None => None,
+            };
+            match made {
+                Some(Ok(c)) => self.current = c,
+                Some(Err(why)) => self.withdraw(wanted.character, &why, now_ms),
                 None => {}
             }
         }

@@ -179,13 +179,11 @@ impl Kiosk {
                 } else {
                     n - 1
                 };
-                let mut c = (s.character + step) % n;
-                for _ in 0..n {
-                    if !withdrawn[c] {
-                        break;
-                    }
-                    c = (c + step) % n;
-                }
+                // The next one that can be shown (all withdrawn: the next).
+                let c = (1..=n)
+                    .map(|k| (s.character + k * step) % n)
+                    .find(|&c| !withdrawn[c])
+                    .unwrap_or((s.character + step) % n);
                 *s = Showing {
                     character: c,
                     scheme: 0,
