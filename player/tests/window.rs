@@ -36,6 +36,29 @@ fn failure(cmd: &mut Command) -> String {
     err
 }
 
+/// `play --pack DEMO --report R ARGS` in an Xvfb window; the player must
+/// succeed without a panic. Its stderr and its report.
+fn play_in_xvfb(name: &str, args: &[&str]) -> (String, serde_json::Value) {
+    let pack = pack_file(&format!("{name}.lpk"), common::demo_pack_bytes());
+    let report = pack.with_file_name(format!("report-{name}.json"));
+    let out = Command::new("xvfb-run")
+        .args(["-a", "-s", "-screen 0 640x480x24"])
+        .arg(env!("CARGO_BIN_EXE_lianpu-player"))
+        .arg("play")
+        .args(args)
+        .arg("--pack")
+        .arg(&pack)
+        .arg("--report")
+        .arg(&report)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr).into_owned();
+    assert!(out.status.success(), "play failed: {err}");
+    assert!(!err.contains("panicked"), "{err}");
+    let r = serde_json::from_str(&std::fs::read_to_string(&report).unwrap()).unwrap();
+    (err, r)
+}
+
 #[test]
 fn the_player_presents_frames_in_a_window() {
     let _one_at_a_time = drawing();
@@ -48,24 +71,7 @@ fn the_player_presents_frames_in_a_window() {
         has_xvfb,
         "xvfb-run is missing: apt-get install xvfb xauth (tests/run.sh does)"
     );
-    let pack = pack_file("demo.lpk", common::demo_pack_bytes());
-    let report = pack.with_file_name("report.json");
-    let out = Command::new("xvfb-run")
-        .args(["-a", "-s", "-screen 0 640x480x24"])
-        .arg(env!("CARGO_BIN_EXE_lianpu-player"))
-        .args(["play", "--windowed", "160x120", "--frames", "40", "--pack"])
-        .arg(&pack)
-        .arg("--report")
-        .arg(&report)
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "play failed: {}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let r: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(&report).unwrap()).unwrap();
+    let (_, r) = play_in_xvfb("demo", &["--windowed", "160x120", "--frames", "40"]);
     assert_eq!(r["frames"], 40);
     assert_eq!(r["present_mode"], "Fifo");
     assert_eq!(
@@ -85,34 +91,30 @@ fn the_player_presents_frames_in_a_window() {
 #[test]
 fn a_cheap_scene_is_paced_at_the_configured_rate() {
     let _one_at_a_time = drawing();
-    let pack = pack_file("demo-paced.lpk", common::demo_pack_bytes());
-    let report = pack.with_file_name("report-paced.json");
-    let config = pack.with_file_name("kiosk-20.toml");
+    let config = std::env::temp_dir()
+        .join(format!("lianpu-window-{}", std::process::id()))
+        .join("kiosk-20.toml");
+    std::fs::create_dir_all(config.parent().unwrap()).unwrap();
     std::fs::write(
         &config,
         "frames_per_second = 20\n[hours]\nmonday = \"closed\"\n",
     )
     .unwrap();
-    let out = Command::new("xvfb-run")
-        .args(["-a", "-s", "-screen 0 640x480x24"])
-        .arg(env!("CARGO_BIN_EXE_lianpu-player"))
-        .args(["play", "--windowed", "48x36", "--frames", "90"])
-        .args(["--no-hid", "--no-sound", "--panel", "/nonexistent"])
-        .arg("--pack")
-        .arg(&pack)
-        .arg("--config")
-        .arg(&config)
-        .arg("--report")
-        .arg(&report)
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "play failed: {}",
-        String::from_utf8_lossy(&out.stderr)
+    let (_, r) = play_in_xvfb(
+        "demo-paced",
+        &[
+            "--windowed",
+            "48x36",
+            "--frames",
+            "90",
+            "--no-hid",
+            "--no-sound",
+            "--panel",
+            "/nonexistent",
+            "--config",
+            config.to_str().unwrap(),
+        ],
     );
-    let r: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(&report).unwrap()).unwrap();
     let median = r["median_ms"].as_f64().unwrap();
     assert!((45.0..=56.0).contains(&median), "{r}");
 }
@@ -166,26 +168,23 @@ fn a_truncated_pack_is_refused_before_any_window() {
 #[test]
 fn a_lost_gpu_is_recovered_and_the_show_goes_on() {
     let _one_at_a_time = drawing();
-    let pack = pack_file("demo-lost.lpk", common::demo_pack_bytes());
-    let report = pack.with_file_name("report-lost.json");
-    let out = Command::new("xvfb-run")
-        .args(["-a", "-s", "-screen 0 640x480x24"])
-        .arg(env!("CARGO_BIN_EXE_lianpu-player"))
-        .args(["play", "--windowed", "160x120", "--frames", "40"])
-        .args(["--no-hid", "--no-sound", "--panel", "/nonexistent"])
-        .args(["--test-lose-gpu-after", "10", "--pack"])
-        .arg(&pack)
-        .arg("--report")
-        .arg(&report)
-        .output()
-        .unwrap();
-    let err = String::from_utf8_lossy(&out.stderr);
-    assert!(out.status.success(), "play failed: {err}");
-    assert!(!err.contains("panicked"), "{err}");
+    let (err, r) = play_in_xvfb(
+        "demo-lost",
+        &[
+            "--windowed",
+            "160x120",
+            "--frames",
+            "40",
+            "--no-hid",
+            "--no-sound",
+            "--panel",
+            "/nonexistent",
+            "--test-lose-gpu-after",
+            "10",
+        ],
+    );
     assert!(err.contains("GPU device lost"), "{err}");
     assert!(err.contains("starting again on a new device"), "{err}");
-    let r: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(&report).unwrap()).unwrap();
     assert_eq!(r["device_recoveries"], 1, "{r}");
     assert_eq!(r["frames"], 40, "{r}");
     assert!(r["splats"].as_u64().unwrap() > 0, "{r}");
