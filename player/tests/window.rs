@@ -194,7 +194,8 @@ fn a_lost_gpu_is_recovered_and_the_show_goes_on() {
 /// process at once, with a non-zero exit, rather than leaving it hung, so
 /// systemd's `Restart=always` starts it again. Which part notices first
 /// is a race: Xlib's I/O error handler exits with 1 ("X connection ...
-/// broken"), or winit's X11 backend panics on the dead connection (101);
+/// broken" or "XIO: fatal IO error"), or winit's X11 backend panics on
+/// the dead connection (101);
 /// neither lets a program carry on with a new connection.
 #[test]
 fn a_display_that_goes_away_ends_the_player_at_once() {
@@ -253,8 +254,10 @@ fn a_display_that_goes_away_ends_the_player_at_once() {
         matches!(status.code(), Some(1) | Some(101)),
         "{status:?}: {err}"
     );
+    // Xlib says "X connection to :N broken" or "XIO: fatal IO error ...
+    // on X server"; winit's panic names its "Connection(IoError ...)".
     assert!(
-        err.contains("X connection") || err.contains("Connection("),
+        err.contains("X connection") || err.contains("XIO:") || err.contains("Connection("),
         "{err}"
     );
 }
