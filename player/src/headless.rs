@@ -29,6 +29,12 @@ pub struct Resources {
     /// the pack (`RssFile`: clean pages the kernel may drop).
     pub rss_anon_bytes: u64,
     pub rss_file_bytes: u64,
+    /// What malloc counts, over all its arenas: bytes handed out and
+    /// not yet freed, and freed bytes it keeps rather than returning. A
+    /// leak grows the first; fragmentation or a new arena the second.
+    pub malloc_in_use_bytes: u64,
+    pub malloc_free_bytes: u64,
+    pub threads: u64,
     pub open_fds: u64,
     /// Bytes of the GPU buffers and textures the show holds.
     pub gpu_bytes: u64,
@@ -37,14 +43,40 @@ pub struct Resources {
 /// This process's resident memory, from one read of `/proc/self/status`:
 /// `VmRSS`, `RssAnon` and `RssFile` in bytes; 0 where `/proc` has none.
 pub fn resident_bytes() -> [u64; 3] {
+    status_fields(["VmRSS:", "RssAnon:", "RssFile:"]).map(|kib| kib * 1024)
+}
+
+/// Threads of this process (each new one may bring a malloc arena).
+pub fn thread_count() -> u64 {
+    let [threads] = status_fields(["Threads:"]);
+    threads
+}
+
+fn status_fields<const N: usize>(fields: [&str; N]) -> [u64; N] {
     let status = std::fs::read_to_string("/proc/self/status").unwrap_or_default();
-    ["VmRSS:", "RssAnon:", "RssFile:"].map(|field| {
+    fields.map(|field| {
         status
             .lines()
             .find(|l| l.starts_with(field))
             .and_then(|l| l.split_whitespace().nth(1)?.parse::<u64>().ok())
-            .map_or(0, |kib| kib * 1024)
+            .unwrap_or(0)
     })
+}
+
+/// malloc's bytes in use and freed-but-kept, `[0, 0]` where the C
+/// library is not glibc.
+pub fn malloc_bytes() -> [u64; 2] {
+    #[cfg(all(target_os = "linux", target_env = "gnu"))]
+    {
+        // SAFETY: mallinfo2 only reads glibc's counters (taking each
+        // arena's lock) and returns them by value.
+        let info = unsafe { libc::mallinfo2() };
+        [(info.uordblks + info.hblkhd) as u64, info.fordblks as u64]
+    }
+    #[cfg(not(all(target_os = "linux", target_env = "gnu")))]
+    {
+        [0, 0]
+    }
 }
 
 /// Open file descriptors of this process; 0 where `/proc` has none.
@@ -198,12 +230,16 @@ pub fn run(gpu: &Gpu, renderer: &Renderer, opts: HeadlessOptions) -> Result<Head
     let started = Instant::now();
     let sample = |show: &Show, frame: u64| {
         let [rss_bytes, rss_anon_bytes, rss_file_bytes] = resident_bytes();
+        let [malloc_in_use_bytes, malloc_free_bytes] = malloc_bytes();
         Resources {
             frame,
             show_seconds: frame as f64 * interval_ms / 1000.0,
             rss_bytes,
             rss_anon_bytes,
             rss_file_bytes,
+            malloc_in_use_bytes,
+            malloc_free_bytes,
+            threads: thread_count(),
             open_fds: open_fds(),
             gpu_bytes: show.gpu_bytes(),
         }
@@ -299,12 +335,15 @@ impl HeadlessReport {
         }
         for s in &self.samples {
             out.push(format!(
-                "  frame {:>8} ({:>7.0} s): RSS {:>8.1} MiB (heap {:.1}, files {:.1}), {:>3} fds, GPU {:>7.1} MiB",
+                "  frame {:>8} ({:>7.0} s): RSS {:>8.1} MiB (heap {:.1}, files {:.1}; malloc in use {:.1}, free kept {:.1}), {:>2} threads, {:>3} fds, GPU {:>7.1} MiB",
                 s.frame,
                 s.show_seconds,
                 mib(s.rss_bytes),
                 mib(s.rss_anon_bytes),
                 mib(s.rss_file_bytes),
+                mib(s.malloc_in_use_bytes),
+                mib(s.malloc_free_bytes),
+                s.threads,
                 s.open_fds,
                 mib(s.gpu_bytes)
             ));
