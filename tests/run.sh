@@ -19,8 +19,9 @@ quick=0
 # e2fsprogs: the import tests' loop-mounted sticks and disks; shellcheck
 # and systemd (systemd-analyze): deploy/check.sh; dpkg-dev and binutils:
 # cargo-deb (its dependencies, stripping); cage and Xwayland: the player
-# fullscreen under the kiosk compositor (wlroots headless).
-apt_packages=(minisign tar mesa-vulkan-drivers libvulkan1 xvfb xauth x11-apps qemu-system-arm llvm python3 python3-serial libasound2-dev pkg-config fonts-noto-cjk e2fsprogs shellcheck systemd dpkg-dev binutils cage xwayland)
+# fullscreen under the kiosk compositor (wlroots headless); sway and grim:
+# a display hidden, shown again and changed in mode, and its screenshot.
+apt_packages=(minisign tar mesa-vulkan-drivers libvulkan1 xvfb xauth x11-apps qemu-system-arm llvm python3 python3-serial libasound2-dev pkg-config fonts-noto-cjk e2fsprogs shellcheck systemd dpkg-dev binutils cage xwayland sway grim)
 missing=()
 for p in "${apt_packages[@]}"; do
     dpkg -s "$p" >/dev/null 2>&1 || missing+=("$p")

@@ -20,7 +20,7 @@ use crate::library::LoadedPack;
 use crate::metrics::Metrics;
 use crate::panel::{self, PanelSource};
 use crate::show::ShowOptions;
-use crate::systemd::Systemd;
+use crate::systemd::{Liveness, Systemd};
 use crate::window::{self, Control, Controls, PlayOptions};
 
 const DEMO_WARNING: &str = "the DEMO key is trusted";
@@ -91,9 +91,7 @@ fn wait_for_content(s: &PackSettings, why: &[String]) -> Result<Arc<LoadedPack>>
     );
     let mut systemd = Systemd::from_env();
     loop {
-        systemd.presented(Instant::now(), || {
-            "waiting for a pack: none verifies".into()
-        });
+        systemd.alive(Instant::now(), Liveness::WaitingForPack);
         match rx.recv_timeout(Duration::from_secs(1)) {
             Ok(Control::Pack(p)) => return Ok(p),
             Ok(Control::Message(m)) => tracing::warn!("{m}"),

@@ -740,6 +740,26 @@ impl Show {
         }
     }
 
+    /// The show goes on to `now_ms` without a picture, while no display
+    /// shows one (unplugged, switched off, hidden): the hours, the loop,
+    /// a pack arriving and the sound keep time as if frames were drawn,
+    /// so the face that comes back is the one the sound is at.
+    pub fn keep_time(&mut self, gpu: &Gpu, renderer: &Renderer, now_ms: u64) {
+        self.advance(gpu, renderer, now_ms);
+    }
+
+    /// Moves every clock-driven part of the show to `now_ms`: what is
+    /// showing and the clip's time.
+    fn advance(&mut self, gpu: &Gpu, renderer: &Renderer, now_ms: u64) -> (Showing, f64) {
+        self.follow_hours(now_ms);
+        self.kiosk.tick(now_ms);
+        self.follow_incoming(gpu, renderer, now_ms);
+        self.follow_kiosk(gpu, renderer, now_ms);
+        let showing = self.kiosk.showing();
+        let clip_ms = self.clip_time(&showing, now_ms);
+        (showing, clip_ms)
+    }
+
     /// Draws the frame at `now_ms` (animation time, advanced by whole
     /// display intervals) into `picture` (a crossfade needs it to allow
     /// COPY_SRC; without, switches cut).
@@ -767,13 +787,7 @@ impl Show {
             self.lod.update(work, self.splats.unwrap_or(0));
         }
         self.frames_seen += 1;
-        self.follow_hours(now_ms);
-        self.kiosk.tick(now_ms);
-        self.follow_incoming(gpu, renderer, now_ms);
-        self.follow_kiosk(gpu, renderer, now_ms);
-
-        let showing = self.kiosk.showing();
-        let clip_ms = self.clip_time(&showing, now_ms);
+        let (showing, clip_ms) = self.advance(gpu, renderer, now_ms);
         let ch = self.current.character.clone();
         let (weights, rotation, caption) = match ch.tracks.get(showing.clip) {
             Some((_, track)) if self.open && showing.character == self.current.index => {

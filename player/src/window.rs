@@ -2,10 +2,14 @@
 //! surface presenting with Fifo (one frame per display refresh, never
 //! torn), the show drawn into it each refresh, keyboard and panel input,
 //! and recovery from a resized, lost or outdated surface and a lost GPU.
+//! When no frame can be shown for a while (no output, a display switched
+//! off or unplugged, the window hidden: the compositor stops asking for
+//! frames), the show keeps time without drawing and systemd's watchdog
+//! stays fed, until frames are asked for again.
 
 use std::sync::mpsc::{Receiver, Sender};
 use std::sync::Arc;
-use std::time::Instant;
+use std::time::{Duration, Instant};
 
 use anyhow::{anyhow, Context, Result};
 use lianpu_kiosk::{Action, Civil, KioskConfig};
@@ -13,15 +17,22 @@ use lianpu_panel_protocol::message::LedMode;
 use lianpu_render::{instance_descriptor, Attachments, Gpu, Renderer};
 use serde::Serialize;
 use winit::application::ApplicationHandler;
-use winit::event::{ElementState, WindowEvent};
-use winit::event_loop::{ActiveEventLoop, EventLoop, OwnedDisplayHandle};
+use winit::event::{ElementState, StartCause, WindowEvent};
+use winit::event_loop::{ActiveEventLoop, ControlFlow, EventLoop, OwnedDisplayHandle};
 use winit::keyboard::{Key, NamedKey};
 use winit::window::{Fullscreen, Window, WindowId};
 
 use crate::audio::AudioFigures;
 use crate::library::LoadedPack;
 use crate::show::{Show, ShowOptions};
-use crate::systemd::Systemd;
+use crate::systemd::{Liveness, Systemd};
+
+/// No frame shown for this long means no display shows them. Well under
+/// the kiosk unit's WatchdogSec (10 s), and longer than any frame takes.
+const DISPLAY_AWAY_AFTER: Duration = Duration::from_secs(1);
+
+/// How often the show keeps time while no display shows it.
+const AWAY_TICK: Duration = Duration::from_millis(100);
 
 /// Input from outside the window (the control panel's thread).
 #[derive(Clone)]
@@ -140,6 +151,9 @@ pub struct PlayReport {
     pub threshold_px: f32,
     pub surface_recoveries: u32,
     pub device_recoveries: u32,
+    /// Times no frame could be shown for a while (and frames came back,
+    /// or the run ended).
+    pub display_absences: u32,
     pub audio: Option<AudioFigures>,
     pub messages: Vec<String>,
 }
@@ -236,6 +250,10 @@ struct App {
     show: Option<Show>,
     start: Instant,
     last_present: Option<Instant>,
+    /// When a frame was last shown (or the loop began).
+    last_shown: Instant,
+    /// Since when no display has shown a frame.
+    away: Option<Instant>,
     /// The local time and when it was read.
     clock: Option<(Instant, Civil)>,
     report: PlayReport,
@@ -300,7 +318,36 @@ impl App {
             }
         }
         self.gfx = Some(gfx);
+        // Building the show took a while; the display has had no chance.
+        self.last_shown = Instant::now();
         Ok(())
+    }
+
+    /// While no display asks for frames: says so once, keeps the show's
+    /// time, takes the panel's input and feeds the watchdog.
+    fn keep_time_without_display(&mut self) {
+        let now = self.now_ms();
+        let (Some(gfx), Some(show)) = (self.gfx.as_ref(), self.show.as_mut()) else {
+            return;
+        };
+        if self.last_shown.elapsed() < DISPLAY_AWAY_AFTER {
+            return;
+        }
+        if self.away.is_none() {
+            self.away = Some(self.last_shown);
+            self.report.display_absences += 1;
+            // The first frame back is not a frame that took the absence.
+            self.last_present = None;
+            tracing::warn!(
+                "no frame has been shown for {:.1} s: no display is showing them (none attached, \
+                 switched off or unplugged, or the window hidden); the show keeps time and \
+                 draws again when the compositor asks for frames",
+                self.last_shown.elapsed().as_secs_f64()
+            );
+        }
+        take_controls(&self.opts, show, now);
+        show.keep_time(&gfx.gpu, &gfx.renderer, now);
+        self.systemd.alive(Instant::now(), Liveness::NoDisplay);
     }
 
     fn key(&mut self, el: &ActiveEventLoop, key: &Key) {
@@ -344,16 +391,7 @@ impl App {
         let (Some(gfx), Some(show)) = (self.gfx.as_mut(), self.show.as_mut()) else {
             return;
         };
-        if let Some(c) = &self.opts.controls {
-            while let Ok(event) = c.events.try_recv() {
-                if matches!(event, Control::Act(Action::Staff)) {
-                    if let Some(i) = &self.opts.imports {
-                        i.force();
-                    }
-                }
-                event.apply(show, now);
-            }
-        }
+        take_controls(&self.opts, show, now);
         let frame = match gfx.surface.get_current_texture() {
             wgpu::CurrentSurfaceTexture::Success(t) => t,
             wgpu::CurrentSurfaceTexture::Suboptimal(t) => {
@@ -409,9 +447,18 @@ impl App {
             show.record_present((presented - last).as_secs_f32());
         }
         self.last_present = Some(presented);
-        let (w, h) = (gfx.config.width, gfx.config.height);
+        self.last_shown = presented;
+        let (width, height) = (gfx.config.width, gfx.config.height);
+        if let Some(since) = self.away.take() {
+            let line = format!(
+                "frames are shown again, at {width}x{height}, after {:.0} s with no display",
+                since.elapsed().as_secs_f64()
+            );
+            tracing::info!("{line}");
+            show.message(now, line);
+        }
         self.systemd
-            .presented(presented, || format!("playing at {w}x{h}"));
+            .alive(presented, Liveness::Playing { width, height });
         if self
             .opts
             .hang_after
@@ -462,7 +509,27 @@ impl App {
     }
 }
 
+/// Hands the panel's and the importer's input to the show.
+fn take_controls(opts: &PlayOptions, show: &mut Show, now_ms: u64) {
+    if let Some(c) = &opts.controls {
+        while let Ok(event) = c.events.try_recv() {
+            if matches!(event, Control::Act(Action::Staff)) {
+                if let Some(i) = &opts.imports {
+                    i.force();
+                }
+            }
+            event.apply(show, now_ms);
+        }
+    }
+}
+
 impl ApplicationHandler for App {
+    fn new_events(&mut self, _: &ActiveEventLoop, cause: StartCause) {
+        if matches!(cause, StartCause::ResumeTimeReached { .. }) {
+            self.keep_time_without_display();
+        }
+    }
+
     fn resumed(&mut self, el: &ActiveEventLoop) {
         if self.gfx.is_none() {
             if let Err(e) = self.start_gfx(el) {
@@ -487,10 +554,18 @@ impl ApplicationHandler for App {
         }
     }
 
-    fn about_to_wait(&mut self, _: &ActiveEventLoop) {
+    fn about_to_wait(&mut self, el: &ActiveEventLoop) {
         if let Some(g) = &self.gfx {
             g.window.request_redraw();
         }
+        // Where the compositor throttles redraws to what it shows
+        // (Wayland), a display that shows nothing asks for no frame: wake
+        // anyway, to find that out and keep the show's time.
+        let wake = match self.away {
+            Some(_) => Instant::now() + AWAY_TICK,
+            None => (self.last_shown + DISPLAY_AWAY_AFTER).max(Instant::now() + AWAY_TICK),
+        };
+        el.set_control_flow(ControlFlow::WaitUntil(wake));
     }
 }
 
@@ -507,6 +582,8 @@ pub fn play(opts: PlayOptions) -> Result<PlayReport> {
         show: None,
         start: Instant::now(),
         last_present: None,
+        last_shown: Instant::now(),
+        away: None,
         clock: None,
         report: PlayReport::default(),
         error: None,

@@ -6,15 +6,9 @@
 
 mod common;
 
-use std::os::unix::fs::PermissionsExt;
-use std::process::Command;
+use std::path::Path;
 
-fn installed(program: &str) -> bool {
-    Command::new("sh")
-        .args(["-c", &format!("command -v {program}")])
-        .output()
-        .is_ok_and(|o| o.status.success())
-}
+use common::{installed, CompositorScratch};
 
 #[test]
 fn fullscreen_under_cage_the_face_fills_the_whole_output() {
@@ -22,43 +16,15 @@ fn fullscreen_under_cage_the_face_fills_the_whole_output() {
         installed("cage") && installed("Xwayland"),
         "cage or Xwayland is missing: apt-get install cage xwayland (tests/run.sh does)"
     );
-    let dir = std::env::temp_dir().join(format!("lianpu-cage-{}", std::process::id()));
-    let runtime = dir.join("runtime");
-    std::fs::create_dir_all(&runtime).unwrap();
-    let player = dir.join("lianpu-player");
-    std::fs::copy(env!("CARGO_BIN_EXE_lianpu-player"), &player).unwrap();
-    let pack = dir.join("demo.lpk");
-    std::fs::write(&pack, common::demo_pack_bytes()).unwrap();
-    let report = dir.join("report.json");
-    std::fs::set_permissions(&dir, std::fs::Permissions::from_mode(0o777)).unwrap();
-    std::fs::set_permissions(&runtime, std::fs::Permissions::from_mode(0o700)).unwrap();
-    let root = uid() == 0;
-    let mut cmd = if root {
-        // nobody's runtime directory must be its own.
-        let status = Command::new("chown")
-            .args(["65534:65534"])
-            .arg(&runtime)
-            .status()
-            .unwrap();
-        assert!(status.success());
-        let mut c = Command::new("setpriv");
-        c.args(["--reuid=65534", "--regid=65534", "--clear-groups", "cage"]);
-        c
-    } else {
-        Command::new("cage")
-    };
-    let out = cmd
-        .env_clear()
-        .env("PATH", "/usr/bin:/bin")
-        .env("XDG_RUNTIME_DIR", &runtime)
-        .env("WLR_BACKENDS", "headless")
-        .env("WLR_RENDERER", "pixman")
-        .env("WLR_LIBINPUT_NO_DEVICES", "1")
+    let scratch = CompositorScratch::new("cage");
+    let report = scratch.dir.join("report.json");
+    let out = scratch
+        .command(Path::new("cage"))
         .arg("--")
-        .arg(&player)
+        .arg(&scratch.player)
         .args(["play", "--frames", "12", "--no-hid", "--no-sound"])
         .args(["--panel", "/nonexistent", "--pack"])
-        .arg(&pack)
+        .arg(&scratch.pack)
         .arg("--report")
         .arg(&report)
         .output()
@@ -83,10 +49,4 @@ fn fullscreen_under_cage_the_face_fills_the_whole_output() {
         (Some(1280), Some(720)),
         "{r}"
     );
-    let _ = std::fs::remove_dir_all(&dir);
-}
-
-fn uid() -> u32 {
-    // SAFETY: getuid has no preconditions and cannot fail.
-    unsafe { libc::getuid() }
 }

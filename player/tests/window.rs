@@ -79,6 +79,8 @@ fn the_player_presents_frames_in_a_window() {
         (Some(160), Some(120))
     );
     assert!(r["splats"].as_u64().unwrap() > 0, "{r}");
+    // Frames asked for and shown: the display never counted as away.
+    assert_eq!(r["display_absences"], 0, "{r}");
 }
 
 /// Frames are paced to the configured rate even where the display runs

@@ -163,3 +163,84 @@ pub fn assert_golden_as(
         );
     }
 }
+
+/// Whether `program` is on the PATH.
+pub fn installed(program: &str) -> bool {
+    std::process::Command::new("sh")
+        .args(["-c", &format!("command -v {program}")])
+        .output()
+        .is_ok_and(|o| o.status.success())
+}
+
+/// What a Wayland compositor test needs where `nobody` may read it: cage
+/// and sway refuse to run as root, so as root the tests run them (and the
+/// player) as `nobody`, with a runtime directory of its own.
+pub struct CompositorScratch {
+    pub dir: std::path::PathBuf,
+    /// `XDG_RUNTIME_DIR` for the compositor and its clients.
+    pub runtime: std::path::PathBuf,
+    /// A copy of the player binary.
+    pub player: std::path::PathBuf,
+    /// The demo pack.
+    pub pack: std::path::PathBuf,
+}
+
+impl CompositorScratch {
+    pub fn new(name: &str) -> CompositorScratch {
+        use std::os::unix::fs::PermissionsExt;
+        let dir = std::env::temp_dir().join(format!("lianpu-{name}-{}", std::process::id()));
+        let runtime = dir.join("runtime");
+        std::fs::create_dir_all(&runtime).unwrap();
+        let player = dir.join("lianpu-player");
+        std::fs::copy(env!("CARGO_BIN_EXE_lianpu-player"), &player).unwrap();
+        let pack = dir.join("demo.lpk");
+        std::fs::write(&pack, demo_pack_bytes()).unwrap();
+        std::fs::set_permissions(&dir, std::fs::Permissions::from_mode(0o777)).unwrap();
+        std::fs::set_permissions(&runtime, std::fs::Permissions::from_mode(0o700)).unwrap();
+        if is_root() {
+            let status = std::process::Command::new("chown")
+                .args(["65534:65534"])
+                .arg(&runtime)
+                .status()
+                .unwrap();
+            assert!(status.success());
+        }
+        CompositorScratch {
+            dir,
+            runtime,
+            player,
+            pack,
+        }
+    }
+
+    /// `program` run as the compositor's user, with a clean environment
+    /// that points at the runtime directory.
+    pub fn command(&self, program: &std::path::Path) -> std::process::Command {
+        let mut c = if is_root() {
+            let mut c = std::process::Command::new("setpriv");
+            c.args(["--reuid=65534", "--regid=65534", "--clear-groups"])
+                .arg(program);
+            c
+        } else {
+            std::process::Command::new(program)
+        };
+        c.env_clear()
+            .env("PATH", "/usr/bin:/bin")
+            .env("XDG_RUNTIME_DIR", &self.runtime)
+            .env("WLR_BACKENDS", "headless")
+            .env("WLR_RENDERER", "pixman")
+            .env("WLR_LIBINPUT_NO_DEVICES", "1");
+        c
+    }
+}
+
+impl Drop for CompositorScratch {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_dir_all(&self.dir);
+    }
+}
+
+pub fn is_root() -> bool {
+    // SAFETY: getuid has no preconditions and cannot fail.
+    unsafe { libc::getuid() == 0 }
+}

@@ -1,0 +1,322 @@
+//! A display that goes away, comes back or changes mode, seen through
+//! systemd's eyes: a notify socket of the test's own, as the kiosk unit's
+//! `Type=notify` and `WatchdogSec` give one. A Wayland compositor asks a
+//! client for frames only while it shows the client, so with no display
+//! the frame loop hears nothing; the player must keep its show's time and
+//! its watchdog fed rather than be killed and restarted in a loop.
+//!
+//! - cage (the kiosk's compositor) started with no output, as after the
+//!   monitor was unplugged: cage 0.1.4 exits when its last output goes,
+//!   and systemd restarts it into exactly this state.
+//! - sway, whose IPC can hide the player (another workspace: no frames
+//!   are asked for, as with a display switched off), show it again, and
+//!   change the output's mode.
+//!
+//! Both run wlroots' headless backend with the pixman renderer, as `nobody`
+//! when the test runs as root (neither compositor runs as root).
+
+mod common;
+
+use std::os::unix::fs::PermissionsExt;
+use std::os::unix::net::UnixDatagram;
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+use common::{installed, CompositorScratch};
+
+/// What the player told systemd, as it arrived.
+struct Notify {
+    socket: UnixDatagram,
+    said: Vec<(Instant, String)>,
+}
+
+impl Notify {
+    fn bind(path: &Path) -> Notify {
+        let _ = std::fs::remove_file(path);
+        let socket = UnixDatagram::bind(path).unwrap();
+        std::fs::set_permissions(path, std::fs::Permissions::from_mode(0o666)).unwrap();
+        socket
+            .set_read_timeout(Some(Duration::from_millis(200)))
+            .unwrap();
+        Notify {
+            socket,
+            said: Vec::new(),
+        }
+    }
+
+    fn receive_for(&mut self, d: Duration) {
+        let until = Instant::now() + d;
+        let mut buf = [0u8; 1024];
+        while Instant::now() < until {
+            if let Ok(n) = self.socket.recv(&mut buf) {
+                self.said.push((
+                    Instant::now(),
+                    String::from_utf8_lossy(&buf[..n]).into_owned(),
+                ));
+            }
+        }
+    }
+
+    /// Waits (at most `within`) for a message holding `what` that came
+    /// after `after`; the time it came.
+    fn wait_for(&mut self, what: &str, after: Instant, within: Duration) -> Option<Instant> {
+        let until = Instant::now() + within;
+        loop {
+            if let Some((t, _)) = self
+                .said
+                .iter()
+                .find(|(t, m)| *t >= after && m.contains(what))
+            {
+                return Some(*t);
+            }
+            if Instant::now() >= until {
+                return None;
+            }
+            self.receive_for(Duration::from_millis(200));
+        }
+    }
+
+    fn pings_between(&self, from: Instant, to: Instant) -> usize {
+        self.said
+            .iter()
+            .filter(|(t, m)| *t >= from && *t <= to && m.contains("WATCHDOG=1"))
+            .count()
+    }
+
+    fn statuses(&self) -> Vec<String> {
+        self.said
+            .iter()
+            .flat_map(|(_, m)| m.lines())
+            .filter_map(|l| l.strip_prefix("STATUS="))
+            .map(str::to_string)
+            .collect()
+    }
+}
+
+const NO_DISPLAY: &str = "STATUS=no display is showing the frames";
+/// A 2 s watchdog: the player pings at least every second.
+const WATCHDOG_USEC: &str = "2000000";
+
+fn play_args(scratch: &CompositorScratch) -> Vec<std::ffi::OsString> {
+    let play = [
+        "play",
+        "--no-hid",
+        "--no-sound",
+        "--panel",
+        "/nonexistent",
+        "--pack",
+    ];
+    let mut args: Vec<std::ffi::OsString> = play.iter().map(Into::into).collect();
+    args.push(scratch.pack.clone().into());
+    args
+}
+
+/// systemd's environment for the player, and its log on stderr.
+fn as_a_unit(c: &mut Command, notify: &Path) {
+    c.env("NOTIFY_SOCKET", notify)
+        .env("WATCHDOG_USEC", WATCHDOG_USEC)
+        .env("LIANPU_LOG", "info")
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped());
+}
+
+/// Stops the child and returns what it wrote to stderr.
+fn stop(mut child: Child) -> String {
+    let _ = child.kill();
+    let out = child.wait_with_output().unwrap();
+    String::from_utf8_lossy(&out.stderr)
+        .lines()
+        .filter(|l| !l.contains("Basic output test failed"))
+        .collect::<Vec<_>>()
+        .join("\n")
+}
+
+#[test]
+fn under_cage_with_no_output_the_player_stays_up_and_feeds_the_watchdog() {
+    assert!(
+        installed("cage"),
+        "cage is missing: apt-get install cage (tests/run.sh does)"
+    );
+    let scratch = CompositorScratch::new("display-cage");
+    let notify_path = scratch.dir.join("notify.sock");
+    let mut notify = Notify::bind(&notify_path);
+    let mut cmd = scratch.command(Path::new("cage"));
+    cmd.env("WLR_HEADLESS_OUTPUTS", "0")
+        .arg("--")
+        .arg(&scratch.player)
+        .args(play_args(&scratch));
+    as_a_unit(&mut cmd, &notify_path);
+    let started = Instant::now();
+    let child = cmd.spawn().unwrap();
+    let away = notify.wait_for(NO_DISPLAY, started, Duration::from_secs(90));
+    // A watchdog of 2 s: over 6 s a fed one hears at least 4 pings.
+    notify.receive_for(Duration::from_secs(6));
+    let end = Instant::now();
+    let err = stop(child);
+    let _ = Command::new("pkill")
+        .arg("-f")
+        .arg(scratch.player.as_os_str())
+        .status();
+    let away = away.unwrap_or_else(|| {
+        panic!(
+            "never said it has no display: {:?}\n{err}",
+            notify.statuses()
+        )
+    });
+    assert!(
+        notify.said.iter().any(|(_, m)| m.contains("READY=1")),
+        "{:?}",
+        notify.said
+    );
+    let pings = notify.pings_between(away, end);
+    assert!(
+        pings >= 4,
+        "{pings} pings in {:.1} s with no display: {:?}\n{err}",
+        (end - away).as_secs_f64(),
+        notify.said
+    );
+    assert!(err.contains("no display is showing them"), "{err}");
+    assert!(!err.contains("panicked"), "{err}");
+}
+
+/// sway, headless, one 1280x720 output, and its IPC socket.
+struct Sway {
+    child: Child,
+    socket: PathBuf,
+}
+
+impl Sway {
+    // The child is waited for when the Sway holding it drops.
+    #[allow(clippy::zombie_processes)]
+    fn start(scratch: &CompositorScratch) -> Sway {
+        let config = scratch.dir.join("sway.conf");
+        std::fs::write(
+            &config,
+            "output HEADLESS-1 mode 1280x720\ndefault_border none\n",
+        )
+        .unwrap();
+        std::fs::set_permissions(&config, std::fs::Permissions::from_mode(0o644)).unwrap();
+        let mut child = scratch
+            .command(Path::new("sway"))
+            .arg("-c")
+            .arg(&config)
+            .stdout(Stdio::null())
+            .stderr(Stdio::null())
+            .spawn()
+            .unwrap();
+        let until = Instant::now() + Duration::from_secs(30);
+        loop {
+            let socket = std::fs::read_dir(&scratch.runtime).ok().and_then(|d| {
+                d.flatten()
+                    .map(|e| e.path())
+                    .find(|p| p.to_string_lossy().ends_with(".sock"))
+            });
+            if let (Some(socket), true) = (socket, scratch.runtime.join("wayland-1").exists()) {
+                return Sway { child, socket };
+            }
+            if Instant::now() >= until {
+                let _ = child.kill();
+                let _ = child.wait();
+                panic!("sway did not start");
+            }
+            std::thread::sleep(Duration::from_millis(100));
+        }
+    }
+
+    fn ask(&self, scratch: &CompositorScratch, command: &str) {
+        let out = Command::new("swaymsg")
+            .env("SWAYSOCK", &self.socket)
+            .env("XDG_RUNTIME_DIR", &scratch.runtime)
+            .arg(command)
+            .output()
+            .unwrap();
+        let said = String::from_utf8_lossy(&out.stdout);
+        assert!(
+            out.status.success() && said.contains("\"success\": true"),
+            "swaymsg {command}: {said}"
+        );
+    }
+}
+
+impl Drop for Sway {
+    fn drop(&mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+}
+
+#[test]
+fn under_sway_a_hidden_window_is_waited_out_and_a_new_mode_is_filled() {
+    assert!(
+        installed("sway") && installed("grim"),
+        "sway or grim is missing: apt-get install sway grim (tests/run.sh does)"
+    );
+    let scratch = CompositorScratch::new("display-sway");
+    let sway = Sway::start(&scratch);
+    let notify_path = scratch.dir.join("notify.sock");
+    let mut notify = Notify::bind(&notify_path);
+    let mut cmd = scratch.command(&scratch.player);
+    cmd.args(play_args(&scratch))
+        .env("WAYLAND_DISPLAY", "wayland-1");
+    as_a_unit(&mut cmd, &notify_path);
+    let child = cmd.spawn().unwrap();
+    let t0 = Instant::now();
+    let step = |notify: &mut Notify, what: &str, after: Instant| {
+        notify
+            .wait_for(what, after, Duration::from_secs(90))
+            .unwrap_or_else(|| panic!("waited for {what:?}: {:?}", notify.statuses()))
+    };
+    let playing = step(&mut notify, "STATUS=playing at 1280x720", t0);
+    // Another workspace hides the player: sway asks it for no frames.
+    sway.ask(&scratch, "workspace 2");
+    let away = step(&mut notify, NO_DISPLAY, playing);
+    notify.receive_for(Duration::from_secs(4));
+    let back_asked = Instant::now();
+    let pings = notify.pings_between(away, back_asked);
+    sway.ask(&scratch, "workspace 1");
+    let back = step(&mut notify, "STATUS=playing at 1280x720", back_asked);
+    sway.ask(&scratch, "output HEADLESS-1 mode 800x600");
+    let resized = step(&mut notify, "STATUS=playing at 800x600", back);
+    // A few frames at the new size, then the screen as sway composes it.
+    notify.receive_for(Duration::from_secs(2));
+    let shot = scratch.dir.join("screen.png");
+    let grim = Command::new("grim")
+        .env("XDG_RUNTIME_DIR", &scratch.runtime)
+        .env("WAYLAND_DISPLAY", "wayland-1")
+        .arg(&shot)
+        .status()
+        .unwrap();
+    let err = stop(child);
+    drop(sway);
+    assert!(
+        pings >= 3,
+        "{pings} pings in {:.1} s hidden: {:?}",
+        (back_asked - away).as_secs_f64(),
+        notify.said
+    );
+    assert!(resized > back, "{:?}", notify.statuses());
+    assert!(err.contains("frames are shown again, at 1280x720"), "{err}");
+    assert!(!err.contains("panicked"), "{err}");
+    assert!(grim.success());
+    let (w, h, pixels) = common::read_png(&shot).expect("grim's screenshot");
+    assert_eq!((w, h), (800, 600));
+    let channels = pixels.len() / (w * h) as usize;
+    let rgba: Vec<u8> = pixels
+        .chunks_exact(channels)
+        .flat_map(|p| [p[0], p[1], p[2], 255])
+        .collect();
+    common::keep_picture("display-800x600", w, h, &rgba);
+    // The face is drawn at the new size, and the player's own background
+    // reaches every corner: the surface fills the output.
+    let coverage = common::coverage(&rgba);
+    assert!(coverage > 0.15, "face covers {coverage:.3}");
+    for (x, y) in [(1, 1), (w - 2, 1), (1, h - 2), (w - 2, h - 2)] {
+        let i = ((y * w + x) * 4) as usize;
+        assert!(
+            !common::is_face(&rgba[i..i + 4]),
+            "corner ({x}, {y}) is {:?}, not the background",
+            &rgba[i..i + 3]
+        );
+    }
+}
