@@ -346,6 +346,7 @@ impl App {
             );
         }
         take_controls(&self.opts, show, now);
+        follow_local_time(&mut self.clock, show);
         show.keep_time(&gfx.gpu, &gfx.renderer, now);
         self.systemd.alive(Instant::now(), Liveness::NoDisplay);
     }
@@ -423,16 +424,7 @@ impl App {
                 return;
             }
         };
-        // The schedule works in minutes: the zone is read once a second.
-        if self
-            .clock
-            .is_none_or(|(read, _)| read.elapsed() >= std::time::Duration::from_secs(1))
-        {
-            self.clock = Some((Instant::now(), local_time()));
-        }
-        if let Some((_, civil)) = self.clock {
-            show.set_local_time(civil);
-        }
+        follow_local_time(&mut self.clock, show);
         let info = show.frame(
             &gfx.gpu,
             &gfx.renderer,
@@ -506,6 +498,17 @@ impl App {
         if self.opts.frames.is_some_and(|n| self.report.frames >= n) {
             el.exit();
         }
+    }
+}
+
+/// Gives the show the local time, for its hours. The schedule works in
+/// minutes: the zone is read once a second.
+fn follow_local_time(clock: &mut Option<(Instant, Civil)>, show: &mut Show) {
+    if clock.is_none_or(|(read, _)| read.elapsed() >= Duration::from_secs(1)) {
+        *clock = Some((Instant::now(), local_time()));
+    }
+    if let Some((_, civil)) = *clock {
+        show.set_local_time(civil);
     }
 }
 

@@ -180,7 +180,8 @@ fn under_cage_with_no_output_the_player_stays_up_and_feeds_the_watchdog() {
     assert!(!err.contains("panicked"), "{err}");
 }
 
-/// sway, headless, one 1280x720 output, and its IPC socket.
+/// sway, headless, one 1280x720 output, and its IPC socket. The player's
+/// window always goes to the workspace `kiosk`; showing another hides it.
 struct Sway {
     child: Child,
     socket: PathBuf,
@@ -193,7 +194,8 @@ impl Sway {
         let config = scratch.dir.join("sway.conf");
         std::fs::write(
             &config,
-            "output HEADLESS-1 mode 1280x720\ndefault_border none\n",
+            "output HEADLESS-1 mode 1280x720\ndefault_border none\n\
+             assign [title=\"^Lianpu$\"] workspace kiosk\n",
         )
         .unwrap();
         std::fs::set_permissions(&config, std::fs::Permissions::from_mode(0o644)).unwrap();
@@ -222,6 +224,17 @@ impl Sway {
             }
             std::thread::sleep(Duration::from_millis(100));
         }
+    }
+
+    /// The player as sway's client, told what systemd would tell it.
+    fn play(&self, scratch: &CompositorScratch, notify: &Path, extra: &[&str]) -> Child {
+        let mut cmd = scratch.command(&scratch.player);
+        cmd.args(play_args(scratch))
+            .args(extra)
+            .env("WAYLAND_DISPLAY", "wayland-1")
+            .env("SWAYSOCK", &self.socket);
+        as_a_unit(&mut cmd, notify);
+        cmd.spawn().unwrap()
     }
 
     fn ask(&self, scratch: &CompositorScratch, command: &str) {
@@ -254,13 +267,10 @@ fn under_sway_a_hidden_window_is_waited_out_and_a_new_mode_is_filled() {
     );
     let scratch = CompositorScratch::new("display-sway");
     let sway = Sway::start(&scratch);
+    sway.ask(&scratch, "workspace kiosk");
     let notify_path = scratch.dir.join("notify.sock");
     let mut notify = Notify::bind(&notify_path);
-    let mut cmd = scratch.command(&scratch.player);
-    cmd.args(play_args(&scratch))
-        .env("WAYLAND_DISPLAY", "wayland-1");
-    as_a_unit(&mut cmd, &notify_path);
-    let child = cmd.spawn().unwrap();
+    let child = sway.play(&scratch, &notify_path, &[]);
     let t0 = Instant::now();
     let step = |notify: &mut Notify, what: &str, after: Instant| {
         notify
@@ -269,12 +279,12 @@ fn under_sway_a_hidden_window_is_waited_out_and_a_new_mode_is_filled() {
     };
     let playing = step(&mut notify, "STATUS=playing at 1280x720", t0);
     // Another workspace hides the player: sway asks it for no frames.
-    sway.ask(&scratch, "workspace 2");
+    sway.ask(&scratch, "workspace blank");
     let away = step(&mut notify, NO_DISPLAY, playing);
     notify.receive_for(Duration::from_secs(4));
     let back_asked = Instant::now();
     let pings = notify.pings_between(away, back_asked);
-    sway.ask(&scratch, "workspace 1");
+    sway.ask(&scratch, "workspace kiosk");
     let back = step(&mut notify, "STATUS=playing at 1280x720", back_asked);
     sway.ask(&scratch, "output HEADLESS-1 mode 800x600");
     let resized = step(&mut notify, "STATUS=playing at 800x600", back);
@@ -319,4 +329,70 @@ fn under_sway_a_hidden_window_is_waited_out_and_a_new_mode_is_filled() {
             &rgba[i..i + 3]
         );
     }
+}
+
+/// Closed hours whose `display_off` leaves the compositor asking for no
+/// frames (as DPMS off does on a real display): the exhibit must still
+/// open on time, which only a show that keeps time without frames can do.
+/// Here `display_off` shows another workspace (the player's window is
+/// assigned to its own, so it is hidden even when closing comes before the
+/// window is mapped), `display_on` the player's again, and the
+/// exhibit opens at the next whole minute of the local clock.
+#[test]
+fn closed_hours_with_the_display_off_open_on_time() {
+    assert!(
+        installed("sway"),
+        "sway is missing: apt-get install sway (tests/run.sh does)"
+    );
+    let scratch = CompositorScratch::new("display-hours");
+    let sway = Sway::start(&scratch);
+    sway.ask(&scratch, "workspace kiosk");
+    // At least 20 s of closed hours first, so the player starts closed.
+    let now = jiff::ZonedDateTime::now();
+    let mut minute = now.hour() as u16 * 60 + now.minute() as u16 + 1;
+    if now.second() > 40 {
+        minute += 1;
+    }
+    assert!(
+        minute < 1440,
+        "this test opens the exhibit at a minute of today: run it after midnight"
+    );
+    let weekday = lianpu_kiosk::schedule::WEEKDAYS[now.weekday().to_monday_zero_offset() as usize];
+    let opening = format!("{:02}:{:02}", minute / 60, minute % 60);
+    let config = scratch.dir.join("kiosk.toml");
+    std::fs::write(
+        &config,
+        format!(
+            "[hours]\n{weekday} = \"{opening}-24:00\"\n\
+             display_off = [\"/usr/bin/swaymsg\", \"workspace blank\"]\n\
+             display_on = [\"/usr/bin/swaymsg\", \"workspace kiosk\"]\n"
+        ),
+    )
+    .unwrap();
+    std::fs::set_permissions(&config, std::fs::Permissions::from_mode(0o644)).unwrap();
+    let notify_path = scratch.dir.join("notify.sock");
+    let mut notify = Notify::bind(&notify_path);
+    let child = sway.play(
+        &scratch,
+        &notify_path,
+        &["--config", config.to_str().unwrap()],
+    );
+    let t0 = Instant::now();
+    let away = notify.wait_for(NO_DISPLAY, t0, Duration::from_secs(90));
+    let back = away.and_then(|away| {
+        notify.wait_for("STATUS=playing at 1280x720", away, Duration::from_secs(150))
+    });
+    let opened_at = jiff::ZonedDateTime::now();
+    let err = stop(child);
+    drop(sway);
+    let said = notify.statuses();
+    assert!(away.is_some(), "never without a display: {said:?}\n{err}");
+    assert!(back.is_some(), "never opened at {opening}: {said:?}\n{err}");
+    assert!(err.contains("opening hours: closed"), "{err}");
+    assert!(err.contains("opening hours: open"), "{err}");
+    // Opened at the minute, not before (the display came back because the
+    // exhibit opened, not because it never went).
+    let at = opened_at.hour() as u16 * 60 + opened_at.minute() as u16;
+    assert!(at >= minute, "opened at {at}, before {minute}");
+    assert!(!err.contains("panicked"), "{err}");
 }
