@@ -1,7 +1,11 @@
 //! The exhibit's runtime, frame by frame, into an offscreen target on the
 //! real pipeline: the attract loop plays with captions, a visitor's choice
-//! takes over without a blank frame, and a broken character in a pack is
-//! reported while the show goes on.
+//! takes over without a blank frame, a switch crossfades, a button for a
+//! character the pack lacks is said on screen, and the hours close and
+//! open the show. (A character whose files are broken cannot reach the
+//! show: a pack is refused whole when any member fails its checks. What is
+//! left, a character the GPU cannot take, is withdrawn by the kiosk; its
+//! tests are in `lianpu-kiosk`.)
 
 mod common;
 
