@@ -16,7 +16,7 @@ mod target;
 mod text;
 
 pub use dissolve::Dissolve;
-pub use face::{splat_for, Face, FacePlan, Source, Splat};
+pub use face::{splat_for, Face, FaceLayouts, FacePlan, Source, Splat};
 pub use gpu::{instance_descriptor, Gpu};
 pub use overlay::Overlay;
 pub use renderer::{Cut, Lighting, Renderer, View, BACKGROUND, OFFSCREEN_FORMAT};
@@ -109,12 +109,12 @@ mod layout_tests {
         let cut = struct_sizes(include_str!("cut.wgsl"));
         assert_eq!(
             cut["Uniforms"] as usize,
-            size_of::<crate::face::CutUniforms>()
+            size_of::<crate::face::records::CutUniforms>()
         );
         assert_eq!(cut["Splat"] as usize, size_of::<crate::face::Splat>());
         assert_eq!(
             cut["Frontier"] as usize,
-            size_of::<crate::face::FrontierState>()
+            size_of::<crate::face::records::FrontierState>()
         );
         assert_eq!(cut["DrawArgs"] as usize, 4 * crate::face::DRAW_ARGS.len());
         let draw = struct_sizes(
@@ -126,7 +126,7 @@ mod layout_tests {
         );
         assert_eq!(
             draw["Uniforms"] as usize,
-            size_of::<crate::renderer::DrawUniforms>()
+            size_of::<crate::face::DrawUniforms>()
         );
         assert_eq!(draw["Splat"] as usize, size_of::<crate::face::Splat>());
         let raster = struct_sizes(

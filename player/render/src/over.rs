@@ -5,7 +5,7 @@
 
 use crate::gpu::Gpu;
 
-/// Parameters (binding 0, read-only storage: see face.rs on lavapipe and
+/// Parameters (binding 0, read-only storage: see face/mod.rs on lavapipe and
 /// uniforms) and a picture (binding 1, read texel by texel).
 pub(crate) fn picture_layout(gpu: &Gpu, label: &str) -> wgpu::BindGroupLayout {
     gpu.device

@@ -1,11 +1,10 @@
 //! The pipelines (one compute cut, a draw per splat shape, the Gaussian's
 //! three passes) for one colour format, and the encoding of a frame.
 
-use bytemuck::{Pod, Zeroable};
 use glam::{Mat4, Vec3};
 use lianpu_anim::cut::Camera;
 
-use crate::face::{CutFlags, CutUniforms, Face, FrontierState, DRAW_ARGS};
+use crate::face::{storage_entry, CutFlags, CutView, DrawUniforms, Face, FaceLayouts};
 use crate::gpu::Gpu;
 use crate::shape::Shape;
 use crate::target::Attachments;
@@ -14,29 +13,6 @@ pub const DEPTH_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Depth32Float;
 pub const ACCUM_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Rgba16Float;
 /// The offscreen colour format (tests, tools, benchmarks).
 pub const OFFSCREEN_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Rgba8UnormSrgb;
-
-#[repr(C)]
-#[derive(Clone, Copy, Pod, Zeroable)]
-pub(crate) struct DrawUniforms {
-    view_proj: [[f32; 4]; 4],
-    right: [f32; 4],
-    up: [f32; 4],
-    toward: [f32; 4],
-    /// Key and fill directions (towards the light, world space), their
-    /// strengths in w.
-    key: [f32; 4],
-    fill: [f32; 4],
-    background: [f32; 4],
-    shape: u32,
-    splat_capacity: u32,
-    ambient: f32,
-    _pad: u32,
-    /// Width, height, focal length (pixels), largest compute-drawn splat.
-    viewport: [f32; 4],
-}
-
-// As splat_common.wgsl's Uniforms (std430).
-const _: () = assert!(std::mem::size_of::<DrawUniforms>() == 192);
 
 /// Which splats a frame draws.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -110,11 +86,9 @@ pub const BACKGROUND: [f64; 3] = [0.01, 0.01, 0.012];
 
 pub struct Renderer {
     pub colour_format: wgpu::TextureFormat,
-    pub(crate) cut_layout: wgpu::BindGroupLayout,
-    pub(crate) draw_layout: wgpu::BindGroupLayout,
+    /// What every face's bind groups are made for.
+    face_layouts: FaceLayouts,
     pub(crate) accum_layout: wgpu::BindGroupLayout,
-    pub(crate) frontier_layout: wgpu::BindGroupLayout,
-    pub(crate) advance_layout: wgpu::BindGroupLayout,
     pub(crate) raster_layout: wgpu::BindGroupLayout,
     pub(crate) resolve_layout: wgpu::BindGroupLayout,
     raster_depth: wgpu::ComputePipeline,
@@ -127,23 +101,6 @@ pub struct Renderer {
     gauss_depth: wgpu::RenderPipeline,
     gauss_accum: wgpu::RenderPipeline,
     normalise: wgpu::RenderPipeline,
-}
-
-fn entry(
-    binding: u32,
-    visibility: wgpu::ShaderStages,
-    ty: wgpu::BufferBindingType,
-) -> wgpu::BindGroupLayoutEntry {
-    wgpu::BindGroupLayoutEntry {
-        binding,
-        visibility,
-        ty: wgpu::BindingType::Buffer {
-            ty,
-            has_dynamic_offset: false,
-            min_binding_size: None,
-        },
-        count: None,
-    }
 }
 
 fn depth(write: bool, compare: wgpu::CompareFunction) -> Option<wgpu::DepthStencilState> {
@@ -163,38 +120,10 @@ impl Renderer {
         let c = wgpu::ShaderStages::COMPUTE;
         let ro = Storage { read_only: true };
         let rw = Storage { read_only: false };
-        let cut_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
-            label: Some("cut"),
-            entries: &[
-                entry(0, c, ro),
-                entry(1, c, ro),
-                entry(2, c, ro),
-                entry(3, c, ro),
-                entry(4, c, ro),
-                entry(5, c, ro),
-                entry(6, c, rw),
-                entry(7, c, rw),
-                entry(8, c, rw),
-                entry(9, c, ro),
-            ],
-        });
-        let frontier_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
-            label: Some("frontier"),
-            entries: &[entry(0, c, ro), entry(1, c, rw)],
-        });
-        let advance_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
-            label: Some("advance"),
-            entries: &[entry(2, c, rw)],
-        });
-        let vf = wgpu::ShaderStages::VERTEX_FRAGMENT;
-        let v = wgpu::ShaderStages::VERTEX;
+        let entry = storage_entry;
+        let face_layouts = FaceLayouts::new(device);
         let f = wgpu::ShaderStages::FRAGMENT;
-        // The uniforms, the splat list and its counts, for the draw and the
-        // compute rasteriser alike.
-        let draw_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
-            label: Some("draw"),
-            entries: &[entry(0, vf | c, ro), entry(1, v | c, ro), entry(2, c, ro)],
-        });
+        let (cut_layout, draw_layout) = (&face_layouts.cut, &face_layouts.draw);
         let raster_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
             label: Some("raster"),
             entries: &[entry(0, c, rw), entry(1, c, rw)],
@@ -227,15 +156,15 @@ impl Renderer {
         let compute = |entry: &str, second: &wgpu::BindGroupLayout| {
             device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
                 label: Some(entry),
-                layout: Some(&layout(&[Some(&cut_layout), Some(second)])),
+                layout: Some(&layout(&[Some(cut_layout), Some(second)])),
                 module: &cut_module,
                 entry_point: Some(entry),
                 compilation_options: Default::default(),
                 cache: None,
             })
         };
-        let visit = compute("visit", &frontier_layout);
-        let advance = compute("advance", &advance_layout);
+        let visit = compute("visit", &face_layouts.frontier);
+        let advance = compute("advance", &face_layouts.advance);
         let with_common = |label, body: &'static str| {
             device.create_shader_module(wgpu::ShaderModuleDescriptor {
                 label: Some(label),
@@ -249,7 +178,7 @@ impl Renderer {
         let raster_pass = |entry: &str| {
             device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
                 label: Some(entry),
-                layout: Some(&layout(&[Some(&draw_layout), Some(&raster_layout)])),
+                layout: Some(&layout(&[Some(draw_layout), Some(&raster_layout)])),
                 module: &raster_module,
                 entry_point: Some(entry),
                 compilation_options: Default::default(),
@@ -260,7 +189,7 @@ impl Renderer {
         let raster_colour = raster_pass("raster_colour_pass");
         let resolve = device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
             label: Some("resolve"),
-            layout: Some(&layout(&[Some(&draw_layout), None, Some(&resolve_layout)])),
+            layout: Some(&layout(&[Some(draw_layout), None, Some(&resolve_layout)])),
             vertex: wgpu::VertexState {
                 module: &raster_module,
                 entry_point: Some("vs_full"),
@@ -279,7 +208,7 @@ impl Renderer {
             multiview_mask: None,
             cache: None,
         });
-        let splat_layout = layout(&[Some(&draw_layout)]);
+        let splat_layout = layout(&[Some(draw_layout)]);
         let pipeline = |label: &str,
                         vs: &str,
                         fs: &str,
@@ -375,15 +304,12 @@ impl Renderer {
             "fs_normalise",
             Some(colour_format.into()),
             None,
-            &layout(&[Some(&draw_layout), Some(&accum_layout)]),
+            &layout(&[Some(draw_layout), Some(&accum_layout)]),
         );
         Renderer {
             colour_format,
-            cut_layout,
-            draw_layout,
+            face_layouts,
             accum_layout,
-            frontier_layout,
-            advance_layout,
             raster_layout,
             resolve_layout,
             raster_depth,
@@ -447,26 +373,15 @@ impl Renderer {
             }
         };
         let hybrid = small_px > 0.0;
-        gpu.queue.write_buffer(
-            &face.cut_uniforms,
-            0,
-            bytemuck::bytes_of(&CutUniforms {
-                view_proj: camera.view_proj.to_cols_array_2d(),
-                view: camera.view.to_cols_array_2d(),
-                planes: camera.planes().map(|p| p.to_array()),
-                focal_px: camera.focal_px,
-                threshold_px,
-                d_scale: face.d_scale,
-                radius_min: face.radius_min,
-                node_count: face.loaded,
-                splat_capacity: face.splat_capacity,
-                leaf_from: face.leaf_from,
-                flags,
-                residual_count: face.residual_count,
-                small_px,
-                _pad: [0; 2],
-            }),
-        );
+        let cut_view = CutView {
+            view_proj: camera.view_proj.to_cols_array_2d(),
+            view: camera.view.to_cols_array_2d(),
+            planes: camera.planes().map(|p| p.to_array()),
+            focal_px: camera.focal_px,
+            threshold_px,
+            flags,
+            small_px,
+        };
         let inv: Mat4 = camera.view.inverse();
         let right = inv.transform_vector3(Vec3::X).normalize();
         let up = inv.transform_vector3(Vec3::Y).normalize();
@@ -474,64 +389,39 @@ impl Renderer {
         let key = inv.transform_vector3(light.key_direction).normalize();
         let fill = inv.transform_vector3(light.fill_direction()).normalize();
         let bg = BACKGROUND.map(|c| c as f32);
-        gpu.queue.write_buffer(
-            &face.draw_uniforms,
-            0,
-            bytemuck::bytes_of(&DrawUniforms {
-                view_proj: camera.view_proj.to_cols_array_2d(),
-                right: right.extend(0.0).to_array(),
-                up: up.extend(0.0).to_array(),
-                toward: toward.extend(0.0).to_array(),
-                key: key.extend(light.key).to_array(),
-                fill: fill.extend(light.fill).to_array(),
-                background: [bg[0], bg[1], bg[2], 1.0],
-                shape: shape.code(),
-                splat_capacity: face.splat_capacity,
-                ambient: light.ambient,
-                _pad: 0,
-                viewport: [
-                    attachments.width as f32,
-                    attachments.height as f32,
-                    camera.focal_px,
-                    small_px,
-                ],
-            }),
-        );
+        let draw = DrawUniforms {
+            view_proj: camera.view_proj.to_cols_array_2d(),
+            right: right.extend(0.0).to_array(),
+            up: up.extend(0.0).to_array(),
+            toward: toward.extend(0.0).to_array(),
+            key: key.extend(light.key).to_array(),
+            fill: fill.extend(light.fill).to_array(),
+            background: [bg[0], bg[1], bg[2], 1.0],
+            shape: shape.code(),
+            splat_capacity: 0,
+            ambient: light.ambient,
+            _pad: 0,
+            viewport: [
+                attachments.width as f32,
+                attachments.height as f32,
+                camera.focal_px,
+                small_px,
+            ],
+        };
+        face.begin_frame(gpu, &cut_view, draw, cut != Cut::Uploaded);
         let mut enc = gpu
             .device
             .create_command_encoder(&wgpu::CommandEncoderDescriptor {
                 label: Some("frame"),
             });
         if cut != Cut::Uploaded {
-            gpu.queue
-                .write_buffer(&face.draw_args, 0, bytemuck::cast_slice(&DRAW_ARGS));
-            // The frontier starts at the root.
-            gpu.queue
-                .write_buffer(&face.frontier_a, 0, bytemuck::bytes_of(&0u32));
-            gpu.queue.write_buffer(
-                &face.frontier_state,
-                0,
-                bytemuck::bytes_of(&FrontierState {
-                    count: 1,
-                    next_count: 0,
-                    capacity: face.frontier_capacity,
-                    _pad: 0,
-                }),
-            );
-            gpu.queue
-                .write_buffer(&face.visit_groups, 0, bytemuck::cast_slice(&[1u32, 1, 1]));
             let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
                 label: Some("cut"),
                 timestamp_writes: None,
             });
             pass.push_debug_group("cut");
             pass.set_bind_group(0, &face.cut_bind, &[]);
-            let loaded_levels = face
-                .levels
-                .iter()
-                .take_while(|l| l.start < face.loaded as usize)
-                .count();
-            for level in 0..loaded_levels {
+            for level in 0..face.loaded_levels() {
                 pass.set_pipeline(&self.visit);
                 pass.set_bind_group(1, &face.frontier_binds[level % 2], &[]);
                 pass.dispatch_workgroups_indirect(&face.visit_groups, 0);
@@ -656,5 +546,11 @@ impl Renderer {
     /// `render` into an offscreen target.
     pub fn render_to(&self, gpu: &Gpu, face: &Face, view: &View, target: &crate::Target) {
         self.render(gpu, face, view, &target.colour_view, &target.attachments);
+    }
+}
+
+impl AsRef<FaceLayouts> for Renderer {
+    fn as_ref(&self) -> &FaceLayouts {
+        &self.face_layouts
     }
 }

@@ -4,197 +4,69 @@
 //! first (a picture at once), the rest a slice per frame from the pack's
 //! memory map, so switching character never stalls a frame.
 
-use std::ops::Range;
-use std::sync::Arc;
+mod layouts;
+mod plan;
+mod readback;
+pub(crate) mod records;
 
-use bytemuck::{Pod, Zeroable};
+use std::ops::Range;
+
 use lianpu_anim::frame::Frame;
 use lianpu_anim::pose::{Deformed, UpperTree};
 use lianpu_format::tree::SplatTree;
 use wgpu::util::DeviceExt;
 
+pub(crate) use layouts::storage_entry;
+pub use layouts::FaceLayouts;
+use plan::Pending;
+pub use plan::{FacePlan, Source};
+use readback::CountReader;
+pub use records::{splat_for, Splat};
+pub(crate) use records::{CutFlags, CutView, DrawUniforms};
+use records::{CutUniforms, FrontierState, RegionGpu, UpperGpu, VERTICES_PER_SPLAT};
+pub(crate) use records::{DRAW_ARGS, SPLAT_BYTES};
+
 use crate::gpu::Gpu;
-use crate::renderer::Renderer;
 use crate::RenderError;
-
-#[repr(C)]
-#[derive(Clone, Copy, Pod, Zeroable)]
-pub(crate) struct CutUniforms {
-    pub view_proj: [[f32; 4]; 4],
-    pub view: [[f32; 4]; 4],
-    pub planes: [[f32; 4]; 6],
-    pub focal_px: f32,
-    pub threshold_px: f32,
-    pub d_scale: f32,
-    pub radius_min: f32,
-    pub node_count: u32,
-    pub splat_capacity: u32,
-    pub leaf_from: u32,
-    pub flags: u32,
-    pub residual_count: u32,
-    pub small_px: f32,
-    pub _pad: [u32; 2],
-}
-
-/// `CutUniforms::flags`, as cut.wgsl's `FLAG_` constants.
-pub(crate) struct CutFlags;
-
-impl CutFlags {
-    /// No frustum or back-face culling.
-    pub const NO_CULLING: u32 = 1;
-    /// No level of detail: every leaf (the benchmark's draw-everything).
-    pub const NO_DETAIL: u32 = 2;
-}
-
-// The WGSL structs these mirror have these sizes (std430 layout).
-const _: () = assert!(std::mem::size_of::<CutUniforms>() == 272);
-
-#[repr(C)]
-#[derive(Clone, Copy, Pod, Zeroable)]
-struct RegionGpu {
-    a: [f32; 4],
-    b: [f32; 4],
-    c: [f32; 4],
-    n: [f32; 4],
-}
-
-#[repr(C)]
-#[derive(Clone, Copy, Pod, Zeroable)]
-struct UpperGpu {
-    sphere: [f32; 4],
-    normal: [f32; 4],
-}
-
-/// One drawn splat as the cut writes it (and as the CPU reference path
-/// uploads it): 32 bytes, so 4 M of them fit a 128 MiB binding.
-#[repr(C)]
-#[derive(Clone, Copy, Debug, Pod, Zeroable)]
-pub struct Splat {
-    pub sphere: [f32; 4],
-    /// Normal as four signed 8-bit components (WGSL `pack4x8snorm`).
-    pub normal: u32,
-    /// sRGB colour and alpha, as the colour column stores it.
-    pub colour: u32,
-    pub node: u32,
-    pub _pad: u32,
-}
-
-pub(crate) const SPLAT_BYTES: u64 = std::mem::size_of::<Splat>() as u64;
-/// Draw arguments (vertex count, instance count, first vertex, first
-/// instance) then the cut's splat count, as cut.wgsl's `DrawArgs`.
-pub(crate) const DRAW_ARGS: [u32; 8] = [0, 1, 0, 0, 0, 0, 0, 0];
-pub(crate) const VERTICES_PER_SPLAT: u32 = 6;
-
-/// The CPU's share of putting a tree on the GPU (O(nodes): child
-/// offsets, the upper tree, level ranges), done once per character and
-/// off the frame loop (it is `Send`), so a switch never stalls a frame.
-pub struct FacePlan {
-    header: lianpu_format::tree::TreeHeader,
-    node_bytes: usize,
-    levels: Vec<Range<usize>>,
-    upper_normals: Vec<[f32; 3]>,
-    upper_tree: UpperTree,
-    first_children: Vec<u32>,
-    /// Where the node records lie in the bytes the face streams from.
-    source_range: Option<Range<usize>>,
-}
-
-impl FacePlan {
-    pub fn new(tree: &SplatTree) -> FacePlan {
-        FacePlan {
-            header: tree.header,
-            node_bytes: tree.node_bytes().len(),
-            levels: (0..tree.level_count())
-                .map(|l| tree.level_range(l))
-                .collect(),
-            upper_normals: (0..tree.header.upper_count)
-                .map(|i| tree.upper(i).map(|u| u.normal).unwrap_or([0.0, 0.0, 1.0]))
-                .collect(),
-            upper_tree: UpperTree::new(tree),
-            first_children: tree.first_children(),
-            source_range: None,
-        }
-    }
-
-    /// A plan for streaming from `source`, which must hold `tree`'s bytes.
-    pub fn in_source(tree: &SplatTree, source: &[u8]) -> Result<FacePlan, RenderError> {
-        let range = range_in(source, tree.node_bytes()).ok_or_else(|| {
-            RenderError::Stream("the tree does not lie in the bytes given to stream it from".into())
-        })?;
-        Ok(FacePlan {
-            source_range: Some(range),
-            ..FacePlan::new(tree)
-        })
-    }
-}
-
-/// Bytes of a pack kept alive while its face streams from them.
-pub type Source = Arc<dyn AsRef<[u8]> + Send + Sync>;
-
-struct Pending {
-    source: Source,
-    /// Where the node records lie in `source`.
-    nodes: Range<usize>,
-    next_level: usize,
-}
-
-/// The frontier state the cut's dispatches share (see cut.wgsl).
-#[repr(C)]
-#[derive(Clone, Copy, Pod, Zeroable)]
-pub(crate) struct FrontierState {
-    pub count: u32,
-    pub next_count: u32,
-    pub capacity: u32,
-    pub _pad: u32,
-}
-
-/// Reads the splat count back without waiting: a copy of the draw
-/// arguments is mapped asynchronously and read a frame or more later.
-struct CountReader {
-    staging: wgpu::Buffer,
-    /// 0 idle, 1 copy submitted and mapping, 2 mapped (ready to read).
-    state: Arc<std::sync::atomic::AtomicU8>,
-    last: Option<u32>,
-}
 
 pub struct Face {
     count_reader: CountReader,
     /// Bytes of the buffers this face holds on the GPU.
     gpu_bytes: u64,
-    pub(crate) node_count: u32,
-    pub(crate) d_scale: f32,
-    pub(crate) radius_min: f32,
-    pub(crate) splat_capacity: u32,
+    node_count: u32,
+    d_scale: f32,
+    radius_min: f32,
+    splat_capacity: u32,
     /// Nodes on the GPU so far, and where their last level starts.
-    pub(crate) loaded: u32,
-    pub(crate) leaf_from: u32,
-    pub(crate) levels: Vec<Range<usize>>,
+    loaded: u32,
+    leaf_from: u32,
+    levels: Vec<Range<usize>>,
     pending: Option<Pending>,
-    pub(crate) frontier_capacity: u32,
+    frontier_capacity: u32,
     upper_normals: Vec<[f32; 3]>,
     upper_tree: UpperTree,
     first_children: Vec<u32>,
     nodes: wgpu::Buffer,
     first_child: wgpu::Buffer,
     colours: wgpu::Buffer,
-    pub(crate) frontier_state: wgpu::Buffer,
-    pub(crate) frontier_a: wgpu::Buffer,
+    frontier_state: wgpu::Buffer,
+    frontier_a: wgpu::Buffer,
     /// Frontier bind groups: A to B, and B to A.
     pub(crate) frontier_binds: [wgpu::BindGroup; 2],
     pub(crate) visit_groups: wgpu::Buffer,
     pub(crate) advance_bind: wgpu::BindGroup,
-    pub(crate) cut_uniforms: wgpu::Buffer,
-    pub(crate) draw_uniforms: wgpu::Buffer,
+    cut_uniforms: wgpu::Buffer,
+    draw_uniforms: wgpu::Buffer,
     regions: wgpu::Buffer,
     upper: wgpu::Buffer,
-    pub(crate) splats: wgpu::Buffer,
+    splats: wgpu::Buffer,
     pub(crate) draw_args: wgpu::Buffer,
     pub(crate) cut_bind: wgpu::BindGroup,
     cut_layout: wgpu::BindGroupLayout,
     cut_buffers: Vec<wgpu::Buffer>,
     residuals: wgpu::Buffer,
     residual_capacity: usize,
-    pub(crate) residual_count: u32,
+    residual_count: u32,
     pub(crate) draw_bind: wgpu::BindGroup,
 }
 
@@ -244,16 +116,15 @@ fn cut_bind_group(
     bind_buffers(device, layout, "cut", buffers.iter().chain([residuals]))
 }
 
-/// The range `inner` occupies inside `outer`, when it lies there.
-fn range_in(outer: &[u8], inner: &[u8]) -> Option<Range<usize>> {
-    let start = (inner.as_ptr() as usize).checked_sub(outer.as_ptr() as usize)?;
-    (start + inner.len() <= outer.len()).then_some(start..start + inner.len())
-}
-
 impl Face {
     /// Uploads the whole tree now.
-    pub fn new(gpu: &Gpu, renderer: &Renderer, tree: &SplatTree, colours: &[u8]) -> Face {
-        let mut face = Face::create(gpu, renderer, FacePlan::new(tree), colours);
+    pub fn new(
+        gpu: &Gpu,
+        layouts: &impl AsRef<FaceLayouts>,
+        tree: &SplatTree,
+        colours: &[u8],
+    ) -> Face {
+        let mut face = Face::create(gpu, layouts.as_ref(), FacePlan::new(tree), colours);
         face.upload(gpu, tree.node_bytes(), face.levels.len());
         face
     }
@@ -263,7 +134,7 @@ impl Face {
     /// bytes, to stream the rest with [`Face::stream`].
     pub fn streaming(
         gpu: &Gpu,
-        renderer: &Renderer,
+        layouts: &impl AsRef<FaceLayouts>,
         plan: FacePlan,
         colours: &[u8],
         source: Source,
@@ -274,7 +145,7 @@ impl Face {
             .clone()
             .filter(|r| r.end <= (*source).as_ref().len())
             .ok_or_else(|| RenderError::Stream("the plan was not made for these bytes".into()))?;
-        let mut face = Face::create(gpu, renderer, plan, colours);
+        let mut face = Face::create(gpu, layouts.as_ref(), plan, colours);
         face.pending = Some(Pending {
             source,
             nodes,
@@ -325,7 +196,7 @@ impl Face {
         (self.loaded, self.node_count)
     }
 
-    fn create(gpu: &Gpu, renderer: &Renderer, plan: FacePlan, colours: &[u8]) -> Face {
+    fn create(gpu: &Gpu, layouts: &FaceLayouts, plan: FacePlan, colours: &[u8]) -> Face {
         let device = &gpu.device;
         let n = plan.header.node_count as usize;
         // Per-sample buffers must fit one storage binding (128 MiB on lavapipe, less elsewhere).
@@ -399,7 +270,7 @@ impl Face {
         let draw_uniforms = buffer(
             device,
             "draw_uniforms",
-            std::mem::size_of::<crate::renderer::DrawUniforms>() as u64,
+            std::mem::size_of::<DrawUniforms>() as u64,
             storage,
         );
         let bind = |layout, label, buffers: &[&wgpu::Buffer]| {
@@ -423,42 +294,33 @@ impl Face {
             draw_args.clone(),
             frontier_state.clone(),
         ];
-        let cut_bind = cut_bind_group(device, &renderer.cut_layout, &cut_buffers, &residuals);
+        let cut_bind = cut_bind_group(device, &layouts.cut, &cut_buffers, &residuals);
         let frontier_binds = [
             bind(
-                &renderer.frontier_layout,
+                &layouts.frontier,
                 "frontier_ab",
                 &[&frontier_a, &frontier_b],
             ),
             bind(
-                &renderer.frontier_layout,
+                &layouts.frontier,
                 "frontier_ba",
                 &[&frontier_b, &frontier_a],
             ),
         ];
         let advance_bind = device.create_bind_group(&wgpu::BindGroupDescriptor {
             label: Some("advance"),
-            layout: &renderer.advance_layout,
+            layout: &layouts.advance,
             entries: &[wgpu::BindGroupEntry {
                 binding: 2,
                 resource: visit_groups.as_entire_binding(),
             }],
         });
         let draw_bind = bind(
-            &renderer.draw_layout,
+            &layouts.draw,
             "draw",
             &[&draw_uniforms, &splats, &draw_args],
         );
-        let count_reader = CountReader {
-            staging: device.create_buffer(&wgpu::BufferDescriptor {
-                label: Some("splat_count"),
-                size: 16,
-                usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
-                mapped_at_creation: false,
-            }),
-            state: Arc::new(std::sync::atomic::AtomicU8::new(0)),
-            last: None,
-        };
+        let count_reader = CountReader::new(device);
         let gpu_bytes = [
             &nodes,
             &first_child,
@@ -509,7 +371,7 @@ impl Face {
             splats,
             draw_args,
             cut_bind,
-            cut_layout: renderer.cut_layout.clone(),
+            cut_layout: layouts.cut.clone(),
             cut_buffers,
             residuals,
             residual_capacity,
@@ -540,6 +402,65 @@ impl Face {
         } else {
             self.levels[end_level - 1].start as u32
         };
+    }
+
+    /// Writes this frame's parameters into the face's own buffers (the
+    /// face adds its scales, counts and capacities to `cut` and `draw`),
+    /// and unless the splats were uploaded, starts the cut at the root
+    /// with an empty splat list.
+    pub(crate) fn begin_frame(
+        &self,
+        gpu: &Gpu,
+        cut: &CutView,
+        mut draw: DrawUniforms,
+        run_cut: bool,
+    ) {
+        let cut = CutUniforms {
+            view_proj: cut.view_proj,
+            view: cut.view,
+            planes: cut.planes,
+            focal_px: cut.focal_px,
+            threshold_px: cut.threshold_px,
+            d_scale: self.d_scale,
+            radius_min: self.radius_min,
+            node_count: self.loaded,
+            splat_capacity: self.splat_capacity,
+            leaf_from: self.leaf_from,
+            flags: cut.flags,
+            residual_count: self.residual_count,
+            small_px: cut.small_px,
+            _pad: [0; 2],
+        };
+        gpu.queue
+            .write_buffer(&self.cut_uniforms, 0, bytemuck::bytes_of(&cut));
+        draw.splat_capacity = self.splat_capacity;
+        gpu.queue
+            .write_buffer(&self.draw_uniforms, 0, bytemuck::bytes_of(&draw));
+        if !run_cut {
+            return;
+        }
+        let q = &gpu.queue;
+        q.write_buffer(&self.draw_args, 0, bytemuck::cast_slice(&DRAW_ARGS));
+        q.write_buffer(&self.frontier_a, 0, bytemuck::bytes_of(&0u32));
+        q.write_buffer(
+            &self.frontier_state,
+            0,
+            bytemuck::bytes_of(&FrontierState {
+                count: 1,
+                next_count: 0,
+                capacity: self.frontier_capacity,
+                _pad: 0,
+            }),
+        );
+        q.write_buffer(&self.visit_groups, 0, bytemuck::cast_slice(&[1u32, 1, 1]));
+    }
+
+    /// The levels of the tree on the GPU so far (one visit each).
+    pub(crate) fn loaded_levels(&self) -> usize {
+        self.levels
+            .iter()
+            .take_while(|l| l.start < self.loaded as usize)
+            .count()
     }
 
     /// Replaces the colour column (4 bytes per node): a scheme switch, or
@@ -617,99 +538,5 @@ impl Face {
             0,
             bytemuck::cast_slice(&[VERTICES_PER_SPLAT * n as u32, 1, 0, 0, n as u32, 0, 0, 0]),
         );
-    }
-
-    /// The splat count of a recent frame, without stalling: call once per
-    /// frame after `render`; it starts a read of this frame's count when
-    /// none is in flight and returns the latest that has arrived.
-    pub fn recent_splat_count(&mut self, gpu: &Gpu) -> Option<u32> {
-        use std::sync::atomic::Ordering;
-        let capacity = self.splat_capacity;
-        let r = &mut self.count_reader;
-        match r.state.load(Ordering::Acquire) {
-            0 => {
-                let mut enc = gpu.device.create_command_encoder(&Default::default());
-                enc.copy_buffer_to_buffer(&self.draw_args, 16, &r.staging, 0, 16);
-                gpu.queue.submit([enc.finish()]);
-                r.state.store(1, Ordering::Release);
-                let state = r.state.clone();
-                r.staging
-                    .slice(..)
-                    .map_async(wgpu::MapMode::Read, move |res| {
-                        state.store(if res.is_ok() { 2 } else { 0 }, Ordering::Release);
-                    });
-            }
-            2 => {
-                if let Ok(view) = r.staging.slice(..).get_mapped_range() {
-                    let word = |k: usize| {
-                        u32::from_le_bytes(view[4 * k..4 * k + 4].try_into().expect("4 bytes"))
-                    };
-                    r.last = Some(clamp_counts(capacity, word(0), word(1)).iter().sum());
-                }
-                r.staging.unmap();
-                r.state.store(0, Ordering::Release);
-            }
-            _ => {}
-        }
-        let _ = gpu.device.poll(wgpu::PollType::Poll);
-        r.last
-    }
-
-    /// The nodes the last frame drew (for tests and tools: a read-back).
-    pub fn read_cut(&self, gpu: &Gpu) -> Result<Vec<u32>, RenderError> {
-        Ok(self.read_splats(gpu)?.iter().map(|s| s.node).collect())
-    }
-
-    /// How many splats the last frame drew by the raster draw and by the
-    /// compute rasteriser (a read-back, outside any frame).
-    pub fn read_counts(&self, gpu: &Gpu) -> Result<[u32; 2], RenderError> {
-        let args = crate::read_buffer(gpu, &self.draw_args, 32)?;
-        let word = |k: usize| u32::from_le_bytes(args[4 * k..4 * k + 4].try_into().expect("4"));
-        Ok(clamp_counts(self.splat_capacity, word(4), word(5)))
-    }
-
-    /// The splats the last frame drew (a read-back, outside any frame):
-    /// the large ones, then the small ones the compute rasteriser drew.
-    pub fn read_splats(&self, gpu: &Gpu) -> Result<Vec<Splat>, RenderError> {
-        let [large, small] = self.read_counts(gpu)?;
-        let mut out = Vec::with_capacity((large + small) as usize);
-        if large > 0 {
-            let bytes = crate::read_buffer(gpu, &self.splats, large as u64 * SPLAT_BYTES)?;
-            out.extend(bytemuck::pod_collect_to_vec::<u8, Splat>(&bytes));
-        }
-        if small > 0 {
-            // The small list ends at the buffer's end: the last slot is
-            // the first small splat.
-            let from = (self.splat_capacity - small) as u64 * SPLAT_BYTES;
-            let bytes =
-                crate::read_buffer_from(gpu, &self.splats, from, small as u64 * SPLAT_BYTES)?;
-            out.extend(
-                bytemuck::pod_collect_to_vec::<u8, Splat>(&bytes)
-                    .into_iter()
-                    .rev(),
-            );
-        }
-        Ok(out)
-    }
-}
-
-/// The two ends of a splat list of `capacity` meet past the budget: the
-/// large splats keep theirs, the small ones what is left.
-fn clamp_counts(capacity: u32, large: u32, small: u32) -> [u32; 2] {
-    let large = large.min(capacity);
-    [large, small.min(capacity - large)]
-}
-
-/// What the CPU reference path uploads for node `i` at `sphere`.
-pub fn splat_for(tree: &SplatTree, i: u32, sphere: (glam::Vec3, f32), colours: &[u8]) -> Splat {
-    let normal = lianpu_anim::cut::node_normal(tree, &tree.node(i as usize));
-    let snorm = |x: f32| ((x.clamp(-1.0, 1.0) * 127.0).round() as i8) as u8 as u32;
-    let c = 4 * i as usize;
-    Splat {
-        sphere: sphere.0.extend(sphere.1).to_array(),
-        normal: snorm(normal.x) | snorm(normal.y) << 8 | snorm(normal.z) << 16,
-        colour: u32::from_le_bytes(colours[c..c + 4].try_into().expect("4 bytes")),
-        node: i,
-        _pad: 0,
     }
 }

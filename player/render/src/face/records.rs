@@ -1,0 +1,136 @@
+//! The records the GPU reads and writes, laid out as the WGSL structs
+//! they mirror (std430); their sizes are pinned here and checked against
+//! naga's layout of the shaders in the crate's tests.
+
+use bytemuck::{Pod, Zeroable};
+use lianpu_format::tree::SplatTree;
+
+#[repr(C)]
+#[derive(Clone, Copy, Pod, Zeroable)]
+pub(crate) struct CutUniforms {
+    pub view_proj: [[f32; 4]; 4],
+    pub view: [[f32; 4]; 4],
+    pub planes: [[f32; 4]; 6],
+    pub focal_px: f32,
+    pub threshold_px: f32,
+    pub d_scale: f32,
+    pub radius_min: f32,
+    pub node_count: u32,
+    pub splat_capacity: u32,
+    pub leaf_from: u32,
+    pub flags: u32,
+    pub residual_count: u32,
+    pub small_px: f32,
+    pub _pad: [u32; 2],
+}
+
+/// `CutUniforms::flags`, as cut.wgsl's `FLAG_` constants.
+pub(crate) struct CutFlags;
+
+impl CutFlags {
+    /// No frustum or back-face culling.
+    pub const NO_CULLING: u32 = 1;
+    /// No level of detail: every leaf (the benchmark's draw-everything).
+    pub const NO_DETAIL: u32 = 2;
+}
+
+// The WGSL structs these mirror have these sizes (std430 layout).
+const _: () = assert!(std::mem::size_of::<CutUniforms>() == 272);
+
+#[repr(C)]
+#[derive(Clone, Copy, Pod, Zeroable)]
+pub(crate) struct RegionGpu {
+    pub a: [f32; 4],
+    pub b: [f32; 4],
+    pub c: [f32; 4],
+    pub n: [f32; 4],
+}
+
+#[repr(C)]
+#[derive(Clone, Copy, Pod, Zeroable)]
+pub(crate) struct UpperGpu {
+    pub sphere: [f32; 4],
+    pub normal: [f32; 4],
+}
+
+/// One drawn splat as the cut writes it (and as the CPU reference path
+/// uploads it): 32 bytes, so 4 M of them fit a 128 MiB binding.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Pod, Zeroable)]
+pub struct Splat {
+    pub sphere: [f32; 4],
+    /// Normal as four signed 8-bit components (WGSL `pack4x8snorm`).
+    pub normal: u32,
+    /// sRGB colour and alpha, as the colour column stores it.
+    pub colour: u32,
+    pub node: u32,
+    pub _pad: u32,
+}
+
+pub(crate) const SPLAT_BYTES: u64 = std::mem::size_of::<Splat>() as u64;
+/// Draw arguments (vertex count, instance count, first vertex, first
+/// instance) then the cut's splat count, as cut.wgsl's `DrawArgs`.
+pub(crate) const DRAW_ARGS: [u32; 8] = [0, 1, 0, 0, 0, 0, 0, 0];
+pub(crate) const VERTICES_PER_SPLAT: u32 = 6;
+
+/// The face-independent part of a frame's cut parameters (the face adds
+/// its own: scales, node counts, capacities).
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct CutView {
+    pub view_proj: [[f32; 4]; 4],
+    pub view: [[f32; 4]; 4],
+    pub planes: [[f32; 4]; 6],
+    pub focal_px: f32,
+    pub threshold_px: f32,
+    /// `CutFlags`.
+    pub flags: u32,
+    pub small_px: f32,
+}
+
+#[repr(C)]
+#[derive(Clone, Copy, Pod, Zeroable)]
+pub(crate) struct DrawUniforms {
+    pub view_proj: [[f32; 4]; 4],
+    pub right: [f32; 4],
+    pub up: [f32; 4],
+    pub toward: [f32; 4],
+    /// Key and fill directions (towards the light, world space), their
+    /// strengths in w.
+    pub key: [f32; 4],
+    pub fill: [f32; 4],
+    pub background: [f32; 4],
+    pub shape: u32,
+    /// Filled in by the face (`Face::begin_frame`).
+    pub splat_capacity: u32,
+    pub ambient: f32,
+    pub _pad: u32,
+    /// Width, height, focal length (pixels), largest compute-drawn splat.
+    pub viewport: [f32; 4],
+}
+
+// As splat_common.wgsl's Uniforms (std430).
+const _: () = assert!(std::mem::size_of::<DrawUniforms>() == 192);
+
+/// The frontier state the cut's dispatches share (see cut.wgsl).
+#[repr(C)]
+#[derive(Clone, Copy, Pod, Zeroable)]
+pub(crate) struct FrontierState {
+    pub count: u32,
+    pub next_count: u32,
+    pub capacity: u32,
+    pub _pad: u32,
+}
+
+/// What the CPU reference path uploads for node `i` at `sphere`.
+pub fn splat_for(tree: &SplatTree, i: u32, sphere: (glam::Vec3, f32), colours: &[u8]) -> Splat {
+    let normal = lianpu_anim::cut::node_normal(tree, &tree.node(i as usize));
+    let snorm = |x: f32| ((x.clamp(-1.0, 1.0) * 127.0).round() as i8) as u8 as u32;
+    let c = 4 * i as usize;
+    Splat {
+        sphere: sphere.0.extend(sphere.1).to_array(),
+        normal: snorm(normal.x) | snorm(normal.y) << 8 | snorm(normal.z) << 16,
+        colour: u32::from_le_bytes(colours[c..c + 4].try_into().expect("4 bytes")),
+        node: i,
+        _pad: 0,
+    }
+}
