@@ -73,7 +73,7 @@ struct DrawArgs {
     _pad2: u32,
 }
 
-@group(0) @binding(0) var<storage, read> u: Uniforms;
+@group(0) @binding(0) var<storage, read> cut_uniforms: Uniforms;
 @group(0) @binding(1) var<storage, read> cut_nodes: array<u32>;
 @group(0) @binding(2) var<storage, read> cut_first_child: array<u32>;
 @group(0) @binding(3) var<storage, read> cut_regions: array<Region>;
@@ -100,7 +100,7 @@ struct Frontier {
 
 fn residual_of(node: u32) -> vec3<f32> {
     var lo = 0u;
-    var hi = u.residual_count;
+    var hi = cut_uniforms.residual_count;
     while (lo < hi) {
         let mid = (lo + hi) / 2u;
         let k = bitcast<u32>(cut_residuals[mid].x);
@@ -171,7 +171,7 @@ fn node_at(i: u32) -> Node {
     let w2 = cut_nodes[3u * i + 2u];
     let kind = (w2 >> 27u) & 3u;
     var out: Node;
-    out.children = select((w2 >> 24u) & 7u, 0u, i >= u.leaf_from);
+    out.children = select((w2 >> 24u) & 7u, 0u, i >= cut_uniforms.leaf_from);
     out.cone = cone_radians(w2 >> 29u);
     if (kind != 2u) {
         let up = cut_upper[w0];
@@ -183,14 +183,14 @@ fn node_at(i: u32) -> Node {
     let r = cut_regions[w2 & 0xffffu];
     let alpha = -1.0 + f32(w0 & 0xffffu) * (3.0 / 65535.0);
     let beta = -1.0 + f32(w0 >> 16u) * (3.0 / 65535.0);
-    let d = f32(bitcast<i32>(w1 << 16u) >> 16u) * u.d_scale;
+    let d = f32(bitcast<i32>(w1 << 16u) >> 16u) * cut_uniforms.d_scale;
     var centre = alpha * r.a.xyz + beta * r.b.xyz + (1.0 - alpha - beta) * r.c.xyz + d * r.n.xyz;
     // Only regions whose samples have residuals this frame look them up
     // (their residual reach is positive).
     if (r.b.w > 0.0 && ((w2 >> 24u) & 7u) == 0u) {
         centre += residual_of(i);
     }
-    let neutral_radius = u.radius_min * exp2(f32((w2 >> 16u) & 0xffu) / 16.0);
+    let neutral_radius = cut_uniforms.radius_min * exp2(f32((w2 >> 16u) & 0xffu) / 16.0);
     var radius = neutral_radius * r.a.w;
     out.drawn = neutral_radius * min(r.a.w, MAX_DRAW_STRETCH);
     if (out.children > 0u) {
@@ -203,7 +203,7 @@ fn node_at(i: u32) -> Node {
 
 fn outside(s: vec4<f32>) -> bool {
     for (var k = 0u; k < 6u; k++) {
-        let p = u.planes[k];
+        let p = cut_uniforms.planes[k];
         if (dot(p.xyz, s.xyz) + p.w < -s.w) {
             return true;
         }
@@ -213,14 +213,14 @@ fn outside(s: vec4<f32>) -> bool {
 
 // As lianpu_anim::cut::Camera::faces_away (BACK_FACING_COS there).
 fn faces_away(n: Node) -> bool {
-    let p = (u.view * vec4<f32>(n.sphere.xyz, 1.0)).xyz;
-    let m = (u.view * vec4<f32>(n.normal, 0.0)).xyz;
+    let p = (cut_uniforms.view * vec4<f32>(n.sphere.xyz, 1.0)).xyz;
+    let m = (cut_uniforms.view * vec4<f32>(n.normal, 0.0)).xyz;
     return dot(m, -p) < -0.25 * length(p);
 }
 
 // As lianpu_anim::cut::Camera::cone_faces_away.
 fn cone_faces_away(n: Node) -> bool {
-    let p = (u.view * vec4<f32>(n.sphere.xyz, 1.0)).xyz;
+    let p = (cut_uniforms.view * vec4<f32>(n.sphere.xyz, 1.0)).xyz;
     let dist = length(p);
     if (dist <= n.sphere.w) {
         return false;
@@ -229,18 +229,18 @@ fn cone_faces_away(n: Node) -> bool {
     if (total >= HALF_PI) {
         return false;
     }
-    let m = (u.view * vec4<f32>(n.normal, 0.0)).xyz;
+    let m = (cut_uniforms.view * vec4<f32>(n.normal, 0.0)).xyz;
     return dot(m, -p) < -sin(total) * dist;
 }
 
 // As lianpu_anim::cut::Camera::splat_px: the drawn splat's diameter at the
 // bounding sphere's nearest depth.
 fn splat_px(n: Node) -> f32 {
-    let z = -(u.view * vec4<f32>(n.sphere.xyz, 1.0)).z;
+    let z = -(cut_uniforms.view * vec4<f32>(n.sphere.xyz, 1.0)).z;
     if (z <= n.sphere.w) {
         return 1e30;
     }
-    return 2.0 * n.drawn * u.focal_px / (z - n.sphere.w);
+    return 2.0 * n.drawn * cut_uniforms.focal_px / (z - n.sphere.w);
 }
 
 // Appends are counted per workgroup first, so each workgroup makes one
@@ -255,8 +255,8 @@ var<workgroup> wg_child_base: u32;
 // The drawn splat's diameter in pixels at its centre's depth, as the
 // rasteriser will see it.
 fn drawn_px(n: Node) -> f32 {
-    let z = -(u.view * vec4<f32>(n.sphere.xyz, 1.0)).z;
-    return 2.0 * n.drawn * u.focal_px / max(z, 1e-6);
+    let z = -(cut_uniforms.view * vec4<f32>(n.sphere.xyz, 1.0)).z;
+    return 2.0 * n.drawn * cut_uniforms.focal_px / max(z, 1e-6);
 }
 
 @compute @workgroup_size(64)
@@ -279,22 +279,22 @@ fn visit(
     if (k < cut_frontier.count) {
         i = frontier_in[k];
         n = node_at(i);
-        let cull = (u.flags & FLAG_NO_CULLING) == 0u;
-        let everything = (u.flags & FLAG_NO_DETAIL) != 0u;
+        let cull = (cut_uniforms.flags & FLAG_NO_CULLING) == 0u;
+        let everything = (cut_uniforms.flags & FLAG_NO_DETAIL) != 0u;
         if (cull && outside(n.sphere)) {
             action = 0u;
         } else if (n.children == 0u) {
             action = select(1u, 0u, cull && faces_away(n));
         } else if (cull && cone_faces_away(n)) {
             action = 0u;
-        } else if (!everything && splat_px(n) < u.threshold_px) {
+        } else if (!everything && splat_px(n) < cut_uniforms.threshold_px) {
             action = 1u;
         } else {
             action = 2u;
         }
     }
     // 3: draw this node in compute.
-    if (action == 1u && u.small_px > 0.0 && drawn_px(n) <= u.small_px) {
+    if (action == 1u && cut_uniforms.small_px > 0.0 && drawn_px(n) <= cut_uniforms.small_px) {
         action = 3u;
     }
     var local = 0u;
@@ -318,10 +318,10 @@ fn visit(
         // and the readers clamp keep the ranges apart.
         var slot = wg_splat_base + local;
         if (action == 3u) {
-            slot = u.splat_capacity - 1u - (wg_small_base + local);
+            slot = cut_uniforms.splat_capacity - 1u - (wg_small_base + local);
         }
-        if (wg_splat_base + local < u.splat_capacity || action == 3u) {
-            if (action == 1u || wg_small_base + local < u.splat_capacity) {
+        if (wg_splat_base + local < cut_uniforms.splat_capacity || action == 3u) {
+            if (action == 1u || wg_small_base + local < cut_uniforms.splat_capacity) {
                 cut_splats[slot] = Splat(vec4<f32>(n.sphere.xyz, n.drawn), pack4x8snorm(vec4<f32>(n.normal, 0.0)), cut_colours[i], i, 0u);
             }
         }
@@ -346,10 +346,10 @@ fn advance() {
     visit_groups[0] = min(groups, 65535u);
     visit_groups[1] = (groups + 65534u) / 65535u;
     visit_groups[2] = 1u;
-    let large = min(atomicLoad(&cut_draw.splats), u.splat_capacity);
+    let large = min(atomicLoad(&cut_draw.splats), cut_uniforms.splat_capacity);
     cut_draw.vertex_count = 6u * large;
     cut_draw.instance_count = 1u;
-    let small = min(atomicLoad(&cut_draw.small), u.splat_capacity - large);
+    let small = min(atomicLoad(&cut_draw.small), cut_uniforms.splat_capacity - large);
     let raster = (small + 63u) / 64u;
     visit_groups[3] = min(raster, 65535u);
     visit_groups[4] = (raster + 65534u) / 65535u;

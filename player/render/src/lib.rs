@@ -138,4 +138,35 @@ mod layout_tests {
         );
         assert_eq!(raster["Counts"] as usize, 4 * crate::face::DRAW_ARGS.len());
     }
+
+    /// Each bound variable of `source`: name to (group, binding).
+    fn bindings(source: &str) -> std::collections::HashMap<String, (u32, u32)> {
+        let module = naga::front::wgsl::parse_str(source).expect("the shader parses");
+        module
+            .global_variables
+            .iter()
+            .filter_map(|(_, g)| Some((g.name.clone()?, g.binding.as_ref()?)))
+            .map(|(name, b)| (name, (b.group, b.binding)))
+            .collect()
+    }
+
+    #[test]
+    fn named_bindings_are_where_the_shaders_bind_them() {
+        use crate::face::binding_names::{IN_CUT, IN_DRAW};
+        let cut = bindings(include_str!("cut.wgsl"));
+        for (group, binding, name) in IN_CUT {
+            assert_eq!(cut.get(name), Some(&(group, binding)), "cut.wgsl {name}");
+        }
+        assert_eq!(cut.len(), IN_CUT.len(), "cut.wgsl binds {cut:?}");
+        let raster = bindings(
+            &[
+                include_str!("splat_common.wgsl"),
+                include_str!("raster.wgsl"),
+            ]
+            .concat(),
+        );
+        for (group, binding, name) in IN_DRAW {
+            assert_eq!(raster.get(name), Some(&(group, binding)), "{name}");
+        }
+    }
 }

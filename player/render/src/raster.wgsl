@@ -45,7 +45,7 @@ struct Footprint {
 }
 
 fn small_count() -> u32 {
-    let cap = draw_u.splat_capacity;
+    let cap = draw_uniforms.splat_capacity;
     let large = min(raster_counts.splats, cap);
     return min(raster_counts.small, cap - large);
 }
@@ -53,7 +53,7 @@ fn small_count() -> u32 {
 fn footprint(s: Splat) -> Footprint {
     var f: Footprint;
     f.inside = false;
-    let clip = draw_u.view_proj * vec4<f32>(s.sphere.xyz, 1.0);
+    let clip = draw_uniforms.view_proj * vec4<f32>(s.sphere.xyz, 1.0);
     if (clip.w <= 0.0) {
         return f;
     }
@@ -61,9 +61,9 @@ fn footprint(s: Splat) -> Footprint {
     if (ndc.z < 0.0 || ndc.z >= 1.0) {
         return f;
     }
-    let size = draw_u.viewport.xy;
+    let size = draw_uniforms.viewport.xy;
     f.centre = vec2<f32>((ndc.x * 0.5 + 0.5) * size.x, (0.5 - ndc.y * 0.5) * size.y);
-    f.radius = s.sphere.w * draw_u.viewport.z / clip.w;
+    f.radius = s.sphere.w * draw_uniforms.viewport.z / clip.w;
     let half_span = f32(MAX_SPAN / 2);
     let r = min(f.radius, half_span);
     f.lo = max(vec2<i32>(floor(f.centre - vec2<f32>(r))), vec2<i32>(0));
@@ -77,7 +77,7 @@ fn footprint(s: Splat) -> Footprint {
 // fragment test: a disc, or the whole square for the square shape).
 fn covers(f: Footprint, p: vec2<i32>) -> bool {
     let d = vec2<f32>(p) + vec2<f32>(0.5) - f.centre;
-    if (draw_u.shape == SQUARE) {
+    if (draw_uniforms.shape == SQUARE) {
         return max(abs(d.x), abs(d.y)) <= f.radius;
     }
     return dot(d, d) <= f.radius * f.radius;
@@ -94,7 +94,7 @@ fn small_splat(gid: vec3<u32>, groups: vec3<u32>) -> Small {
     out.f.inside = false;
     let k = gid.x + gid.y * groups.x * 64u;
     if (k < small_count()) {
-        out.splat = draw_splats[draw_u.splat_capacity - 1u - k];
+        out.splat = draw_splats[draw_uniforms.splat_capacity - 1u - k];
         out.f = footprint(out.splat);
     }
     return out;
@@ -110,8 +110,8 @@ struct Surface {
 fn sphere_surface(f: Footprint, s: Splat, p: vec2<i32>) -> Surface {
     let corner = (vec2<f32>(p) + vec2<f32>(0.5) - f.centre) / max(f.radius, 1e-6) * vec2<f32>(1.0, -1.0);
     let z = sqrt(max(1.0 - dot(corner, corner), 0.0));
-    let n = corner.x * draw_u.right.xyz + corner.y * draw_u.up.xyz + z * draw_u.toward.xyz;
-    let clip = draw_u.view_proj * vec4<f32>(s.sphere.xyz + n * s.sphere.w, 1.0);
+    let n = corner.x * draw_uniforms.right.xyz + corner.y * draw_uniforms.up.xyz + z * draw_uniforms.toward.xyz;
+    let clip = draw_uniforms.view_proj * vec4<f32>(s.sphere.xyz + n * s.sphere.w, 1.0);
     var out: Surface;
     out.normal = n;
     out.key = max(bitcast<u32>(1.0 - clip.z / clip.w), 1u);
@@ -135,15 +135,15 @@ fn raster_small(gid: vec3<u32>, groups: vec3<u32>, colour_pass: bool) {
     if (!f.inside) {
         return;
     }
-    let sphere = draw_u.shape == SPHERE;
+    let sphere = draw_uniforms.shape == SPHERE;
     var paint = vec3<f32>(0.0);
     var whole = vec2<u32>(0u);
     if (colour_pass) {
         paint = srgb_to_linear(unpack4x8unorm(s.colour).rgb);
         whole = shade(paint * lambert(splat_normal(s)));
     }
-    let half = normalize(draw_u.key.xyz + draw_u.toward.xyz);
-    let width = u32(draw_u.viewport.x);
+    let half = normalize(draw_uniforms.key.xyz + draw_uniforms.toward.xyz);
+    let width = u32(draw_uniforms.viewport.x);
     for (var y = f.lo.y; y <= f.hi.y; y++) {
         for (var x = f.lo.x; x <= f.hi.x; x++) {
             let p = vec2<i32>(x, y);
@@ -157,7 +157,7 @@ fn raster_small(gid: vec3<u32>, groups: vec3<u32>, colour_pass: bool) {
                 let surface = sphere_surface(f, s, p);
                 key = surface.key;
                 if (colour_pass) {
-                    let highlight = 0.25 * draw_u.key.w * pow(max(dot(surface.normal, half), 0.0), 24.0);
+                    let highlight = 0.25 * draw_uniforms.key.w * pow(max(dot(surface.normal, half), 0.0), 24.0);
                     colour = shade(paint * lambert(surface.normal) + vec3<f32>(highlight));
                 }
             }
@@ -194,7 +194,7 @@ struct Resolved {
 
 @fragment
 fn fs_resolve(@builtin(position) p: vec4<f32>) -> Resolved {
-    let i = u32(p.y) * u32(draw_u.viewport.x) + u32(p.x);
+    let i = u32(p.y) * u32(draw_uniforms.viewport.x) + u32(p.x);
     let key = resolve_depth[i];
     if (key == 0u) {
         discard;

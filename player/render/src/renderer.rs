@@ -484,7 +484,7 @@ impl Renderer {
                 });
                 pass.set_pipeline(&self.gauss_depth);
                 pass.set_bind_group(0, &face.draw_bind, &[]);
-                pass.draw_indirect(&face.draw_args, 0);
+                pass.draw_indirect(&face.cut_draw, 0);
             }
             {
                 let mut pass = enc.begin_render_pass(&wgpu::RenderPassDescriptor {
@@ -501,7 +501,7 @@ impl Renderer {
                 });
                 pass.set_pipeline(&self.gauss_accum);
                 pass.set_bind_group(0, &face.draw_bind, &[]);
-                pass.draw_indirect(&face.draw_args, 0);
+                pass.draw_indirect(&face.cut_draw, 0);
             }
             let mut pass = enc.begin_render_pass(&wgpu::RenderPassDescriptor {
                 label: Some("normalise"),
@@ -537,7 +537,7 @@ impl Renderer {
                 &self.opaque
             });
             pass.set_bind_group(0, &face.draw_bind, &[]);
-            pass.draw_indirect(&face.draw_args, 0);
+            pass.draw_indirect(&face.cut_draw, 0);
             pass.pop_debug_group();
         }
         gpu.queue.submit([enc.finish()]);

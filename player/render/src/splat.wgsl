@@ -13,7 +13,7 @@ fn splat_vertex(vertex: u32, scale: f32, push_back: f32) -> VsOut {
     // Two triangles, (0 1 2) (2 1 3), in the corner numbering below.
     let v = (0x312210u >> ((vertex % 6u) * 4u)) & 0xfu;
     var out: VsOut;
-    if (inst >= draw_u.splat_capacity) {
+    if (inst >= draw_uniforms.splat_capacity) {
         out.position = vec4<f32>(0.0, 0.0, -1.0, 1.0);
         return out;
     }
@@ -30,12 +30,12 @@ fn splat_vertex(vertex: u32, scale: f32, push_back: f32) -> VsOut {
     let s = draw_splats[inst];
     let normal = splat_normal(s);
     var c = square * scale;
-    if (draw_u.shape == TRIANGLE) {
+    if (draw_uniforms.shape == TRIANGLE) {
         c = triangle;
     }
-    var axis_u = draw_u.right.xyz;
-    var axis_v = draw_u.up.xyz;
-    if (draw_u.shape == QUAD) {
+    var axis_u = draw_uniforms.right.xyz;
+    var axis_v = draw_uniforms.up.xyz;
+    if (draw_uniforms.shape == QUAD) {
         // In the surface's tangent plane: a quad seen at a grazing angle
         // narrows, as the surface does.
         let helper = select(vec3<f32>(0.0, 1.0, 0.0), vec3<f32>(1.0, 0.0, 0.0), abs(normal.y) > 0.9);
@@ -43,8 +43,8 @@ fn splat_vertex(vertex: u32, scale: f32, push_back: f32) -> VsOut {
         axis_v = cross(normal, axis_u);
     }
     let r = s.sphere.w;
-    let world = s.sphere.xyz + (c.x * axis_u + c.y * axis_v) * r - draw_u.toward.xyz * (push_back * r);
-    out.position = draw_u.view_proj * vec4<f32>(world, 1.0);
+    let world = s.sphere.xyz + (c.x * axis_u + c.y * axis_v) * r - draw_uniforms.toward.xyz * (push_back * r);
+    out.position = draw_uniforms.view_proj * vec4<f32>(world, 1.0);
     out.corner = c;
     out.colour = srgb_to_linear(unpack4x8unorm(s.colour).rgb);
     out.shade = lambert(normal);
@@ -59,10 +59,10 @@ fn vs(@builtin(vertex_index) v: u32) -> VsOut {
 
 @fragment
 fn fs(in: VsOut) -> @location(0) vec4<f32> {
-    if (draw_u.shape == ROUND && dot(in.corner, in.corner) > 1.0) {
+    if (draw_uniforms.shape == ROUND && dot(in.corner, in.corner) > 1.0) {
         discard;
     }
-    if (draw_u.shape == TRIANGLE) {
+    if (draw_uniforms.shape == TRIANGLE) {
         // Inside the triangle whose incircle is the unit circle.
         let c = in.corner;
         if (c.y < -1.0 || 0.8660254 * c.x + 0.5 * c.y > 1.0 || -0.8660254 * c.x + 0.5 * c.y > 1.0) {
@@ -87,11 +87,11 @@ fn fs_sphere(in: VsOut) -> SphereOut {
         discard;
     }
     let z = sqrt(1.0 - d2);
-    let n = in.corner.x * draw_u.right.xyz + in.corner.y * draw_u.up.xyz + z * draw_u.toward.xyz;
+    let n = in.corner.x * draw_uniforms.right.xyz + in.corner.y * draw_uniforms.up.xyz + z * draw_uniforms.toward.xyz;
     let world = in.centre.xyz + n * in.centre.w;
-    let clip = draw_u.view_proj * vec4<f32>(world, 1.0);
-    let half = normalize(draw_u.key.xyz + draw_u.toward.xyz);
-    let highlight = 0.25 * draw_u.key.w * pow(max(dot(n, half), 0.0), 24.0);
+    let clip = draw_uniforms.view_proj * vec4<f32>(world, 1.0);
+    let half = normalize(draw_uniforms.key.xyz + draw_uniforms.toward.xyz);
+    let highlight = 0.25 * draw_uniforms.key.w * pow(max(dot(n, half), 0.0), 24.0);
     var out: SphereOut;
     out.colour = vec4<f32>(in.colour * lambert(n) + vec3<f32>(highlight), 1.0);
     out.depth = clip.z / clip.w;
@@ -135,7 +135,7 @@ fn fs_gauss(in: VsOut) -> @location(0) vec4<f32> {
 @fragment
 fn fs_normalise(@builtin(position) p: vec4<f32>) -> @location(0) vec4<f32> {
     let a = textureLoad(accum, vec2<i32>(p.xy), 0);
-    let bg = draw_u.background.rgb;
+    let bg = draw_uniforms.background.rgb;
     if (a.a <= 1e-5) {
         return vec4<f32>(bg, 1.0);
     }

@@ -41,7 +41,7 @@ const SPHERE: u32 = 5u;
 const GAUSS_REACH: f32 = 1.6;
 const GAUSS_K: f32 = 1.2;
 
-@group(0) @binding(0) var<storage, read> draw_u: Uniforms;
+@group(0) @binding(0) var<storage, read> draw_uniforms: Uniforms;
 @group(0) @binding(1) var<storage, read> draw_splats: array<Splat>;
 
 struct VsOut {
@@ -63,9 +63,9 @@ fn srgb_to_linear(c: vec3<f32>) -> vec3<f32> {
 
 // Key, fill and ambient on the splat's normal (all six shapes).
 fn lambert(n: vec3<f32>) -> f32 {
-    return draw_u.ambient
-        + draw_u.key.w * max(dot(n, draw_u.key.xyz), 0.0)
-        + draw_u.fill.w * max(dot(n, draw_u.fill.xyz), 0.0);
+    return draw_uniforms.ambient
+        + draw_uniforms.key.w * max(dot(n, draw_uniforms.key.xyz), 0.0)
+        + draw_uniforms.fill.w * max(dot(n, draw_uniforms.fill.xyz), 0.0);
 }
 
 

@@ -2,6 +2,60 @@
 //! steps and the draw bind. The renderer builds its pipelines on them and
 //! each face its bind groups, so one set serves every face.
 
+/// Where each buffer a face binds sits, named as the WGSL variable that
+/// reads it (the Rust field and the GPU label carry the same name). The
+/// crate's layout tests check each against the shaders.
+pub(crate) mod binding {
+    // cut.wgsl, group 0, for both entry points.
+    pub const CUT_UNIFORMS: u32 = 0;
+    pub const CUT_NODES: u32 = 1;
+    pub const CUT_FIRST_CHILD: u32 = 2;
+    pub const CUT_REGIONS: u32 = 3;
+    pub const CUT_UPPER: u32 = 4;
+    pub const CUT_COLOURS: u32 = 5;
+    pub const CUT_SPLATS: u32 = 6;
+    pub const CUT_DRAW: u32 = 7;
+    pub const CUT_FRONTIER: u32 = 8;
+    pub const CUT_RESIDUALS: u32 = 9;
+    // cut.wgsl, group 1: `visit` reads one frontier and writes the other
+    // (the face's `frontier_a` and `frontier_b` by turns); `advance` sizes
+    // the next dispatch.
+    pub const FRONTIER_IN: u32 = 0;
+    pub const FRONTIER_OUT: u32 = 1;
+    pub const VISIT_GROUPS: u32 = 2;
+    // splat_common.wgsl and raster.wgsl, group 0: the same splat list and
+    // counts the cut wrote, read by the draw and the compute rasteriser.
+    pub const DRAW_UNIFORMS: u32 = 0;
+    pub const DRAW_SPLATS: u32 = 1;
+    pub const RASTER_COUNTS: u32 = 2;
+
+    /// (group, binding, WGSL variable) in cut.wgsl.
+    #[cfg(test)]
+    pub const IN_CUT: [(u32, u32, &str); 13] = [
+        (0, CUT_UNIFORMS, "cut_uniforms"),
+        (0, CUT_NODES, "cut_nodes"),
+        (0, CUT_FIRST_CHILD, "cut_first_child"),
+        (0, CUT_REGIONS, "cut_regions"),
+        (0, CUT_UPPER, "cut_upper"),
+        (0, CUT_COLOURS, "cut_colours"),
+        (0, CUT_SPLATS, "cut_splats"),
+        (0, CUT_DRAW, "cut_draw"),
+        (0, CUT_FRONTIER, "cut_frontier"),
+        (0, CUT_RESIDUALS, "cut_residuals"),
+        (1, FRONTIER_IN, "frontier_in"),
+        (1, FRONTIER_OUT, "frontier_out"),
+        (1, VISIT_GROUPS, "visit_groups"),
+    ];
+    /// (group, binding, WGSL variable) of the face's own buffers in
+    /// splat_common.wgsl with raster.wgsl.
+    #[cfg(test)]
+    pub const IN_DRAW: [(u32, u32, &str); 3] = [
+        (0, DRAW_UNIFORMS, "draw_uniforms"),
+        (0, DRAW_SPLATS, "draw_splats"),
+        (0, RASTER_COUNTS, "raster_counts"),
+    ];
+}
+
 /// A storage buffer at `binding`, seen by `visibility`.
 pub(crate) fn storage_entry(
     binding: u32,
@@ -45,6 +99,7 @@ impl FaceLayouts {
                 entries,
             })
         };
+        use binding::*;
         let e = storage_entry;
         let vf = wgpu::ShaderStages::VERTEX_FRAGMENT;
         let v = wgpu::ShaderStages::VERTEX;
@@ -52,21 +107,28 @@ impl FaceLayouts {
             cut: layout(
                 "cut",
                 &[
-                    e(0, c, ro),
-                    e(1, c, ro),
-                    e(2, c, ro),
-                    e(3, c, ro),
-                    e(4, c, ro),
-                    e(5, c, ro),
-                    e(6, c, rw),
-                    e(7, c, rw),
-                    e(8, c, rw),
-                    e(9, c, ro),
+                    e(CUT_UNIFORMS, c, ro),
+                    e(CUT_NODES, c, ro),
+                    e(CUT_FIRST_CHILD, c, ro),
+                    e(CUT_REGIONS, c, ro),
+                    e(CUT_UPPER, c, ro),
+                    e(CUT_COLOURS, c, ro),
+                    e(CUT_SPLATS, c, rw),
+                    e(CUT_DRAW, c, rw),
+                    e(CUT_FRONTIER, c, rw),
+                    e(CUT_RESIDUALS, c, ro),
                 ],
             ),
-            frontier: layout("frontier", &[e(0, c, ro), e(1, c, rw)]),
-            advance: layout("advance", &[e(2, c, rw)]),
-            draw: layout("draw", &[e(0, vf | c, ro), e(1, v | c, ro), e(2, c, ro)]),
+            frontier: layout("frontier", &[e(FRONTIER_IN, c, ro), e(FRONTIER_OUT, c, rw)]),
+            advance: layout("advance", &[e(VISIT_GROUPS, c, rw)]),
+            draw: layout(
+                "draw",
+                &[
+                    e(DRAW_UNIFORMS, vf | c, ro),
+                    e(DRAW_SPLATS, v | c, ro),
+                    e(RASTER_COUNTS, c, ro),
+                ],
+            ),
         }
     }
 }

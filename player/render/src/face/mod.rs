@@ -16,6 +16,9 @@ use lianpu_anim::pose::{Deformed, UpperTree};
 use lianpu_format::tree::SplatTree;
 use wgpu::util::DeviceExt;
 
+#[cfg(test)]
+pub(crate) use layouts::binding as binding_names;
+use layouts::binding;
 pub(crate) use layouts::storage_entry;
 pub use layouts::FaceLayouts;
 use plan::Pending;
@@ -46,10 +49,10 @@ pub struct Face {
     upper_normals: Vec<[f32; 3]>,
     upper_tree: UpperTree,
     first_children: Vec<u32>,
-    nodes: wgpu::Buffer,
-    first_child: wgpu::Buffer,
-    colours: wgpu::Buffer,
-    frontier_state: wgpu::Buffer,
+    cut_nodes: wgpu::Buffer,
+    cut_first_child: wgpu::Buffer,
+    cut_colours: wgpu::Buffer,
+    cut_frontier: wgpu::Buffer,
     frontier_a: wgpu::Buffer,
     /// Frontier bind groups: A to B, and B to A.
     pub(crate) frontier_binds: [wgpu::BindGroup; 2],
@@ -57,14 +60,15 @@ pub struct Face {
     pub(crate) advance_bind: wgpu::BindGroup,
     cut_uniforms: wgpu::Buffer,
     draw_uniforms: wgpu::Buffer,
-    regions: wgpu::Buffer,
-    upper: wgpu::Buffer,
-    splats: wgpu::Buffer,
-    pub(crate) draw_args: wgpu::Buffer,
+    cut_regions: wgpu::Buffer,
+    cut_upper: wgpu::Buffer,
+    cut_splats: wgpu::Buffer,
+    pub(crate) cut_draw: wgpu::Buffer,
     pub(crate) cut_bind: wgpu::BindGroup,
     cut_layout: wgpu::BindGroupLayout,
-    cut_buffers: Vec<wgpu::Buffer>,
-    residuals: wgpu::Buffer,
+    /// The cut's bind group but for the residuals, which may grow.
+    cut_buffers: Vec<(u32, wgpu::Buffer)>,
+    cut_residuals: wgpu::Buffer,
     residual_capacity: usize,
     residual_count: u32,
     pub(crate) draw_bind: wgpu::BindGroup,
@@ -84,18 +88,17 @@ fn buffer(
     })
 }
 
-/// A bind group of whole buffers at bindings 0, 1, 2, ...
+/// A bind group of whole buffers, each at its binding.
 fn bind_buffers<'b>(
     device: &wgpu::Device,
     layout: &wgpu::BindGroupLayout,
     label: &str,
-    buffers: impl IntoIterator<Item = &'b wgpu::Buffer>,
+    buffers: impl IntoIterator<Item = (u32, &'b wgpu::Buffer)>,
 ) -> wgpu::BindGroup {
     let entries: Vec<wgpu::BindGroupEntry> = buffers
         .into_iter()
-        .enumerate()
-        .map(|(i, b)| wgpu::BindGroupEntry {
-            binding: i as u32,
+        .map(|(binding, b)| wgpu::BindGroupEntry {
+            binding,
             resource: b.as_entire_binding(),
         })
         .collect();
@@ -110,10 +113,16 @@ fn bind_buffers<'b>(
 fn cut_bind_group(
     device: &wgpu::Device,
     layout: &wgpu::BindGroupLayout,
-    buffers: &[wgpu::Buffer],
+    buffers: &[(u32, wgpu::Buffer)],
     residuals: &wgpu::Buffer,
 ) -> wgpu::BindGroup {
-    bind_buffers(device, layout, "cut", buffers.iter().chain([residuals]))
+    let fixed = buffers.iter().map(|(binding, b)| (*binding, b));
+    bind_buffers(
+        device,
+        layout,
+        "cut",
+        fixed.chain([(binding::CUT_RESIDUALS, residuals)]),
+    )
 }
 
 impl Face {
@@ -223,7 +232,7 @@ impl Face {
         // The cut's next dispatch, then the compute rasteriser's.
         let visit_groups = buffer(
             device,
-            "cut_visit_groups",
+            "visit_groups",
             24,
             storage | wgpu::BufferUsages::INDIRECT,
         );
@@ -273,7 +282,7 @@ impl Face {
             std::mem::size_of::<DrawUniforms>() as u64,
             storage,
         );
-        let bind = |layout, label, buffers: &[&wgpu::Buffer]| {
+        let bind = |layout, label, buffers: &[(u32, &wgpu::Buffer)]| {
             bind_buffers(device, layout, label, buffers.iter().copied())
         };
         let residual_capacity = 1024;
@@ -283,42 +292,44 @@ impl Face {
             16 * residual_capacity as u64,
             storage,
         );
+        use binding::*;
         let cut_buffers = vec![
-            cut_uniforms.clone(),
-            nodes.clone(),
-            first_child.clone(),
-            regions.clone(),
-            upper.clone(),
-            colour_buf.clone(),
-            splats.clone(),
-            draw_args.clone(),
-            frontier_state.clone(),
+            (CUT_UNIFORMS, cut_uniforms.clone()),
+            (CUT_NODES, nodes.clone()),
+            (CUT_FIRST_CHILD, first_child.clone()),
+            (CUT_REGIONS, regions.clone()),
+            (CUT_UPPER, upper.clone()),
+            (CUT_COLOURS, colour_buf.clone()),
+            (CUT_SPLATS, splats.clone()),
+            (CUT_DRAW, draw_args.clone()),
+            (CUT_FRONTIER, frontier_state.clone()),
         ];
         let cut_bind = cut_bind_group(device, &layouts.cut, &cut_buffers, &residuals);
         let frontier_binds = [
             bind(
                 &layouts.frontier,
                 "frontier_ab",
-                &[&frontier_a, &frontier_b],
+                &[(FRONTIER_IN, &frontier_a), (FRONTIER_OUT, &frontier_b)],
             ),
             bind(
                 &layouts.frontier,
                 "frontier_ba",
-                &[&frontier_b, &frontier_a],
+                &[(FRONTIER_IN, &frontier_b), (FRONTIER_OUT, &frontier_a)],
             ),
         ];
-        let advance_bind = device.create_bind_group(&wgpu::BindGroupDescriptor {
-            label: Some("advance"),
-            layout: &layouts.advance,
-            entries: &[wgpu::BindGroupEntry {
-                binding: 2,
-                resource: visit_groups.as_entire_binding(),
-            }],
-        });
+        let advance_bind = bind(
+            &layouts.advance,
+            "advance",
+            &[(VISIT_GROUPS, &visit_groups)],
+        );
         let draw_bind = bind(
             &layouts.draw,
             "draw",
-            &[&draw_uniforms, &splats, &draw_args],
+            &[
+                (DRAW_UNIFORMS, &draw_uniforms),
+                (DRAW_SPLATS, &splats),
+                (RASTER_COUNTS, &draw_args),
+            ],
         );
         let count_reader = CountReader::new(device);
         let gpu_bytes = [
@@ -356,24 +367,24 @@ impl Face {
             upper_normals: plan.upper_normals,
             upper_tree: plan.upper_tree,
             first_children: plan.first_children,
-            nodes,
-            first_child,
-            colours: colour_buf,
-            frontier_state,
+            cut_nodes: nodes,
+            cut_first_child: first_child,
+            cut_colours: colour_buf,
+            cut_frontier: frontier_state,
             frontier_a,
             frontier_binds,
             visit_groups,
             advance_bind,
             cut_uniforms,
             draw_uniforms,
-            regions,
-            upper,
-            splats,
-            draw_args,
+            cut_regions: regions,
+            cut_upper: upper,
+            cut_splats: splats,
+            cut_draw: draw_args,
             cut_bind,
             cut_layout: layouts.cut.clone(),
             cut_buffers,
-            residuals,
+            cut_residuals: residuals,
             residual_capacity,
             residual_count: 0,
             draw_bind,
@@ -387,12 +398,12 @@ impl Face {
         let from = self.loaded as usize;
         let to = self.levels[end_level - 1].end;
         gpu.queue.write_buffer(
-            &self.nodes,
+            &self.cut_nodes,
             (from * 12) as u64,
             &node_bytes[from * 12..to * 12],
         );
         gpu.queue.write_buffer(
-            &self.first_child,
+            &self.cut_first_child,
             (from * 4) as u64,
             bytemuck::cast_slice(&self.first_children[from..to]),
         );
@@ -440,10 +451,10 @@ impl Face {
             return;
         }
         let q = &gpu.queue;
-        q.write_buffer(&self.draw_args, 0, bytemuck::cast_slice(&DRAW_ARGS));
+        q.write_buffer(&self.cut_draw, 0, bytemuck::cast_slice(&DRAW_ARGS));
         q.write_buffer(&self.frontier_a, 0, bytemuck::bytes_of(&0u32));
         q.write_buffer(
-            &self.frontier_state,
+            &self.cut_frontier,
             0,
             bytemuck::bytes_of(&FrontierState {
                 count: 1,
@@ -467,7 +478,7 @@ impl Face {
     /// a split face made with `lianpu_anim::split`. Takes effect next frame.
     pub fn set_colours(&self, gpu: &Gpu, colours: &[u8]) {
         let n = (self.node_count as usize * 4).min(colours.len());
-        gpu.queue.write_buffer(&self.colours, 0, &colours[..n]);
+        gpu.queue.write_buffer(&self.cut_colours, 0, &colours[..n]);
     }
 
     /// Uploads this frame's feature level: region frames with stretch and
@@ -493,9 +504,9 @@ impl Face {
             })
             .collect();
         gpu.queue
-            .write_buffer(&self.regions, 0, bytemuck::cast_slice(&regions));
+            .write_buffer(&self.cut_regions, 0, bytemuck::cast_slice(&regions));
         gpu.queue
-            .write_buffer(&self.upper, 0, bytemuck::cast_slice(&upper));
+            .write_buffer(&self.cut_upper, 0, bytemuck::cast_slice(&upper));
         let list: Vec<[f32; 4]> = def
             .residual_list()
             .iter()
@@ -505,24 +516,24 @@ impl Face {
             // Rare (a pose combination with more residual samples than
             // before): a larger buffer and a new bind group.
             self.residual_capacity = list.len().next_power_of_two();
-            self.gpu_bytes -= self.residuals.size();
-            self.residuals = buffer(
+            self.gpu_bytes -= self.cut_residuals.size();
+            self.cut_residuals = buffer(
                 &gpu.device,
                 "cut_residuals",
                 16 * self.residual_capacity as u64,
                 wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST,
             );
-            self.gpu_bytes += self.residuals.size();
+            self.gpu_bytes += self.cut_residuals.size();
             self.cut_bind = cut_bind_group(
                 &gpu.device,
                 &self.cut_layout,
                 &self.cut_buffers,
-                &self.residuals,
+                &self.cut_residuals,
             );
         }
         if !list.is_empty() {
             gpu.queue
-                .write_buffer(&self.residuals, 0, bytemuck::cast_slice(&list));
+                .write_buffer(&self.cut_residuals, 0, bytemuck::cast_slice(&list));
         }
         self.residual_count = list.len() as u32;
     }
@@ -532,9 +543,9 @@ impl Face {
     pub fn upload_splats(&self, gpu: &Gpu, splats: &[Splat]) {
         let n = splats.len().min(self.splat_capacity as usize);
         gpu.queue
-            .write_buffer(&self.splats, 0, bytemuck::cast_slice(&splats[..n]));
+            .write_buffer(&self.cut_splats, 0, bytemuck::cast_slice(&splats[..n]));
         gpu.queue.write_buffer(
-            &self.draw_args,
+            &self.cut_draw,
             0,
             bytemuck::cast_slice(&[VERTICES_PER_SPLAT * n as u32, 1, 0, 0, n as u32, 0, 0, 0]),
         );

@@ -44,7 +44,7 @@ impl Face {
         match r.state.load(Ordering::Acquire) {
             0 => {
                 let mut enc = gpu.device.create_command_encoder(&Default::default());
-                enc.copy_buffer_to_buffer(&self.draw_args, 16, &r.staging, 0, 16);
+                enc.copy_buffer_to_buffer(&self.cut_draw, 16, &r.staging, 0, 16);
                 gpu.queue.submit([enc.finish()]);
                 r.state.store(1, Ordering::Release);
                 let state = r.state.clone();
@@ -78,7 +78,7 @@ impl Face {
     /// How many splats the last frame drew by the raster draw and by the
     /// compute rasteriser (a read-back, outside any frame).
     pub fn read_counts(&self, gpu: &Gpu) -> Result<[u32; 2], RenderError> {
-        let args = crate::read_buffer(gpu, &self.draw_args, 32)?;
+        let args = crate::read_buffer(gpu, &self.cut_draw, 32)?;
         let word = |k: usize| u32::from_le_bytes(args[4 * k..4 * k + 4].try_into().expect("4"));
         Ok(clamp_counts(self.splat_capacity, word(4), word(5)))
     }
@@ -89,7 +89,7 @@ impl Face {
         let [large, small] = self.read_counts(gpu)?;
         let mut out = Vec::with_capacity((large + small) as usize);
         if large > 0 {
-            let bytes = crate::read_buffer(gpu, &self.splats, large as u64 * SPLAT_BYTES)?;
+            let bytes = crate::read_buffer(gpu, &self.cut_splats, large as u64 * SPLAT_BYTES)?;
             out.extend(bytemuck::pod_collect_to_vec::<u8, Splat>(&bytes));
         }
         if small > 0 {
@@ -97,7 +97,7 @@ impl Face {
             // the first small splat.
             let from = (self.splat_capacity - small) as u64 * SPLAT_BYTES;
             let bytes =
-                crate::read_buffer_from(gpu, &self.splats, from, small as u64 * SPLAT_BYTES)?;
+                crate::read_buffer_from(gpu, &self.cut_splats, from, small as u64 * SPLAT_BYTES)?;
             out.extend(
                 bytemuck::pod_collect_to_vec::<u8, Splat>(&bytes)
                     .into_iter()
