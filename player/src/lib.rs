@@ -8,6 +8,7 @@ pub mod exhibit;
 pub mod headless;
 pub mod installed;
 pub mod library;
+pub mod memory;
 pub mod metrics;
 pub mod offscreen;
 pub mod panel;

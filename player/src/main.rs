@@ -553,6 +553,8 @@ fn run(cli: Cli) -> Result<()> {
 }
 
 fn main() -> std::process::ExitCode {
+    // Before any allocation worth keeping: see `memory` on the soak.
+    let tuned = lianpu_player::memory::tune_allocator();
     tracing_subscriber::fmt()
         .with_env_filter(
             tracing_subscriber::EnvFilter::try_from_env("LIANPU_LOG")
@@ -562,6 +564,9 @@ fn main() -> std::process::ExitCode {
         // Colour codes only for a person at a terminal, not in the journal.
         .with_ansi(std::io::IsTerminal::is_terminal(&std::io::stderr()))
         .init();
+    if !tuned {
+        tracing::debug!("the allocator's thresholds are its own (not glibc)");
+    }
     match run(Cli::parse()) {
         Ok(()) => std::process::ExitCode::SUCCESS,
         Err(e) => {
