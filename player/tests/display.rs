@@ -347,16 +347,20 @@ fn closed_hours_with_the_display_off_open_on_time() {
     let scratch = CompositorScratch::new("display-hours");
     let sway = Sway::start(&scratch);
     sway.ask(&scratch, "workspace kiosk");
-    // At least 20 s of closed hours first, so the player starts closed.
-    let now = jiff::ZonedDateTime::now();
-    let mut minute = now.hour() as u16 * 60 + now.minute() as u16 + 1;
-    if now.second() > 40 {
-        minute += 1;
-    }
-    assert!(
-        minute < 1440,
-        "this test opens the exhibit at a minute of today: run it after midnight"
-    );
+    // At least 30 s of closed hours first, so the player starts closed
+    // even on a loaded machine; the opening is a minute of today, so a run
+    // in the day's last minutes waits for midnight.
+    let (now, minute) = loop {
+        let now = jiff::ZonedDateTime::now();
+        let mut minute = now.hour() as u16 * 60 + now.minute() as u16 + 1;
+        if now.second() > 30 {
+            minute += 1;
+        }
+        if minute < 1440 {
+            break (now, minute);
+        }
+        std::thread::sleep(Duration::from_secs(10));
+    };
     let weekday = lianpu_kiosk::schedule::WEEKDAYS[now.weekday().to_monday_zero_offset() as usize];
     let opening = format!("{:02}:{:02}", minute / 60, minute % 60);
     let config = scratch.dir.join("kiosk.toml");
