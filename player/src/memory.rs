@@ -5,9 +5,11 @@
 //! that size (a character's tree, colours and staging, freed at each
 //! switch) come from the heap and stay resident when freed. Hour soaks
 //! showed one step of about 40 MiB, at 2 minutes in one run and at 36 in
-//! another, all of it freed memory malloc kept. A fixed threshold ends
-//! the step: large blocks are mapped for themselves and unmapped when
-//! freed, and the heap's top is trimmed past 128 KiB.
+//! another, all of it freed memory malloc kept. A fixed threshold maps
+//! large blocks for themselves and unmaps them when freed, and trims the
+//! heap's top past 256 KiB: the plateau is about 17 MiB lower. It does not
+//! end the step, which smaller blocks make (a 64 KiB threshold did, at 360
+//! mmap/munmap pairs a frame; see the README's soak figures).
 
 /// Blocks from this size on are mapped for themselves (glibc's starting
 /// value, fixed so it no longer rises).
