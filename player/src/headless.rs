@@ -43,13 +43,15 @@ pub struct Resources {
 /// This process's resident memory, from one read of `/proc/self/status`:
 /// `VmRSS`, `RssAnon` and `RssFile` in bytes; 0 where `/proc` has none.
 pub fn resident_bytes() -> [u64; 3] {
-    status_fields(["VmRSS:", "RssAnon:", "RssFile:"]).map(|kib| kib * 1024)
+    let [rss, anon, file, _] = resident_bytes_and_threads();
+    [rss, anon, file]
 }
 
-/// Threads of this process (each new one may bring a malloc arena).
-pub fn thread_count() -> u64 {
-    let [threads] = status_fields(["Threads:"]);
-    threads
+/// As `resident_bytes`, and this process's threads (each new one may
+/// bring a malloc arena), from the same read.
+pub fn resident_bytes_and_threads() -> [u64; 4] {
+    let [rss, anon, file, threads] = status_fields(["VmRSS:", "RssAnon:", "RssFile:", "Threads:"]);
+    [rss * 1024, anon * 1024, file * 1024, threads]
 }
 
 fn status_fields<const N: usize>(fields: [&str; N]) -> [u64; N] {
@@ -229,7 +231,7 @@ pub fn run(gpu: &Gpu, renderer: &Renderer, opts: HeadlessOptions) -> Result<Head
     };
     let started = Instant::now();
     let sample = |show: &Show, frame: u64| {
-        let [rss_bytes, rss_anon_bytes, rss_file_bytes] = resident_bytes();
+        let [rss_bytes, rss_anon_bytes, rss_file_bytes, threads] = resident_bytes_and_threads();
         let [malloc_in_use_bytes, malloc_free_bytes] = malloc_bytes();
         Resources {
             frame,
@@ -239,7 +241,7 @@ pub fn run(gpu: &Gpu, renderer: &Renderer, opts: HeadlessOptions) -> Result<Head
             rss_file_bytes,
             malloc_in_use_bytes,
             malloc_free_bytes,
-            threads: thread_count(),
+            threads,
             open_fds: open_fds(),
             gpu_bytes: show.gpu_bytes(),
         }

@@ -8,7 +8,7 @@ mod common;
 
 use std::path::Path;
 
-use common::{installed, CompositorScratch};
+use common::{compositor_log, installed, CompositorScratch};
 
 #[test]
 fn fullscreen_under_cage_the_face_fills_the_whole_output() {
@@ -29,12 +29,7 @@ fn fullscreen_under_cage_the_face_fills_the_whole_output() {
         .arg(&report)
         .output()
         .unwrap();
-    let err = String::from_utf8_lossy(&out.stderr);
-    let said: String = err
-        .lines()
-        .filter(|l| !l.contains("Basic output test failed"))
-        .collect::<Vec<_>>()
-        .join("\n");
+    let said = compositor_log(&out.stderr);
     assert!(!said.contains("panicked"), "{said}");
     let r: serde_json::Value = serde_json::from_str(
         &std::fs::read_to_string(&report).unwrap_or_else(|e| panic!("no report ({e}): {said}")),

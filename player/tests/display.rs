@@ -18,81 +18,11 @@
 mod common;
 
 use std::os::unix::fs::PermissionsExt;
-use std::os::unix::net::UnixDatagram;
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
-use common::{installed, CompositorScratch};
-
-/// What the player told systemd, as it arrived.
-struct Notify {
-    socket: UnixDatagram,
-    said: Vec<(Instant, String)>,
-}
-
-impl Notify {
-    fn bind(path: &Path) -> Notify {
-        let _ = std::fs::remove_file(path);
-        let socket = UnixDatagram::bind(path).unwrap();
-        std::fs::set_permissions(path, std::fs::Permissions::from_mode(0o666)).unwrap();
-        socket
-            .set_read_timeout(Some(Duration::from_millis(200)))
-            .unwrap();
-        Notify {
-            socket,
-            said: Vec::new(),
-        }
-    }
-
-    fn receive_for(&mut self, d: Duration) {
-        let until = Instant::now() + d;
-        let mut buf = [0u8; 1024];
-        while Instant::now() < until {
-            if let Ok(n) = self.socket.recv(&mut buf) {
-                self.said.push((
-                    Instant::now(),
-                    String::from_utf8_lossy(&buf[..n]).into_owned(),
-                ));
-            }
-        }
-    }
-
-    /// Waits (at most `within`) for a message holding `what` that came
-    /// after `after`; the time it came.
-    fn wait_for(&mut self, what: &str, after: Instant, within: Duration) -> Option<Instant> {
-        let until = Instant::now() + within;
-        loop {
-            if let Some((t, _)) = self
-                .said
-                .iter()
-                .find(|(t, m)| *t >= after && m.contains(what))
-            {
-                return Some(*t);
-            }
-            if Instant::now() >= until {
-                return None;
-            }
-            self.receive_for(Duration::from_millis(200));
-        }
-    }
-
-    fn pings_between(&self, from: Instant, to: Instant) -> usize {
-        self.said
-            .iter()
-            .filter(|(t, m)| *t >= from && *t <= to && m.contains("WATCHDOG=1"))
-            .count()
-    }
-
-    fn statuses(&self) -> Vec<String> {
-        self.said
-            .iter()
-            .flat_map(|(_, m)| m.lines())
-            .filter_map(|l| l.strip_prefix("STATUS="))
-            .map(str::to_string)
-            .collect()
-    }
-}
+use common::{compositor_log, installed, CompositorScratch, Notify};
 
 const NO_DISPLAY: &str = "STATUS=no display is showing the frames";
 /// A 2 s watchdog: the player pings at least every second.
@@ -124,12 +54,7 @@ fn as_a_unit(c: &mut Command, notify: &Path) {
 /// Stops the child and returns what it wrote to stderr.
 fn stop(mut child: Child) -> String {
     let _ = child.kill();
-    let out = child.wait_with_output().unwrap();
-    String::from_utf8_lossy(&out.stderr)
-        .lines()
-        .filter(|l| !l.contains("Basic output test failed"))
-        .collect::<Vec<_>>()
-        .join("\n")
+    compositor_log(&child.wait_with_output().unwrap().stderr)
 }
 
 #[test]

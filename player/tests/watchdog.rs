@@ -5,7 +5,6 @@
 
 mod common;
 
-use std::os::unix::net::UnixDatagram;
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
@@ -16,11 +15,7 @@ fn the_frame_loop_pings_the_watchdog_and_a_hung_loop_stops_pinging() {
     let pack = dir.join("demo.lpk");
     std::fs::write(&pack, common::demo_pack_bytes()).unwrap();
     let socket_path = dir.join("notify.sock");
-    let _ = std::fs::remove_file(&socket_path);
-    let socket = UnixDatagram::bind(&socket_path).unwrap();
-    socket
-        .set_read_timeout(Some(Duration::from_millis(200)))
-        .unwrap();
+    let mut notify = common::Notify::bind(&socket_path);
     let mut child = Command::new("xvfb-run")
         .args(["-a", "-s", "-screen 0 640x480x24"])
         .arg(env!("CARGO_BIN_EXE_lianpu-player"))
@@ -35,22 +30,13 @@ fn the_frame_loop_pings_the_watchdog_and_a_hung_loop_stops_pinging() {
         .stderr(Stdio::piped())
         .spawn()
         .unwrap();
-    let mut messages: Vec<(Instant, String)> = Vec::new();
     let started = Instant::now();
-    let mut buf = [0u8; 512];
     // Until the loop hangs, and a while after.
     while started.elapsed() < Duration::from_secs(120) {
-        if let Ok(n) = socket.recv(&mut buf) {
-            messages.push((
-                Instant::now(),
-                String::from_utf8_lossy(&buf[..n]).into_owned(),
-            ));
-        }
-        let pings = messages
-            .iter()
-            .filter(|(_, m)| m.contains("WATCHDOG=1"))
-            .count();
-        let quiet = messages
+        notify.receive_for(Duration::from_millis(200));
+        let pings = notify.pings_between(started, Instant::now());
+        let quiet = notify
+            .said
             .last()
             .is_some_and(|(t, _)| t.elapsed() > Duration::from_secs(3));
         if pings > 0 && quiet {
@@ -62,6 +48,7 @@ fn the_frame_loop_pings_the_watchdog_and_a_hung_loop_stops_pinging() {
         .args(["-f", "test-hang-after"])
         .status();
     let _ = child.wait();
+    let messages = &notify.said;
     assert!(
         messages.first().is_some_and(|(_, m)| m.contains("READY=1")),
         "{messages:?}"

@@ -3,7 +3,11 @@
 
 #![allow(dead_code)]
 
+use std::os::unix::fs::PermissionsExt;
+use std::os::unix::net::UnixDatagram;
+use std::path::Path;
 use std::sync::Arc;
+use std::time::{Duration, Instant};
 
 use lianpu_player::library::{Character, LoadedPack};
 use lianpu_render::{Face, Gpu, Renderer, OFFSCREEN_FORMAT};
@@ -172,6 +176,87 @@ pub fn installed(program: &str) -> bool {
         .is_ok_and(|o| o.status.success())
 }
 
+/// A compositor's and its client's stderr, without wlroots' headless
+/// backend's noise ("Basic output test failed", said for every output).
+pub fn compositor_log(stderr: &[u8]) -> String {
+    String::from_utf8_lossy(stderr)
+        .lines()
+        .filter(|l| !l.contains("Basic output test failed"))
+        .collect::<Vec<_>>()
+        .join("\n")
+}
+
+/// What the player told systemd on a notify socket of the test's own (as
+/// systemd gives a `Type=notify` unit one), as it arrived. The socket may
+/// be written by anyone, for a player run as another user.
+pub struct Notify {
+    socket: UnixDatagram,
+    pub said: Vec<(Instant, String)>,
+}
+
+impl Notify {
+    pub fn bind(path: &Path) -> Notify {
+        let _ = std::fs::remove_file(path);
+        let socket = UnixDatagram::bind(path).unwrap();
+        std::fs::set_permissions(path, std::fs::Permissions::from_mode(0o666)).unwrap();
+        socket
+            .set_read_timeout(Some(Duration::from_millis(200)))
+            .unwrap();
+        Notify {
+            socket,
+            said: Vec::new(),
+        }
+    }
+
+    pub fn receive_for(&mut self, d: Duration) {
+        let until = Instant::now() + d;
+        let mut buf = [0u8; 1024];
+        while Instant::now() < until {
+            if let Ok(n) = self.socket.recv(&mut buf) {
+                self.said.push((
+                    Instant::now(),
+                    String::from_utf8_lossy(&buf[..n]).into_owned(),
+                ));
+            }
+        }
+    }
+
+    /// Waits (at most `within`) for a message holding `what` that came
+    /// after `after`; the time it came.
+    pub fn wait_for(&mut self, what: &str, after: Instant, within: Duration) -> Option<Instant> {
+        let until = Instant::now() + within;
+        loop {
+            if let Some((t, _)) = self
+                .said
+                .iter()
+                .find(|(t, m)| *t >= after && m.contains(what))
+            {
+                return Some(*t);
+            }
+            if Instant::now() >= until {
+                return None;
+            }
+            self.receive_for(Duration::from_millis(200));
+        }
+    }
+
+    pub fn pings_between(&self, from: Instant, to: Instant) -> usize {
+        self.said
+            .iter()
+            .filter(|(t, m)| *t >= from && *t <= to && m.contains("WATCHDOG=1"))
+            .count()
+    }
+
+    pub fn statuses(&self) -> Vec<String> {
+        self.said
+            .iter()
+            .flat_map(|(_, m)| m.lines())
+            .filter_map(|l| l.strip_prefix("STATUS="))
+            .map(str::to_string)
+            .collect()
+    }
+}
+
 /// What a Wayland compositor test needs where `nobody` may read it: cage
 /// and sway refuse to run as root, so as root the tests run them (and the
 /// player) as `nobody`, with a runtime directory of its own.
@@ -187,7 +272,6 @@ pub struct CompositorScratch {
 
 impl CompositorScratch {
     pub fn new(name: &str) -> CompositorScratch {
-        use std::os::unix::fs::PermissionsExt;
         let dir = std::env::temp_dir().join(format!("lianpu-{name}-{}", std::process::id()));
         let runtime = dir.join("runtime");
         std::fs::create_dir_all(&runtime).unwrap();
