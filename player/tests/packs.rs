@@ -25,48 +25,50 @@ fn keys(dir: &Path, name: &str) -> Keys {
     }
 }
 
-/// `lianpu-player render` of the demo's first character; its exit code
-/// and stderr. `render` opens the pack exactly as `play` does.
-fn render(pack: &Path, key: &Path) -> (Option<i32>, String) {
-    let out = Command::new(env!("CARGO_BIN_EXE_lianpu-player"))
-        .args([
-            "render",
-            "--character",
-            "guan-yu",
-            "--scheme",
-            "classic",
-            "--size",
-            "32x24",
-            "-o",
-        ])
-        .arg(pack.with_extension("png"))
-        .arg("--pack")
-        .arg(pack)
-        .arg("--key")
-        .arg(key)
-        .output()
-        .unwrap();
+/// Runs `cmd`, which must not panic; its exit code and stderr.
+fn exit_and_stderr(cmd: &mut Command) -> (Option<i32>, String) {
+    let out = cmd.output().unwrap();
     let err = String::from_utf8_lossy(&out.stderr).into_owned();
     assert!(!err.contains("panicked"), "{err}");
     (out.status.code(), err)
 }
 
+/// `lianpu-player render` of the demo's first character; its exit code
+/// and stderr. `render` opens the pack exactly as `play` does.
+fn render(pack: &Path, key: &Path) -> (Option<i32>, String) {
+    exit_and_stderr(
+        Command::new(env!("CARGO_BIN_EXE_lianpu-player"))
+            .args([
+                "render",
+                "--character",
+                "guan-yu",
+                "--scheme",
+                "classic",
+                "--size",
+                "32x24",
+                "-o",
+            ])
+            .arg(pack.with_extension("png"))
+            .arg("--pack")
+            .arg(pack)
+            .arg("--key")
+            .arg(key),
+    )
+}
+
 /// `lianpu-player play` in an Xvfb window for a few frames with `--key`;
 /// its exit code and stderr.
 fn play(pack: &Path, key: &Path) -> (Option<i32>, String) {
-    let out = Command::new("xvfb-run")
-        .args(["-a", "-s", "-screen 0 320x240x24"])
-        .arg(env!("CARGO_BIN_EXE_lianpu-player"))
-        .args(["play", "--windowed", "32x24", "--frames", "3", "--no-hid"])
-        .args(["--no-sound", "--panel", "/nonexistent", "--pack"])
-        .arg(pack)
-        .arg("--key")
-        .arg(key)
-        .output()
-        .unwrap();
-    let err = String::from_utf8_lossy(&out.stderr).into_owned();
-    assert!(!err.contains("panicked"), "{err}");
-    (out.status.code(), err)
+    exit_and_stderr(
+        Command::new("xvfb-run")
+            .args(["-a", "-s", "-screen 0 320x240x24"])
+            .arg(env!("CARGO_BIN_EXE_lianpu-player"))
+            .args(["play", "--windowed", "32x24", "--frames", "3", "--no-hid"])
+            .args(["--no-sound", "--panel", "/nonexistent", "--pack"])
+            .arg(pack)
+            .arg("--key")
+            .arg(key),
+    )
 }
 
 #[test]
