@@ -11,6 +11,13 @@ mod common;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
+/// Samples of 16-bit little-endian PCM louder than the noise floor.
+fn audible_samples(pcm: &[u8]) -> usize {
+    pcm.chunks_exact(2)
+        .filter(|s| i16::from_le_bytes([s[0], s[1]]).unsigned_abs() > 64)
+        .count()
+}
+
 fn home(name: &str, asoundrc: &str) -> PathBuf {
     let dir = std::env::temp_dir().join(format!("lianpu-sound-{}-{name}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
@@ -71,10 +78,7 @@ fn the_first_clip_is_heard_through_alsa() {
         .unwrap();
     assert!(!clip.audio.is_empty() && clip.audio_ms > 500, "{clip:?}");
     let bytes = std::fs::read(&raw).unwrap();
-    let sound = bytes
-        .chunks_exact(2)
-        .filter(|s| i16::from_le_bytes([s[0], s[1]]).unsigned_abs() > 64)
-        .count();
+    let sound = audible_samples(&bytes);
     assert!(
         sound > 8_000,
         "{} bytes reached the card, {sound} samples of them not silent",
@@ -162,10 +166,7 @@ fn a_sound_card_that_comes_back_is_used_again() {
     assert_eq!(r["audio"]["device"], true, "{r}");
     assert!(r["audio"]["clips_started"].as_u64().unwrap() >= 1, "{r}");
     let bytes = std::fs::read(&raw).unwrap_or_default();
-    let sound = bytes
-        .chunks_exact(2)
-        .filter(|s| i16::from_le_bytes([s[0], s[1]]).unsigned_abs() > 64)
-        .count();
+    let sound = audible_samples(&bytes);
     assert!(
         sound > 1_000,
         "{} bytes reached the card after it came back, {sound} samples of them not silent",
