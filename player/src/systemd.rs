@@ -36,10 +36,10 @@ impl Liveness {
 }
 
 pub struct Systemd {
-    ready: bool,
     /// Ping at least this often (half the watchdog's period).
     every: Option<Duration>,
     last: Option<Instant>,
+    /// What STATUS said last; none yet means READY is still to be sent.
     said: Option<Liveness>,
     failed: bool,
 }
@@ -47,7 +47,6 @@ pub struct Systemd {
 impl Systemd {
     pub fn from_env() -> Systemd {
         Systemd {
-            ready: false,
             every: sd_notify::watchdog_enabled().map(|d| d / 2),
             last: None,
             said: None,
@@ -67,11 +66,10 @@ impl Systemd {
     /// The frame loop went round at `now`, doing `what`.
     pub fn alive(&mut self, now: Instant, what: Liveness) {
         if self.said != Some(what) {
-            self.said = Some(what);
+            let first = self.said.replace(what).is_none();
             let status = what.status();
-            let ready = !std::mem::replace(&mut self.ready, true);
             let mut state = vec![NotifyState::Status(&status)];
-            if ready {
+            if first {
                 state.insert(0, NotifyState::Ready);
             } else if self.every.is_some() {
                 state.push(NotifyState::Watchdog);
