@@ -15,7 +15,9 @@ use lianpu_anim::cut::cut;
 use lianpu_anim::lod::{FrameStats, LodConfig, LodController};
 use lianpu_anim::pose::{self, Deformed};
 use lianpu_format::tree::SplatTree;
-use lianpu_render::{splat_for, Cut, Face, Gpu, Lighting, Renderer, Shape, Target, View};
+use lianpu_render::{
+    splat_for, Cut, Face, Gpu, Lighting, Renderer, Shape, SmallRaster, Target, View,
+};
 use serde::Serialize;
 
 use crate::library::{Character, LoadedPack};
@@ -93,6 +95,11 @@ pub struct SceneFigures {
     pub hybrid: PathFigures,
     /// Of the hybrid path's splats, those drawn in compute.
     pub hybrid_small: u32,
+    /// The compute rasteriser's way in `hybrid` (`SmallRaster`).
+    pub hybrid_way: String,
+    /// The same hybrid frame the two-pass way, where `hybrid` took the
+    /// one-pass way (so both are measured in one run).
+    pub hybrid_two_pass: Option<PathFigures>,
     pub cpu: PathFigures,
     pub everything: PathFigures,
     /// Share of the samples the GPU path did not draw (culled or merged
@@ -256,6 +263,14 @@ pub fn run_scenes(
     mut report: impl FnMut(&SceneFigures),
 ) -> Result<Vec<SceneFigures>> {
     let mut bench = Bench::new(gpu, renderer, pack, character)?;
+    // The two-pass way needs its own pipelines, face and targets.
+    let two_pass = (renderer.small_raster() == SmallRaster::Packed64).then(|| {
+        Renderer::with_small_raster(gpu, renderer.colour_format, SmallRaster::DepthThenColour)
+    });
+    let mut bench_two_pass = two_pass
+        .as_ref()
+        .map(|r| Bench::new(gpu, r, pack, character))
+        .transpose()?;
     let header = bench.tree.header;
     let mut out = Vec::new();
     for scene in scenes {
@@ -268,6 +283,13 @@ pub fn run_scenes(
         };
         let hybrid_path = bench.run_path(scene, &target, settings, hybrid)?;
         let hybrid_small = bench.face.read_counts(gpu)?[1];
+        let hybrid_two_pass = match (&mut bench_two_pass, &two_pass) {
+            (Some(b), Some(r)) => {
+                let target = Target::new(gpu, r, scene.width, scene.height);
+                Some(b.run_path(scene, &target, settings, hybrid)?)
+            }
+            _ => None,
+        };
         let cpu_path = bench.run_path(scene, &target, settings, Cut::Uploaded)?;
         let everything = bench.run_path(scene, &target, settings, Cut::Everything)?;
         let samples = header.sample_count;
@@ -282,6 +304,8 @@ pub fn run_scenes(
             gpu: gpu_path,
             hybrid: hybrid_path,
             hybrid_small,
+            hybrid_way: format!("{:?}", renderer.small_raster()),
+            hybrid_two_pass,
             cpu: cpu_path,
             everything,
         };
@@ -395,11 +419,12 @@ fn covered(rgba: &[u8]) -> u32 {
 
 pub fn table_header() -> String {
     format!(
-        "{:<22} {:>9} {:>22} {:>22} {:>22} {:>22} {:>9} {:>8} {:>9} {:>6}",
+        "{:<22} {:>9} {:>22} {:>22} {:>22} {:>22} {:>22} {:>9} {:>8} {:>9} {:>6}",
         "scene",
         "samples",
         "GPU ms med/p99",
         "hybrid ms med/p99",
+        "hybrid 2-pass med/p99",
         "CPU ref ms med/p99",
         "everything ms med/p99",
         "splats",
@@ -412,11 +437,12 @@ pub fn table_header() -> String {
 pub fn table_row(f: &SceneFigures) -> String {
     let p = |p: &PathFigures| format!("{:.1}/{:.1} ({})", p.median_ms, p.p99_ms, p.frames);
     format!(
-        "{:<22} {:>9} {:>22} {:>22} {:>22} {:>22} {:>9} {:>8} {:>9.2} {:>5.0}%",
+        "{:<22} {:>9} {:>22} {:>22} {:>22} {:>22} {:>22} {:>9} {:>8} {:>9.2} {:>5.0}%",
         f.scene,
         f.samples,
         p(&f.gpu),
         p(&f.hybrid),
+        f.hybrid_two_pass.as_ref().map_or("-".into(), p),
         p(&f.cpu),
         p(&f.everything),
         f.gpu.splats,

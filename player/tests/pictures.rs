@@ -7,7 +7,7 @@ mod common;
 
 use common::*;
 use lianpu_player::offscreen::{self, Shot};
-use lianpu_render::{Face, FacePlan, Gpu, Renderer, Shape, Target, OFFSCREEN_FORMAT};
+use lianpu_render::{Face, FacePlan, Gpu, Renderer, Shape, SmallRaster, Target, OFFSCREEN_FORMAT};
 
 const SIZE: u32 = 128;
 
@@ -25,6 +25,19 @@ fn shot(
 #[test]
 fn golden_pictures_of_neutral_and_posed_faces() {
     let rig = rig();
+    // The compute rasteriser's other way, on the same device: its own
+    // pipelines, so its own faces and targets.
+    let two_pass =
+        Renderer::with_small_raster(&rig.gpu, OFFSCREEN_FORMAT, SmallRaster::DepthThenColour);
+    assert_eq!(two_pass.small_raster(), SmallRaster::DepthThenColour);
+    if rig.gpu.adapter_info.name.contains("llvmpipe") {
+        // So that CI runs the one-pass way too.
+        assert_eq!(
+            rig.renderer.small_raster(),
+            SmallRaster::Packed64,
+            "lavapipe offers 64-bit atomics"
+        );
+    }
     type Case<'a> = (&'a str, &'a str, &'a str, &'a str, [f32; 3], Shape);
     let cases: [Case; 4] = [
         (
@@ -88,6 +101,26 @@ fn golden_pictures_of_neutral_and_posed_faces() {
             );
         }
         assert_golden_as(name, "hybrid", SIZE, SIZE, &hybrid, is_face);
+        let tree = rig.pack.tree(&ch.entry).unwrap();
+        let colours = ch.colours(&rig.pack, scheme).unwrap();
+        let mut face2 = Face::new(&rig.gpu, &two_pass, &tree, &colours);
+        let target = Target::new(&rig.gpu, &two_pass, SIZE, SIZE);
+        let (hybrid2, drawn2) =
+            offscreen::render(&rig.gpu, &two_pass, &mut face2, &ch, &s, &target).unwrap();
+        assert_eq!(drawn2, drawn, "{name}: the two ways drew different cuts");
+        assert_golden_as(name, "hybrid-two-pass", SIZE, SIZE, &hybrid2, is_face);
+        // The two ways differ only in how the winner's colour is stored
+        // (10-bit square roots against half floats), and in which of two
+        // splats at exactly the same depth wins.
+        let off = hybrid
+            .chunks_exact(4)
+            .zip(hybrid2.chunks_exact(4))
+            .filter(|(a, b)| a.iter().zip(b.iter()).any(|(x, y)| x.abs_diff(*y) > 3))
+            .count();
+        assert!(
+            off * 200 <= (SIZE * SIZE) as usize,
+            "{name}: {off} pixels differ between the one-pass and two-pass ways"
+        );
     }
     assert_eq!(rig.gpu.error_count(), 0);
 }

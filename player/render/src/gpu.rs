@@ -22,6 +22,11 @@ pub struct Gpu {
     health: Arc<Health>,
 }
 
+/// What the compute rasteriser's one-pass way needs (`SmallRaster`);
+/// asked for where the adapter has it, never required.
+pub const ATOMICS_64: wgpu::Features =
+    wgpu::Features::SHADER_INT64.union(wgpu::Features::SHADER_INT64_ATOMIC_MIN_MAX);
+
 /// Vulkan, Metal or DX12 (GL lacks what the cut needs and its probe only
 /// logs errors); `WGPU_BACKEND` still overrides.
 pub fn instance_descriptor(
@@ -65,6 +70,7 @@ impl Gpu {
         }
         let (device, queue) = pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor {
             label: Some("lianpu"),
+            required_features: adapter.features() & ATOMICS_64,
             required_limits: adapter.limits(),
             ..Default::default()
         }))
@@ -88,6 +94,11 @@ impl Gpu {
             adapter_info: info,
             health,
         })
+    }
+
+    /// The device can keep depth and colour in one 64-bit atomic.
+    pub fn has_atomics_64(&self) -> bool {
+        self.device.features().contains(ATOMICS_64)
     }
 
     /// The device is gone (driver reset, GPU removed): rebuild everything

@@ -17,9 +17,9 @@ mod text;
 
 pub use dissolve::Dissolve;
 pub use face::{splat_for, Face, FaceLayouts, FacePlan, Source, Splat};
-pub use gpu::{instance_descriptor, Gpu};
+pub use gpu::{instance_descriptor, Gpu, ATOMICS_64};
 pub use overlay::Overlay;
-pub use renderer::{Cut, Lighting, Renderer, View, BACKGROUND, OFFSCREEN_FORMAT};
+pub use renderer::{Cut, Lighting, Renderer, SmallRaster, View, BACKGROUND, OFFSCREEN_FORMAT};
 pub use shape::Shape;
 pub use target::{Attachments, Target};
 pub use text::{CpuText, TextBlock, TextLayer};

@@ -84,6 +84,29 @@ impl Default for Lighting {
 /// Linear-light background (a very dark blue-grey, as the exhibit's walls).
 pub const BACKGROUND: [f64; 3] = [0.01, 0.01, 0.012];
 
+/// How the compute rasteriser keeps each pixel's nearest small splat
+/// (raster_common.wgsl).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum SmallRaster {
+    /// One pass: a 64-bit atomic max of depth over colour, where the
+    /// device has it (`Gpu::has_atomics_64`).
+    Packed64,
+    /// Two passes: a 32-bit atomic max of depth, then the colour where
+    /// each splat's depth won. Every device has it.
+    DepthThenColour,
+}
+
+/// The compute rasteriser's pipelines, one way or the other.
+enum SmallPasses {
+    Packed64 {
+        raster: wgpu::ComputePipeline,
+    },
+    DepthThenColour {
+        depth: wgpu::ComputePipeline,
+        colour: wgpu::ComputePipeline,
+    },
+}
+
 pub struct Renderer {
     pub colour_format: wgpu::TextureFormat,
     /// What every face's bind groups are made for.
@@ -91,8 +114,7 @@ pub struct Renderer {
     pub(crate) accum_layout: wgpu::BindGroupLayout,
     pub(crate) raster_layout: wgpu::BindGroupLayout,
     pub(crate) resolve_layout: wgpu::BindGroupLayout,
-    raster_depth: wgpu::ComputePipeline,
-    raster_colour: wgpu::ComputePipeline,
+    small: SmallPasses,
     resolve: wgpu::RenderPipeline,
     visit: wgpu::ComputePipeline,
     advance: wgpu::ComputePipeline,
@@ -114,7 +136,20 @@ fn depth(write: bool, compare: wgpu::CompareFunction) -> Option<wgpu::DepthStenc
 }
 
 impl Renderer {
+    /// The pipelines for `colour_format`, with the compute rasteriser's
+    /// one-pass way where the device has it.
     pub fn new(gpu: &Gpu, colour_format: wgpu::TextureFormat) -> Renderer {
+        Renderer::with_small_raster(gpu, colour_format, SmallRaster::Packed64)
+    }
+
+    /// As `new`, with the compute rasteriser's way chosen (`Packed64`
+    /// falls back to `DepthThenColour` where the device lacks it; see
+    /// `small_raster`).
+    pub fn with_small_raster(
+        gpu: &Gpu,
+        colour_format: wgpu::TextureFormat,
+        wanted: SmallRaster,
+    ) -> Renderer {
         let device = &gpu.device;
         use wgpu::BufferBindingType::Storage;
         let c = wgpu::ShaderStages::COMPUTE;
@@ -165,28 +200,45 @@ impl Renderer {
         };
         let visit = compute("visit", &face_layouts.frontier);
         let advance = compute("advance", &face_layouts.advance);
-        let with_common = |label, body: &'static str| {
+        let with_common = |label, parts: &[&str]| {
             device.create_shader_module(wgpu::ShaderModuleDescriptor {
                 label: Some(label),
                 source: wgpu::ShaderSource::Wgsl(
-                    [include_str!("splat_common.wgsl"), body].concat().into(),
+                    [&[include_str!("splat_common.wgsl")], parts]
+                        .concat()
+                        .concat()
+                        .into(),
                 ),
             })
         };
-        let module = with_common("splat", include_str!("splat.wgsl"));
-        let raster_module = with_common("raster", include_str!("raster.wgsl"));
-        let raster_pass = |entry: &str| {
+        let module = with_common("splat", &[include_str!("splat.wgsl")]);
+        let raster_common = include_str!("raster_common.wgsl");
+        let raster_module = with_common("raster", &[raster_common, include_str!("raster.wgsl")]);
+        let raster_pass = |module: &wgpu::ShaderModule, entry: &str| {
             device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
                 label: Some(entry),
                 layout: Some(&layout(&[Some(draw_layout), Some(&raster_layout)])),
-                module: &raster_module,
+                module,
                 entry_point: Some(entry),
                 compilation_options: Default::default(),
                 cache: None,
             })
         };
-        let raster_depth = raster_pass("raster_depth_pass");
-        let raster_colour = raster_pass("raster_colour_pass");
+        let small = if wanted == SmallRaster::Packed64 && gpu.has_atomics_64() {
+            let module = with_common("raster64", &[raster_common, include_str!("raster64.wgsl")]);
+            SmallPasses::Packed64 {
+                raster: raster_pass(&module, "raster_packed_pass"),
+            }
+        } else {
+            SmallPasses::DepthThenColour {
+                depth: raster_pass(&raster_module, "raster_depth_pass"),
+                colour: raster_pass(&raster_module, "raster_colour_pass"),
+            }
+        };
+        let resolve_entry = match small {
+            SmallPasses::Packed64 { .. } => "fs_resolve_packed",
+            SmallPasses::DepthThenColour { .. } => "fs_resolve",
+        };
         let resolve = device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
             label: Some("resolve"),
             layout: Some(&layout(&[Some(draw_layout), None, Some(&resolve_layout)])),
@@ -201,7 +253,7 @@ impl Renderer {
             multisample: Default::default(),
             fragment: Some(wgpu::FragmentState {
                 module: &raster_module,
-                entry_point: Some("fs_resolve"),
+                entry_point: Some(resolve_entry),
                 compilation_options: Default::default(),
                 targets: &[Some(colour_format.into())],
             }),
@@ -312,8 +364,7 @@ impl Renderer {
             accum_layout,
             raster_layout,
             resolve_layout,
-            raster_depth,
-            raster_colour,
+            small,
             resolve,
             visit,
             advance,
@@ -322,6 +373,14 @@ impl Renderer {
             gauss_depth,
             gauss_accum,
             normalise,
+        }
+    }
+
+    /// The compute rasteriser's way on this device.
+    pub fn small_raster(&self) -> SmallRaster {
+        match self.small {
+            SmallPasses::Packed64 { .. } => SmallRaster::Packed64,
+            SmallPasses::DepthThenColour { .. } => SmallRaster::DepthThenColour,
         }
     }
 
@@ -432,7 +491,16 @@ impl Renderer {
             pass.pop_debug_group();
         }
         if hybrid {
-            enc.clear_buffer(&attachments.raster_depth, 0, None);
+            let passes = match &self.small {
+                SmallPasses::Packed64 { raster } => {
+                    enc.clear_buffer(&attachments.raster_colour, 0, None);
+                    vec![raster]
+                }
+                SmallPasses::DepthThenColour { depth, colour } => {
+                    enc.clear_buffer(&attachments.raster_depth, 0, None);
+                    vec![depth, colour]
+                }
+            };
             let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
                 label: Some("raster"),
                 timestamp_writes: None,
@@ -440,7 +508,7 @@ impl Renderer {
             pass.push_debug_group("raster small splats");
             pass.set_bind_group(0, &face.draw_bind, &[]);
             pass.set_bind_group(1, &attachments.raster_bind, &[]);
-            for pipeline in [&self.raster_depth, &self.raster_colour] {
+            for pipeline in passes {
                 pass.set_pipeline(pipeline);
                 // The cut's last `advance` sized it from the small splats.
                 pass.dispatch_workgroups_indirect(&face.visit_groups, 12);

@@ -15,6 +15,9 @@ pub struct Attachments {
     pub(crate) accum_bind: wgpu::BindGroup,
     /// The compute rasteriser's per-pixel depth (inverted bits, 0 empty).
     pub(crate) raster_depth: wgpu::Buffer,
+    /// Per pixel: the winner's colour (32-bit way), or depth and colour in
+    /// one word (64-bit way).
+    pub(crate) raster_colour: wgpu::Buffer,
     /// It and the colour buffer, written by the rasteriser, read by the
     /// resolve.
     pub(crate) raster_bind: wgpu::BindGroup,
@@ -104,6 +107,7 @@ impl Attachments {
             raster_bind: bind("raster", &renderer.raster_layout),
             resolve_bind: bind("resolve", &renderer.resolve_layout),
             raster_depth,
+            raster_colour,
         }
     }
 }

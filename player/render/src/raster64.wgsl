@@ -1,0 +1,40 @@
+// The 64-bit way (raster_common.wgsl): one pass, one atomic max of
+// (depth key << 32 | colour) per covered pixel. The nearest splat wins
+// with its colour in the same operation; at equal depth the larger colour
+// does, so the picture does not depend on thread order.
+
+@group(1) @binding(1) var<storage, read_write> raster_packed: array<atomic<u64>>;
+
+@compute @workgroup_size(64)
+fn raster_packed_pass(
+    @builtin(global_invocation_id) gid: vec3<u32>,
+    @builtin(num_workgroups) groups: vec3<u32>,
+) {
+    let small = small_splat(gid, groups);
+    let s = small.splat;
+    let f = small.f;
+    if (!f.inside) {
+        return;
+    }
+    let sphere = draw_uniforms.shape == SPHERE;
+    let paint = srgb_to_linear(unpack4x8unorm(s.colour).rgb);
+    let whole = u64(f.key) << 32u | u64(pack_colour(paint * lambert(splat_normal(s))));
+    let half = normalize(draw_uniforms.key.xyz + draw_uniforms.toward.xyz);
+    let width = u32(draw_uniforms.viewport.x);
+    for (var y = f.lo.y; y <= f.hi.y; y++) {
+        for (var x = f.lo.x; x <= f.hi.x; x++) {
+            let p = vec2<i32>(x, y);
+            if (!covers(f, p)) {
+                continue;
+            }
+            var word = whole;
+            if (sphere) {
+                let surface = sphere_surface(f, s, p);
+                let highlight = 0.25 * draw_uniforms.key.w * pow(max(dot(surface.normal, half), 0.0), 24.0);
+                let lit = paint * lambert(surface.normal) + vec3<f32>(highlight);
+                word = u64(surface.key) << 32u | u64(pack_colour(lit));
+            }
+            atomicMax(&raster_packed[u32(y) * width + u32(x)], word);
+        }
+    }
+}
