@@ -92,14 +92,12 @@ fn golden_pictures_of_neutral_and_posed_faces() {
         let (hybrid, drawn) = shot(&rig, &mut face, &ch, &s, SIZE);
         let [large, small] = face.read_counts(&rig.gpu).unwrap();
         assert_eq!((large + small) as usize, drawn);
-        if shape == Shape::Gaussian {
-            assert_eq!(small, 0, "{name}: the Gaussian stays with the raster draw");
-        } else {
-            assert!(
-                small > large,
-                "{name}: only {small} of {drawn} splats were drawn in compute"
-            );
-        }
+        // The Gaussian too: its small splats add to the same normalised
+        // blend in compute.
+        assert!(
+            small > large,
+            "{name}: only {small} of {drawn} splats were drawn in compute"
+        );
         assert_golden_as(name, "hybrid", SIZE, SIZE, &hybrid, is_face);
         let tree = rig.pack.tree(&ch.entry).unwrap();
         let colours = ch.colours(&rig.pack, scheme).unwrap();
@@ -295,18 +293,26 @@ fn every_shape_draws_the_face_and_the_gaussian_does_not_brighten_overlaps() {
         &rig.gpu,
         &[128u8, 128, 128, 255].repeat(ch.entry.nodes as usize),
     );
-    let mut lum = |shape| {
+    let mut lum = |shape, threshold_px, small_px| {
         let s = Shot {
             shape,
-            threshold_px: 6.0,
+            threshold_px,
+            small_px,
             ..Shot::default()
         };
         mean_face_luminance(&shot(&rig, &mut face, &ch, &s, SIZE).0)
     };
-    let (gauss, round) = (lum(Shape::Gaussian), lum(Shape::Round));
+    let (gauss, round) = (lum(Shape::Gaussian, 6.0, 0.0), lum(Shape::Round, 6.0, 0.0));
     assert!(
         gauss < round * 1.15 && gauss > round * 0.7,
         "grey face: Gaussian {gauss:.1}, round {round:.1}"
+    );
+    // A fine cut, most of it in compute: the two halves of the blend are
+    // summed before the division, so it stays the same grey.
+    let (fine, fine_hybrid) = (lum(Shape::Gaussian, 1.0, 0.0), lum(Shape::Gaussian, 1.0, 3.0));
+    assert!(
+        (fine_hybrid - fine).abs() < 0.03 * fine,
+        "grey face at 1 px: Gaussian {fine:.1}, with its small splats in compute {fine_hybrid:.1}"
     );
     assert_eq!(rig.gpu.error_count(), 0);
 }

@@ -112,3 +112,14 @@ fn fs_resolve_packed(@builtin(position) p: vec4<f32>) -> Resolved {
     out.depth = 1.0 - bitcast<f32>(word.y);
     return out;
 }
+
+// The Gaussian's front surface: the small splats' depth (raster_gauss.wgsl)
+// into the depth target, before the large splats' depth pass.
+@fragment
+fn fs_resolve_gauss_depth(@builtin(position) p: vec4<f32>) -> @builtin(frag_depth) f32 {
+    let key = resolve_depth[u32(p.y) * u32(draw_uniforms.viewport.x) + u32(p.x)];
+    if (key == 0u) {
+        discard;
+    }
+    return 1.0 - bitcast<f32>(key);
+}

@@ -22,7 +22,7 @@ pub enum Cut {
     Lod(f32),
     /// The same cut, with the splats at most `small_px` pixels across
     /// drawn by the compute rasteriser and the rest by the raster draw
-    /// (opaque shapes; the Gaussian stays with the raster draw).
+    /// (a Gaussian's small splats join the same normalised blend).
     Hybrid { threshold_px: f32, small_px: f32 },
     /// Every leaf, no culling (the benchmark's draw-everything path).
     Everything,
@@ -116,6 +116,13 @@ pub struct Renderer {
     pub(crate) resolve_layout: wgpu::BindGroupLayout,
     small: SmallPasses,
     resolve: wgpu::RenderPipeline,
+    /// The Gaussian's small splats (raster_gauss.wgsl) and the passes that
+    /// join them to the raster draw's.
+    pub(crate) front_layout: wgpu::BindGroupLayout,
+    gauss_small_depth: wgpu::ComputePipeline,
+    gauss_small_accum: wgpu::ComputePipeline,
+    gauss_resolve_depth: wgpu::RenderPipeline,
+    normalise_hybrid: wgpu::RenderPipeline,
     visit: wgpu::ComputePipeline,
     advance: wgpu::ComputePipeline,
     opaque: wgpu::RenderPipeline,
@@ -180,6 +187,19 @@ impl Renderer {
                 count: None,
             }],
         });
+        let front_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+            label: Some("gauss_front"),
+            entries: &[wgpu::BindGroupLayoutEntry {
+                binding: 0,
+                visibility: c,
+                ty: wgpu::BindingType::Texture {
+                    sample_type: wgpu::TextureSampleType::Depth,
+                    view_dimension: wgpu::TextureViewDimension::D2,
+                    multisampled: false,
+                },
+                count: None,
+            }],
+        });
         let layout = |groups: &[Option<&wgpu::BindGroupLayout>]| {
             device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
                 label: None,
@@ -235,6 +255,49 @@ impl Renderer {
                 colour: raster_pass(&raster_module, "raster_colour_pass"),
             }
         };
+        let gauss_module = with_common(
+            "raster_gauss",
+            &[raster_common, include_str!("raster_gauss.wgsl")],
+        );
+        let gauss_pass = |entry: &str, groups: &[Option<&wgpu::BindGroupLayout>]| {
+            device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
+                label: Some(entry),
+                layout: Some(&layout(groups)),
+                module: &gauss_module,
+                entry_point: Some(entry),
+                compilation_options: Default::default(),
+                cache: None,
+            })
+        };
+        let gauss_small_depth = gauss_pass(
+            "gauss_small_depth",
+            &[Some(draw_layout), Some(&raster_layout)],
+        );
+        let gauss_small_accum = gauss_pass(
+            "gauss_small_accum",
+            &[Some(draw_layout), Some(&raster_layout), Some(&front_layout)],
+        );
+        let gauss_resolve_depth = device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
+            label: Some("gauss_resolve_depth"),
+            layout: Some(&layout(&[Some(draw_layout), None, Some(&resolve_layout)])),
+            vertex: wgpu::VertexState {
+                module: &raster_module,
+                entry_point: Some("vs_full"),
+                compilation_options: Default::default(),
+                buffers: &[],
+            },
+            primitive: wgpu::PrimitiveState::default(),
+            depth_stencil: depth(true, wgpu::CompareFunction::Less),
+            multisample: Default::default(),
+            fragment: Some(wgpu::FragmentState {
+                module: &raster_module,
+                entry_point: Some("fs_resolve_gauss_depth"),
+                compilation_options: Default::default(),
+                targets: &[],
+            }),
+            multiview_mask: None,
+            cache: None,
+        });
         let resolve_entry = match small {
             SmallPasses::Packed64 { .. } => "fs_resolve_packed",
             SmallPasses::DepthThenColour { .. } => "fs_resolve",
@@ -358,6 +421,18 @@ impl Renderer {
             None,
             &layout(&[Some(draw_layout), Some(&accum_layout)]),
         );
+        let normalise_hybrid = pipeline(
+            "normalise_hybrid",
+            "vs_full",
+            "fs_normalise_hybrid",
+            Some(colour_format.into()),
+            None,
+            &layout(&[
+                Some(draw_layout),
+                Some(&accum_layout),
+                Some(&resolve_layout),
+            ]),
+        );
         Renderer {
             colour_format,
             face_layouts,
@@ -366,6 +441,11 @@ impl Renderer {
             resolve_layout,
             small,
             resolve,
+            front_layout,
+            gauss_small_depth,
+            gauss_small_accum,
+            gauss_resolve_depth,
+            normalise_hybrid,
             visit,
             advance,
             opaque,
@@ -425,13 +505,13 @@ impl Renderer {
             Cut::Hybrid {
                 threshold_px,
                 small_px,
-            } if shape != Shape::Gaussian => (threshold_px, 0, small_px.max(0.0)),
-            Cut::Hybrid { threshold_px, .. } => (threshold_px, 0, 0.0),
+            } => (threshold_px, 0, small_px.max(0.0)),
             Cut::Everything | Cut::Uploaded => {
                 (0.0, CutFlags::NO_CULLING | CutFlags::NO_DETAIL, 0.0)
             }
         };
         let hybrid = small_px > 0.0;
+        let gauss = shape == Shape::Gaussian;
         let cut_view = CutView {
             view_proj: camera.view_proj.to_cols_array_2d(),
             view: camera.view.to_cols_array_2d(),
@@ -492,6 +572,11 @@ impl Renderer {
         }
         if hybrid {
             let passes = match &self.small {
+                _ if gauss => {
+                    enc.clear_buffer(&attachments.raster_depth, 0, None);
+                    enc.clear_buffer(&attachments.raster_colour, 0, None);
+                    vec![&self.gauss_small_depth]
+                }
                 SmallPasses::Packed64 { raster } => {
                     enc.clear_buffer(&attachments.raster_colour, 0, None);
                     vec![raster]
@@ -539,7 +624,7 @@ impl Renderer {
                 stencil_ops: None,
             })
         };
-        if shape == Shape::Gaussian {
+        if gauss {
             {
                 let mut pass = enc.begin_render_pass(&wgpu::RenderPassDescriptor {
                     label: Some("gauss_depth"),
@@ -550,9 +635,30 @@ impl Renderer {
                     ),
                     ..Default::default()
                 });
+                if hybrid {
+                    pass.push_debug_group("resolve small splats' depth");
+                    pass.set_pipeline(&self.gauss_resolve_depth);
+                    pass.set_bind_group(0, &face.draw_bind, &[]);
+                    pass.set_bind_group(2, &attachments.resolve_bind, &[]);
+                    pass.draw(0..3, 0..1);
+                    pass.pop_debug_group();
+                }
                 pass.set_pipeline(&self.gauss_depth);
                 pass.set_bind_group(0, &face.draw_bind, &[]);
                 pass.draw_indirect(&face.cut_draw, 0);
+            }
+            if hybrid {
+                let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
+                    label: Some("gauss_small_accum"),
+                    timestamp_writes: None,
+                });
+                pass.push_debug_group("accumulate small splats");
+                pass.set_pipeline(&self.gauss_small_accum);
+                pass.set_bind_group(0, &face.draw_bind, &[]);
+                pass.set_bind_group(1, &attachments.raster_bind, &[]);
+                pass.set_bind_group(2, &attachments.front_bind, &[]);
+                pass.dispatch_workgroups_indirect(&face.visit_groups, 12);
+                pass.pop_debug_group();
             }
             {
                 let mut pass = enc.begin_render_pass(&wgpu::RenderPassDescriptor {
@@ -576,9 +682,16 @@ impl Renderer {
                 color_attachments: &[colour_attachment(colour, wgpu::LoadOp::Clear(clear))],
                 ..Default::default()
             });
-            pass.set_pipeline(&self.normalise);
+            pass.set_pipeline(if hybrid {
+                &self.normalise_hybrid
+            } else {
+                &self.normalise
+            });
             pass.set_bind_group(0, &face.draw_bind, &[]);
             pass.set_bind_group(1, &attachments.accum_bind, &[]);
+            if hybrid {
+                pass.set_bind_group(2, &attachments.resolve_bind, &[]);
+            }
             pass.draw(0..3, 0..1);
         } else {
             let mut pass = enc.begin_render_pass(&wgpu::RenderPassDescriptor {

@@ -131,10 +131,22 @@ fn fs_gauss(in: VsOut) -> @location(0) vec4<f32> {
 // where the weight is low (the silhouette).
 @group(1) @binding(0) var accum: texture_2d<f32>;
 
+// The small splats' sums (raster_gauss.wgsl), in the hybrid path.
+@group(2) @binding(1) var<storage, read> gauss_sums: array<u32>;
 
 @fragment
 fn fs_normalise(@builtin(position) p: vec4<f32>) -> @location(0) vec4<f32> {
-    let a = textureLoad(accum, vec2<i32>(p.xy), 0);
+    return normalised(textureLoad(accum, vec2<i32>(p.xy), 0));
+}
+
+@fragment
+fn fs_normalise_hybrid(@builtin(position) p: vec4<f32>) -> @location(0) vec4<f32> {
+    let i = 4u * (u32(p.y) * u32(draw_uniforms.viewport.x) + u32(p.x));
+    let small = vec4<f32>(f32(gauss_sums[i]), f32(gauss_sums[i + 1u]), f32(gauss_sums[i + 2u]), f32(gauss_sums[i + 3u])) / GAUSS_FIXED;
+    return normalised(textureLoad(accum, vec2<i32>(p.xy), 0) + small);
+}
+
+fn normalised(a: vec4<f32>) -> vec4<f32> {
     let bg = draw_uniforms.background.rgb;
     if (a.a <= 1e-5) {
         return vec4<f32>(bg, 1.0);

@@ -40,6 +40,10 @@ const SPHERE: u32 = 5u;
 // blend; the weight at the sphere's edge is exp(-GAUSS_K).
 const GAUSS_REACH: f32 = 1.6;
 const GAUSS_K: f32 = 1.2;
+// Fixed-point scale of the compute rasteriser's Gaussian sums
+// (raster_gauss.wgsl): a pixel holds up to 4096 in weight, far more than
+// the splats that reach it near the front surface add.
+const GAUSS_FIXED: f32 = 1048576.0;
 
 @group(0) @binding(0) var<storage, read> draw_uniforms: Uniforms;
 @group(0) @binding(1) var<storage, read> draw_splats: array<Splat>;

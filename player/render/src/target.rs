@@ -15,13 +15,15 @@ pub struct Attachments {
     pub(crate) accum_bind: wgpu::BindGroup,
     /// The compute rasteriser's per-pixel depth (inverted bits, 0 empty).
     pub(crate) raster_depth: wgpu::Buffer,
-    /// Per pixel: the winner's colour (32-bit way), or depth and colour in
-    /// one word (64-bit way).
+    /// Per pixel: the winner's colour (32-bit way), depth and colour in
+    /// one word (64-bit way), or the Gaussian's sums.
     pub(crate) raster_colour: wgpu::Buffer,
     /// It and the colour buffer, written by the rasteriser, read by the
     /// resolve.
     pub(crate) raster_bind: wgpu::BindGroup,
     pub(crate) resolve_bind: wgpu::BindGroup,
+    /// The depth target, for the Gaussian's small splats.
+    pub(crate) front_bind: wgpu::BindGroup,
 }
 
 fn texture(
@@ -49,13 +51,24 @@ fn texture(
 
 impl Attachments {
     pub fn new(gpu: &Gpu, renderer: &Renderer, width: u32, height: u32) -> Attachments {
+        // Also read in compute: the Gaussian's small splats are tested
+        // against the front surface.
         let depth = texture(
             gpu,
             width,
             height,
             DEPTH_FORMAT,
-            wgpu::TextureUsages::RENDER_ATTACHMENT,
+            wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::TEXTURE_BINDING,
         );
+        let depth_view = depth.create_view(&Default::default());
+        let front_bind = gpu.device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some("gauss_front"),
+            layout: &renderer.front_layout,
+            entries: &[wgpu::BindGroupEntry {
+                binding: 0,
+                resource: wgpu::BindingResource::TextureView(&depth_view),
+            }],
+        });
         let accum = texture(
             gpu,
             width,
@@ -81,7 +94,9 @@ impl Attachments {
                 mapped_at_creation: false,
             })
         };
-        let (raster_depth, raster_colour) = (raster("raster_depth", 4), raster("raster_colour", 8));
+        // The colour buffer holds the Gaussian's four sums a pixel.
+        let (raster_depth, raster_colour) =
+            (raster("raster_depth", 4), raster("raster_colour", 16));
         let bind = |label, layout| {
             gpu.device.create_bind_group(&wgpu::BindGroupDescriptor {
                 label: Some(label),
@@ -101,7 +116,8 @@ impl Attachments {
         Attachments {
             width,
             height,
-            depth_view: depth.create_view(&Default::default()),
+            depth_view,
+            front_bind,
             accum_view,
             accum_bind,
             raster_bind: bind("raster", &renderer.raster_layout),
