@@ -309,7 +309,10 @@ fn every_shape_draws_the_face_and_the_gaussian_does_not_brighten_overlaps() {
     );
     // A fine cut, most of it in compute: the two halves of the blend are
     // summed before the division, so it stays the same grey.
-    let (fine, fine_hybrid) = (lum(Shape::Gaussian, 1.0, 0.0), lum(Shape::Gaussian, 1.0, 3.0));
+    let (fine, fine_hybrid) = (
+        lum(Shape::Gaussian, 1.0, 0.0),
+        lum(Shape::Gaussian, 1.0, 3.0),
+    );
     assert!(
         (fine_hybrid - fine).abs() < 0.03 * fine,
         "grey face at 1 px: Gaussian {fine:.1}, with its small splats in compute {fine_hybrid:.1}"

@@ -117,25 +117,13 @@ mod layout_tests {
             size_of::<crate::face::records::FrontierState>()
         );
         assert_eq!(cut["DrawArgs"] as usize, 4 * crate::face::DRAW_ARGS.len());
-        let draw = struct_sizes(
-            &[
-                include_str!("splat_common.wgsl"),
-                include_str!("splat.wgsl"),
-            ]
-            .concat(),
-        );
+        let draw = struct_sizes(&crate::renderer::modules::SPLAT.concat());
         assert_eq!(
             draw["Uniforms"] as usize,
             size_of::<crate::face::DrawUniforms>()
         );
         assert_eq!(draw["Splat"] as usize, size_of::<crate::face::Splat>());
-        let raster = struct_sizes(
-            &[
-                include_str!("splat_common.wgsl"),
-                include_str!("raster.wgsl"),
-            ]
-            .concat(),
-        );
+        let raster = struct_sizes(&crate::renderer::modules::RASTER.concat());
         assert_eq!(raster["Counts"] as usize, 4 * crate::face::DRAW_ARGS.len());
     }
 
@@ -158,15 +146,28 @@ mod layout_tests {
             assert_eq!(cut.get(name), Some(&(group, binding)), "cut.wgsl {name}");
         }
         assert_eq!(cut.len(), IN_CUT.len(), "cut.wgsl binds {cut:?}");
-        let raster = bindings(
-            &[
-                include_str!("splat_common.wgsl"),
-                include_str!("raster.wgsl"),
-            ]
-            .concat(),
-        );
-        for (group, binding, name) in IN_DRAW {
-            assert_eq!(raster.get(name), Some(&(group, binding)), "{name}");
+        use crate::renderer::modules;
+        use crate::target::binding::*;
+        for (module, parts, own) in [
+            ("splat", &modules::SPLAT[..], &IN_SPLAT[..]),
+            ("raster", &modules::RASTER, &IN_RASTER),
+            ("raster64", &modules::RASTER64, &IN_RASTER64),
+            ("raster_gauss", &modules::RASTER_GAUSS, &IN_RASTER_GAUSS),
+        ] {
+            let found = bindings(&parts.concat());
+            let face = if module == "splat" {
+                &IN_DRAW[..2]
+            } else {
+                &IN_DRAW[..]
+            };
+            for &(group, binding, name) in face.iter().chain(own) {
+                assert_eq!(found.get(name), Some(&(group, binding)), "{module}: {name}");
+            }
+            assert_eq!(
+                found.len(),
+                face.len() + own.len(),
+                "{module} binds {found:?}"
+            );
         }
     }
 }

@@ -3,7 +3,8 @@
 // with its colour in the same operation; at equal depth the larger colour
 // does, so the picture does not depend on thread order.
 
-@group(1) @binding(1) var<storage, read_write> raster_packed: array<atomic<u64>>;
+// The colour buffer, holding (depth key << 32 | colour) a pixel here.
+@group(1) @binding(1) var<storage, read_write> raster_colour: array<atomic<u64>>;
 
 @compute @workgroup_size(64)
 fn raster_packed_pass(
@@ -34,7 +35,7 @@ fn raster_packed_pass(
                 let lit = paint * lambert(surface.normal) + vec3<f32>(highlight);
                 word = u64(surface.key) << 32u | u64(pack_colour(lit));
             }
-            atomicMax(&raster_packed[u32(y) * width + u32(x)], word);
+            atomicMax(&raster_colour[u32(y) * width + u32(x)], word);
         }
     }
 }

@@ -11,8 +11,9 @@
 //    accumulation target; the normalise pass sums both before it divides.
 
 @group(1) @binding(0) var<storage, read_write> raster_depth: array<atomic<u32>>;
-// Per pixel: weight * red, green, blue and weight, times GAUSS_FIXED.
-@group(1) @binding(1) var<storage, read_write> raster_sums: array<atomic<u32>>;
+// The colour buffer, holding weight * red, green, blue and weight a
+// pixel here, times GAUSS_FIXED.
+@group(1) @binding(1) var<storage, read_write> raster_colour: array<atomic<u32>>;
 @group(2) @binding(0) var gauss_front: texture_depth_2d;
 
 // The pixel box of a small splat's footprint out to `reach` radii.
@@ -77,10 +78,10 @@ fn gauss_small_accum(
             }
             let i = 4u * (u32(y) * width + u32(x));
             let add = vec4<u32>(vec4<f32>(lit * w, w) * GAUSS_FIXED);
-            atomicAdd(&raster_sums[i], add.x);
-            atomicAdd(&raster_sums[i + 1u], add.y);
-            atomicAdd(&raster_sums[i + 2u], add.z);
-            atomicAdd(&raster_sums[i + 3u], add.w);
+            atomicAdd(&raster_colour[i], add.x);
+            atomicAdd(&raster_colour[i + 1u], add.y);
+            atomicAdd(&raster_colour[i + 2u], add.z);
+            atomicAdd(&raster_colour[i + 3u], add.w);
         }
     }
 }

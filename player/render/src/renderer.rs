@@ -84,6 +84,17 @@ impl Default for Lighting {
 /// Linear-light background (a very dark blue-grey, as the exhibit's walls).
 pub const BACKGROUND: [f64; 3] = [0.01, 0.01, 0.012];
 
+/// The WGSL of each shader module made of parts, as its pipelines are
+/// made from it (and the layout tests read it).
+pub(crate) mod modules {
+    const COMMON: &str = include_str!("splat_common.wgsl");
+    const RASTER_COMMON: &str = include_str!("raster_common.wgsl");
+    pub const SPLAT: [&str; 2] = [COMMON, include_str!("splat.wgsl")];
+    pub const RASTER: [&str; 3] = [COMMON, RASTER_COMMON, include_str!("raster.wgsl")];
+    pub const RASTER64: [&str; 3] = [COMMON, RASTER_COMMON, include_str!("raster64.wgsl")];
+    pub const RASTER_GAUSS: [&str; 3] = [COMMON, RASTER_COMMON, include_str!("raster_gauss.wgsl")];
+}
+
 /// How the compute rasteriser keeps each pixel's nearest small splat
 /// (raster_common.wgsl).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -163,21 +174,22 @@ impl Renderer {
         let ro = Storage { read_only: true };
         let rw = Storage { read_only: false };
         let entry = storage_entry;
+        use crate::target::binding::*;
         let face_layouts = FaceLayouts::new(device);
         let f = wgpu::ShaderStages::FRAGMENT;
         let (cut_layout, draw_layout) = (&face_layouts.cut, &face_layouts.draw);
         let raster_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
             label: Some("raster"),
-            entries: &[entry(0, c, rw), entry(1, c, rw)],
+            entries: &[entry(RASTER_DEPTH, c, rw), entry(RASTER_COLOUR, c, rw)],
         });
         let resolve_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
             label: Some("resolve"),
-            entries: &[entry(0, f, ro), entry(1, f, ro)],
+            entries: &[entry(RESOLVE_DEPTH, f, ro), entry(RESOLVE_COLOUR, f, ro)],
         });
         let accum_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
             label: Some("accum"),
             entries: &[wgpu::BindGroupLayoutEntry {
-                binding: 0,
+                binding: ACCUM,
                 visibility: wgpu::ShaderStages::FRAGMENT,
                 ty: wgpu::BindingType::Texture {
                     sample_type: wgpu::TextureSampleType::Float { filterable: false },
@@ -190,7 +202,7 @@ impl Renderer {
         let front_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
             label: Some("gauss_front"),
             entries: &[wgpu::BindGroupLayoutEntry {
-                binding: 0,
+                binding: GAUSS_FRONT,
                 visibility: c,
                 ty: wgpu::BindingType::Texture {
                     sample_type: wgpu::TextureSampleType::Depth,
@@ -223,17 +235,11 @@ impl Renderer {
         let with_common = |label, parts: &[&str]| {
             device.create_shader_module(wgpu::ShaderModuleDescriptor {
                 label: Some(label),
-                source: wgpu::ShaderSource::Wgsl(
-                    [&[include_str!("splat_common.wgsl")], parts]
-                        .concat()
-                        .concat()
-                        .into(),
-                ),
+                source: wgpu::ShaderSource::Wgsl(parts.concat().into()),
             })
         };
-        let module = with_common("splat", &[include_str!("splat.wgsl")]);
-        let raster_common = include_str!("raster_common.wgsl");
-        let raster_module = with_common("raster", &[raster_common, include_str!("raster.wgsl")]);
+        let module = with_common("splat", &modules::SPLAT);
+        let raster_module = with_common("raster", &modules::RASTER);
         let raster_pass = |module: &wgpu::ShaderModule, entry: &str| {
             device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
                 label: Some(entry),
@@ -245,7 +251,7 @@ impl Renderer {
             })
         };
         let small = if wanted == SmallRaster::Packed64 && gpu.has_atomics_64() {
-            let module = with_common("raster64", &[raster_common, include_str!("raster64.wgsl")]);
+            let module = with_common("raster64", &modules::RASTER64);
             SmallPasses::Packed64 {
                 raster: raster_pass(&module, "raster_packed_pass"),
             }
@@ -255,10 +261,7 @@ impl Renderer {
                 colour: raster_pass(&raster_module, "raster_colour_pass"),
             }
         };
-        let gauss_module = with_common(
-            "raster_gauss",
-            &[raster_common, include_str!("raster_gauss.wgsl")],
-        );
+        let gauss_module = with_common("raster_gauss", &modules::RASTER_GAUSS);
         let gauss_pass = |entry: &str, groups: &[Option<&wgpu::BindGroupLayout>]| {
             device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
                 label: Some(entry),

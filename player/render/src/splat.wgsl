@@ -131,8 +131,9 @@ fn fs_gauss(in: VsOut) -> @location(0) vec4<f32> {
 // where the weight is low (the silhouette).
 @group(1) @binding(0) var accum: texture_2d<f32>;
 
-// The small splats' sums (raster_gauss.wgsl), in the hybrid path.
-@group(2) @binding(1) var<storage, read> gauss_sums: array<u32>;
+// The small splats' sums (raster_gauss.wgsl) in the colour buffer, in the
+// hybrid path.
+@group(2) @binding(1) var<storage, read> resolve_colour: array<u32>;
 
 @fragment
 fn fs_normalise(@builtin(position) p: vec4<f32>) -> @location(0) vec4<f32> {
@@ -142,7 +143,7 @@ fn fs_normalise(@builtin(position) p: vec4<f32>) -> @location(0) vec4<f32> {
 @fragment
 fn fs_normalise_hybrid(@builtin(position) p: vec4<f32>) -> @location(0) vec4<f32> {
     let i = 4u * (u32(p.y) * u32(draw_uniforms.viewport.x) + u32(p.x));
-    let small = vec4<f32>(f32(gauss_sums[i]), f32(gauss_sums[i + 1u]), f32(gauss_sums[i + 2u]), f32(gauss_sums[i + 3u])) / GAUSS_FIXED;
+    let small = vec4<f32>(f32(resolve_colour[i]), f32(resolve_colour[i + 1u]), f32(resolve_colour[i + 2u]), f32(resolve_colour[i + 3u])) / GAUSS_FIXED;
     return normalised(textureLoad(accum, vec2<i32>(p.xy), 0) + small);
 }
 

@@ -6,6 +6,44 @@ use crate::gpu::Gpu;
 use crate::renderer::{Renderer, ACCUM_FORMAT, DEPTH_FORMAT};
 use crate::RenderError;
 
+/// Where each per-size buffer and texture sits in the modules that bind
+/// them (`renderer::modules`), named as the WGSL variable that does; the
+/// crate's layout tests check each against the shaders.
+pub(crate) mod binding {
+    // The compute rasteriser's passes, group 1: `raster_depth` and
+    // `raster_colour`, written.
+    pub const RASTER_DEPTH: u32 = 0;
+    pub const RASTER_COLOUR: u32 = 1;
+    // The resolves and the hybrid Gaussian's normalise, group 2: the same
+    // two buffers, read (`resolve_depth`, `resolve_colour`).
+    pub const RESOLVE_DEPTH: u32 = 0;
+    pub const RESOLVE_COLOUR: u32 = 1;
+    // The Gaussian's normalise, group 1: the accumulation texture.
+    pub const ACCUM: u32 = 0;
+    // The Gaussian's compute accumulation, group 2: the depth target.
+    pub const GAUSS_FRONT: u32 = 0;
+
+    /// (group, binding, WGSL variable) in each module besides the face's.
+    #[cfg(test)]
+    pub const IN_SPLAT: [(u32, u32, &str); 2] =
+        [(1, ACCUM, "accum"), (2, RESOLVE_COLOUR, "resolve_colour")];
+    #[cfg(test)]
+    pub const IN_RASTER: [(u32, u32, &str); 4] = [
+        (1, RASTER_DEPTH, "raster_depth"),
+        (1, RASTER_COLOUR, "raster_colour"),
+        (2, RESOLVE_DEPTH, "resolve_depth"),
+        (2, RESOLVE_COLOUR, "resolve_colour"),
+    ];
+    #[cfg(test)]
+    pub const IN_RASTER64: [(u32, u32, &str); 1] = [(1, RASTER_COLOUR, "raster_colour")];
+    #[cfg(test)]
+    pub const IN_RASTER_GAUSS: [(u32, u32, &str); 3] = [
+        (1, RASTER_DEPTH, "raster_depth"),
+        (1, RASTER_COLOUR, "raster_colour"),
+        (2, GAUSS_FRONT, "gauss_front"),
+    ];
+}
+
 /// Depth and accumulation textures of one size, shared by every shape.
 pub struct Attachments {
     pub width: u32,
@@ -65,7 +103,7 @@ impl Attachments {
             label: Some("gauss_front"),
             layout: &renderer.front_layout,
             entries: &[wgpu::BindGroupEntry {
-                binding: 0,
+                binding: binding::GAUSS_FRONT,
                 resource: wgpu::BindingResource::TextureView(&depth_view),
             }],
         });
@@ -81,7 +119,7 @@ impl Attachments {
             label: Some("accum"),
             layout: &renderer.accum_layout,
             entries: &[wgpu::BindGroupEntry {
-                binding: 0,
+                binding: binding::ACCUM,
                 resource: wgpu::BindingResource::TextureView(&accum_view),
             }],
         });
@@ -97,17 +135,19 @@ impl Attachments {
         // The colour buffer holds the Gaussian's four sums a pixel.
         let (raster_depth, raster_colour) =
             (raster("raster_depth", 4), raster("raster_colour", 16));
-        let bind = |label, layout| {
+        // One pair of buffers, bound for writing by the passes and for
+        // reading by the resolves.
+        let bind = |label, layout, (depth_at, colour_at)| {
             gpu.device.create_bind_group(&wgpu::BindGroupDescriptor {
                 label: Some(label),
                 layout,
                 entries: &[
                     wgpu::BindGroupEntry {
-                        binding: 0,
+                        binding: depth_at,
                         resource: raster_depth.as_entire_binding(),
                     },
                     wgpu::BindGroupEntry {
-                        binding: 1,
+                        binding: colour_at,
                         resource: raster_colour.as_entire_binding(),
                     },
                 ],
@@ -120,8 +160,16 @@ impl Attachments {
             front_bind,
             accum_view,
             accum_bind,
-            raster_bind: bind("raster", &renderer.raster_layout),
-            resolve_bind: bind("resolve", &renderer.resolve_layout),
+            raster_bind: bind(
+                "raster",
+                &renderer.raster_layout,
+                (binding::RASTER_DEPTH, binding::RASTER_COLOUR),
+            ),
+            resolve_bind: bind(
+                "resolve",
+                &renderer.resolve_layout,
+                (binding::RESOLVE_DEPTH, binding::RESOLVE_COLOUR),
+            ),
             raster_depth,
             raster_colour,
         }
