@@ -155,7 +155,7 @@ impl<'a> Bench<'a> {
             gpu,
             renderer,
             character,
-            face: Face::new(gpu, renderer, &tree, &colours),
+            face: Face::new(gpu, renderer, &tree, &colours)?,
             first_children: tree.first_children(),
             tree,
             colours,

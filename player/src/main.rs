@@ -329,7 +329,7 @@ fn run(cli: Cli) -> Result<()> {
             };
             let (gpu, renderer) = offscreen_gpu()?;
             let tree = loaded.tree(&ch.entry)?;
-            let mut face = Face::new(&gpu, &renderer, &tree, &colours);
+            let mut face = Face::new(&gpu, &renderer, &tree, &colours)?;
             let target = Target::new(&gpu, &renderer, w, h);
             let shot = Shot {
                 weights,

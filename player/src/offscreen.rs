@@ -214,7 +214,7 @@ pub fn contact_sheet(
             renderer,
             &tree,
             &character.colours(pack, &entry.schemes[0].id)?,
-        );
+        )?;
         for scheme in &entry.schemes {
             face.set_colours(gpu, &character.colours(pack, &scheme.id)?);
             for (col, pose) in SHEET_POSES.iter().enumerate() {

@@ -293,11 +293,30 @@ impl Show {
         now_ms: u64,
     ) -> Result<Show> {
         let cat = catalogue(&pack).context("the pack has no character with a scheme and a clip")?;
-        let kiosk = Kiosk::new(cat, config.idle_return_ms, now_ms);
-        let showing = kiosk.showing();
-        let id = kiosk.catalogue.characters[showing.character].id.clone();
-        let prepared = prepare(&pack, &id, showing.scheme)?;
-        let current = Show::make_current(gpu, renderer, &pack, showing.character, prepared)?;
+        let mut kiosk = Kiosk::new(cat, config.idle_return_ms, now_ms);
+        // A character that cannot be shown here (a tree too large for this
+        // GPU) is left out and the loop starts with the next; only when
+        // none can be shown does the show fail.
+        let mut left_out = Vec::new();
+        let current = loop {
+            let showing = kiosk.showing();
+            let id = kiosk.catalogue.characters[showing.character].id.clone();
+            let made = prepare(&pack, &id, showing.scheme).and_then(|prepared| {
+                Show::make_current(gpu, renderer, &pack, showing.character, prepared)
+            });
+            match made {
+                Ok(current) => break current,
+                Err(e) if kiosk.withdraw(showing.character, now_ms) => {
+                    tracing::warn!("cannot show {id}: {e:#}");
+                    left_out.push(format!(
+                        "cannot show {id}: {e:#}; it is left out until the pack changes"
+                    ));
+                }
+                Err(e) => {
+                    return Err(e.context(format!("cannot show {id}, nor any other character")))
+                }
+            }
+        };
         let lod = LodController::new(
             LodConfig::for_rate(config.frames_per_second, options.splat_budget),
             options.start_threshold_px,
@@ -337,7 +356,7 @@ impl Show {
             pack_switches: 0,
             metrics: None,
         };
-        for m in show.missing_characters() {
+        for m in left_out.into_iter().chain(show.missing_characters()) {
             show.message(now_ms, m);
         }
         Ok(show)

@@ -101,7 +101,7 @@ fn golden_pictures_of_neutral_and_posed_faces() {
         assert_golden_as(name, "hybrid", SIZE, SIZE, &hybrid, is_face);
         let tree = rig.pack.tree(&ch.entry).unwrap();
         let colours = ch.colours(&rig.pack, scheme).unwrap();
-        let mut face2 = Face::new(&rig.gpu, &two_pass, &tree, &colours);
+        let mut face2 = Face::new(&rig.gpu, &two_pass, &tree, &colours).unwrap();
         let target = Target::new(&rig.gpu, &two_pass, SIZE, SIZE);
         let (hybrid2, drawn2) =
             offscreen::render(&rig.gpu, &two_pass, &mut face2, &ch, &s, &target).unwrap();
@@ -326,7 +326,7 @@ fn a_streamed_face_shows_its_coarse_levels_first_then_the_same_cut() {
     let ch = rig.character("guan-yu");
     let tree = rig.pack.tree(&ch.entry).unwrap();
     let colours = ch.colours(&rig.pack, "classic").unwrap();
-    let mut whole = Face::new(&rig.gpu, &rig.renderer, &tree, &colours);
+    let mut whole = Face::new(&rig.gpu, &rig.renderer, &tree, &colours).unwrap();
     let (full_rgba, _) = shot(&rig, &mut whole, &ch, &Shot::default(), SIZE);
     let mut cut_whole = whole.read_cut(&rig.gpu).unwrap();
     cut_whole.sort_unstable();
@@ -411,7 +411,8 @@ fn a_lost_device_is_reported_and_a_new_one_draws() {
         &renderer,
         &tree,
         &ch.colours(&rig.pack, "classic").unwrap(),
-    );
+    )
+    .unwrap();
     let target = Target::new(&gpu, &renderer, 64, 64);
     let (rgba, drawn) =
         offscreen::render(&gpu, &renderer, &mut face, &ch, &Shot::default(), &target).unwrap();

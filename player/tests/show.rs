@@ -4,15 +4,16 @@
 //! character the pack lacks is said on screen, and the hours close and
 //! open the show. (A character whose files are broken cannot reach the
 //! show: a pack is refused whole when any member fails its checks. What is
-//! left, a character the GPU cannot take, is withdrawn by the kiosk; its
-//! tests are in `lianpu-kiosk`.)
+//! left, a character the GPU cannot take, is withdrawn by the kiosk: its
+//! rules are tested in `lianpu-kiosk`, and a tree too large for a smaller
+//! GPU here.)
 
 mod common;
 
 use common::*;
 use lianpu_kiosk::{Action, KioskConfig, Mode};
 use lianpu_player::show::{Show, ShowOptions};
-use lianpu_render::Target;
+use lianpu_render::{Gpu, Renderer, Target, OFFSCREEN_FORMAT};
 
 /// The show at time 0 on the demo pack with `config`.
 fn show_with(rig: &Rig, config: KioskConfig) -> Show {
@@ -284,4 +285,92 @@ fn outside_opening_hours_the_screen_is_black_and_opening_starts_the_loop() {
     show.set_local_time(monday(18, 0));
     let (_, rgba) = frame(&mut show, 200);
     assert!(!show.is_open() && rgba.chunks_exact(4).all(|p| p[..3] == [0, 0, 0]));
+}
+
+#[test]
+fn a_character_too_large_for_this_gpu_is_left_out_and_the_show_plays_on() {
+    // A GPU that binds only the smallest of the demo's trees: the others
+    // are what a pack built for a larger GPU is to a smaller one.
+    let pack = demo_pack();
+    let mut by_nodes: Vec<(u32, String)> = pack
+        .manifest
+        .characters
+        .iter()
+        .map(|c| (c.nodes, c.id.clone()))
+        .collect();
+    by_nodes.sort();
+    let smallest = by_nodes[0].0;
+    let larger: Vec<String> = by_nodes
+        .iter()
+        .filter(|(n, _)| *n > smallest)
+        .map(|(_, id)| id.clone())
+        .collect();
+    assert!(
+        !larger.is_empty(),
+        "the demo's trees are all {smallest} nodes"
+    );
+    let gpu =
+        Gpu::with_binding_limit(smallest as u64 * lianpu_format::tree::NODE_LEN as u64).unwrap();
+    let renderer = Renderer::new(&gpu, OFFSCREEN_FORMAT);
+    let rig = Rig {
+        gpu,
+        renderer,
+        pack,
+    };
+    let target = Target::new(&rig.gpu, &rig.renderer, 160, 120);
+    // Whichever character the loop begins with, the show starts on one
+    // that fits, and says which it left out.
+    let mut show = show_with(&rig, KioskConfig::default());
+    let id_of = |show: &Show, c: usize| show.kiosk.catalogue.characters[c].id.clone();
+    let shown = id_of(&show, show.kiosk.showing().character);
+    assert!(!larger.contains(&shown), "the show began with {shown}");
+    let too_large = |m: &String| m.contains("too large for this GPU") && m.contains("MiB");
+    let said_at_start = show.messages_said().iter().filter(|m| too_large(m)).count();
+    // A visitor asks for each larger character: each is left out in plain
+    // words, and the face on screen stays.
+    let mut t = 0;
+    for id in &larger {
+        let c = show.kiosk.catalogue.find(id).unwrap();
+        show.act(&Action::Character(id.clone()), t);
+        for _ in 0..200 {
+            let info = show.frame(
+                &rig.gpu,
+                &rig.renderer,
+                target.colour(),
+                &target.attachments,
+                t,
+            );
+            let rgba = target.read_rgba(&rig.gpu).unwrap();
+            assert!(
+                coverage(&rgba) > 0.05,
+                "no face at {t} ms after asking for {id}"
+            );
+            assert!(!larger.contains(&id_of(&show, info.drawn_character)));
+            t += 50;
+            if show.kiosk.is_withdrawn(c) {
+                break;
+            }
+            std::thread::sleep(std::time::Duration::from_millis(5));
+        }
+        assert!(show.kiosk.is_withdrawn(c), "{id} was not left out");
+    }
+    let said: Vec<&String> = show
+        .messages_said()
+        .iter()
+        .filter(|m| too_large(m))
+        .collect();
+    assert_eq!(
+        said.len(),
+        larger.len(),
+        "said: {said:?} ({said_at_start} at start)"
+    );
+    for id in &larger {
+        assert!(
+            said.iter()
+                .any(|m| m.starts_with(&format!("cannot show {id}:"))),
+            "{said:?}"
+        );
+    }
+    // Nothing too large was made on the GPU, so nothing failed there.
+    assert_eq!(rig.gpu.error_count(), 0);
 }

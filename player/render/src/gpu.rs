@@ -52,6 +52,24 @@ impl Gpu {
         instance: wgpu::Instance,
         surface: Option<&wgpu::Surface<'_>>,
     ) -> Result<Gpu, RenderError> {
+        Gpu::open(instance, surface, |limits| limits)
+    }
+
+    /// An offscreen device that binds at most `bytes` in one storage
+    /// buffer, as a smaller GPU would (tests of what does not fit).
+    pub fn with_binding_limit(bytes: u64) -> Result<Gpu, RenderError> {
+        let instance = wgpu::Instance::new(instance_descriptor(None));
+        Gpu::open(instance, None, |limits| wgpu::Limits {
+            max_storage_buffer_binding_size: limits.max_storage_buffer_binding_size.min(bytes),
+            ..limits
+        })
+    }
+
+    fn open(
+        instance: wgpu::Instance,
+        surface: Option<&wgpu::Surface<'_>>,
+        limits: impl FnOnce(wgpu::Limits) -> wgpu::Limits,
+    ) -> Result<Gpu, RenderError> {
         let adapter = pollster::block_on(instance.request_adapter(&wgpu::RequestAdapterOptions {
             compatible_surface: surface,
             ..Default::default()
@@ -71,7 +89,7 @@ impl Gpu {
         let (device, queue) = pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor {
             label: Some("lianpu"),
             required_features: adapter.features() & ATOMICS_64,
-            required_limits: adapter.limits(),
+            required_limits: limits(adapter.limits()),
             ..Default::default()
         }))
         .map_err(|e| RenderError::Device(e.to_string()))?;

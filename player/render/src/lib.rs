@@ -36,6 +36,21 @@ pub enum RenderError {
     Readback(String),
     #[error("streaming a tree: {0}")]
     Stream(String),
+    #[error(
+        "the tree is too large for this GPU: its {what} need {} MiB in one buffer, and {adapter} binds at most {} MiB",
+        mib(*needed),
+        mib(*limit)
+    )]
+    TooLarge {
+        what: &'static str,
+        needed: u64,
+        limit: u64,
+        adapter: String,
+    },
+}
+
+fn mib(bytes: u64) -> String {
+    format!("{:.1}", bytes as f64 / (1024.0 * 1024.0))
 }
 
 pub(crate) fn read_buffer(

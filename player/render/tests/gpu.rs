@@ -87,7 +87,7 @@ fn gpu_cut_equals_cpu_cut() {
     eprintln!("adapter: {:?}", gpu.adapter_info.name);
     let renderer = Renderer::new(&gpu, OFFSCREEN_FORMAT);
     let ch = character("guan-yu");
-    let mut face = Face::new(&gpu, &renderer, &ch.tree, ch.colours("classic").bytes());
+    let mut face = Face::new(&gpu, &renderer, &ch.tree, ch.colours("classic").bytes()).unwrap();
     let target = Target::new(&gpu, &renderer, 160, 120);
     let first = ch.tree.first_children();
     let views = [
@@ -251,7 +251,7 @@ fn a_face_appears_and_a_scheme_switch_repaints_it() {
     let target = Target::new(&gpu, &renderer, 200, 200);
     let def = ch.deformed(&[]);
     let mut pictures = Vec::new();
-    let mut face = Face::new(&gpu, &renderer, &ch.tree, ch.colours("classic").bytes());
+    let mut face = Face::new(&gpu, &renderer, &ch.tree, ch.colours("classic").bytes()).unwrap();
     face.set_pose(&gpu, &def, &ch.neutral);
     for scheme in ["classic", "gold"] {
         // The switch is one upload of the colour column, seen next frame.
@@ -343,7 +343,7 @@ fn the_key_light_brightens_the_side_it_comes_from() {
     let camera = front_camera(160);
     let renderer = Renderer::new(&gpu, OFFSCREEN_FORMAT);
     let target = Target::new(&gpu, &renderer, 160, 160);
-    let mut face = Face::new(&gpu, &renderer, &ch.tree, ch.colours("classic").bytes());
+    let mut face = Face::new(&gpu, &renderer, &ch.tree, ch.colours("classic").bytes()).unwrap();
     face.set_pose(&gpu, &ch.deformed(&[]), &ch.neutral);
     // Mean brightness of the face's left and right halves (as the viewer
     // sees them), over pixels the face covers.

@@ -57,6 +57,7 @@ impl Rig {
             &tree,
             &ch.colours(&self.pack, scheme).unwrap(),
         )
+        .unwrap()
     }
 }
 

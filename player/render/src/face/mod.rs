@@ -132,10 +132,10 @@ impl Face {
         layouts: &impl AsRef<FaceLayouts>,
         tree: &SplatTree,
         colours: &[u8],
-    ) -> Face {
-        let mut face = Face::create(gpu, layouts.as_ref(), FacePlan::new(tree), colours);
+    ) -> Result<Face, RenderError> {
+        let mut face = Face::create(gpu, layouts.as_ref(), FacePlan::new(tree), colours)?;
         face.upload(gpu, tree.node_bytes(), face.levels.len());
-        face
+        Ok(face)
     }
 
     /// Uploads the coarse levels (at least `first_nodes` nodes' worth, in
@@ -154,7 +154,7 @@ impl Face {
             .clone()
             .filter(|r| r.end <= (*source).as_ref().len())
             .ok_or_else(|| RenderError::Stream("the plan was not made for these bytes".into()))?;
-        let mut face = Face::create(gpu, layouts.as_ref(), plan, colours);
+        let mut face = Face::create(gpu, layouts.as_ref(), plan, colours)?;
         face.pending = Some(Pending {
             source,
             nodes,
@@ -205,11 +205,37 @@ impl Face {
         (self.loaded, self.node_count)
     }
 
-    fn create(gpu: &Gpu, layouts: &FaceLayouts, plan: FacePlan, colours: &[u8]) -> Face {
+    fn create(
+        gpu: &Gpu,
+        layouts: &FaceLayouts,
+        plan: FacePlan,
+        colours: &[u8],
+    ) -> Result<Face, RenderError> {
         let device = &gpu.device;
         let n = plan.header.node_count as usize;
-        // Per-sample buffers must fit one storage binding (128 MiB on lavapipe, less elsewhere).
+        // Per-node buffers must fit one storage binding (128 MiB on
+        // lavapipe); a tree that does not is refused before anything is
+        // made, so the show can say why and keep what it has.
         let max_binding = device.limits().max_storage_buffer_binding_size;
+        let limit = max_binding.min(device.limits().max_buffer_size);
+        for (what, needed) in [
+            ("node records", plan.node_bytes as u64),
+            ("child offsets", 4 * n as u64),
+            ("colours", 4 * n as u64),
+            (
+                "upper nodes",
+                (plan.header.upper_count as usize * std::mem::size_of::<UpperGpu>()) as u64,
+            ),
+        ] {
+            if needed > limit {
+                return Err(RenderError::TooLarge {
+                    what,
+                    needed,
+                    limit,
+                    adapter: gpu.adapter_info.name.clone(),
+                });
+            }
+        }
         let splat_capacity = (n as u64).min(max_binding / SPLAT_BYTES) as u32;
         let storage = wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST;
         let nodes = buffer(device, "cut_nodes", plan.node_bytes as u64, storage);
@@ -390,7 +416,7 @@ impl Face {
             draw_bind,
         };
         face.set_colours(gpu, colours);
-        face
+        Ok(face)
     }
 
     /// Uploads levels from the first not yet loaded up to `end_level`.
