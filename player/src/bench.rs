@@ -109,6 +109,19 @@ pub struct SceneFigures {
     pub covered_px: u32,
     /// The GPU path's splats per covered pixel.
     pub splats_per_px: f32,
+    /// The face's GPU buffers (tree, splat list, frontiers, the rest) and
+    /// this scene's per-size attachments, bytes.
+    pub gpu_memory: GpuMemory,
+}
+
+#[derive(Debug, Serialize)]
+pub struct GpuMemory {
+    pub tree: u64,
+    pub splat_list: u64,
+    pub frontiers: u64,
+    pub other: u64,
+    pub attachments: u64,
+    pub total: u64,
 }
 
 #[derive(Debug, Serialize)]
@@ -293,7 +306,17 @@ pub fn run_scenes(
         let cpu_path = bench.run_path(scene, &target, settings, Cut::Uploaded)?;
         let everything = bench.run_path(scene, &target, settings, Cut::Everything)?;
         let samples = header.sample_count;
+        let m = bench.face.memory();
+        let gpu_memory = GpuMemory {
+            tree: m.tree,
+            splat_list: m.splat_list,
+            frontiers: m.frontiers,
+            other: m.other,
+            attachments: target.attachments.gpu_bytes,
+            total: bench.face.gpu_bytes() + target.attachments.gpu_bytes,
+        };
         let figures = SceneFigures {
+            gpu_memory,
             scene: scene.name.into(),
             character: character.entry.id.clone(),
             samples,
@@ -419,7 +442,7 @@ fn covered(rgba: &[u8]) -> u32 {
 
 pub fn table_header() -> String {
     format!(
-        "{:<22} {:>9} {:>22} {:>22} {:>22} {:>22} {:>22} {:>9} {:>8} {:>9} {:>6}",
+        "{:<22} {:>9} {:>22} {:>22} {:>22} {:>22} {:>22} {:>9} {:>8} {:>9} {:>6} {:>8}",
         "scene",
         "samples",
         "GPU ms med/p99",
@@ -430,14 +453,15 @@ pub fn table_header() -> String {
         "splats",
         "small",
         "splats/px",
-        "cull"
+        "cull",
+        "GPU MiB"
     )
 }
 
 pub fn table_row(f: &SceneFigures) -> String {
     let p = |p: &PathFigures| format!("{:.1}/{:.1} ({})", p.median_ms, p.p99_ms, p.frames);
     format!(
-        "{:<22} {:>9} {:>22} {:>22} {:>22} {:>22} {:>22} {:>9} {:>8} {:>9.2} {:>5.0}%",
+        "{:<22} {:>9} {:>22} {:>22} {:>22} {:>22} {:>22} {:>9} {:>8} {:>9.2} {:>5.0}% {:>8.1}",
         f.scene,
         f.samples,
         p(&f.gpu),
@@ -448,7 +472,8 @@ pub fn table_row(f: &SceneFigures) -> String {
         f.gpu.splats,
         f.hybrid_small,
         f.splats_per_px,
-        f.cull_ratio * 100.0
+        f.cull_ratio * 100.0,
+        f.gpu_memory.total as f64 / (1024.0 * 1024.0)
     )
 }
 

@@ -367,6 +367,112 @@ fn a_streamed_face_shows_its_coarse_levels_first_then_the_same_cut() {
 }
 
 #[test]
+fn a_tree_split_across_buffers_draws_what_one_buffer_does() {
+    // A device that binds 45% of the tree's node records in one buffer
+    // (as lavapipe's 128 MiB holds half of a 16 M-sample tree): the
+    // records lie in three chunks; the child offsets and colours, a third
+    // of their size, still fit one.
+    let rig = rig();
+    let ch = rig.character("guan-yu");
+    let tree = rig.pack.tree(&ch.entry).unwrap();
+    let colours = ch.colours(&rig.pack, "classic").unwrap();
+    let node_bytes = ch.entry.nodes as u64 * lianpu_format::tree::NODE_LEN as u64;
+    let small = Gpu::with_binding_limit(node_bytes * 45 / 100).unwrap();
+    let small_renderer = Renderer::new(&small, OFFSCREEN_FORMAT);
+    let chunk_nodes = (node_bytes * 45 / 100 / lianpu_format::tree::NODE_LEN as u64) as u32;
+    let mut whole = rig.face(&ch, "classic");
+    let plan = FacePlan::in_source(&tree, (*rig.pack.bytes).as_ref()).unwrap();
+    // Streamed in steps that straddle the chunks' ends.
+    let mut split = Face::streaming(
+        &small,
+        &small_renderer,
+        plan,
+        &colours,
+        rig.pack.bytes.clone(),
+        2000,
+    )
+    .unwrap();
+    while !split.stream(&small, 7_000) {}
+    const SMALL_SIZE: u32 = 48;
+    let target = Target::new(&small, &small_renderer, SMALL_SIZE, SMALL_SIZE);
+    let mut deepest = 0;
+    for (pose, rotation) in [("", [0.0; 3]), ("big_aah", [0.0, 30.0, 0.0])] {
+        // A coarse cut: the small device's splat list holds what its
+        // binding does, a sixth of the nodes.
+        let s = Shot {
+            weights: ch.parse_pose(pose).unwrap(),
+            rotation,
+            threshold_px: 3.0,
+            ..Shot::default()
+        };
+        let (one, _) = shot(&rig, &mut whole, &ch, &s, SMALL_SIZE);
+        let (chunked, _) =
+            offscreen::render(&small, &small_renderer, &mut split, &ch, &s, &target).unwrap();
+        let mut a = whole.read_cut(&rig.gpu).unwrap();
+        let mut b = split.read_cut(&small).unwrap();
+        a.sort_unstable();
+        b.sort_unstable();
+        let only_one = a.iter().filter(|n| b.binary_search(n).is_err()).count();
+        let only_split = b.iter().filter(|n| a.binary_search(n).is_err()).count();
+        assert!(
+            a == b,
+            "pose {pose:?}: the cuts differ: {} and {} nodes, {only_one} only in one buffer's, {only_split} only in the split's (first {:?})",
+            a.len(),
+            b.len(),
+            b.iter().find(|n| a.binary_search(n).is_err())
+        );
+        assert_eq!(one, chunked, "pose {pose:?}: the pictures differ");
+        deepest = deepest.max(*b.last().unwrap());
+    }
+    assert!(
+        deepest >= 2 * chunk_nodes,
+        "the cut reached node {deepest}, not the third chunk (from {})",
+        2 * chunk_nodes
+    );
+    assert_eq!(small.error_count(), 0);
+}
+
+#[test]
+fn a_picture_too_large_for_the_compute_rasteriser_is_drawn_by_the_raster_draw() {
+    // A device whose bindings hold the tree's colours (4 bytes a node) but
+    // not the compute rasteriser's 16 bytes a pixel at this size.
+    let rig = rig();
+    let ch = rig.character("guan-yu");
+    let limit = 4 * ch.entry.nodes as u64;
+    let small = Gpu::with_binding_limit(limit).unwrap();
+    let renderer = Renderer::new(&small, OFFSCREEN_FORMAT);
+    let side = ((limit / 16) as f64).sqrt() as u32 + 8;
+    let target = Target::new(&small, &renderer, side, side);
+    assert!(!target.attachments.raster_fits);
+    let tree = rig.pack.tree(&ch.entry).unwrap();
+    let colours = ch.colours(&rig.pack, "classic").unwrap();
+    let mut face = Face::new(&small, &renderer, &tree, &colours).unwrap();
+    let lod = Shot {
+        // Coarse: the device's splat list holds an eighth of the nodes.
+        threshold_px: 8.0,
+        ..Shot::default()
+    };
+    let (raster, _) = offscreen::render(&small, &renderer, &mut face, &ch, &lod, &target).unwrap();
+    let hybrid = Shot {
+        small_px: 3.0,
+        ..lod
+    };
+    let (asked, _) =
+        offscreen::render(&small, &renderer, &mut face, &ch, &hybrid, &target).unwrap();
+    assert!(coverage(&asked) > 0.05);
+    assert_eq!(
+        face.read_counts(&small).unwrap()[1],
+        0,
+        "splats went to compute"
+    );
+    assert!(
+        asked == raster,
+        "the hybrid frame differs from the raster draw's"
+    );
+    assert_eq!(small.error_count(), 0);
+}
+
+#[test]
 fn a_split_face_made_at_run_time_has_each_scheme_on_its_side() {
     let rig = rig();
     let ch = rig.character("guan-yu");

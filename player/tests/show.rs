@@ -309,15 +309,17 @@ fn a_character_too_large_for_this_gpu_is_left_out_and_the_show_plays_on() {
         !larger.is_empty(),
         "the demo's trees are all {smallest} nodes"
     );
-    let gpu =
-        Gpu::with_binding_limit(smallest as u64 * lianpu_format::tree::NODE_LEN as u64).unwrap();
+    // Node records may be split across buffers; a tree's colours and child
+    // offsets (4 bytes a node each) may not.
+    let gpu = Gpu::with_binding_limit(4 * smallest as u64).unwrap();
     let renderer = Renderer::new(&gpu, OFFSCREEN_FORMAT);
     let rig = Rig {
         gpu,
         renderer,
         pack,
     };
-    let target = Target::new(&rig.gpu, &rig.renderer, 160, 120);
+    // Small enough that its per-pixel buffers fit this device's bindings.
+    let target = Target::new(&rig.gpu, &rig.renderer, 96, 72);
     // Whichever character the loop begins with, the show starts on one
     // that fits, and says which it left out.
     let mut show = show_with(&rig, KioskConfig::default());

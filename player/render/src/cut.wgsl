@@ -28,8 +28,9 @@ struct Uniforms {
     // Splats at most this many pixels across go to the small list, drawn
     // by the compute rasteriser (raster.wgsl); 0: none.
     small_px: f32,
-    _pad1: u32,
-    _pad2: u32,
+    // Words of node records in each `cut_nodes` chunk (whole nodes).
+    node_chunk_words: u32,
+    _pad: u32,
 }
 
 // As face.rs's CutFlags.
@@ -74,7 +75,26 @@ struct DrawArgs {
 }
 
 @group(0) @binding(0) var<storage, read> cut_uniforms: Uniforms;
+// The node records, in up to four chunks where one binding cannot hold
+// them (face/mod.rs's NODE_CHUNKS); unused chunks bind the first again.
 @group(0) @binding(1) var<storage, read> cut_nodes: array<u32>;
+@group(0) @binding(10) var<storage, read> cut_nodes_1: array<u32>;
+@group(0) @binding(11) var<storage, read> cut_nodes_2: array<u32>;
+@group(0) @binding(12) var<storage, read> cut_nodes_3: array<u32>;
+
+// Node `i`'s three record words, from the chunk that holds it.
+fn node_words(i: u32) -> vec3<u32> {
+    let per = cut_uniforms.node_chunk_words;
+    let w = 3u * i;
+    let c = w / per;
+    let o = w - c * per;
+    switch c {
+        case 0u: { return vec3<u32>(cut_nodes[o], cut_nodes[o + 1u], cut_nodes[o + 2u]); }
+        case 1u: { return vec3<u32>(cut_nodes_1[o], cut_nodes_1[o + 1u], cut_nodes_1[o + 2u]); }
+        case 2u: { return vec3<u32>(cut_nodes_2[o], cut_nodes_2[o + 1u], cut_nodes_2[o + 2u]); }
+        default: { return vec3<u32>(cut_nodes_3[o], cut_nodes_3[o + 1u], cut_nodes_3[o + 2u]); }
+    }
+}
 @group(0) @binding(2) var<storage, read> cut_first_child: array<u32>;
 @group(0) @binding(3) var<storage, read> cut_regions: array<Region>;
 @group(0) @binding(4) var<storage, read> cut_upper: array<Upper>;
@@ -166,9 +186,10 @@ const HALF_PI: f32 = 1.5707964;
 const MAX_DRAW_STRETCH: f32 = 2.0;
 
 fn node_at(i: u32) -> Node {
-    let w0 = cut_nodes[3u * i];
-    let w1 = cut_nodes[3u * i + 1u];
-    let w2 = cut_nodes[3u * i + 2u];
+    let words = node_words(i);
+    let w0 = words.x;
+    let w1 = words.y;
+    let w2 = words.z;
     let kind = (w2 >> 27u) & 3u;
     var out: Node;
     out.children = select((w2 >> 24u) & 7u, 0u, i >= cut_uniforms.leaf_from);

@@ -16,7 +16,7 @@ mod target;
 mod text;
 
 pub use dissolve::Dissolve;
-pub use face::{splat_for, Face, FaceLayouts, FacePlan, Source, Splat};
+pub use face::{splat_for, Face, FaceLayouts, FaceMemory, FacePlan, Source, Splat};
 pub use gpu::{instance_descriptor, Gpu, ATOMICS_64};
 pub use overlay::Overlay;
 pub use renderer::{Cut, Lighting, Renderer, SmallRaster, View, BACKGROUND, OFFSCREEN_FORMAT};
@@ -37,7 +37,7 @@ pub enum RenderError {
     #[error("streaming a tree: {0}")]
     Stream(String),
     #[error(
-        "the tree is too large for this GPU: its {what} need {} MiB in one buffer, and {adapter} binds at most {} MiB",
+        "the tree is too large for this GPU: its {what} need {} MiB, and {adapter} can bind {} MiB of them",
         mib(*needed),
         mib(*limit)
     )]

@@ -513,6 +513,11 @@ impl Renderer {
                 (0.0, CutFlags::NO_CULLING | CutFlags::NO_DETAIL, 0.0)
             }
         };
+        let small_px = if attachments.raster_fits {
+            small_px
+        } else {
+            0.0
+        };
         let hybrid = small_px > 0.0;
         let gauss = shape == Shape::Gaussian;
         let cut_view = CutView {

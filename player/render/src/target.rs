@@ -48,6 +48,10 @@ pub(crate) mod binding {
 pub struct Attachments {
     pub width: u32,
     pub height: u32,
+    /// Bytes of its textures and buffers.
+    pub gpu_bytes: u64,
+    /// The compute rasteriser's buffers are there (they fit one binding).
+    pub raster_fits: bool,
     pub(crate) depth_view: wgpu::TextureView,
     pub(crate) accum_view: wgpu::TextureView,
     pub(crate) accum_bind: wgpu::BindGroup,
@@ -124,10 +128,29 @@ impl Attachments {
             }],
         });
         let pixels = width as u64 * height as u64;
+        // The compute rasteriser's buffers must each fit one binding (16
+        // bytes a pixel at 3840x2160 is 127 MiB, lavapipe binds 128);
+        // where they do not, this size draws every splat by the raster draw.
+        let limits = gpu.device.limits();
+        let raster_fits = pixels * 16
+            <= limits
+                .max_storage_buffer_binding_size
+                .min(limits.max_buffer_size);
+        if !raster_fits {
+            tracing::warn!(
+                "at {width}x{height} the compute rasteriser's buffers do not fit one binding on {}: every splat is drawn by the raster draw",
+                gpu.adapter_info.name
+            );
+        }
         let raster = |label, bytes_per_pixel: u64| {
             gpu.device.create_buffer(&wgpu::BufferDescriptor {
                 label: Some(label),
-                size: (pixels * bytes_per_pixel).max(16),
+                size: if raster_fits {
+                    pixels * bytes_per_pixel
+                } else {
+                    0
+                }
+                .max(16),
                 usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST,
                 mapped_at_creation: false,
             })
@@ -153,9 +176,13 @@ impl Attachments {
                 ],
             })
         };
+        // Depth 4 and accumulation 8 bytes a pixel, and the two buffers.
+        let gpu_bytes = pixels * 12 + raster_depth.size() + raster_colour.size();
         Attachments {
             width,
             height,
+            gpu_bytes,
+            raster_fits,
             depth_view,
             front_bind,
             accum_view,

@@ -17,6 +17,10 @@ pub(crate) mod binding {
     pub const CUT_DRAW: u32 = 7;
     pub const CUT_FRONTIER: u32 = 8;
     pub const CUT_RESIDUALS: u32 = 9;
+    // The node records' further chunks (`cut_nodes` is the first).
+    pub const CUT_NODES_1: u32 = 10;
+    pub const CUT_NODES_2: u32 = 11;
+    pub const CUT_NODES_3: u32 = 12;
     // cut.wgsl, group 1: `visit` reads one frontier and writes the other
     // (the face's `frontier_a` and `frontier_b` by turns); `advance` sizes
     // the next dispatch.
@@ -31,7 +35,7 @@ pub(crate) mod binding {
 
     /// (group, binding, WGSL variable) in cut.wgsl.
     #[cfg(test)]
-    pub const IN_CUT: [(u32, u32, &str); 13] = [
+    pub const IN_CUT: [(u32, u32, &str); 16] = [
         (0, CUT_UNIFORMS, "cut_uniforms"),
         (0, CUT_NODES, "cut_nodes"),
         (0, CUT_FIRST_CHILD, "cut_first_child"),
@@ -42,6 +46,9 @@ pub(crate) mod binding {
         (0, CUT_DRAW, "cut_draw"),
         (0, CUT_FRONTIER, "cut_frontier"),
         (0, CUT_RESIDUALS, "cut_residuals"),
+        (0, CUT_NODES_1, "cut_nodes_1"),
+        (0, CUT_NODES_2, "cut_nodes_2"),
+        (0, CUT_NODES_3, "cut_nodes_3"),
         (1, FRONTIER_IN, "frontier_in"),
         (1, FRONTIER_OUT, "frontier_out"),
         (1, VISIT_GROUPS, "visit_groups"),
@@ -117,6 +124,9 @@ impl FaceLayouts {
                     e(CUT_DRAW, c, rw),
                     e(CUT_FRONTIER, c, rw),
                     e(CUT_RESIDUALS, c, ro),
+                    e(CUT_NODES_1, c, ro),
+                    e(CUT_NODES_2, c, ro),
+                    e(CUT_NODES_3, c, ro),
                 ],
             ),
             frontier: layout("frontier", &[e(FRONTIER_IN, c, ro), e(FRONTIER_OUT, c, rw)]),

@@ -32,10 +32,17 @@ pub(crate) use records::{DRAW_ARGS, SPLAT_BYTES};
 use crate::gpu::Gpu;
 use crate::RenderError;
 
+const NODE_LEN: u64 = lianpu_format::tree::NODE_LEN as u64;
+/// The most buffers a tree's node records are split across, where one
+/// binding cannot hold them (a 16 M-sample tree is 274 MiB; lavapipe binds
+/// 128 MiB). As cut.wgsl's `cut_nodes` bindings.
+pub(crate) const NODE_CHUNKS: usize = 4;
+
 pub struct Face {
     count_reader: CountReader,
     /// Bytes of the buffers this face holds on the GPU.
     gpu_bytes: u64,
+    memory: FaceMemory,
     node_count: u32,
     d_scale: f32,
     radius_min: f32,
@@ -49,7 +56,9 @@ pub struct Face {
     upper_normals: Vec<[f32; 3]>,
     upper_tree: UpperTree,
     first_children: Vec<u32>,
-    cut_nodes: wgpu::Buffer,
+    /// The node records, `chunk_nodes` whole nodes a buffer.
+    cut_nodes: Vec<wgpu::Buffer>,
+    chunk_nodes: usize,
     cut_first_child: wgpu::Buffer,
     cut_colours: wgpu::Buffer,
     cut_frontier: wgpu::Buffer,
@@ -125,6 +134,19 @@ fn cut_bind_group(
     )
 }
 
+/// A face's GPU buffers by what sizes them.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct FaceMemory {
+    /// The tree: node records, child offsets, colours, regions, upper nodes.
+    pub tree: u64,
+    /// The splat list: one entry per node, up to what one binding holds.
+    pub splat_list: u64,
+    /// The cut's two frontiers: the largest level, up to one binding.
+    pub frontiers: u64,
+    /// Uniforms, counts, residuals, read-back staging.
+    pub other: u64,
+}
+
 impl Face {
     /// Uploads the whole tree now.
     pub fn new(
@@ -196,6 +218,11 @@ impl Face {
         self.gpu_bytes
     }
 
+    /// What those bytes are for, as made (the residual list grows later).
+    pub fn memory(&self) -> FaceMemory {
+        self.memory
+    }
+
     pub fn is_complete(&self) -> bool {
         self.pending.is_none()
     }
@@ -218,13 +245,22 @@ impl Face {
         // made, so the show can say why and keep what it has.
         let max_binding = device.limits().max_storage_buffer_binding_size;
         let limit = max_binding.min(device.limits().max_buffer_size);
-        for (what, needed) in [
-            ("node records", plan.node_bytes as u64),
-            ("child offsets", 4 * n as u64),
-            ("colours", 4 * n as u64),
+        // The node records, the largest, may lie in up to NODE_CHUNKS
+        // buffers of whole nodes each (cut.wgsl's `node_words`).
+        let chunk_nodes = n.min((limit / NODE_LEN) as usize).max(1);
+        let chunks = n.div_ceil(chunk_nodes).max(1);
+        for (what, needed, limit) in [
+            (
+                "node records",
+                plan.node_bytes as u64,
+                limit.min(chunk_nodes as u64 * NODE_LEN) * NODE_CHUNKS as u64,
+            ),
+            ("child offsets", 4 * n as u64, limit),
+            ("colours", 4 * n as u64, limit),
             (
                 "upper nodes",
                 (plan.header.upper_count as usize * std::mem::size_of::<UpperGpu>()) as u64,
+                limit,
             ),
         ] {
             if needed > limit {
@@ -238,7 +274,15 @@ impl Face {
         }
         let splat_capacity = (n as u64).min(max_binding / SPLAT_BYTES) as u32;
         let storage = wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST;
-        let nodes = buffer(device, "cut_nodes", plan.node_bytes as u64, storage);
+        // Unused chunks bind the first again.
+        let node_chunks: Vec<wgpu::Buffer> = (0..chunks)
+            .map(|c| {
+                let label = ["cut_nodes", "cut_nodes_1", "cut_nodes_2", "cut_nodes_3"][c];
+                let bytes = (n - c * chunk_nodes).min(chunk_nodes) as u64 * NODE_LEN;
+                buffer(device, label, bytes, storage)
+            })
+            .collect();
+        let chunk = |c: usize| node_chunks.get(c).unwrap_or(&node_chunks[0]).clone();
         let first_child = buffer(device, "cut_first_child", 4 * n as u64, storage);
         let levels = plan.levels;
         // A frontier holds part of one level, and the splat list at most
@@ -321,7 +365,10 @@ impl Face {
         use binding::*;
         let cut_buffers = vec![
             (CUT_UNIFORMS, cut_uniforms.clone()),
-            (CUT_NODES, nodes.clone()),
+            (CUT_NODES, chunk(0)),
+            (CUT_NODES_1, chunk(1)),
+            (CUT_NODES_2, chunk(2)),
+            (CUT_NODES_3, chunk(3)),
             (CUT_FIRST_CHILD, first_child.clone()),
             (CUT_REGIONS, regions.clone()),
             (CUT_UPPER, upper.clone()),
@@ -358,29 +405,27 @@ impl Face {
             ],
         );
         let count_reader = CountReader::new(device);
-        let gpu_bytes = [
-            &nodes,
-            &first_child,
-            &colour_buf,
-            &frontier_state,
-            &frontier_a,
-            &frontier_b,
-            &visit_groups,
-            &cut_uniforms,
-            &draw_uniforms,
-            &regions,
-            &upper,
-            &splats,
-            &draw_args,
-            &residuals,
-            &count_reader.staging,
-        ]
-        .iter()
-        .map(|b| b.size())
-        .sum();
+        let bytes = |buffers: &[&wgpu::Buffer]| buffers.iter().map(|b| b.size()).sum::<u64>();
+        let memory = FaceMemory {
+            tree: bytes(&[&first_child, &colour_buf, &regions, &upper])
+                + node_chunks.iter().map(|b| b.size()).sum::<u64>(),
+            splat_list: splats.size(),
+            frontiers: bytes(&[&frontier_a, &frontier_b]),
+            other: bytes(&[
+                &frontier_state,
+                &visit_groups,
+                &cut_uniforms,
+                &draw_uniforms,
+                &draw_args,
+                &residuals,
+                &count_reader.staging,
+            ]),
+        };
+        let gpu_bytes = memory.tree + memory.splat_list + memory.frontiers + memory.other;
         let face = Face {
             count_reader,
             gpu_bytes,
+            memory,
             node_count: n as u32,
             d_scale: plan.header.d_scale,
             radius_min: plan.header.radius_min,
@@ -393,7 +438,8 @@ impl Face {
             upper_normals: plan.upper_normals,
             upper_tree: plan.upper_tree,
             first_children: plan.first_children,
-            cut_nodes: nodes,
+            cut_nodes: node_chunks,
+            chunk_nodes,
             cut_first_child: first_child,
             cut_colours: colour_buf,
             cut_frontier: frontier_state,
@@ -423,11 +469,18 @@ impl Face {
     fn upload(&mut self, gpu: &Gpu, node_bytes: &[u8], end_level: usize) {
         let from = self.loaded as usize;
         let to = self.levels[end_level - 1].end;
-        gpu.queue.write_buffer(
-            &self.cut_nodes,
-            (from * 12) as u64,
-            &node_bytes[from * 12..to * 12],
-        );
+        let len = NODE_LEN as usize;
+        for (c, buffer) in self.cut_nodes.iter().enumerate() {
+            let (lo, hi) = (c * self.chunk_nodes, (c + 1) * self.chunk_nodes);
+            let (a, b) = (from.max(lo), to.min(hi));
+            if a < b {
+                gpu.queue.write_buffer(
+                    buffer,
+                    ((a - lo) * len) as u64,
+                    &node_bytes[a * len..b * len],
+                );
+            }
+        }
         gpu.queue.write_buffer(
             &self.cut_first_child,
             (from * 4) as u64,
@@ -466,7 +519,8 @@ impl Face {
             flags: cut.flags,
             residual_count: self.residual_count,
             small_px: cut.small_px,
-            _pad: [0; 2],
+            node_chunk_words: 3 * self.chunk_nodes as u32,
+            _pad: 0,
         };
         gpu.queue
             .write_buffer(&self.cut_uniforms, 0, bytemuck::bytes_of(&cut));

@@ -21,7 +21,9 @@ pub(crate) struct CutUniforms {
     pub flags: u32,
     pub residual_count: u32,
     pub small_px: f32,
-    pub _pad: [u32; 2],
+    /// Words of node records in each of the `cut_nodes` chunks.
+    pub node_chunk_words: u32,
+    pub _pad: u32,
 }
 
 /// `CutUniforms::flags`, as cut.wgsl's `FLAG_` constants.
