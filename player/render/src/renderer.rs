@@ -651,9 +651,11 @@ impl Renderer {
                     pass.draw(0..3, 0..1);
                     pass.pop_debug_group();
                 }
+                pass.push_debug_group("large splats' depth");
                 pass.set_pipeline(&self.gauss_depth);
                 pass.set_bind_group(0, &face.draw_bind, &[]);
                 pass.draw_indirect(&face.cut_draw, 0);
+                pass.pop_debug_group();
             }
             if hybrid {
                 let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
@@ -681,15 +683,18 @@ impl Renderer {
                     ),
                     ..Default::default()
                 });
+                pass.push_debug_group("accumulate large splats");
                 pass.set_pipeline(&self.gauss_accum);
                 pass.set_bind_group(0, &face.draw_bind, &[]);
                 pass.draw_indirect(&face.cut_draw, 0);
+                pass.pop_debug_group();
             }
             let mut pass = enc.begin_render_pass(&wgpu::RenderPassDescriptor {
                 label: Some("normalise"),
                 color_attachments: &[colour_attachment(colour, wgpu::LoadOp::Clear(clear))],
                 ..Default::default()
             });
+            pass.push_debug_group("normalise");
             pass.set_pipeline(if hybrid {
                 &self.normalise_hybrid
             } else {
@@ -701,6 +706,7 @@ impl Renderer {
                 pass.set_bind_group(2, &attachments.resolve_bind, &[]);
             }
             pass.draw(0..3, 0..1);
+            pass.pop_debug_group();
         } else {
             let mut pass = enc.begin_render_pass(&wgpu::RenderPassDescriptor {
                 label: Some("draw"),
