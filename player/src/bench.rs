@@ -34,7 +34,7 @@ pub struct Scene {
     pub portrait: bool,
 }
 
-pub const SCENES: [Scene; 4] = [
+pub const SCENES: [Scene; 5] = [
     Scene {
         name: "whole face 1280x720",
         width: 1280,
@@ -63,7 +63,45 @@ pub const SCENES: [Scene; 4] = [
         zoom: 1.0,
         portrait: true,
     },
+    // The kiosk's own framing on a full-HD screen (the GPU goal's scene).
+    Scene {
+        name: "portrait 1920x1080",
+        width: 1920,
+        height: 1080,
+        zoom: 1.0,
+        portrait: true,
+    },
 ];
+
+/// For each scene and path, the most samples of any pack whose frames
+/// held `fps` (p99 within one display interval): the benchmark's "largest
+/// pack that holds 60 fps". Scenes and paths no pack held are left out.
+pub fn largest_holding(all: &[SceneFigures], fps: f32) -> Vec<String> {
+    let interval_ms = 1000.0 / fps;
+    let mut scenes: Vec<&str> = all.iter().map(|f| f.scene.as_str()).collect();
+    scenes.dedup();
+    let mut out = Vec::new();
+    for scene in scenes {
+        let of_scene = || all.iter().filter(move |f| f.scene == scene);
+        let paths: [(&str, fn(&SceneFigures) -> Option<&PathFigures>); 3] = [
+            ("GPU path", |f| Some(&f.gpu)),
+            ("hybrid", |f| Some(&f.hybrid)),
+            ("hybrid 2-pass", |f| f.hybrid_two_pass.as_ref()),
+        ];
+        for (name, path) in paths {
+            let held = of_scene()
+                .filter(|f| path(f).is_some_and(|p| p.frames > 0 && p.p99_ms <= interval_ms))
+                .map(|f| f.samples)
+                .max();
+            if let Some(samples) = held {
+                out.push(format!(
+                    "{scene}, {name}: {samples} samples hold {fps} fps (p99 within {interval_ms:.1} ms)"
+                ));
+            }
+        }
+    }
+    out
+}
 
 #[derive(Clone, Copy, Debug)]
 pub struct Settings {
@@ -530,6 +568,13 @@ pub fn run_command(
             )?);
         }
     }
+    let held_60 = largest_holding(&all, 60.0);
+    if held_60.is_empty() && !all.is_empty() {
+        println!("no pack held 60 fps (p99 within 16.7 ms) on any path in these scenes");
+    }
+    for line in held_60 {
+        println!("{line}");
+    }
     if let Some(c) = &held {
         println!(
             "LOD controller at {} fps, {}x{}, {} samples: {} frames after {} s settling, {} misses ({:.1}%), median {:.1} ms, p99 {:.1} ms, {} splats, threshold {:.2} px; load halved: threshold {:.2} px",
@@ -549,4 +594,63 @@ pub fn run_command(
             .with_context(|| format!("cannot write {}", json.display()))?;
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn path(p99_ms: f32) -> PathFigures {
+        PathFigures {
+            frames: 10,
+            median_ms: p99_ms / 2.0,
+            p99_ms,
+            splats: 1,
+        }
+    }
+
+    fn scene(name: &str, samples: u32, gpu_p99: f32, hybrid_p99: f32) -> SceneFigures {
+        SceneFigures {
+            scene: name.into(),
+            character: "c".into(),
+            samples,
+            nodes: samples,
+            gpu: path(gpu_p99),
+            hybrid: path(hybrid_p99),
+            hybrid_small: 0,
+            hybrid_way: "Packed64".into(),
+            hybrid_two_pass: None,
+            cpu: path(1000.0),
+            everything: path(1000.0),
+            cull_ratio: 0.0,
+            covered_px: 1,
+            splats_per_px: 1.0,
+            gpu_memory: GpuMemory {
+                tree: 0,
+                splat_list: 0,
+                frontiers: 0,
+                other: 0,
+                attachments: 0,
+                total: 0,
+            },
+        }
+    }
+
+    #[test]
+    fn the_largest_pack_within_the_interval_is_named_per_scene_and_path() {
+        let all = [
+            scene("a", 1_000, 10.0, 9.0),
+            scene("a", 4_000, 16.0, 12.0),
+            scene("a", 16_000, 30.0, 16.9),
+            scene("b", 1_000, 20.0, 17.0),
+        ];
+        let lines = largest_holding(&all, 60.0);
+        assert_eq!(
+            lines,
+            [
+                "a, GPU path: 4000 samples hold 60 fps (p99 within 16.7 ms)",
+                "a, hybrid: 4000 samples hold 60 fps (p99 within 16.7 ms)",
+            ]
+        );
+    }
 }
