@@ -73,6 +73,9 @@ pub const SCENES: [Scene; 5] = [
     },
 ];
 
+/// One path's figures in a scene's, where it was run.
+type PathOf = fn(&SceneFigures) -> Option<&PathFigures>;
+
 /// For each scene and path, the most samples of any pack whose frames
 /// held `fps` (p99 within one display interval): the benchmark's "largest
 /// pack that holds 60 fps". Scenes and paths no pack held are left out.
@@ -83,7 +86,7 @@ pub fn largest_holding(all: &[SceneFigures], fps: f32) -> Vec<String> {
     let mut out = Vec::new();
     for scene in scenes {
         let of_scene = || all.iter().filter(move |f| f.scene == scene);
-        let paths: [(&str, fn(&SceneFigures) -> Option<&PathFigures>); 3] = [
+        let paths: [(&str, PathOf); 3] = [
             ("GPU path", |f| Some(&f.gpu)),
             ("hybrid", |f| Some(&f.hybrid)),
             ("hybrid 2-pass", |f| f.hybrid_two_pass.as_ref()),
