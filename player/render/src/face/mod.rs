@@ -26,7 +26,7 @@ pub use plan::{FacePlan, Source};
 use readback::CountReader;
 pub use records::{splat_for, Splat};
 pub(crate) use records::{CutFlags, CutView, DrawUniforms};
-use records::{CutUniforms, FrontierState, RegionGpu, UpperGpu, VERTICES_PER_SPLAT};
+use records::{CutUniforms, FaceScales, FrontierState, RegionGpu, UpperGpu, VERTICES_PER_SPLAT};
 pub(crate) use records::{DRAW_ARGS, SPLAT_BYTES};
 
 use crate::gpu::Gpu;
@@ -505,23 +505,15 @@ impl Face {
         mut draw: DrawUniforms,
         run_cut: bool,
     ) {
-        let cut = CutUniforms {
-            view_proj: cut.view_proj,
-            view: cut.view,
-            planes: cut.planes,
-            focal_px: cut.focal_px,
-            threshold_px: cut.threshold_px,
+        let cut = cut.to_raw(&FaceScales {
             d_scale: self.d_scale,
             radius_min: self.radius_min,
-            node_count: self.loaded,
+            loaded: self.loaded,
             splat_capacity: self.splat_capacity,
             leaf_from: self.leaf_from,
-            flags: cut.flags,
             residual_count: self.residual_count,
-            small_px: cut.small_px,
-            node_chunk_words: 3 * self.chunk_nodes as u32,
-            _pad: 0,
-        };
+            chunk_nodes: self.chunk_nodes as u32,
+        });
         gpu.queue
             .write_buffer(&self.cut_uniforms, 0, bytemuck::bytes_of(&cut));
         draw.splat_capacity = self.splat_capacity;

@@ -89,6 +89,44 @@ pub(crate) struct CutView {
     pub small_px: f32,
 }
 
+/// What the face adds to a `CutView`: its tree's scales and what of it is
+/// on the GPU, its capacities.
+pub(crate) struct FaceScales {
+    pub d_scale: f32,
+    pub radius_min: f32,
+    /// Nodes uploaded so far.
+    pub loaded: u32,
+    pub splat_capacity: u32,
+    /// The first node standing in for a leaf (`u32::MAX` once complete).
+    pub leaf_from: u32,
+    pub residual_count: u32,
+    /// Whole nodes in each `cut_nodes` chunk.
+    pub chunk_nodes: u32,
+}
+
+impl CutView {
+    /// cut.wgsl's `Uniforms` for a face.
+    pub fn to_raw(self, face: &FaceScales) -> CutUniforms {
+        CutUniforms {
+            view_proj: self.view_proj,
+            view: self.view,
+            planes: self.planes,
+            focal_px: self.focal_px,
+            threshold_px: self.threshold_px,
+            d_scale: face.d_scale,
+            radius_min: face.radius_min,
+            node_count: face.loaded,
+            splat_capacity: face.splat_capacity,
+            leaf_from: face.leaf_from,
+            flags: self.flags,
+            residual_count: face.residual_count,
+            small_px: self.small_px,
+            node_chunk_words: 3 * face.chunk_nodes,
+            _pad: 0,
+        }
+    }
+}
+
 #[repr(C)]
 #[derive(Clone, Copy, Pod, Zeroable)]
 pub(crate) struct DrawUniforms {
