@@ -219,19 +219,30 @@ impl Renderer {
                 ..Default::default()
             })
         };
-        let cut_module = device.create_shader_module(wgpu::include_wgsl!("cut.wgsl"));
-        let compute = |entry: &str, second: &wgpu::BindGroupLayout| {
+        // A compute pass of `module` at `entry`, binding `groups`.
+        let compute = |module: &wgpu::ShaderModule,
+                       entry: &str,
+                       groups: &[Option<&wgpu::BindGroupLayout>]| {
             device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
                 label: Some(entry),
-                layout: Some(&layout(&[Some(cut_layout), Some(second)])),
-                module: &cut_module,
+                layout: Some(&layout(groups)),
+                module,
                 entry_point: Some(entry),
                 compilation_options: Default::default(),
                 cache: None,
             })
         };
-        let visit = compute("visit", &face_layouts.frontier);
-        let advance = compute("advance", &face_layouts.advance);
+        let cut_module = device.create_shader_module(wgpu::include_wgsl!("cut.wgsl"));
+        let visit = compute(
+            &cut_module,
+            "visit",
+            &[Some(cut_layout), Some(&face_layouts.frontier)],
+        );
+        let advance = compute(
+            &cut_module,
+            "advance",
+            &[Some(cut_layout), Some(&face_layouts.advance)],
+        );
         let with_common = |label, parts: &[&str]| {
             device.create_shader_module(wgpu::ShaderModuleDescriptor {
                 label: Some(label),
@@ -240,92 +251,69 @@ impl Renderer {
         };
         let module = with_common("splat", &modules::SPLAT);
         let raster_module = with_common("raster", &modules::RASTER);
-        let raster_pass = |module: &wgpu::ShaderModule, entry: &str| {
-            device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
-                label: Some(entry),
-                layout: Some(&layout(&[Some(draw_layout), Some(&raster_layout)])),
-                module,
-                entry_point: Some(entry),
-                compilation_options: Default::default(),
-                cache: None,
-            })
-        };
+        let raster_groups = [Some(draw_layout), Some(&raster_layout)];
         let small = if wanted == SmallRaster::Packed64 && gpu.has_atomics_64() {
             let module = with_common("raster64", &modules::RASTER64);
             SmallPasses::Packed64 {
-                raster: raster_pass(&module, "raster_packed_pass"),
+                raster: compute(&module, "raster_packed_pass", &raster_groups),
             }
         } else {
             SmallPasses::DepthThenColour {
-                depth: raster_pass(&raster_module, "raster_depth_pass"),
-                colour: raster_pass(&raster_module, "raster_colour_pass"),
+                depth: compute(&raster_module, "raster_depth_pass", &raster_groups),
+                colour: compute(&raster_module, "raster_colour_pass", &raster_groups),
             }
         };
         let gauss_module = with_common("raster_gauss", &modules::RASTER_GAUSS);
-        let gauss_pass = |entry: &str, groups: &[Option<&wgpu::BindGroupLayout>]| {
-            device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
-                label: Some(entry),
-                layout: Some(&layout(groups)),
-                module: &gauss_module,
-                entry_point: Some(entry),
-                compilation_options: Default::default(),
-                cache: None,
-            })
-        };
-        let gauss_small_depth = gauss_pass(
-            "gauss_small_depth",
-            &[Some(draw_layout), Some(&raster_layout)],
-        );
-        let gauss_small_accum = gauss_pass(
+        let gauss_small_depth = compute(&gauss_module, "gauss_small_depth", &raster_groups);
+        let gauss_small_accum = compute(
+            &gauss_module,
             "gauss_small_accum",
             &[Some(draw_layout), Some(&raster_layout), Some(&front_layout)],
         );
-        let gauss_resolve_depth = device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
-            label: Some("gauss_resolve_depth"),
-            layout: Some(&layout(&[Some(draw_layout), None, Some(&resolve_layout)])),
-            vertex: wgpu::VertexState {
-                module: &raster_module,
-                entry_point: Some("vs_full"),
-                compilation_options: Default::default(),
-                buffers: &[],
-            },
-            primitive: wgpu::PrimitiveState::default(),
-            depth_stencil: depth(true, wgpu::CompareFunction::Less),
-            multisample: Default::default(),
-            fragment: Some(wgpu::FragmentState {
-                module: &raster_module,
-                entry_point: Some("fs_resolve_gauss_depth"),
-                compilation_options: Default::default(),
-                targets: &[],
-            }),
-            multiview_mask: None,
-            cache: None,
-        });
+        // A fullscreen pass of raster.wgsl's `entry` that reads the compute
+        // rasteriser's buffers and writes depth (and `targets`).
+        let fullscreen = |label: &str,
+                          entry: &str,
+                          compare: wgpu::CompareFunction,
+                          targets: &[Option<wgpu::ColorTargetState>]| {
+            device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
+                label: Some(label),
+                layout: Some(&layout(&[Some(draw_layout), None, Some(&resolve_layout)])),
+                vertex: wgpu::VertexState {
+                    module: &raster_module,
+                    entry_point: Some("vs_full"),
+                    compilation_options: Default::default(),
+                    buffers: &[],
+                },
+                primitive: wgpu::PrimitiveState::default(),
+                depth_stencil: depth(true, compare),
+                multisample: Default::default(),
+                fragment: Some(wgpu::FragmentState {
+                    module: &raster_module,
+                    entry_point: Some(entry),
+                    compilation_options: Default::default(),
+                    targets,
+                }),
+                multiview_mask: None,
+                cache: None,
+            })
+        };
+        let gauss_resolve_depth = fullscreen(
+            "gauss_resolve_depth",
+            "fs_resolve_gauss_depth",
+            wgpu::CompareFunction::Less,
+            &[],
+        );
         let resolve_entry = match small {
             SmallPasses::Packed64 { .. } => "fs_resolve_packed",
             SmallPasses::DepthThenColour { .. } => "fs_resolve",
         };
-        let resolve = device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
-            label: Some("resolve"),
-            layout: Some(&layout(&[Some(draw_layout), None, Some(&resolve_layout)])),
-            vertex: wgpu::VertexState {
-                module: &raster_module,
-                entry_point: Some("vs_full"),
-                compilation_options: Default::default(),
-                buffers: &[],
-            },
-            primitive: wgpu::PrimitiveState::default(),
-            depth_stencil: depth(true, wgpu::CompareFunction::Always),
-            multisample: Default::default(),
-            fragment: Some(wgpu::FragmentState {
-                module: &raster_module,
-                entry_point: Some(resolve_entry),
-                compilation_options: Default::default(),
-                targets: &[Some(colour_format.into())],
-            }),
-            multiview_mask: None,
-            cache: None,
-        });
+        let resolve = fullscreen(
+            "resolve",
+            resolve_entry,
+            wgpu::CompareFunction::Always,
+            &[Some(colour_format.into())],
+        );
         let splat_layout = layout(&[Some(draw_layout)]);
         let pipeline = |label: &str,
                         vs: &str,
