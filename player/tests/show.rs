@@ -12,7 +12,7 @@ mod common;
 
 use common::*;
 use lianpu_kiosk::{Action, KioskConfig, Mode};
-use lianpu_player::show::{Show, ShowOptions};
+use lianpu_player::show::{FrameInfo, Show, ShowOptions};
 use lianpu_render::{Gpu, Renderer, Target, OFFSCREEN_FORMAT};
 
 /// The show at time 0 on the demo pack with `config`.
@@ -28,6 +28,18 @@ fn show_with(rig: &Rig, config: KioskConfig) -> Show {
     .unwrap()
 }
 
+/// One frame of `show` at `t` into `target`, and the picture.
+fn draw(rig: &Rig, show: &mut Show, target: &Target, t: u64) -> (FrameInfo, Vec<u8>) {
+    let info = show.frame(
+        &rig.gpu,
+        &rig.renderer,
+        target.colour(),
+        &target.attachments,
+        t,
+    );
+    (info, target.read_rgba(&rig.gpu).unwrap())
+}
+
 #[test]
 fn the_attract_loop_plays_and_a_visitor_takes_over_without_a_blank_frame() {
     let rig = rig();
@@ -39,17 +51,7 @@ fn the_attract_loop_plays_and_a_visitor_takes_over_without_a_blank_frame() {
         "guan-yu"
     );
     let mut t = 0;
-    let frame = |show: &mut Show, t: u64| {
-        let info = show.frame(
-            &rig.gpu,
-            &rig.renderer,
-            target.colour(),
-            &target.attachments,
-            t,
-        );
-        let rgba = target.read_rgba(&rig.gpu).unwrap();
-        (info, rgba)
-    };
+    let frame = |show: &mut Show, t: u64| draw(&rig, show, &target, t);
     let mut captioned = 0;
     for _ in 0..20 {
         let (info, rgba) = frame(&mut show, t);
@@ -174,16 +176,7 @@ fn a_switch_crossfades_without_a_blank_frame() {
     let config = KioskConfig::default();
     assert_eq!(config.crossfade_ms, 400);
     let mut show = show_with(&rig, config);
-    let frame = |show: &mut Show, t: u64| {
-        let info = show.frame(
-            &rig.gpu,
-            &rig.renderer,
-            target.colour(),
-            &target.attachments,
-            t,
-        );
-        (info, target.read_rgba(&rig.gpu).unwrap())
-    };
+    let frame = |show: &mut Show, t: u64| draw(&rig, show, &target, t);
     let mut t = 0;
     let mut last = Vec::new();
     for _ in 0..30 {
@@ -253,16 +246,7 @@ fn outside_opening_hours_the_screen_is_black_and_opening_starts_the_loop() {
         weekday: 0,
         minute: hh * 60 + mm,
     };
-    let frame = |show: &mut Show, t: u64| {
-        let info = show.frame(
-            &rig.gpu,
-            &rig.renderer,
-            target.colour(),
-            &target.attachments,
-            t,
-        );
-        (info, target.read_rgba(&rig.gpu).unwrap())
-    };
+    let frame = |show: &mut Show, t: u64| draw(&rig, show, &target, t);
     show.set_local_time(monday(9, 59));
     for t in [0, 50, 100] {
         let (info, rgba) = frame(&mut show, t);
@@ -335,14 +319,7 @@ fn a_character_too_large_for_this_gpu_is_left_out_and_the_show_plays_on() {
         let c = show.kiosk.catalogue.find(id).unwrap();
         show.act(&Action::Character(id.clone()), t);
         for _ in 0..200 {
-            let info = show.frame(
-                &rig.gpu,
-                &rig.renderer,
-                target.colour(),
-                &target.attachments,
-                t,
-            );
-            let rgba = target.read_rgba(&rig.gpu).unwrap();
+            let (info, rgba) = draw(&rig, &mut show, &target, t);
             assert!(
                 coverage(&rgba) > 0.05,
                 "no face at {t} ms after asking for {id}"
