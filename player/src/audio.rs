@@ -154,6 +154,10 @@ impl Audio {
                 );
                 self.device = Some(device);
                 self.lost = lost;
+                // The clip under way was asked for while there was no
+                // card: ask again, so its sound joins at the clip's time
+                // (`follow` seeks) instead of waiting for the next clip.
+                self.asked = None;
                 let back = self.said_missing;
                 self.said_missing = false;
                 back.then(|| "the sound card is back: sound plays again".to_string())

@@ -78,6 +78,8 @@ fn the_first_clip_is_heard_through_alsa() {
         .unwrap();
     assert!(!clip.audio.is_empty() && clip.audio_ms > 500, "{clip:?}");
     let bytes = std::fs::read(&raw).unwrap();
+    // ALSA's file device writes as fast as the null device takes samples.
+    let _ = std::fs::remove_dir_all(&dir);
     let sound = audible_samples(&bytes);
     assert!(
         sound > 8_000,
@@ -93,6 +95,7 @@ fn without_a_sound_card_the_show_plays_silently_and_says_so_once() {
         "pcm.!default {\n type hw\n card 9\n}\nctl.!default {\n type hw\n card 9\n}\n",
     );
     let r = play(&dir, 40);
+    let _ = std::fs::remove_dir_all(&dir);
     assert_eq!(r["frames"], 40, "{r}");
     assert_eq!(r["audio"]["device"], false, "{r}");
     assert_eq!(r["audio"]["clips_started"], 0, "{r}");
@@ -107,18 +110,19 @@ fn without_a_sound_card_the_show_plays_silently_and_says_so_once() {
     assert!(said[0].contains("plays silently"), "{said:?}");
 }
 
-/// A card that fails and comes back (ALSA's file device writing into a
-/// folder that does not exist yet, so its stream fails, until the test
-/// makes the folder): the show goes silent and says so once, looks
-/// again, says the card is back, and the card then receives sound.
-#[test]
-fn a_sound_card_that_comes_back_is_used_again() {
-    let base = std::env::temp_dir().join(format!("lianpu-sound-{}-back", std::process::id()));
+/// The player with a card that fails and comes back: ALSA's file device
+/// writes into a folder that does not exist, so its stream fails, until
+/// the test makes the folder (once the player has said the card is
+/// missing or gone, so a slow start cannot open it first). Returns the
+/// report and what reached the card, and removes what the run wrote.
+fn play_with_a_card_that_comes_back(name: &str, frames: u32) -> (serde_json::Value, Vec<u8>) {
+    use std::io::BufRead;
+    let base = std::env::temp_dir().join(format!("lianpu-sound-{}-{name}", std::process::id()));
     let card = base.join("card");
     let _ = std::fs::remove_dir_all(&card);
     let raw = card.join("out.raw");
     let dir = home(
-        "back",
+        name,
         &format!(
             "pcm.!default {{\n type plug\n slave.pcm {{\n  type file\n  slave.pcm \"null\"\n  file \"{}\"\n  format \"raw\"\n }}\n}}\n",
             raw.display()
@@ -127,12 +131,12 @@ fn a_sound_card_that_comes_back_is_used_again() {
     let pack = dir.join("demo.lpk");
     std::fs::write(&pack, common::demo_pack_bytes()).unwrap();
     let report = dir.join("report.json");
-    // Long enough for the 5 s retry and a clip after it, even slowly.
-    let child = Command::new("xvfb-run")
+    let mut child = Command::new("xvfb-run")
         .args(["-a", "-s", "-screen 0 640x480x24"])
         .arg(env!("CARGO_BIN_EXE_lianpu-player"))
         .args(["play", "--windowed", "64x48", "--no-hid"])
-        .args(["--panel", "/nonexistent/panel", "--frames", "1500"])
+        .args(["--panel", "/nonexistent/panel", "--frames"])
+        .arg(frames.to_string())
         .arg("--pack")
         .arg(&pack)
         .arg("--report")
@@ -141,35 +145,76 @@ fn a_sound_card_that_comes_back_is_used_again() {
         .stderr(std::process::Stdio::piped())
         .spawn()
         .unwrap();
-    std::thread::sleep(std::time::Duration::from_secs(2));
-    std::fs::create_dir_all(&card).unwrap();
-    let out = child.wait_with_output().unwrap();
-    let err = String::from_utf8_lossy(&out.stderr);
-    assert!(out.status.success(), "play failed: {err}");
+    let stderr = std::io::BufReader::new(child.stderr.take().unwrap());
+    let mut err = String::new();
+    for line in stderr.lines() {
+        let line = line.unwrap();
+        if line.contains("no sound card") || line.contains("the sound card went away") {
+            std::fs::create_dir_all(&card).unwrap();
+        }
+        err.push_str(&line);
+        err.push('\n');
+    }
+    let status = child.wait().unwrap();
+    assert!(status.success(), "play failed: {err}");
     assert!(!err.contains("panicked"), "{err}");
+    assert!(
+        card.exists(),
+        "the player never said the card was missing: {err}"
+    );
     let r: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(&report).unwrap()).unwrap();
-    let said = |needle: &str| {
-        r["messages"]
-            .as_array()
-            .unwrap()
-            .iter()
-            .filter(|m| m.as_str().is_some_and(|m| m.contains(needle)))
-            .count()
-    };
+    let pcm = std::fs::read(&raw).unwrap_or_default();
+    // ALSA's file device writes as fast as the null device takes samples:
+    // hundreds of MB a run.
+    let _ = std::fs::remove_dir_all(&base);
+    let _ = std::fs::remove_dir_all(&dir);
+    (r, pcm)
+}
+
+fn messages_with(r: &serde_json::Value, needle: &str) -> usize {
+    r["messages"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter(|m| m.as_str().is_some_and(|m| m.contains(needle)))
+        .count()
+}
+
+/// The show goes silent and says so once, looks again, says the card is
+/// back, and the card then receives sound.
+#[test]
+fn a_sound_card_that_comes_back_is_used_again() {
+    // Long enough for the 5 s retry and clips after it, even slowly.
+    let (r, bytes) = play_with_a_card_that_comes_back("back", 1500);
     assert_eq!(
-        said("no sound card") + said("the sound card went away"),
+        messages_with(&r, "no sound card") + messages_with(&r, "the sound card went away"),
         1,
         "{r}"
     );
-    assert_eq!(said("the sound card is back"), 1, "{r}");
+    assert_eq!(messages_with(&r, "the sound card is back"), 1, "{r}");
     assert_eq!(r["audio"]["device"], true, "{r}");
     assert!(r["audio"]["clips_started"].as_u64().unwrap() >= 1, "{r}");
-    let bytes = std::fs::read(&raw).unwrap_or_default();
     let sound = audible_samples(&bytes);
     assert!(
         sound > 1_000,
         "{} bytes reached the card after it came back, {sound} samples of them not silent",
+        bytes.len()
+    );
+}
+
+/// A card back in the middle of a clip plays the rest of that clip: the
+/// show ends (9 s) inside the attract loop's first clip (10.6 s), so no
+/// later clip could bring the sound back.
+#[test]
+fn a_sound_card_back_mid_clip_joins_the_clip_under_way() {
+    let (r, bytes) = play_with_a_card_that_comes_back("mid-clip", 540);
+    assert_eq!(messages_with(&r, "the sound card is back"), 1, "{r}");
+    assert!(r["audio"]["clips_started"].as_u64().unwrap() >= 1, "{r}");
+    let sound = audible_samples(&bytes);
+    assert!(
+        sound > 1_000,
+        "{} bytes reached the card, {sound} samples of them not silent: {r}",
         bytes.len()
     );
 }
