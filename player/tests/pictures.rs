@@ -446,6 +446,33 @@ fn a_tree_split_across_buffers_draws_what_one_buffer_does() {
 }
 
 #[test]
+fn shapes_the_compute_rasteriser_cannot_draw_stay_with_the_raster_draw() {
+    let rig = rig();
+    let ch = rig.character("bao-zheng");
+    let mut face = rig.face(&ch, "classic");
+    for shape in Shape::ALL {
+        let s = Shot {
+            shape,
+            small_px: 3.0,
+            ..Shot::default()
+        };
+        let (rgba, drawn) = shot(&rig, &mut face, &ch, &s, SIZE);
+        let [large, small] = face.read_counts(&rig.gpu).unwrap();
+        assert_eq!((large + small) as usize, drawn);
+        assert!(coverage(&rgba) > 0.05, "{shape}: no face");
+        // A quad in the surface's plane and the triangle are not discs.
+        let exact = !matches!(shape, Shape::Quad | Shape::Triangle);
+        assert_eq!(shape.drawn_in_compute(), exact, "{shape}");
+        if exact {
+            assert!(small > 0, "{shape}: nothing was drawn in compute");
+        } else {
+            assert_eq!(small, 0, "{shape}: {small} splats were drawn in compute");
+        }
+    }
+    assert_eq!(rig.gpu.error_count(), 0);
+}
+
+#[test]
 fn a_picture_too_large_for_the_compute_rasteriser_is_drawn_by_the_raster_draw() {
     // A device whose bindings hold the tree's colours (4 bytes a node) but
     // not the compute rasteriser's 16 bytes a pixel at this size.

@@ -501,7 +501,7 @@ impl Renderer {
                 (0.0, CutFlags::NO_CULLING | CutFlags::NO_DETAIL, 0.0)
             }
         };
-        let small_px = if attachments.raster_fits {
+        let small_px = if attachments.raster_fits && shape.drawn_in_compute() {
             small_px
         } else {
             0.0

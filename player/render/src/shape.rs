@@ -44,6 +44,14 @@ impl Shape {
     }
 
     /// The number the splat shader knows this shape by.
+    /// The compute rasteriser draws this shape's footprint as the raster
+    /// draw does (a square, a camera-facing disc, a sphere, a Gaussian).
+    /// A quad in the surface's plane and the triangle it does not: theirs
+    /// stay with the raster draw whatever the hybrid path asks.
+    pub fn drawn_in_compute(self) -> bool {
+        !matches!(self, Shape::Quad | Shape::Triangle)
+    }
+
     pub(crate) fn code(self) -> u32 {
         match self {
             Shape::Square => 0,
