@@ -337,12 +337,12 @@ pub fn run_scenes(
         };
         let hybrid_path = bench.run_path(scene, &target, settings, hybrid)?;
         let hybrid_small = bench.face.read_counts(gpu)?[1];
-        let hybrid_two_pass = match (&mut bench_two_pass, &two_pass) {
-            (Some(b), Some(r)) => {
-                let target = Target::new(gpu, r, scene.width, scene.height);
+        let hybrid_two_pass = match bench_two_pass.as_mut() {
+            Some(b) => {
+                let target = Target::new(gpu, b.renderer, scene.width, scene.height);
                 Some(b.run_path(scene, &target, settings, hybrid)?)
             }
-            _ => None,
+            None => None,
         };
         let cpu_path = bench.run_path(scene, &target, settings, Cut::Uploaded)?;
         let everything = bench.run_path(scene, &target, settings, Cut::Everything)?;

@@ -17,7 +17,7 @@ mod text;
 
 pub use dissolve::Dissolve;
 pub use face::{splat_for, Face, FaceLayouts, FaceMemory, FacePlan, Source, Splat};
-pub use gpu::{instance_descriptor, Gpu, ATOMICS_64};
+pub use gpu::{instance_descriptor, Gpu};
 pub use overlay::Overlay;
 pub use renderer::{Cut, Lighting, Renderer, SmallRaster, View, BACKGROUND, OFFSCREEN_FORMAT};
 pub use shape::Shape;

@@ -32,10 +32,10 @@ fn raster_small(gid: vec3<u32>, groups: vec3<u32>, colour_pass: bool) {
     var paint = vec3<f32>(0.0);
     var whole = vec2<u32>(0u);
     if (colour_pass) {
-        paint = srgb_to_linear(unpack4x8unorm(s.colour).rgb);
+        paint = splat_paint(s);
         whole = shade(paint * lambert(splat_normal(s)));
     }
-    let half = normalize(draw_uniforms.key.xyz + draw_uniforms.toward.xyz);
+    let half = highlight_half();
     let width = u32(draw_uniforms.viewport.x);
     for (var y = f.lo.y; y <= f.hi.y; y++) {
         for (var x = f.lo.x; x <= f.hi.x; x++) {
@@ -50,8 +50,7 @@ fn raster_small(gid: vec3<u32>, groups: vec3<u32>, colour_pass: bool) {
                 let surface = sphere_surface(f, s, p);
                 key = surface.key;
                 if (colour_pass) {
-                    let highlight = 0.25 * draw_uniforms.key.w * pow(max(dot(surface.normal, half), 0.0), 24.0);
-                    colour = shade(paint * lambert(surface.normal) + vec3<f32>(highlight));
+                    colour = shade(sphere_lit(paint, surface.normal, half));
                 }
             }
             if (!colour_pass) {

@@ -18,9 +18,9 @@ fn raster_packed_pass(
         return;
     }
     let sphere = draw_uniforms.shape == SPHERE;
-    let paint = srgb_to_linear(unpack4x8unorm(s.colour).rgb);
+    let paint = splat_paint(s);
     let whole = u64(f.key) << 32u | u64(pack_colour(paint * lambert(splat_normal(s))));
-    let half = normalize(draw_uniforms.key.xyz + draw_uniforms.toward.xyz);
+    let half = highlight_half();
     let width = u32(draw_uniforms.viewport.x);
     for (var y = f.lo.y; y <= f.hi.y; y++) {
         for (var x = f.lo.x; x <= f.hi.x; x++) {
@@ -31,9 +31,7 @@ fn raster_packed_pass(
             var word = whole;
             if (sphere) {
                 let surface = sphere_surface(f, s, p);
-                let highlight = 0.25 * draw_uniforms.key.w * pow(max(dot(surface.normal, half), 0.0), 24.0);
-                let lit = paint * lambert(surface.normal) + vec3<f32>(highlight);
-                word = u64(surface.key) << 32u | u64(pack_colour(lit));
+                word = u64(surface.key) << 32u | u64(pack_colour(sphere_lit(paint, surface.normal, half)));
             }
             atomicMax(&raster_colour[u32(y) * width + u32(x)], word);
         }

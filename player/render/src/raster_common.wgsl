@@ -61,13 +61,22 @@ fn footprint(s: Splat) -> Footprint {
     let size = draw_uniforms.viewport.xy;
     f.centre = vec2<f32>((ndc.x * 0.5 + 0.5) * size.x, (0.5 - ndc.y * 0.5) * size.y);
     f.radius = s.sphere.w * draw_uniforms.viewport.z / clip.w;
-    let half_span = f32(MAX_SPAN / 2);
-    let r = min(f.radius, half_span);
-    f.lo = max(vec2<i32>(floor(f.centre - vec2<f32>(r))), vec2<i32>(0));
-    f.hi = min(vec2<i32>(ceil(f.centre + vec2<f32>(r))), vec2<i32>(size) - vec2<i32>(1));
+    let bounds = reach_box(f, 1.0);
+    f.lo = bounds[0];
+    f.hi = bounds[1];
     f.key = bitcast<u32>(1.0 - ndc.z);
     f.inside = f.key != 0u;
     return f;
+}
+
+// The pixel box of a footprint out to `reach` radii (at most MAX_SPAN
+// pixels on each axis), within the picture.
+fn reach_box(f: Footprint, reach: f32) -> array<vec2<i32>, 2> {
+    let size = draw_uniforms.viewport.xy;
+    let r = min(f.radius * reach, f32(MAX_SPAN / 2));
+    let lo = max(vec2<i32>(floor(f.centre - vec2<f32>(r))), vec2<i32>(0));
+    let hi = min(vec2<i32>(ceil(f.centre + vec2<f32>(r))), vec2<i32>(size) - vec2<i32>(1));
+    return array<vec2<i32>, 2>(lo, hi);
 }
 
 // The pixel whose centre is `p` lies in the splat (as the raster draw's

@@ -16,15 +16,6 @@
 @group(1) @binding(1) var<storage, read_write> raster_colour: array<atomic<u32>>;
 @group(2) @binding(0) var gauss_front: texture_depth_2d;
 
-// The pixel box of a small splat's footprint out to `reach` radii.
-fn reach_box(f: Footprint, reach: f32) -> array<vec2<i32>, 2> {
-    let size = draw_uniforms.viewport.xy;
-    let r = min(f.radius * reach, f32(MAX_SPAN / 2));
-    let lo = max(vec2<i32>(floor(f.centre - vec2<f32>(r))), vec2<i32>(0));
-    let hi = min(vec2<i32>(ceil(f.centre + vec2<f32>(r))), vec2<i32>(size) - vec2<i32>(1));
-    return array<vec2<i32>, 2>(lo, hi);
-}
-
 @compute @workgroup_size(64)
 fn gauss_small_depth(
     @builtin(global_invocation_id) gid: vec3<u32>,
@@ -39,9 +30,8 @@ fn gauss_small_depth(
     let back = draw_uniforms.view_proj * vec4<f32>(s.sphere.xyz - draw_uniforms.toward.xyz * s.sphere.w, 1.0);
     let key = max(bitcast<u32>(1.0 - clamp(back.z / back.w, 0.0, 1.0)), 1u);
     let width = u32(draw_uniforms.viewport.x);
-    let bounds = reach_box(f, 1.0);
-    for (var y = bounds[0].y; y <= bounds[1].y; y++) {
-        for (var x = bounds[0].x; x <= bounds[1].x; x++) {
+    for (var y = f.lo.y; y <= f.hi.y; y++) {
+        for (var x = f.lo.x; x <= f.hi.x; x++) {
             if (covers(f, vec2<i32>(x, y))) {
                 atomicMax(&raster_depth[u32(y) * width + u32(x)], key);
             }
@@ -61,7 +51,7 @@ fn gauss_small_accum(
         return;
     }
     let depth = 1.0 - bitcast<f32>(f.key);
-    let lit = srgb_to_linear(unpack4x8unorm(s.colour).rgb) * lambert(splat_normal(s));
+    let lit = splat_paint(s) * lambert(splat_normal(s));
     let width = u32(draw_uniforms.viewport.x);
     let bounds = reach_box(f, GAUSS_REACH);
     for (var y = bounds[0].y; y <= bounds[1].y; y++) {

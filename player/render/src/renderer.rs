@@ -567,19 +567,19 @@ impl Renderer {
             pass.pop_debug_group();
         }
         if hybrid {
-            let passes = match &self.small {
+            let (first, second) = match &self.small {
                 _ if gauss => {
                     enc.clear_buffer(&attachments.raster_depth, 0, None);
                     enc.clear_buffer(&attachments.raster_colour, 0, None);
-                    vec![&self.gauss_small_depth]
+                    (&self.gauss_small_depth, None)
                 }
                 SmallPasses::Packed64 { raster } => {
                     enc.clear_buffer(&attachments.raster_colour, 0, None);
-                    vec![raster]
+                    (raster, None)
                 }
                 SmallPasses::DepthThenColour { depth, colour } => {
                     enc.clear_buffer(&attachments.raster_depth, 0, None);
-                    vec![depth, colour]
+                    (depth, Some(colour))
                 }
             };
             let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
@@ -589,7 +589,7 @@ impl Renderer {
             pass.push_debug_group("raster small splats");
             pass.set_bind_group(0, &face.draw_bind, &[]);
             pass.set_bind_group(1, &attachments.raster_bind, &[]);
-            for pipeline in passes {
+            for pipeline in std::iter::once(first).chain(second) {
                 pass.set_pipeline(pipeline);
                 // The cut's last `advance` sized it from the small splats.
                 pass.dispatch_workgroups_indirect(&face.visit_groups, 12);

@@ -43,7 +43,6 @@ impl Shape {
         Shape::ALL[(i + 1) % Shape::ALL.len()]
     }
 
-    /// The number the splat shader knows this shape by.
     /// The compute rasteriser draws this shape's footprint as the raster
     /// draw does (a square, a camera-facing disc, a sphere, a Gaussian).
     /// A quad in the surface's plane and the triangle it does not: theirs
@@ -52,6 +51,7 @@ impl Shape {
         !matches!(self, Shape::Quad | Shape::Triangle)
     }
 
+    /// The number the splat shader knows this shape by.
     pub(crate) fn code(self) -> u32 {
         match self {
             Shape::Square => 0,

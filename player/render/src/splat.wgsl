@@ -46,7 +46,7 @@ fn splat_vertex(vertex: u32, scale: f32, push_back: f32) -> VsOut {
     let world = s.sphere.xyz + (c.x * axis_u + c.y * axis_v) * r - draw_uniforms.toward.xyz * (push_back * r);
     out.position = draw_uniforms.view_proj * vec4<f32>(world, 1.0);
     out.corner = c;
-    out.colour = srgb_to_linear(unpack4x8unorm(s.colour).rgb);
+    out.colour = splat_paint(s);
     out.shade = lambert(normal);
     out.centre = s.sphere;
     return out;
@@ -90,10 +90,8 @@ fn fs_sphere(in: VsOut) -> SphereOut {
     let n = in.corner.x * draw_uniforms.right.xyz + in.corner.y * draw_uniforms.up.xyz + z * draw_uniforms.toward.xyz;
     let world = in.centre.xyz + n * in.centre.w;
     let clip = draw_uniforms.view_proj * vec4<f32>(world, 1.0);
-    let half = normalize(draw_uniforms.key.xyz + draw_uniforms.toward.xyz);
-    let highlight = 0.25 * draw_uniforms.key.w * pow(max(dot(n, half), 0.0), 24.0);
     var out: SphereOut;
-    out.colour = vec4<f32>(in.colour * lambert(n) + vec3<f32>(highlight), 1.0);
+    out.colour = vec4<f32>(sphere_lit(in.colour, n, highlight_half()), 1.0);
     out.depth = clip.z / clip.w;
     return out;
 }

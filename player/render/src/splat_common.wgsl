@@ -73,6 +73,23 @@ fn lambert(n: vec3<f32>) -> f32 {
 }
 
 
+// A splat's paint in linear light (its colour column holds sRGB).
+fn splat_paint(s: Splat) -> vec3<f32> {
+    return srgb_to_linear(unpack4x8unorm(s.colour).rgb);
+}
+
+// Halfway between the key light and the eye, for the sphere's highlight.
+fn highlight_half() -> vec3<f32> {
+    return normalize(draw_uniforms.key.xyz + draw_uniforms.toward.xyz);
+}
+
+// The sphere shape lit at its surface normal `n` (the raster draw's and
+// the compute rasteriser's alike): key, fill, ambient and a highlight.
+fn sphere_lit(paint: vec3<f32>, n: vec3<f32>, half: vec3<f32>) -> vec3<f32> {
+    let highlight = 0.25 * draw_uniforms.key.w * pow(max(dot(n, half), 0.0), 24.0);
+    return paint * lambert(n) + vec3<f32>(highlight);
+}
+
 // A splat's unit normal (nudged off zero, so a zero normal still normalises).
 fn splat_normal(s: Splat) -> vec3<f32> {
     return normalize(unpack4x8snorm(s.normal).xyz + vec3<f32>(0.0, 0.0, 1e-4));

@@ -40,8 +40,7 @@ pub(crate) const NODE_CHUNKS: usize = 4;
 
 pub struct Face {
     count_reader: CountReader,
-    /// Bytes of the buffers this face holds on the GPU.
-    gpu_bytes: u64,
+    /// The buffers this face holds on the GPU, by what sizes them.
     memory: FaceMemory,
     node_count: u32,
     d_scale: f32,
@@ -215,10 +214,11 @@ impl Face {
 
     /// Bytes of the GPU buffers this face holds.
     pub fn gpu_bytes(&self) -> u64 {
-        self.gpu_bytes
+        let m = self.memory;
+        m.tree + m.splat_list + m.frontiers + m.other
     }
 
-    /// What those bytes are for, as made (the residual list grows later).
+    /// What those bytes are for.
     pub fn memory(&self) -> FaceMemory {
         self.memory
     }
@@ -421,10 +421,8 @@ impl Face {
                 &count_reader.staging,
             ]),
         };
-        let gpu_bytes = memory.tree + memory.splat_list + memory.frontiers + memory.other;
         let face = Face {
             count_reader,
-            gpu_bytes,
             memory,
             node_count: n as u32,
             d_scale: plan.header.d_scale,
@@ -588,14 +586,14 @@ impl Face {
             // Rare (a pose combination with more residual samples than
             // before): a larger buffer and a new bind group.
             self.residual_capacity = list.len().next_power_of_two();
-            self.gpu_bytes -= self.cut_residuals.size();
+            self.memory.other -= self.cut_residuals.size();
             self.cut_residuals = buffer(
                 &gpu.device,
                 "cut_residuals",
                 16 * self.residual_capacity as u64,
                 wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST,
             );
-            self.gpu_bytes += self.cut_residuals.size();
+            self.memory.other += self.cut_residuals.size();
             self.cut_bind = cut_bind_group(
                 &gpu.device,
                 &self.cut_layout,
