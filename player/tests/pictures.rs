@@ -99,9 +99,7 @@ fn golden_pictures_of_neutral_and_posed_faces() {
             "{name}: only {small} of {drawn} splats were drawn in compute"
         );
         assert_golden_as(name, "hybrid", SIZE, SIZE, &hybrid, is_face);
-        let tree = rig.pack.tree(&ch.entry).unwrap();
-        let colours = ch.colours(&rig.pack, scheme).unwrap();
-        let mut face2 = Face::new(&rig.gpu, &two_pass, &tree, &colours).unwrap();
+        let mut face2 = rig.face_on(&rig.gpu, &two_pass, &ch, scheme);
         let target = Target::new(&rig.gpu, &two_pass, SIZE, SIZE);
         let (hybrid2, drawn2) =
             offscreen::render(&rig.gpu, &two_pass, &mut face2, &ch, &s, &target).unwrap();
@@ -484,9 +482,7 @@ fn a_picture_too_large_for_the_compute_rasteriser_is_drawn_by_the_raster_draw() 
     let side = ((limit / 16) as f64).sqrt() as u32 + 8;
     let target = Target::new(&small, &renderer, side, side);
     assert!(!target.attachments.raster_fits);
-    let tree = rig.pack.tree(&ch.entry).unwrap();
-    let colours = ch.colours(&rig.pack, "classic").unwrap();
-    let mut face = Face::new(&small, &renderer, &tree, &colours).unwrap();
+    let mut face = rig.face_on(&small, &renderer, &ch, "classic");
     let lod = Shot {
         // Coarse: the device's splat list holds an eighth of the nodes.
         threshold_px: 8.0,
@@ -554,14 +550,7 @@ fn a_lost_device_is_reported_and_a_new_one_draws() {
     let gpu = Gpu::new().unwrap();
     let renderer = Renderer::new(&gpu, OFFSCREEN_FORMAT);
     let ch = rig.character("guan-yu");
-    let tree = rig.pack.tree(&ch.entry).unwrap();
-    let mut face = Face::new(
-        &gpu,
-        &renderer,
-        &tree,
-        &ch.colours(&rig.pack, "classic").unwrap(),
-    )
-    .unwrap();
+    let mut face = rig.face_on(&gpu, &renderer, &ch, "classic");
     let target = Target::new(&gpu, &renderer, 64, 64);
     let (rgba, drawn) =
         offscreen::render(&gpu, &renderer, &mut face, &ch, &Shot::default(), &target).unwrap();

@@ -18,8 +18,14 @@ fn audible_samples(pcm: &[u8]) -> usize {
         .count()
 }
 
+/// The home of the test `name`: its `.asoundrc`, pack and report, and
+/// what the file device writes.
+fn home_dir(name: &str) -> PathBuf {
+    std::env::temp_dir().join(format!("lianpu-sound-{}-{name}", std::process::id()))
+}
+
 fn home(name: &str, asoundrc: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("lianpu-sound-{}-{name}", std::process::id()));
+    let dir = home_dir(name);
     std::fs::create_dir_all(&dir).unwrap();
     std::fs::write(dir.join(".asoundrc"), asoundrc).unwrap();
     dir
@@ -50,8 +56,7 @@ fn play(home: &Path, frames: u32) -> serde_json::Value {
 
 #[test]
 fn the_first_clip_is_heard_through_alsa() {
-    let dir = std::env::temp_dir().join(format!("lianpu-sound-{}-file", std::process::id()));
-    let raw = dir.join("out.raw");
+    let raw = home_dir("file").join("out.raw");
     let dir = home(
         "file",
         &format!(
@@ -117,8 +122,7 @@ fn without_a_sound_card_the_show_plays_silently_and_says_so_once() {
 /// report and what reached the card, and removes what the run wrote.
 fn play_with_a_card_that_comes_back(name: &str, frames: u32) -> (serde_json::Value, Vec<u8>) {
     use std::io::BufRead;
-    let base = std::env::temp_dir().join(format!("lianpu-sound-{}-{name}", std::process::id()));
-    let card = base.join("card");
+    let card = home_dir(name).join("card");
     let _ = std::fs::remove_dir_all(&card);
     let raw = card.join("out.raw");
     let dir = home(
@@ -167,7 +171,6 @@ fn play_with_a_card_that_comes_back(name: &str, frames: u32) -> (serde_json::Val
     let pcm = std::fs::read(&raw).unwrap_or_default();
     // ALSA's file device writes as fast as the null device takes samples:
     // hundreds of MB a run.
-    let _ = std::fs::remove_dir_all(&base);
     let _ = std::fs::remove_dir_all(&dir);
     (r, pcm)
 }

@@ -50,10 +50,15 @@ impl Rig {
     }
 
     pub fn face(&self, ch: &Character, scheme: &str) -> Face {
+        self.face_on(&self.gpu, &self.renderer, ch, scheme)
+    }
+
+    /// `ch`'s face in `scheme` on another device or renderer.
+    pub fn face_on(&self, gpu: &Gpu, renderer: &Renderer, ch: &Character, scheme: &str) -> Face {
         let tree = self.pack.tree(&ch.entry).unwrap();
         Face::new(
-            &self.gpu,
-            &self.renderer,
+            gpu,
+            renderer,
             &tree,
             &ch.colours(&self.pack, scheme).unwrap(),
         )
