@@ -448,9 +448,12 @@ fn a_rollback_or_import_from_a_shell_reaches_the_running_show() {
     let wait_for = |needle: &str, child: &mut std::process::Child| {
         let end = Instant::now() + std::time::Duration::from_secs(300);
         while !output().contains(needle) {
-            if child.try_wait().unwrap().is_some() || Instant::now() > end {
+            let exited = child.try_wait().unwrap();
+            if exited.is_some() || Instant::now() > end {
                 let _ = child.kill();
-                panic!("never said {needle:?}: {}", output());
+                // How it ended: once (in a full run, not reproduced alone)
+                // the player stopped here with nothing on stderr.
+                panic!("never said {needle:?} (player {exited:?}): {}", output());
             }
             std::thread::sleep(std::time::Duration::from_millis(200));
         }
