@@ -7,7 +7,9 @@ mod common;
 
 use common::*;
 use lianpu_player::offscreen::{self, Shot};
-use lianpu_render::{Face, FacePlan, Gpu, Renderer, Shape, SmallRaster, Target, OFFSCREEN_FORMAT};
+use lianpu_render::{
+    Face, FacePlan, Gpu, Renderer, Shape, SmallRaster, Splat, Target, OFFSCREEN_FORMAT,
+};
 
 const SIZE: u32 = 128;
 
@@ -485,10 +487,18 @@ fn a_picture_too_large_for_the_compute_rasteriser_is_drawn_by_the_raster_draw() 
     let mut face = rig.face_on(&small, &renderer, &ch, "classic");
     let lod = Shot {
         // Coarse: the device's splat list holds an eighth of the nodes.
-        threshold_px: 8.0,
+        threshold_px: 12.0,
         ..Shot::default()
     };
-    let (raster, _) = offscreen::render(&small, &renderer, &mut face, &ch, &lod, &target).unwrap();
+    let (raster, drawn) =
+        offscreen::render(&small, &renderer, &mut face, &ch, &lod, &target).unwrap();
+    // A full list keeps whichever splats the atomics put first, a
+    // different set each frame; only a cut that fits draws the same face.
+    let capacity = face.memory().splat_list / std::mem::size_of::<Splat>() as u64;
+    assert!(
+        (drawn as u64) < capacity,
+        "the cut ({drawn} splats) fills the splat list ({capacity})"
+    );
     let hybrid = Shot {
         small_px: 3.0,
         ..lod
