@@ -432,7 +432,8 @@ pub fn run_controller(
         if phase == 1 {
             held.record(took, splats_seen, interval);
         }
-        lod.update(took, splats_seen);
+        let room = bench.face.splat_room().unwrap_or(u32::MAX);
+        lod.update_within(took, splats_seen, room);
         tracing::debug!(
             "controller frame {frame}: {:.1} ms, threshold {:.2} px, cap {:.2} px",
             took * 1000.0,

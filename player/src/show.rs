@@ -153,6 +153,9 @@ pub struct FrameInfo {
     pub showing: Option<Showing>,
     pub threshold_px: f32,
     pub splats: Option<u32>,
+    /// How many splats the current face's list holds, where a cut can
+    /// outgrow it.
+    pub splat_room: Option<u32>,
     /// Nodes of the current face on the GPU, of its total.
     pub loaded: (u32, u32),
     /// The character drawn (the previous one while the next loads).
@@ -803,7 +806,8 @@ impl Show {
         // time says nothing about the load.
         if let Some(work) = finished.filter(|_| self.frames_seen > WARM_UP_FRAMES) {
             tracing::trace!("frame work {:.1} ms", work * 1000.0);
-            self.lod.update(work, self.splats.unwrap_or(0));
+            let room = self.current.face.splat_room().unwrap_or(u32::MAX);
+            self.lod.update_within(work, self.splats.unwrap_or(0), room);
         }
         self.frames_seen += 1;
         let (showing, clip_ms) = self.advance(gpu, renderer, now_ms);
@@ -866,6 +870,7 @@ impl Show {
             showing: Some(showing),
             threshold_px: self.lod.threshold_px(),
             splats: self.splats,
+            splat_room: self.current.face.splat_room(),
             loaded: self.current.face.loaded(),
             drawn_character: self.current.index,
             caption,

@@ -353,3 +353,58 @@ fn a_character_too_large_for_this_gpu_is_left_out_and_the_show_plays_on() {
     // Nothing too large was made on the GPU, so nothing failed there.
     assert_eq!(rig.gpu.error_count(), 0);
 }
+
+#[test]
+fn the_cut_stays_within_a_small_gpus_splat_list() {
+    // A GPU whose bindings hold Guan Yu's colours (4 bytes a node) and so
+    // a splat list of an eighth of his nodes: a 1 px cut wants more. A
+    // full list keeps a different set of splats each frame (a face that
+    // flickers), so the show coarsens below it even where the splat
+    // budget and the frame time (1 fps: every frame is early) would not.
+    let pack = demo_pack();
+    let nodes = pack
+        .manifest
+        .characters
+        .iter()
+        .find(|c| c.id == "guan-yu")
+        .unwrap()
+        .nodes;
+    let gpu = Gpu::with_binding_limit(4 * nodes as u64).unwrap();
+    let renderer = Renderer::new(&gpu, OFFSCREEN_FORMAT);
+    let rig = Rig {
+        gpu,
+        renderer,
+        pack,
+    };
+    let target = Target::new(&rig.gpu, &rig.renderer, 96, 72);
+    let config = KioskConfig {
+        frames_per_second: 1.0,
+        ..KioskConfig::default()
+    };
+    let mut show = show_with(&rig, config);
+    let mut full = Vec::new();
+    let mut t = 0;
+    for f in 0..80 {
+        let (info, rgba) = draw(&rig, &mut show, &target, t);
+        let drawn = &show.kiosk.catalogue.characters[info.drawn_character].id;
+        assert_eq!(drawn, "guan-yu", "the loop left Guan Yu");
+        assert_eq!(info.splat_room, Some(nodes / 8));
+        assert!(coverage(&rgba) > 0.05, "no face at frame {f}");
+        if f >= 40 && info.splats >= info.splat_room {
+            full.push((f, info.threshold_px));
+        }
+        t += 50;
+    }
+    assert!(
+        full.is_empty(),
+        "frames (and thresholds) that filled the list of {}: {full:?}",
+        nodes / 8
+    );
+    assert_eq!(rig.gpu.error_count(), 0);
+    // Where the list holds every node no cut can outgrow it, and the
+    // splat budget alone bounds the cut.
+    let rig = self::rig();
+    let mut show = show_with(&rig, KioskConfig::default());
+    let target = Target::new(&rig.gpu, &rig.renderer, 32, 24);
+    assert_eq!(draw(&rig, &mut show, &target, 0).0.splat_room, None);
+}

@@ -34,6 +34,10 @@ impl LodConfig {
 const FILL_BOUND_PX: f32 = 4.0;
 /// The learned cap loosens by this factor per frame.
 const CAP_RELAX: f32 = 1.002;
+/// The share of the splat list a cut may fill. Each refining step adds
+/// about 4% more splats, a pose can add more, and the count read back is
+/// a frame or two old: this leaves room for all three.
+const ROOM_SHARE: f32 = 0.8;
 
 #[derive(Clone, Debug)]
 pub struct LodController {
@@ -70,7 +74,16 @@ impl LodController {
     /// Feeds back one frame: how long it took to render, and how many
     /// splats it drew. Returns the threshold for the next frame.
     pub fn update(&mut self, frame_seconds: f32, splats: u32) -> f32 {
+        self.update_within(frame_seconds, splats, u32::MAX)
+    }
+
+    /// As `update`, for a renderer whose splat list holds `room` splats.
+    /// A cut that fills the list keeps whichever splats the GPU's atomics
+    /// put first, a different set each frame (a face that flickers), so
+    /// the budget stays a margin under the room.
+    pub fn update_within(&mut self, frame_seconds: f32, splats: u32, room: u32) -> f32 {
         let c = self.config;
+        let budget = c.splat_budget.min((room as f32 * ROOM_SHARE) as u32);
         let load = frame_seconds / c.interval;
         if let Some((before_px, before_s)) = self.last_coarsening.take() {
             // Only splats of several pixels can cost more by their size;
@@ -85,10 +98,10 @@ impl LodController {
         }
         // A cap learned from one scene must not bind forever.
         self.cap_px = (self.cap_px * CAP_RELAX).min(c.max_px);
-        if splats > c.splat_budget {
+        if splats > budget {
             // Splat count grows about as 1 / threshold^2. The budget is
             // hard: it overrides the learned cap.
-            self.threshold_px *= (splats as f32 / c.splat_budget as f32).sqrt().max(1.05);
+            self.threshold_px *= (splats as f32 / budget.max(1) as f32).sqrt().max(1.05);
             return self.clamp(c.max_px);
         }
         if load > 1.0 {
@@ -269,6 +282,33 @@ mod tests {
         run(&mut ctl, &mut stats, 200, 1.0e6, 1.0e-12);
         let (_, s) = frame(ctl.threshold_px(), 1.0e6, 1.0e-12);
         assert!(s <= 110_000, "{s} splats over a budget of 100,000");
+    }
+
+    #[test]
+    fn a_cut_never_fills_the_splat_list() {
+        // The budget is far above what the list holds; splats are cheap.
+        let mut ctl = LodController::new(LodConfig::for_rate(60.0, 4_000_000), 0.5);
+        let room = 50_000;
+        let wanted = |t: f32, pose: f32| (1.0e6 * pose / (t * t)) as u32;
+        // The count arrives two frames late, as a GPU read-back does.
+        let mut counts = std::collections::VecDeque::from([0, 0]);
+        let mut full = 0;
+        for f in 0..600 {
+            // A mouth opening and closing: 10% more splats and back.
+            let pose = 1.0 + 0.1 * (f as f32 * 0.05).sin().abs();
+            let want = wanted(ctl.threshold_px(), pose);
+            if f >= 100 && want >= room {
+                full += 1;
+            }
+            counts.push_back(want.min(room));
+            ctl.update_within(1.0e-3, counts.pop_front().unwrap(), room);
+        }
+        assert_eq!(full, 0, "{full} of 500 frames filled the list");
+        assert!(
+            wanted(ctl.threshold_px(), 1.0) > room / 2,
+            "the controller gave away too much detail: {} px",
+            ctl.threshold_px()
+        );
     }
 
     #[test]

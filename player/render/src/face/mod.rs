@@ -223,6 +223,14 @@ impl Face {
         self.memory
     }
 
+    /// How many splats one frame's list holds where a cut can outgrow it
+    /// (one binding holds fewer than the tree's nodes); a cut past it
+    /// draws only those the GPU's atomics put first. None where the list
+    /// holds every node.
+    pub fn splat_room(&self) -> Option<u32> {
+        (self.splat_capacity < self.node_count).then_some(self.splat_capacity)
+    }
+
     pub fn is_complete(&self) -> bool {
         self.pending.is_none()
     }
