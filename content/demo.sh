@@ -27,6 +27,14 @@ if [ ${#need[@]} -gt 0 ] && command -v apt-get >/dev/null; then
     echo "installing ${need[*]}"
     $sudo apt-get update -qq && $sudo env DEBIAN_FRONTEND=noninteractive apt-get install -y -qq "${need[@]}"
 fi
+# Mesa's Vulkan loader wants a runtime directory; a root shell or a
+# container has none, and every picture below goes through it.
+if [ -z "${XDG_RUNTIME_DIR:-}" ]; then
+    XDG_RUNTIME_DIR="/tmp/xdg-runtime-$(id -u)"
+    export XDG_RUNTIME_DIR
+    mkdir -p "$XDG_RUNTIME_DIR"
+    chmod 700 "$XDG_RUNTIME_DIR"
+fi
 out=${LIANPU_DEMO_OUT:-target/demo}
 mkdir -p "$out"
 cargo build --release -q -p lianpu-content -p lianpu-player
@@ -53,12 +61,6 @@ PY
         "$bin" preview "$pack" --character "$character" --scheme "$scheme" "${pose_args[@]}" --size 512 -o "$png" >/dev/null
     fi
 done
-if [ -z "${XDG_RUNTIME_DIR:-}" ]; then
-    XDG_RUNTIME_DIR="/tmp/xdg-runtime-$(id -u)"
-    export XDG_RUNTIME_DIR
-    mkdir -p "$XDG_RUNTIME_DIR"
-    chmod 700 "$XDG_RUNTIME_DIR"
-fi
 "$player" contact-sheet --pack "$pack" --key content/sources/keys/demo.pub --cell 200 -o "$out/contact-sheet.png" 2>/dev/null \
     || echo "no GPU: no contact sheet"
 echo "demo pack: $pack; pictures: $out/*.png; contact sheet: $out/contact-sheet.png"
