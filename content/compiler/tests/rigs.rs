@@ -100,8 +100,9 @@ fn reference() -> &'static Built {
     R.get_or_init(|| build_variant(Variant::REFERENCE, Some("cm")).expect("the reference builds"))
 }
 
-/// Same samples (within 0.01 mm, normals within 1°, for all but a few at
-/// subdivision thresholds) and the same pose errors (within 0.05 mm).
+/// Same samples (within 0.01 mm, normals within 1°, texture coordinates
+/// within 1e-4, for all but a few at subdivision thresholds) and the same
+/// pose errors (within 0.05 mm).
 fn assert_same_face(name: &str, got: &Built) {
     let want = reference();
     let (a, b) = (&want.internals[0].samples, &got.internals[0].samples);
@@ -114,7 +115,11 @@ fn assert_same_face(name: &str, got: &Built) {
     let close = a
         .iter()
         .zip(b)
-        .filter(|(x, y)| x.position.distance(y.position) < 1e-3 && x.normal.dot(y.normal) > 0.9998)
+        .filter(|(x, y)| {
+            x.position.distance(y.position) < 1e-3
+                && x.normal.dot(y.normal) > 0.9998
+                && x.uv.distance(y.uv) < 1e-4
+        })
         .count();
     assert!(
         close * 100 >= a.len() * 99,
@@ -230,6 +235,14 @@ fn node_transforms_and_units_are_applied() {
             "a mirroring node",
             Variant {
                 placement: Placement::Mirrored,
+                ..Variant::REFERENCE
+            },
+            Some("cm"),
+        ),
+        (
+            "KHR_mesh_quantization: 16-bit positions the node scales, byte normals",
+            Variant {
+                quantized: true,
                 ..Variant::REFERENCE
             },
             Some("cm"),
@@ -418,6 +431,67 @@ fn a_part_no_rule_knows_is_named_not_dropped_silently() {
     assert!(
         with.bytes == reference().bytes,
         "the named part does not restore the pack"
+    );
+}
+
+/// `v` written, its JSON edited, built at 4,000 samples.
+fn build_edited(v: Variant, edit: impl FnOnce(&mut serde_json::Value)) -> Result<Built, String> {
+    let dir = tempfile::tempdir().unwrap();
+    let path = gltf_writer::write(gltf_writer::demo(SHAPES), v, dir.path());
+    let bytes = std::fs::read(&path).unwrap();
+    let jlen = u32::from_le_bytes(bytes[12..16].try_into().unwrap()) as usize;
+    let mut doc: serde_json::Value = serde_json::from_slice(&bytes[20..20 + jlen]).unwrap();
+    edit(&mut doc);
+    std::fs::write(&path, gltf_writer::glb(&doc, &bytes[20 + jlen + 8..])).unwrap();
+    let src = sources(dir.path(), &path, Some("cm"));
+    build_with(&src, 4000, None).map_err(|e| e.to_string())
+}
+
+#[test]
+fn required_extensions_are_read_ignored_or_named() {
+    // One that changes only what the compiler does not take from a rig.
+    let unlit = build_edited(Variant::REFERENCE, |doc| {
+        doc["extensionsUsed"] = serde_json::json!(["KHR_materials_unlit"]);
+        doc["extensionsRequired"] = serde_json::json!(["KHR_materials_unlit"]);
+        doc["materials"][0]["extensions"] = serde_json::json!({"KHR_materials_unlit": {}});
+    })
+    .unwrap();
+    assert!(
+        unlit.bytes == reference().bytes,
+        "an unlit material changed the pack"
+    );
+    // Compressed geometry: the extension is named, with what to do.
+    let e = build_edited(Variant::REFERENCE, |doc| {
+        doc["extensionsUsed"] = serde_json::json!(["KHR_draco_mesh_compression"]);
+        doc["extensionsRequired"] = serde_json::json!(["KHR_draco_mesh_compression"]);
+    })
+    .err()
+    .expect("a Draco rig built");
+    assert!(
+        e.contains("requires the glTF extension KHR_draco_mesh_compression")
+            && e.contains("without Draco"),
+        "{e}"
+    );
+    // Integer positions in a file that does not require quantization are
+    // not glTF 2.0: said, not read as floats.
+    let e = build_edited(
+        Variant {
+            quantized: true,
+            ..Variant::REFERENCE
+        },
+        |doc| {
+            let o = doc.as_object_mut().unwrap();
+            o.remove("extensionsRequired");
+            o.remove("extensionsUsed");
+        },
+    )
+    .err()
+    .expect("integer positions without KHR_mesh_quantization built");
+    assert!(
+        e.contains("POSITION is UNSIGNED_SHORT Vec3")
+            && e.contains("FLOAT")
+            && e.contains("KHR_mesh_quantization"),
+        "{e}"
     );
 }
 

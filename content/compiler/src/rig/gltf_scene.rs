@@ -7,6 +7,7 @@ use std::path::Path;
 use glam::{Mat3, Mat4, Vec2, Vec3};
 use gltf::mesh::Mode;
 
+use super::accessor::{self, Attribute, Unreadable};
 use super::roles::{LoadOptions, Role};
 use super::{n, Rig, Surface, Vertex};
 use crate::error::{Result, SourceError};
@@ -70,6 +71,13 @@ struct Piece {
     targets: Vec<(String, Vec<Vec3>)>,
 }
 
+/// The file's buffers, and whether it requires KHR_mesh_quantization (its
+/// attributes may then be integers).
+struct Buffers {
+    data: Vec<gltf::buffer::Data>,
+    quantized: bool,
+}
+
 pub fn load(path: &Path, bytes: &[u8], opts: &LoadOptions) -> Result<Rig> {
     check_glb_lengths(path, bytes)?;
     let gltf = gltf::Gltf::from_slice_without_validation(bytes)
@@ -77,6 +85,9 @@ pub fn load(path: &Path, bytes: &[u8], opts: &LoadOptions) -> Result<Rig> {
     let base = path.parent().unwrap_or(Path::new("."));
     let mut blob = gltf.blob.clone();
     let doc = validated(path, gltf.document)?;
+    let quantized = doc
+        .extensions_required()
+        .any(|e| e == "KHR_mesh_quantization");
     let mut buffers = Vec::new();
     for b in doc.buffers() {
         let what = match b.source() {
@@ -100,6 +111,10 @@ pub fn load(path: &Path, bytes: &[u8], opts: &LoadOptions) -> Result<Rig> {
         }
         buffers.push(data);
     }
+    let buffers = Buffers {
+        data: buffers,
+        quantized,
+    };
 
     // The default scene, else the first; a file with no scene at all is a
     // library of meshes: take every root node.
@@ -307,12 +322,51 @@ pub fn load(path: &Path, bytes: &[u8], opts: &LoadOptions) -> Result<Rig> {
     })
 }
 
+/// What to do about a required extension this compiler cannot read; None
+/// for one it reads (KHR_mesh_quantization) or one that changes only what
+/// it does not take from a rig (materials, textures, lights).
+fn unreadable_extension(name: &str) -> Option<&'static str> {
+    const NOTHING_WE_READ: &[&str] = &[
+        "KHR_materials_",
+        "KHR_texture_",
+        "EXT_texture_",
+        "MSFT_texture_",
+        "KHR_lights_",
+        "KHR_xmp",
+    ];
+    if name == "KHR_mesh_quantization" || NOTHING_WE_READ.iter().any(|p| name.starts_with(p)) {
+        return None;
+    }
+    Some(match name {
+        "KHR_draco_mesh_compression" => {
+            "export the rig again without Draco mesh compression (Blender's glTF exporter: \
+             Compression off)"
+        }
+        "EXT_meshopt_compression" | "KHR_meshopt_compression" => {
+            "export the rig again without meshopt compression (gltfpack: leave out -c and -cc)"
+        }
+        "EXT_mesh_gpu_instancing" => "export the rig again with its instances as nodes",
+        _ => "export the rig again without it",
+    })
+}
+
 /// The `gltf` crate's validation, less one rule glTF 2.0 does not have: an
 /// accessor with neither a buffer view nor sparse values is all zeros
 /// (3.6.2.1), as exporters write morph targets that leave a part still.
 fn validated(path: &Path, doc: gltf::Document) -> Result<gltf::Document> {
     use gltf::json::validation::{Error, Validate};
     let root = doc.into_json();
+    for ext in &root.extensions_required {
+        if let Some(advice) = unreadable_extension(ext) {
+            return Err(err(
+                path,
+                "glTF",
+                format!(
+                    "requires the glTF extension {ext}, which lianpu-content cannot read: {advice}"
+                ),
+            ));
+        }
+    }
     let mut errors = Vec::new();
     root.validate(&root, gltf::json::Path::new, &mut |p, e| {
         errors.push((p(), e))
@@ -321,7 +375,10 @@ fn validated(path: &Path, doc: gltf::Document) -> Result<gltf::Document> {
         let zeros = matches!(e, Error::Missing)
             && p.as_str().starts_with("accessors[")
             && p.as_str().ends_with("].bufferView");
-        !zeros
+        // Read here, or nothing this compiler takes from the file.
+        let required =
+            matches!(e, Error::Unsupported) && p.as_str().starts_with("extensionsRequired[");
+        !zeros && !required
     });
     if !errors.is_empty() {
         let list: Vec<String> = errors.iter().map(|(p, e)| format!("{p}: {e}")).collect();
@@ -335,11 +392,6 @@ fn validated(path: &Path, doc: gltf::Document) -> Result<gltf::Document> {
         ));
     }
     Ok(gltf::Document::from_json_without_validation(root))
-}
-
-/// An accessor the specification fills with zeros.
-fn all_zeros(a: &gltf::Accessor) -> bool {
-    a.view().is_none() && a.sparse().is_none()
 }
 
 fn shift(ts: &mut [[u32; 3]], by: usize) {
@@ -390,7 +442,7 @@ fn read_primitive(
     path: &Path,
     item: &str,
     prim: &gltf::Primitive,
-    buffers: &[gltf::buffer::Data],
+    buffers: &Buffers,
     names: &[String],
     world: Mat4,
     linear: Mat3,
@@ -412,22 +464,27 @@ fn read_primitive(
             format!("{what}: {} values for {} vertices", n(got), n(want)),
         )
     };
-    let reader = prim.reader(|b| buffers.get(b.index()).map(|d| &d.0[..]));
-    if prim.get(&gltf::Semantic::Positions).is_none() {
+    let get = |b: gltf::Buffer| buffers.data.get(b.index()).map(|d| &d.0[..]);
+    let reader = prim.reader(get);
+    let read = |what: &str, a: &gltf::Accessor, attribute: Attribute| {
+        accessor::vec3(a, attribute, buffers.quantized, &get).map_err(|e| match e {
+            Unreadable::Type(t) => err(path, item, format!("{what} {t}")),
+            Unreadable::OutOfBuffer => unreadable(what),
+        })
+    };
+    let Some(a) = prim.get(&gltf::Semantic::Positions) else {
         return Err(err(path, item, "has no POSITION"));
-    }
-    let positions: Vec<Vec3> = reader
-        .read_positions()
-        .ok_or_else(|| unreadable("POSITION"))?
+    };
+    let positions: Vec<Vec3> = read("POSITION", &a, Attribute::Position)?
+        .into_iter()
         .map(|p| world.transform_point3(Vec3::from(p)))
         .collect();
     let count = positions.len();
     let normals: Option<Vec<Vec3>> = match prim.get(&gltf::Semantic::Normals) {
         None => None,
-        Some(_) => Some(
-            reader
-                .read_normals()
-                .ok_or_else(|| unreadable("NORMAL"))?
+        Some(a) => Some(
+            read("NORMAL", &a, Attribute::Normal)?
+                .into_iter()
                 .map(|v| (normal_m * Vec3::from(v)).normalize_or_zero())
                 .collect(),
         ),
@@ -439,10 +496,12 @@ fn read_primitive(
     }
     let uvs: Vec<Vec2> = match prim.get(&gltf::Semantic::TexCoords(0)) {
         None => vec![Vec2::ZERO; count],
-        Some(_) => reader
-            .read_tex_coords(0)
-            .ok_or_else(|| unreadable("TEXCOORD_0"))?
-            .into_f32()
+        Some(a) => accessor::vec2(&a, Attribute::TexCoord, buffers.quantized, &get)
+            .map_err(|e| match e {
+                Unreadable::Type(t) => err(path, item, format!("TEXCOORD_0 {t}")),
+                Unreadable::OutOfBuffer => unreadable("TEXCOORD_0"),
+            })?
+            .into_iter()
             .map(Vec2::from)
             .collect(),
     };
@@ -536,7 +595,7 @@ fn read_primitive(
         })
         .collect();
 
-    let morphs: Vec<_> = reader.read_morph_targets().collect();
+    let morphs: Vec<_> = prim.morph_targets().collect();
     if morphs.len() != names.len() {
         return Err(err(
             path,
@@ -549,13 +608,17 @@ fn read_primitive(
         ));
     }
     let mut targets = Vec::new();
-    for (k, ((pos, _, _), name)) in morphs.into_iter().zip(names).enumerate() {
-        let declared = prim.morph_targets().nth(k).and_then(|t| t.positions());
-        let deltas: Vec<Vec3> = match (pos, declared) {
-            (Some(p), _) => p.map(|d| linear * Vec3::from(d)).collect(),
-            (None, Some(a)) if all_zeros(&a) => vec![Vec3::ZERO; a.count()],
-            (None, Some(_)) => return Err(unreadable(&format!("morph target {name}"))),
-            (None, None) => vec![Vec3::ZERO; count],
+    for (target, name) in morphs.into_iter().zip(names) {
+        let deltas: Vec<Vec3> = match target.positions() {
+            Some(a) => read(
+                &format!("morph target {name}"),
+                &a,
+                Attribute::TargetPosition,
+            )?
+            .into_iter()
+            .map(|d| linear * Vec3::from(d))
+            .collect(),
+            None => vec![Vec3::ZERO; count],
         };
         if deltas.len() != count {
             return Err(err(

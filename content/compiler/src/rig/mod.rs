@@ -1,6 +1,7 @@
 //! Loading a face rig (glTF 2.0 with morph targets) or a plain mesh (OBJ,
 //! PLY) into one flat, checked triangle mesh, in centimetres.
 
+mod accessor;
 mod gltf_scene;
 mod plain;
 pub mod roles;

@@ -109,6 +109,11 @@ pub struct Variant {
     pub accessor_names_reversed: bool,
     /// Lengths in metres (glTF's unit) instead of the demo's centimetres.
     pub metres: bool,
+    /// KHR_mesh_quantization as gltfpack writes it: positions as 16-bit
+    /// integers with their scale and offset in the node, normals as
+    /// normalised bytes, texture coordinates as normalised 16-bit integers
+    /// (only with `Placement::Plain`).
+    pub quantized: bool,
 }
 
 impl Variant {
@@ -119,6 +124,7 @@ impl Variant {
         sparse: false,
         accessor_names_reversed: false,
         metres: false,
+        quantized: false,
     };
 }
 
@@ -202,6 +208,30 @@ impl Bin {
         self.vec3(v, json!({"min": lo.to_array(), "max": hi.to_array()}))
     }
 
+    /// Integer rows (`component` a glTF component type code), each padded
+    /// to the 4-byte alignment vertex attributes need (3.6.2.4).
+    fn integers(&mut self, rows: &[Vec<i64>], component: u32, ty: &str, extra: Value) -> usize {
+        let size = match component {
+            5120 | 5121 => 1,
+            _ => 2,
+        };
+        let width = rows.first().map_or(0, |r| r.len()) * size;
+        let stride = width.div_ceil(4) * 4;
+        let mut bytes = Vec::new();
+        for r in rows {
+            for &c in r {
+                bytes.extend_from_slice(&c.to_le_bytes()[..size]);
+            }
+            bytes.resize(bytes.len() + stride - width, 0);
+        }
+        let view = self.view(&bytes);
+        self.views[view]["byteStride"] = json!(stride);
+        let mut a = json!({"bufferView": view, "componentType": component, "count": rows.len(), "type": ty});
+        merge(&mut a, extra);
+        self.accessors.push(a);
+        self.accessors.len() - 1
+    }
+
     fn indices(&mut self, idx: &[u32]) -> usize {
         let bytes: Vec<u8> = idx.iter().flat_map(|i| i.to_le_bytes()).collect();
         let view = self.view(&bytes);
@@ -251,8 +281,19 @@ fn merge(a: &mut Value, extra: Value) {
 /// Writes the demo rig as `variant` into `dir`; returns the file to name in
 /// `character.toml`.
 pub fn write(demo: &Demo, v: Variant, dir: &Path) -> PathBuf {
-    let (parent, local, world) = local_and_parent(v.placement);
+    let (parent, mut local, mut world) = local_and_parent(v.placement);
     let unit = if v.metres { 0.01 } else { 1.0 };
+    if v.quantized {
+        // The node maps 0..65535 on each axis onto the rig's box.
+        assert_eq!(v.placement, Placement::Plain);
+        let (lo, hi) = demo.prims.iter().flat_map(|p| &p.positions).fold(
+            (Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY)),
+            |(lo, hi), p| (lo.min(*p * unit), hi.max(*p * unit)),
+        );
+        let scale = (hi - lo) / 65535.0;
+        local = json!({"translation": lo.to_array(), "scale": scale.to_array()});
+        world = Mat4::from_scale_rotation_translation(scale, Quat::IDENTITY, lo);
+    }
     // Written so that the node's transform puts every vertex back where the
     // demo rig has it.
     let inv = world.inverse();
@@ -288,9 +329,47 @@ pub fn write(demo: &Demo, v: Variant, dir: &Path) -> PathBuf {
             }
         }
         let uv: Vec<f32> = p.uvs.iter().flatten().copied().collect();
-        let a_pos = bin.positions(&pos);
-        let a_nrm = bin.vec3(&nrm, json!({}));
-        let a_uv = bin.floats(&uv, "VEC2", p.uvs.len(), json!({}));
+        let (a_pos, a_nrm, a_uv) = if v.quantized {
+            let q: Vec<Vec<i64>> = pos
+                .iter()
+                .map(|p| {
+                    p.to_array()
+                        .map(|c| c.round().clamp(0.0, 65535.0) as i64)
+                        .to_vec()
+                })
+                .collect();
+            let (lo, hi) = q
+                .iter()
+                .fold(([i64::MAX; 3], [i64::MIN; 3]), |(lo, hi), r| {
+                    (
+                        [0, 1, 2].map(|k| lo[k].min(r[k])),
+                        [0, 1, 2].map(|k| hi[k].max(r[k])),
+                    )
+                });
+            let a_pos = bin.integers(&q, 5123, "VEC3", json!({"min": lo, "max": hi}));
+            let n: Vec<Vec<i64>> = nrm
+                .iter()
+                .map(|n| n.to_array().map(|c| (c * 127.0).round() as i64).to_vec())
+                .collect();
+            let a_nrm = bin.integers(&n, 5120, "VEC3", json!({"normalized": true}));
+            let a_uv = if uv.iter().all(|c| (0.0..=1.0).contains(c)) {
+                let t: Vec<Vec<i64>> = p
+                    .uvs
+                    .iter()
+                    .map(|t| t.map(|c| (c * 65535.0).round() as i64).to_vec())
+                    .collect();
+                bin.integers(&t, 5123, "VEC2", json!({"normalized": true}))
+            } else {
+                bin.floats(&uv, "VEC2", p.uvs.len(), json!({}))
+            };
+            (a_pos, a_nrm, a_uv)
+        } else {
+            (
+                bin.positions(&pos),
+                bin.vec3(&nrm, json!({})),
+                bin.floats(&uv, "VEC2", p.uvs.len(), json!({})),
+            )
+        };
         let a_idx = bin.indices(&idx);
         let targets: Vec<Value> = order
             .iter()
@@ -364,6 +443,10 @@ pub fn write(demo: &Demo, v: Variant, dir: &Path) -> PathBuf {
         "bufferViews": bin.views,
         "buffers": [{"byteLength": bin.bytes.len()}],
     });
+    if v.quantized {
+        doc["extensionsUsed"] = json!(["KHR_mesh_quantization"]);
+        doc["extensionsRequired"] = json!(["KHR_mesh_quantization"]);
+    }
     std::fs::create_dir_all(dir).unwrap();
     match v.container {
         Container::Glb => {
