@@ -248,6 +248,14 @@ fn node_transforms_and_units_are_applied() {
             Some("cm"),
         ),
         (
+            "a base colour texture on TEXCOORD_1 through KHR_texture_transform",
+            Variant {
+                texture_transform: true,
+                ..Variant::REFERENCE
+            },
+            Some("cm"),
+        ),
+        (
             "metres, glTF's own unit",
             Variant {
                 metres: true,

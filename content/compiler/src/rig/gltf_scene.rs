@@ -4,7 +4,7 @@
 use std::collections::HashMap;
 use std::path::Path;
 
-use glam::{Mat3, Mat4, Vec2, Vec3};
+use glam::{Affine2, Mat3, Mat4, Vec2, Vec3};
 use gltf::mesh::Mode;
 
 use super::accessor::{self, Attribute, Unreadable};
@@ -494,19 +494,23 @@ fn read_primitive(
             return Err(count_err("NORMAL", nm.len(), count));
         }
     }
-    let uvs: Vec<Vec2> = match prim.get(&gltf::Semantic::TexCoords(0)) {
+    // The paint lies where the base colour texture does: on its set of
+    // texture coordinates, through its KHR_texture_transform.
+    let (set, to_texture) = texture_space(prim);
+    let name = format!("TEXCOORD_{set}");
+    let uvs: Vec<Vec2> = match prim.get(&gltf::Semantic::TexCoords(set)) {
         None => vec![Vec2::ZERO; count],
         Some(a) => accessor::vec2(&a, Attribute::TexCoord, buffers.quantized, &get)
             .map_err(|e| match e {
-                Unreadable::Type(t) => err(path, item, format!("TEXCOORD_0 {t}")),
-                Unreadable::OutOfBuffer => unreadable("TEXCOORD_0"),
+                Unreadable::Type(t) => err(path, item, format!("{name} {t}")),
+                Unreadable::OutOfBuffer => unreadable(&name),
             })?
             .into_iter()
-            .map(Vec2::from)
+            .map(|uv| to_texture.transform_point2(Vec2::from(uv)))
             .collect(),
     };
     if uvs.len() != count {
-        return Err(count_err("TEXCOORD_0", uvs.len(), count));
+        return Err(count_err(&name, uvs.len(), count));
     }
     let indices: Vec<u32> = match prim.indices() {
         None => (0..count as u32).collect(),
@@ -649,6 +653,32 @@ fn read_primitive(
             targets,
         },
     ))
+}
+
+/// The set of texture coordinates the primitive's base colour texture
+/// reads (0 without one), and the KHR_texture_transform it applies to them
+/// (offset, then rotation, then scale, as the extension composes them).
+fn texture_space(prim: &gltf::Primitive) -> (u32, Affine2) {
+    let Some(info) = prim
+        .material()
+        .pbr_metallic_roughness()
+        .base_color_texture()
+    else {
+        return (0, Affine2::IDENTITY);
+    };
+    match info.texture_transform() {
+        None => (info.tex_coord(), Affine2::IDENTITY),
+        Some(t) => {
+            let set = t.tex_coord().unwrap_or(info.tex_coord());
+            // As the extension's sample model and its implementations
+            // have it (u' = cos u + sin v; glTF issue 1563: the listing in
+            // its text has the other sign): the opposite of glam's angle.
+            let m = Affine2::from_translation(Vec2::from(t.offset()))
+                * Affine2::from_angle(-t.rotation())
+                * Affine2::from_scale(Vec2::from(t.scale()));
+            (set, m)
+        }
+    }
 }
 
 /// Area-weighted normals, for a primitive that gives none (3.7.2.1).

@@ -114,6 +114,20 @@ pub struct Variant {
     /// normalised bytes, texture coordinates as normalised 16-bit integers
     /// (only with `Placement::Plain`).
     pub quantized: bool,
+    /// Each material's base colour texture reads TEXCOORD_1 through a
+    /// KHR_texture_transform (TEXCOORD_0 is all zeros), as an atlas does.
+    pub texture_transform: bool,
+}
+
+/// The transform `Variant::texture_transform` writes: (offset, rotation,
+/// scale), and the same as the map from the stored coordinates.
+pub const TEXTURE_TRANSFORM: ([f32; 2], f32, [f32; 2]) = ([0.125, -0.25], 0.3, [0.5, 2.0]);
+
+fn texture_transform() -> glam::Affine2 {
+    let (offset, rotation, scale) = TEXTURE_TRANSFORM;
+    glam::Affine2::from_translation(offset.into())
+        * glam::Affine2::from_angle(-rotation)
+        * glam::Affine2::from_scale(scale.into())
 }
 
 impl Variant {
@@ -125,6 +139,7 @@ impl Variant {
         accessor_names_reversed: false,
         metres: false,
         quantized: false,
+        texture_transform: false,
     };
 }
 
@@ -387,9 +402,27 @@ pub fn write(demo: &Demo, v: Variant, dir: &Path) -> PathBuf {
                 json!({"POSITION": a})
             })
             .collect();
-        materials.push(json!({"name": p.material}));
+        let mut attributes = json!({"POSITION": a_pos, "NORMAL": a_nrm, "TEXCOORD_0": a_uv});
+        let mut material = json!({"name": p.material});
+        if v.texture_transform {
+            let from = texture_transform().inverse();
+            let stored: Vec<f32> = p
+                .uvs
+                .iter()
+                .flat_map(|&t| from.transform_point2(t.into()).to_array())
+                .collect();
+            attributes["TEXCOORD_0"] =
+                json!(bin.floats(&vec![0.0; stored.len()], "VEC2", p.uvs.len(), json!({})));
+            attributes["TEXCOORD_1"] = json!(bin.floats(&stored, "VEC2", p.uvs.len(), json!({})));
+            let (offset, rotation, scale) = TEXTURE_TRANSFORM;
+            material["pbrMetallicRoughness"] = json!({"baseColorTexture": {
+                "index": 0, "texCoord": 1,
+                "extensions": {"KHR_texture_transform": {"offset": offset, "rotation": rotation, "scale": scale}}
+            }});
+        }
+        materials.push(material);
         prims_json.push(json!({
-            "attributes": {"POSITION": a_pos, "NORMAL": a_nrm, "TEXCOORD_0": a_uv},
+            "attributes": attributes,
             "indices": a_idx, "material": pi, "targets": targets,
         }));
     }
@@ -443,6 +476,11 @@ pub fn write(demo: &Demo, v: Variant, dir: &Path) -> PathBuf {
         "bufferViews": bin.views,
         "buffers": [{"byteLength": bin.bytes.len()}],
     });
+    if v.texture_transform {
+        doc["extensionsUsed"] = json!(["KHR_texture_transform"]);
+        doc["textures"] = json!([{"source": 0}]);
+        doc["images"] = json!([{"uri": "paint.png"}]);
+    }
     if v.quantized {
         doc["extensionsUsed"] = json!(["KHR_mesh_quantization"]);
         doc["extensionsRequired"] = json!(["KHR_mesh_quantization"]);
