@@ -13,7 +13,7 @@ mod common;
 use common::*;
 use lianpu_kiosk::{Action, KioskConfig, Mode};
 use lianpu_player::show::{FrameInfo, Show, ShowOptions};
-use lianpu_render::{Gpu, Renderer, Target, OFFSCREEN_FORMAT};
+use lianpu_render::Target;
 
 /// The show at time 0 on the demo pack with `config`.
 fn show_with(rig: &Rig, config: KioskConfig) -> Show {
@@ -295,13 +295,7 @@ fn a_character_too_large_for_this_gpu_is_left_out_and_the_show_plays_on() {
     );
     // Node records may be split across buffers; a tree's colours and child
     // offsets (4 bytes a node each) may not.
-    let gpu = Gpu::with_binding_limit(4 * smallest as u64).unwrap();
-    let renderer = Renderer::new(&gpu, OFFSCREEN_FORMAT);
-    let rig = Rig {
-        gpu,
-        renderer,
-        pack,
-    };
+    let rig = Rig::with_binding_limit(pack, 4 * smallest as u64);
     // Small enough that its per-pixel buffers fit this device's bindings.
     let target = Target::new(&rig.gpu, &rig.renderer, 96, 72);
     // Whichever character the loop begins with, the show starts on one
@@ -369,13 +363,7 @@ fn the_cut_stays_within_a_small_gpus_splat_list() {
         .find(|c| c.id == "guan-yu")
         .unwrap()
         .nodes;
-    let gpu = Gpu::with_binding_limit(4 * nodes as u64).unwrap();
-    let renderer = Renderer::new(&gpu, OFFSCREEN_FORMAT);
-    let rig = Rig {
-        gpu,
-        renderer,
-        pack,
-    };
+    let rig = Rig::with_binding_limit(pack, 4 * nodes as u64);
     let target = Target::new(&rig.gpu, &rig.renderer, 96, 72);
     let config = KioskConfig {
         frames_per_second: 1.0,

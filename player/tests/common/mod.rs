@@ -45,6 +45,18 @@ pub fn rig() -> Rig {
 }
 
 impl Rig {
+    /// `pack` on a device whose bindings hold at most `bytes` (as a smaller
+    /// GPU's do).
+    pub fn with_binding_limit(pack: Arc<LoadedPack>, bytes: u64) -> Rig {
+        let gpu = Gpu::with_binding_limit(bytes).unwrap();
+        let renderer = Renderer::new(&gpu, OFFSCREEN_FORMAT);
+        Rig {
+            gpu,
+            renderer,
+            pack,
+        }
+    }
+
     pub fn character(&self, id: &str) -> Character {
         Character::load(&self.pack, id).unwrap()
     }

@@ -18,6 +18,20 @@ pub enum Attribute {
 
 use DataType::{F32, I16, I8, U16, U8};
 
+/// Floats, and 8- and 16-bit integers, normalised or not: what
+/// KHR_mesh_quantization allows positions and texture coordinates.
+const ANY_8_OR_16_BIT: &[(DataType, bool)] = &[
+    (F32, false),
+    (I8, false),
+    (I8, true),
+    (U8, false),
+    (U8, true),
+    (I16, false),
+    (I16, true),
+    (U16, false),
+    (U16, true),
+];
+
 impl Attribute {
     /// (component type, normalised) pairs glTF 2.0 allows (3.7.2.1,
     /// 3.7.2.2), and with KHR_mesh_quantization.
@@ -27,31 +41,10 @@ impl Attribute {
             (Attribute::Position | Attribute::Normal | Attribute::TargetPosition, false) => {
                 &[(F32, false)]
             }
-            (Attribute::Position, true) => &[
-                (F32, false),
-                (I8, false),
-                (I8, true),
-                (U8, false),
-                (U8, true),
-                (I16, false),
-                (I16, true),
-                (U16, false),
-                (U16, true),
-            ],
+            (Attribute::Position | Attribute::TexCoord, true) => ANY_8_OR_16_BIT,
             (Attribute::Normal | Attribute::TargetPosition, true) => {
                 &[(F32, false), (I8, true), (I16, true)]
             }
-            (Attribute::TexCoord, true) => &[
-                (F32, false),
-                (I8, false),
-                (I8, true),
-                (U8, false),
-                (U8, true),
-                (I16, false),
-                (I16, true),
-                (U16, false),
-                (U16, true),
-            ],
         }
     }
 
@@ -179,33 +172,29 @@ fn zeros(a: &gltf::Accessor) -> bool {
     a.view().is_none() && a.sparse().is_none()
 }
 
-/// A VEC3 attribute (`quantized`: the file requires KHR_mesh_quantization).
-pub fn vec3<'a, 's>(
-    a: &gltf::Accessor<'a>,
-    attribute: Attribute,
-    quantized: bool,
-    get: &impl Fn(gltf::Buffer<'a>) -> Option<&'s [u8]>,
-) -> Result<Vec<[f32; 3]>, Unreadable> {
-    check(a, attribute, quantized)?;
-    if zeros(a) {
-        return Ok(vec![[0.0; 3]; a.count()]);
-    }
-    rows!(a, get, 3).ok_or(Unreadable::OutOfBuffer)
+macro_rules! attribute_reader {
+    ($name:ident, $n:literal, $doc:literal) => {
+        #[doc = $doc]
+        pub fn $name<'a, 's>(
+            a: &gltf::Accessor<'a>,
+            attribute: Attribute,
+            quantized: bool,
+            get: &impl Fn(gltf::Buffer<'a>) -> Option<&'s [u8]>,
+        ) -> Result<Vec<[f32; $n]>, Unreadable> {
+            check(a, attribute, quantized)?;
+            if zeros(a) {
+                return Ok(vec![[0.0; $n]; a.count()]);
+            }
+            rows!(a, get, $n).ok_or(Unreadable::OutOfBuffer)
+        }
+    };
 }
-
-/// A VEC2 attribute, as `vec3`.
-pub fn vec2<'a, 's>(
-    a: &gltf::Accessor<'a>,
-    attribute: Attribute,
-    quantized: bool,
-    get: &impl Fn(gltf::Buffer<'a>) -> Option<&'s [u8]>,
-) -> Result<Vec<[f32; 2]>, Unreadable> {
-    check(a, attribute, quantized)?;
-    if zeros(a) {
-        return Ok(vec![[0.0; 2]; a.count()]);
-    }
-    rows!(a, get, 2).ok_or(Unreadable::OutOfBuffer)
-}
+attribute_reader!(
+    vec3,
+    3,
+    "A VEC3 attribute (`quantized`: the file requires KHR_mesh_quantization)."
+);
+attribute_reader!(vec2, 2, "A VEC2 attribute, as `vec3`.");
 
 #[cfg(test)]
 mod tests {
