@@ -503,6 +503,44 @@ fn required_extensions_are_read_ignored_or_named() {
     );
 }
 
+#[test]
+fn a_rig_posed_by_default_weights_is_said_and_built_from_its_base() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = gltf_writer::write(gltf_writer::demo(SHAPES), Variant::REFERENCE, dir.path());
+    let bytes = std::fs::read(&path).unwrap();
+    let jlen = u32::from_le_bytes(bytes[12..16].try_into().unwrap()) as usize;
+    let mut doc: serde_json::Value = serde_json::from_slice(&bytes[20..20 + jlen]).unwrap();
+    // The mesh says jawOpen 0.3; the node overrides it with 0.5 and a blink.
+    let mut weights = vec![0.0; SHAPES.len()];
+    weights[0] = 0.3;
+    doc["meshes"][0]["weights"] = serde_json::json!(weights);
+    weights[0] = 0.5;
+    weights[3] = -0.25;
+    doc["nodes"][0]["weights"] = serde_json::json!(weights);
+    std::fs::write(&path, gltf_writer::glb(&doc, &bytes[20 + jlen + 8..])).unwrap();
+    let src = sources(dir.path(), &path, Some("cm"));
+    let out = dir.path().join("a.lpk");
+    let run = std::process::Command::new(env!("CARGO_BIN_EXE_lianpu-content"))
+        .args(["build", "--samples", "4000"])
+        .arg(&src)
+        .arg("-o")
+        .arg(&out)
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&run.stderr);
+    assert!(run.status.success(), "{stderr}");
+    assert!(
+        stderr.contains("default morph weights are not zero (jawOpen 0.50, eyeBlink_L -0.25)"),
+        "{stderr}"
+    );
+    // The face is the base mesh's: the pack is the reference's.
+    let built = build_with(&src, 4000, None).unwrap();
+    assert!(
+        built.bytes == reference().bytes,
+        "the default weights changed the pack"
+    );
+}
+
 fn thousands(v: usize) -> String {
     let s = v.to_string();
     let mut out = String::new();

@@ -174,6 +174,13 @@ pub fn load(path: &Path, bytes: &[u8], opts: &LoadOptions) -> Result<Rig> {
         let node_name = node.name().unwrap_or("");
         let extras = extras_of(mesh.extras());
         let names = target_names(mesh, &extras);
+        if let Some(posed) = posed_by_default(node, mesh, &names) {
+            warnings.push(format!(
+                "mesh {mesh_name:?} (node {node_name:?}): its default morph weights are not \
+                 zero ({posed}), so glTF viewers show it posed; the neutral face here is its \
+                 base mesh, every weight 0, and each pose's weights are its own"
+            ));
+        }
         let linear = Mat3::from_mat4(*world);
         let normal_m = linear.inverse().transpose();
         let flip = linear.determinant() < 0.0;
@@ -411,6 +418,33 @@ fn extras_of(e: &gltf::json::Extras) -> serde_json::Value {
 /// Morph target names: `mesh.extras.targetNames` (the convention Blender
 /// and three.js use), else each target's POSITION accessor name (the part
 /// after the last '/'), else `target0`, `target1`...
+/// The non-zero default weights of `node`'s mesh (the node's own weights
+/// override the mesh's, 3.7.2.3), named, largest first; None when all are 0.
+fn posed_by_default(node: &gltf::Node, mesh: &gltf::Mesh, names: &[String]) -> Option<String> {
+    let weights = node.weights().or(mesh.weights())?;
+    let mut posed: Vec<(f32, String)> = weights
+        .iter()
+        .zip(names)
+        .filter(|(w, _)| **w != 0.0)
+        .map(|(w, n)| (*w, n.clone()))
+        .collect();
+    if posed.is_empty() {
+        return None;
+    }
+    posed.sort_by(|a, b| b.0.abs().total_cmp(&a.0.abs()));
+    let shown: Vec<String> = posed
+        .iter()
+        .take(4)
+        .map(|(w, n)| format!("{n} {w:.2}"))
+        .collect();
+    let more = posed.len().saturating_sub(4);
+    Some(if more > 0 {
+        format!("{} and {more} more", shown.join(", "))
+    } else {
+        shown.join(", ")
+    })
+}
+
 fn target_names(mesh: &gltf::Mesh, extras: &serde_json::Value) -> Vec<String> {
     if let Some(list) = extras.get("targetNames").and_then(|v| v.as_array()) {
         return list
