@@ -256,6 +256,14 @@ fn node_transforms_and_units_are_applied() {
             Some("cm"),
         ),
         (
+            "a skinned mesh placed by two joints, its node's transform ignored",
+            Variant {
+                skinned: true,
+                ..Variant::REFERENCE
+            },
+            Some("cm"),
+        ),
+        (
             "metres, glTF's own unit",
             Variant {
                 metres: true,

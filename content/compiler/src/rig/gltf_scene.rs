@@ -130,31 +130,24 @@ pub fn load(path: &Path, bytes: &[u8], opts: &LoadOptions) -> Result<Rig> {
                 .collect()
         }
     };
+    let worlds = world_matrices(path, &doc)?;
     let mut instances = Vec::new();
-    let mut stack: Vec<(gltf::Node, Mat4, usize)> =
-        roots.into_iter().map(|n| (n, Mat4::IDENTITY, 0)).collect();
-    while let Some((node, parent, depth)) = stack.pop() {
-        if depth > 256 {
-            return Err(err(
-                path,
-                format!("node {}", node.index()),
-                "the node hierarchy is more than 256 deep (a cycle?)",
-            ));
+    let mut seen = std::collections::HashSet::new();
+    let mut stack: Vec<gltf::Node> = roots;
+    while let Some(node) = stack.pop() {
+        if !seen.insert(node.index()) {
+            continue;
         }
-        let world = parent * Mat4::from_cols_array_2d(&node.transform().matrix());
         if let Some(mesh) = node.mesh() {
-            // A skinned mesh ignores its node's transform (glTF 2.0, 3.7.3):
-            // at rest its joints put it where its positions are.
-            let m = if node.skin().is_some() {
-                Mat4::IDENTITY
-            } else {
-                world
+            let place = match node.skin() {
+                // A skinned mesh ignores its node's transform (3.7.3.3): its
+                // joints place it, here at the pose the file holds them in.
+                Some(skin) => Place::Skinned(joint_matrices(path, &skin, &worlds, &buffers)?),
+                None => Place::Rigid(worlds[node.index()]),
             };
-            instances.push((node.clone(), mesh, m));
+            instances.push((node.clone(), mesh, place));
         }
-        for c in node.children() {
-            stack.push((c, world, depth + 1));
-        }
+        stack.extend(node.children());
     }
     instances.sort_by_key(|(node, _, _)| node.index());
     if instances.is_empty() {
@@ -169,7 +162,7 @@ pub fn load(path: &Path, bytes: &[u8], opts: &LoadOptions) -> Result<Rig> {
     #[allow(clippy::type_complexity)]
     let mut unrecognised: Vec<(String, String, Vec<Vertex>, Vec<[u32; 3]>, Piece)> = Vec::new();
     let mut have_face = false;
-    for (node, mesh, world) in &instances {
+    for (node, mesh, place) in &instances {
         let mesh_name = mesh.name().unwrap_or("");
         let node_name = node.name().unwrap_or("");
         let extras = extras_of(mesh.extras());
@@ -181,9 +174,6 @@ pub fn load(path: &Path, bytes: &[u8], opts: &LoadOptions) -> Result<Rig> {
                  base mesh, every weight 0, and each pose's weights are its own"
             ));
         }
-        let linear = Mat3::from_mat4(*world);
-        let normal_m = linear.inverse().transpose();
-        let flip = linear.determinant() < 0.0;
         let mut face_range: Option<(usize, usize)> = None;
         for prim in mesh.primitives() {
             let material = prim.material().name().unwrap_or("");
@@ -215,9 +205,8 @@ pub fn load(path: &Path, bytes: &[u8], opts: &LoadOptions) -> Result<Rig> {
                 ));
                 continue;
             }
-            let (mut vs, mut ts, piece) = read_primitive(
-                path, &item, &prim, &buffers, &names, *world, linear, normal_m, flip, role,
-            )?;
+            let (mut vs, mut ts, piece) =
+                read_primitive(path, &item, &prim, &buffers, &names, place, role)?;
             let first = vertices.len();
             match role {
                 Some(r) => {
@@ -471,17 +460,180 @@ fn target_names(mesh: &gltf::Mesh, extras: &serde_json::Value) -> Vec<String> {
         .collect()
 }
 
-#[allow(clippy::too_many_arguments)]
+/// How a mesh instance's vertices reach the scene.
+enum Place {
+    /// By its node's world transform.
+    Rigid(Mat4),
+    /// By its skin's joint matrices (joint world transform times inverse
+    /// bind matrix), blended per vertex.
+    Skinned(Vec<Mat4>),
+}
+
+/// One vertex's transform, with what its normals and deltas need.
+struct Placed {
+    world: Mat4,
+    linear: Mat3,
+    normal: Mat3,
+    mirrors: bool,
+}
+
+impl Placed {
+    fn new(world: Mat4) -> Placed {
+        let linear = Mat3::from_mat4(world);
+        Placed {
+            world,
+            linear,
+            normal: linear.inverse().transpose(),
+            mirrors: linear.determinant() < 0.0,
+        }
+    }
+}
+
+enum Vertices {
+    One(Placed),
+    Each(Vec<Placed>),
+}
+
+/// Every node's world transform, the parents' applied down to it.
+fn world_matrices(path: &Path, doc: &gltf::Document) -> Result<Vec<Mat4>> {
+    let mut parent = vec![None; doc.nodes().len()];
+    for n in doc.nodes() {
+        for c in n.children() {
+            parent[c.index()] = Some(n.index());
+        }
+    }
+    let local: Vec<Mat4> = doc
+        .nodes()
+        .map(|n| Mat4::from_cols_array_2d(&n.transform().matrix()))
+        .collect();
+    (0..local.len())
+        .map(|i| {
+            let (mut m, mut at) = (local[i], parent[i]);
+            for _ in 0..=256 {
+                let Some(p) = at else {
+                    return Ok(m);
+                };
+                m = local[p] * m;
+                at = parent[p];
+            }
+            Err(err(
+                path,
+                format!("node {i}"),
+                "the node hierarchy is more than 256 deep (a cycle?)",
+            ))
+        })
+        .collect()
+}
+
+/// A skin's joint matrices at the pose the file holds its joints in.
+fn joint_matrices(
+    path: &Path,
+    skin: &gltf::Skin,
+    worlds: &[Mat4],
+    buffers: &Buffers,
+) -> Result<Vec<Mat4>> {
+    let item = format!("skin {}", skin.index());
+    let reader = skin.reader(|b| buffers.data.get(b.index()).map(|d| &d.0[..]));
+    let joints: Vec<usize> = skin.joints().map(|j| j.index()).collect();
+    let inverse_bind: Vec<Mat4> =
+        match (
+            skin.inverse_bind_matrices(),
+            reader.read_inverse_bind_matrices(),
+        ) {
+            (None, _) => vec![Mat4::IDENTITY; joints.len()],
+            (Some(_), Some(m)) => m.map(|c| Mat4::from_cols_array_2d(&c)).collect(),
+            (Some(_), None) => return Err(err(
+                path,
+                item,
+                "its inverse bind matrices cannot be read: their accessor lies outside its buffer",
+            )),
+        };
+    if inverse_bind.len() != joints.len() {
+        return Err(err(
+            path,
+            item,
+            format!(
+                "{} inverse bind matrices for {} joints",
+                n(inverse_bind.len()),
+                n(joints.len())
+            ),
+        ));
+    }
+    Ok(joints
+        .iter()
+        .zip(inverse_bind)
+        .map(|(&j, ibm)| worlds[j] * ibm)
+        .collect())
+}
+
+/// Each vertex's transform: its joints' matrices by their weights (every
+/// JOINTS_n/WEIGHTS_n pair, 3.7.3.3).
+fn skinned<'a, 's, F>(
+    path: &Path,
+    item: &str,
+    reader: &gltf::mesh::Reader<'a, 's, F>,
+    joints: &[Mat4],
+    count: usize,
+) -> Result<Vec<Placed>>
+where
+    F: Clone + Fn(gltf::Buffer<'a>) -> Option<&'s [u8]>,
+{
+    let mut blend = vec![Mat4::ZERO; count];
+    let mut set = 0;
+    while let (Some(js), Some(ws)) = (reader.read_joints(set), reader.read_weights(set)) {
+        let (js, ws): (Vec<[u16; 4]>, Vec<[f32; 4]>) =
+            (js.into_u16().collect(), ws.into_f32().collect());
+        if js.len() != count || ws.len() != count {
+            return Err(err(
+                path,
+                item,
+                format!(
+                    "JOINTS_{set} and WEIGHTS_{set}: {} and {} values for {} vertices",
+                    n(js.len()),
+                    n(ws.len()),
+                    n(count)
+                ),
+            ));
+        }
+        for (v, (j, w)) in js.iter().zip(&ws).enumerate() {
+            for k in 0..4 {
+                if w[k] == 0.0 {
+                    continue;
+                }
+                let Some(m) = joints.get(j[k] as usize) else {
+                    return Err(err(
+                        path,
+                        item,
+                        format!(
+                            "vertex {} names joint {} of a skin of {}",
+                            n(v),
+                            j[k],
+                            n(joints.len())
+                        ),
+                    ));
+                };
+                blend[v] += *m * w[k];
+            }
+        }
+        set += 1;
+    }
+    if set == 0 {
+        return Err(err(
+            path,
+            item,
+            "its node has a skin, but it has no JOINTS_0 and WEIGHTS_0 to place it by",
+        ));
+    }
+    Ok(blend.into_iter().map(Placed::new).collect())
+}
+
 fn read_primitive(
     path: &Path,
     item: &str,
     prim: &gltf::Primitive,
     buffers: &Buffers,
     names: &[String],
-    world: Mat4,
-    linear: Mat3,
-    normal_m: Mat3,
-    flip: bool,
+    place: &Place,
     role: Option<Role>,
 ) -> Result<(Vec<Vertex>, Vec<[u32; 3]>, Piece)> {
     let unreadable = |what: &str| {
@@ -509,17 +661,28 @@ fn read_primitive(
     let Some(a) = prim.get(&gltf::Semantic::Positions) else {
         return Err(err(path, item, "has no POSITION"));
     };
-    let positions: Vec<Vec3> = read("POSITION", &a, Attribute::Position)?
-        .into_iter()
-        .map(|p| world.transform_point3(Vec3::from(p)))
+    let local = read("POSITION", &a, Attribute::Position)?;
+    let count = local.len();
+    let per_vertex = match place {
+        Place::Rigid(m) => Vertices::One(Placed::new(*m)),
+        Place::Skinned(joints) => Vertices::Each(skinned(path, item, &reader, joints, count)?),
+    };
+    let at = |i: usize| match &per_vertex {
+        Vertices::One(p) => p,
+        Vertices::Each(ps) => &ps[i],
+    };
+    let positions: Vec<Vec3> = local
+        .iter()
+        .enumerate()
+        .map(|(i, p)| at(i).world.transform_point3(Vec3::from(*p)))
         .collect();
-    let count = positions.len();
     let normals: Option<Vec<Vec3>> = match prim.get(&gltf::Semantic::Normals) {
         None => None,
         Some(a) => Some(
             read("NORMAL", &a, Attribute::Normal)?
                 .into_iter()
-                .map(|v| (normal_m * Vec3::from(v)).normalize_or_zero())
+                .enumerate()
+                .map(|(i, v)| (at(i).normal * Vec3::from(v)).normalize_or_zero())
                 .collect(),
         ),
     };
@@ -602,9 +765,9 @@ fn read_primitive(
             .collect(),
         _ => Vec::new(),
     };
-    if flip {
-        // A mirroring transform turns front faces into back faces (3.7.4).
-        for t in &mut tris {
+    // A mirroring transform turns front faces into back faces (3.7.4).
+    for t in &mut tris {
+        if at(t[0] as usize).mirrors {
             t.swap(1, 2);
         }
     }
@@ -654,7 +817,8 @@ fn read_primitive(
                 Attribute::TargetPosition,
             )?
             .into_iter()
-            .map(|d| linear * Vec3::from(d))
+            .enumerate()
+            .map(|(i, d)| at(i).linear * Vec3::from(d))
             .collect(),
             None => vec![Vec3::ZERO; count],
         };

@@ -117,6 +117,11 @@ pub struct Variant {
     /// Each material's base colour texture reads TEXCOORD_1 through a
     /// KHR_texture_transform (TEXCOORD_0 is all zeros), as an atlas does.
     pub texture_transform: bool,
+    /// A skinned mesh: its node's own transform (which glTF ignores) is
+    /// wrong, and two joints in a hierarchy, weighted per vertex, place it
+    /// by their world transforms and inverse bind matrices (only with
+    /// `Placement::Plain`).
+    pub skinned: bool,
 }
 
 /// The transform `Variant::texture_transform` writes: (offset, rotation,
@@ -140,6 +145,7 @@ impl Variant {
         metres: false,
         quantized: false,
         texture_transform: false,
+        skinned: false,
     };
 }
 
@@ -298,6 +304,20 @@ fn merge(a: &mut Value, extra: Value) {
 pub fn write(demo: &Demo, v: Variant, dir: &Path) -> PathBuf {
     let (parent, mut local, mut world) = local_and_parent(v.placement);
     let unit = if v.metres { 0.01 } else { 1.0 };
+    // The joints' local transforms and the matrix they place the mesh by.
+    let joints = [
+        Mat4::from_scale_rotation_translation(
+            Vec3::new(1.5, 0.5, 1.0),
+            Quat::from_rotation_y(0.8),
+            Vec3::new(-4.0, 9.0, 2.0),
+        ),
+        Mat4::from_rotation_translation(Quat::from_rotation_x(-1.1), Vec3::new(0.0, 12.0, -3.0)),
+    ];
+    if v.skinned {
+        assert_eq!(v.placement, Placement::Plain);
+        world = local_and_parent(Placement::Trs).2;
+        local = json!({"translation": [100.0, 0.0, 0.0], "skin": 0});
+    }
     if v.quantized {
         // The node maps 0..65535 on each axis onto the rig's box.
         assert_eq!(v.placement, Placement::Plain);
@@ -403,6 +423,22 @@ pub fn write(demo: &Demo, v: Variant, dir: &Path) -> PathBuf {
             })
             .collect();
         let mut attributes = json!({"POSITION": a_pos, "NORMAL": a_nrm, "TEXCOORD_0": a_uv});
+        if v.skinned {
+            let n = p.positions.len();
+            let js: Vec<Vec<i64>> = (0..n).map(|_| vec![0, 1, 0, 0]).collect();
+            attributes["JOINTS_0"] = json!(bin.integers(&js, 5121, "VEC4", json!({})));
+            // By position, as a painted weight map gives them: the copies
+            // of a vertex at a UV seam weigh alike.
+            let ws: Vec<f32> = p
+                .positions
+                .iter()
+                .flat_map(|q| {
+                    let w = (q.x * 2.0).floor().rem_euclid(11.0) / 10.0;
+                    [w, 1.0 - w, 0.0, 0.0]
+                })
+                .collect();
+            attributes["WEIGHTS_0"] = json!(bin.floats(&ws, "VEC4", n, json!({})));
+        }
         let mut material = json!({"name": p.material});
         if v.texture_transform {
             let from = texture_transform().inverse();
@@ -465,6 +501,26 @@ pub fn write(demo: &Demo, v: Variant, dir: &Path) -> PathBuf {
         Some(pi) => nodes[pi]["children"] = json!(children),
         None => roots = children,
     }
+    let mut skins = Vec::new();
+    if v.skinned {
+        let first = nodes.len();
+        let [a, b] = joints.map(|m| {
+            let (scale, rotation, translation) = m.to_scale_rotation_translation();
+            json!({"scale": scale.to_array(), "rotation": rotation.to_array(), "translation": translation.to_array()})
+        });
+        nodes.push(a);
+        nodes.push(b);
+        nodes[first]["children"] = json!([first + 1]);
+        roots.push(first);
+        // Each joint's world transform times its inverse bind matrix is
+        // the mesh's placement.
+        let ibm: Vec<f32> = [joints[0], joints[0] * joints[1]]
+            .iter()
+            .flat_map(|g| (g.inverse() * world).to_cols_array())
+            .collect();
+        let a = bin.floats(&ibm, "MAT4", 2, json!({}));
+        skins.push(json!({"joints": [first, first + 1], "inverseBindMatrices": a}));
+    }
     let mut doc = json!({
         "asset": {"version": "2.0", "generator": "lianpu tests gltf_writer"},
         "scene": 0,
@@ -476,6 +532,9 @@ pub fn write(demo: &Demo, v: Variant, dir: &Path) -> PathBuf {
         "bufferViews": bin.views,
         "buffers": [{"byteLength": bin.bytes.len()}],
     });
+    if !skins.is_empty() {
+        doc["skins"] = json!(skins);
+    }
     if v.texture_transform {
         doc["extensionsUsed"] = json!(["KHR_texture_transform"]);
         doc["textures"] = json!([{"source": 0}]);
