@@ -100,10 +100,10 @@ fn reference() -> &'static Built {
     R.get_or_init(|| build_variant(Variant::REFERENCE, Some("cm")).expect("the reference builds"))
 }
 
-/// Same samples (within 0.01 mm, normals within 1°, texture coordinates
-/// within 1e-4, for all but a few at subdivision thresholds) and the same
-/// pose errors (within 0.05 mm).
-fn assert_same_face(name: &str, got: &Built) {
+/// Same samples as the demo rig's (within 0.01 mm, normals within 1°,
+/// texture coordinates within 1e-4, for all but a few at subdivision
+/// thresholds).
+fn assert_same_samples(name: &str, got: &Built) {
     let want = reference();
     let (a, b) = (&want.internals[0].samples, &got.internals[0].samples);
     assert!(
@@ -126,8 +126,13 @@ fn assert_same_face(name: &str, got: &Built) {
         "{name}: only {close} of {} samples lie where the demo rig puts them",
         a.len()
     );
+}
+
+/// Same samples, and the same pose errors (within 0.05 mm).
+fn assert_same_face(name: &str, got: &Built) {
+    assert_same_samples(name, got);
     let (pa, pb) = (
-        &want.report.characters[0].poses,
+        &reference().report.characters[0].poses,
         &got.report.characters[0].poses,
     );
     assert_eq!(pa.len(), pb.len(), "{name}: pose count");
@@ -547,6 +552,36 @@ fn a_rig_posed_by_default_weights_is_said_and_built_from_its_base() {
         built.bytes == reference().bytes,
         "the default weights changed the pack"
     );
+}
+
+#[test]
+fn copies_of_a_vertex_a_rounding_error_apart_are_one_vertex() {
+    // Bit-identical welding left such a rig's seams open: its build
+    // stopped with "sample ... has no feature region near enough".
+    let built = build_variant(
+        Variant {
+            seams_apart: true,
+            ..Variant::REFERENCE
+        },
+        Some("cm"),
+    )
+    .unwrap();
+    assert_same_samples("seams a rounding error apart", &built);
+    // Samples that lie as near one lip as the other may bind to either,
+    // which moves the error before residuals; after them it is the same.
+    let (pa, pb) = (
+        &reference().report.characters[0].poses,
+        &built.report.characters[0].poses,
+    );
+    for (x, y) in pa.iter().zip(pb) {
+        assert!(
+            y.max_error_with_residuals_mm <= x.max_error_with_residuals_mm + 0.05,
+            "pose {}: {} mm after residuals, the demo rig gives {}",
+            x.name,
+            y.max_error_with_residuals_mm,
+            x.max_error_with_residuals_mm
+        );
+    }
 }
 
 fn thousands(v: usize) -> String {

@@ -289,16 +289,75 @@ pub(crate) fn n(v: usize) -> String {
     out
 }
 
-/// Welds vertices with bit-identical positions (the rig splits vertices at
-/// UV seams and between primitives); returns the weld key per vertex.
+/// How close two copies of a vertex of one part must lie to be welded: a
+/// micrometre, so that copies placed by different float arithmetic (a
+/// skin's weights, a node's transform, an exporter's rounding) still meet,
+/// and nothing a face shows apart is joined.
+const WELD_DISTANCE: f32 = 1e-3 * UNITS_PER_MM;
+
+/// Welds the copies of a vertex (the rig splits vertices at UV seams and
+/// between primitives): each vertex's key is the lowest key among earlier
+/// vertices of its part within `WELD_DISTANCE`, else its own index.
 pub fn weld(vertices: &[Vertex]) -> Vec<u32> {
-    let mut map: HashMap<(Part, [u32; 3]), u32> = HashMap::new();
-    vertices
-        .iter()
-        .enumerate()
-        .map(|(i, v)| {
-            *map.entry((v.part, v.position.to_array().map(f32::to_bits)))
-                .or_insert(i as u32)
-        })
-        .collect()
+    // 64-bit cells: a rig far from its origin does not overflow them.
+    let cell = |p: Vec3| (p / WELD_DISTANCE).floor().as_i64vec3();
+    let mut grid: HashMap<(Part, glam::I64Vec3), Vec<u32>> = HashMap::new();
+    let mut keys = Vec::with_capacity(vertices.len());
+    for (i, v) in vertices.iter().enumerate() {
+        let c = cell(v.position);
+        let mut key = i as u32;
+        for dz in -1..=1 {
+            for dy in -1..=1 {
+                for dx in -1..=1 {
+                    let at = c.saturating_add(glam::I64Vec3::new(dx, dy, dz));
+                    let Some(near) = grid.get(&(v.part, at)) else {
+                        continue;
+                    };
+                    for &j in near {
+                        if vertices[j as usize].position.distance(v.position) <= WELD_DISTANCE {
+                            key = key.min(keys[j as usize]);
+                        }
+                    }
+                }
+            }
+        }
+        keys.push(key);
+        grid.entry((v.part, c)).or_default().push(i as u32);
+    }
+    keys
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn at(x: f32, part: Part) -> Vertex {
+        Vertex {
+            position: Vec3::new(x, 2.0, -3.0),
+            normal: Vec3::Z,
+            uv: Vec2::ZERO,
+            surface: Surface::Face,
+            part,
+        }
+    }
+
+    #[test]
+    fn copies_within_a_micrometre_of_one_part_weld() {
+        let mm = UNITS_PER_MM;
+        let v = [
+            at(1.0, Part::Skin),
+            at(1.0 + 0.0005 * mm, Part::Skin),
+            at(1.0 + 0.005 * mm, Part::Skin),
+            at(1.0, Part::UpperTeeth),
+            at(1.0 + 0.0009 * mm, Part::Skin),
+        ];
+        assert_eq!(weld(&v), vec![0, 0, 2, 3, 0]);
+        // Far from the origin: no cell overflows.
+        let far = [
+            at(1e12, Part::Skin),
+            at(1e12, Part::Skin),
+            at(f32::MAX, Part::Skin),
+        ];
+        assert_eq!(weld(&far), vec![0, 0, 2]);
+    }
 }

@@ -122,6 +122,10 @@ pub struct Variant {
     /// by their world transforms and inverse bind matrices (only with
     /// `Placement::Plain`).
     pub skinned: bool,
+    /// The copies of a vertex at a UV seam lie a rounding error apart (a
+    /// few hundredths of a micrometre), as an exporter's arithmetic leaves
+    /// them.
+    pub seams_apart: bool,
 }
 
 /// The transform `Variant::texture_transform` writes: (offset, rotation,
@@ -146,6 +150,7 @@ impl Variant {
         quantized: false,
         texture_transform: false,
         skinned: false,
+        seams_apart: false,
     };
 }
 
@@ -350,7 +355,15 @@ pub fn write(demo: &Demo, v: Variant, dir: &Path) -> PathBuf {
         let pos: Vec<Vec3> = p
             .positions
             .iter()
-            .map(|&x| inv.transform_point3(x * unit))
+            .enumerate()
+            .map(|(i, &x)| {
+                let apart = if v.seams_apart {
+                    Vec3::splat(((i % 3) as f32 - 1.0) * 3e-6)
+                } else {
+                    Vec3::ZERO
+                };
+                inv.transform_point3(x * unit + apart)
+            })
             .collect();
         let nrm: Vec<Vec3> = p
             .normals
