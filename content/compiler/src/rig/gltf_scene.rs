@@ -319,8 +319,9 @@ pub fn load(path: &Path, bytes: &[u8], opts: &LoadOptions) -> Result<Rig> {
 }
 
 /// What to do about a required extension this compiler cannot read; None
-/// for one it reads (KHR_mesh_quantization) or one that changes only what
-/// it does not take from a rig (materials, textures, lights).
+/// for one it reads (KHR_mesh_quantization, and KHR_texture_transform
+/// among the texture ones) or one that changes only what it does not take
+/// from a rig (materials, textures, lights).
 fn unreadable_extension(name: &str) -> Option<&'static str> {
     const NOTHING_WE_READ: &[&str] = &[
         "KHR_materials_",
