@@ -7,9 +7,7 @@ mod common;
 
 use common::*;
 use lianpu_player::offscreen::{self, Shot};
-use lianpu_render::{
-    Face, FacePlan, Gpu, Renderer, Shape, SmallRaster, Splat, Target, OFFSCREEN_FORMAT,
-};
+use lianpu_render::{Face, FacePlan, Gpu, Renderer, Shape, SmallRaster, Target, OFFSCREEN_FORMAT};
 
 const SIZE: u32 = 128;
 
@@ -385,24 +383,24 @@ fn a_tree_split_across_buffers_draws_what_one_buffer_does() {
     let tree = rig.pack.tree(&ch.entry).unwrap();
     let colours = ch.colours(&rig.pack, "classic").unwrap();
     let node_bytes = ch.entry.nodes as u64 * lianpu_format::tree::NODE_LEN as u64;
-    let small = Gpu::with_binding_limit(node_bytes * 45 / 100).unwrap();
-    let small_renderer = Renderer::new(&small, OFFSCREEN_FORMAT);
+    let small_rig = Rig::with_binding_limit(rig.pack.clone(), node_bytes * 45 / 100);
+    let (small, small_renderer) = (&small_rig.gpu, &small_rig.renderer);
     let chunk_nodes = (node_bytes * 45 / 100 / lianpu_format::tree::NODE_LEN as u64) as u32;
     let mut whole = rig.face(&ch, "classic");
     let plan = FacePlan::in_source(&tree, (*rig.pack.bytes).as_ref()).unwrap();
     // Streamed in steps that straddle the chunks' ends.
     let mut split = Face::streaming(
-        &small,
-        &small_renderer,
+        small,
+        small_renderer,
         plan,
         &colours,
         rig.pack.bytes.clone(),
         2000,
     )
     .unwrap();
-    while !split.stream(&small, 7_000) {}
+    while !split.stream(small, 7_000) {}
     const SMALL_SIZE: u32 = 48;
-    let target = Target::new(&small, &small_renderer, SMALL_SIZE, SMALL_SIZE);
+    let target = Target::new(small, small_renderer, SMALL_SIZE, SMALL_SIZE);
     let mut deepest = 0;
     for (pose, rotation) in [("", [0.0; 3]), ("big_aah", [0.0, 30.0, 0.0])] {
         // A coarse cut: the small device's splat list holds what its
@@ -415,9 +413,9 @@ fn a_tree_split_across_buffers_draws_what_one_buffer_does() {
         };
         let (one, _) = shot(&rig, &mut whole, &ch, &s, SMALL_SIZE);
         let (chunked, _) =
-            offscreen::render(&small, &small_renderer, &mut split, &ch, &s, &target).unwrap();
+            offscreen::render(small, small_renderer, &mut split, &ch, &s, &target).unwrap();
         let mut a = whole.read_cut(&rig.gpu).unwrap();
-        let mut b = split.read_cut(&small).unwrap();
+        let mut b = split.read_cut(small).unwrap();
         a.sort_unstable();
         b.sort_unstable();
         let only_one = a.iter().filter(|n| b.binary_search(n).is_err()).count();
@@ -479,35 +477,35 @@ fn a_picture_too_large_for_the_compute_rasteriser_is_drawn_by_the_raster_draw() 
     let rig = rig();
     let ch = rig.character("guan-yu");
     let limit = 4 * ch.entry.nodes as u64;
-    let small = Gpu::with_binding_limit(limit).unwrap();
-    let renderer = Renderer::new(&small, OFFSCREEN_FORMAT);
+    let small = Rig::with_binding_limit(rig.pack.clone(), limit);
+    let (gpu, renderer) = (&small.gpu, &small.renderer);
     let side = ((limit / 16) as f64).sqrt() as u32 + 8;
-    let target = Target::new(&small, &renderer, side, side);
+    let target = Target::new(gpu, renderer, side, side);
     assert!(!target.attachments.raster_fits);
-    let mut face = rig.face_on(&small, &renderer, &ch, "classic");
+    let mut face = small.face(&ch, "classic");
     let lod = Shot {
         // Coarse: the device's splat list holds an eighth of the nodes.
         threshold_px: 12.0,
         ..Shot::default()
     };
-    let (raster, drawn) =
-        offscreen::render(&small, &renderer, &mut face, &ch, &lod, &target).unwrap();
+    let (raster, drawn) = offscreen::render(gpu, renderer, &mut face, &ch, &lod, &target).unwrap();
     // A full list keeps whichever splats the atomics put first, a
     // different set each frame; only a cut that fits draws the same face.
-    let capacity = face.memory().splat_list / std::mem::size_of::<Splat>() as u64;
+    let capacity = face
+        .splat_room()
+        .expect("a splat list smaller than the tree");
     assert!(
-        (drawn as u64) < capacity,
+        (drawn as u32) < capacity,
         "the cut ({drawn} splats) fills the splat list ({capacity})"
     );
     let hybrid = Shot {
         small_px: 3.0,
         ..lod
     };
-    let (asked, _) =
-        offscreen::render(&small, &renderer, &mut face, &ch, &hybrid, &target).unwrap();
+    let (asked, _) = offscreen::render(gpu, renderer, &mut face, &ch, &hybrid, &target).unwrap();
     assert!(coverage(&asked) > 0.05);
     assert_eq!(
-        face.read_counts(&small).unwrap()[1],
+        face.read_counts(gpu).unwrap()[1],
         0,
         "splats went to compute"
     );
@@ -518,7 +516,7 @@ fn a_picture_too_large_for_the_compute_rasteriser_is_drawn_by_the_raster_draw() 
         off * 100 <= (side * side) as usize,
         "{off} pixels of the hybrid frame differ from the raster draw's"
     );
-    assert_eq!(small.error_count(), 0);
+    assert_eq!(gpu.error_count(), 0);
 }
 
 #[test]

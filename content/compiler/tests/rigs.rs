@@ -329,25 +329,40 @@ fn a_wrong_unit_is_named_with_the_line_to_add() {
     );
 }
 
-/// A GLB of the reference rig, edited as JSON and BIN before writing.
-fn broken(edit: impl FnOnce(&mut serde_json::Value, &mut Vec<u8>)) -> String {
-    let dir = tempfile::tempdir().unwrap();
-    let path = gltf_writer::write(gltf_writer::demo(SHAPES), Variant::REFERENCE, dir.path());
+/// A one-character pack in `dir` around a GLB of `v`, its JSON and BIN
+/// edited before writing; returns the pack's sources.
+fn edited_sources(
+    dir: &Path,
+    v: Variant,
+    edit: impl FnOnce(&mut serde_json::Value, &mut Vec<u8>),
+) -> std::path::PathBuf {
+    let path = gltf_writer::write(gltf_writer::demo(SHAPES), v, dir);
     let bytes = std::fs::read(&path).unwrap();
     let jlen = u32::from_le_bytes(bytes[12..16].try_into().unwrap()) as usize;
     let mut doc: serde_json::Value = serde_json::from_slice(&bytes[20..20 + jlen]).unwrap();
     let mut bin = bytes[20 + jlen + 8..].to_vec();
     edit(&mut doc, &mut bin);
     std::fs::write(&path, gltf_writer::glb(&doc, &bin)).unwrap();
-    let src = sources(dir.path(), &path, Some("cm"));
-    let out = dir.path().join("out.lpk");
-    let run = std::process::Command::new(env!("CARGO_BIN_EXE_lianpu-content"))
-        .args(["build", "--samples", "500"])
-        .arg(&src)
+    sources(dir, &path, Some("cm"))
+}
+
+/// `lianpu-content build` of `src` into `out`, as staff run it.
+fn build_cli(src: &Path, out: &Path, samples: usize) -> std::process::Output {
+    std::process::Command::new(env!("CARGO_BIN_EXE_lianpu-content"))
+        .args(["build", "--samples", &samples.to_string()])
+        .arg(src)
         .arg("-o")
-        .arg(&out)
+        .arg(out)
         .output()
-        .unwrap();
+        .unwrap()
+}
+
+/// The reference rig edited as JSON and BIN: what its build says.
+fn broken(edit: impl FnOnce(&mut serde_json::Value, &mut Vec<u8>)) -> String {
+    let dir = tempfile::tempdir().unwrap();
+    let src = edited_sources(dir.path(), Variant::REFERENCE, edit);
+    let out = dir.path().join("out.lpk");
+    let run = build_cli(&src, &out, 500);
     assert!(!run.status.success(), "a broken rig built");
     assert!(!out.exists(), "a failed build wrote a pack");
     String::from_utf8_lossy(&run.stderr).into_owned()
@@ -421,20 +436,10 @@ fn a_missing_external_buffer_is_named() {
 fn a_part_no_rule_knows_is_named_not_dropped_silently() {
     // Rename the teeth's material: the default mapping no longer knows it.
     let dir = tempfile::tempdir().unwrap();
-    let path = gltf_writer::write(gltf_writer::demo(SHAPES), Variant::REFERENCE, dir.path());
-    let bytes = std::fs::read(&path).unwrap();
-    let jlen = u32::from_le_bytes(bytes[12..16].try_into().unwrap()) as usize;
-    let mut doc: serde_json::Value = serde_json::from_slice(&bytes[20..20 + jlen]).unwrap();
-    doc["materials"][3]["name"] = serde_json::json!("Material.003");
-    std::fs::write(&path, gltf_writer::glb(&doc, &bytes[20 + jlen + 8..])).unwrap();
-    let src = sources(dir.path(), &path, Some("cm"));
-    let run = std::process::Command::new(env!("CARGO_BIN_EXE_lianpu-content"))
-        .args(["build", "--samples", "500"])
-        .arg(&src)
-        .arg("-o")
-        .arg(dir.path().join("a.lpk"))
-        .output()
-        .unwrap();
+    let src = edited_sources(dir.path(), Variant::REFERENCE, |doc, _| {
+        doc["materials"][3]["name"] = serde_json::json!("Material.003");
+    });
+    let run = build_cli(&src, &dir.path().join("a.lpk"), 500);
     let stderr = String::from_utf8_lossy(&run.stderr);
     assert!(run.status.success(), "{stderr}");
     assert!(
@@ -458,13 +463,7 @@ fn a_part_no_rule_knows_is_named_not_dropped_silently() {
 /// `v` written, its JSON edited, built at 4,000 samples.
 fn build_edited(v: Variant, edit: impl FnOnce(&mut serde_json::Value)) -> Result<Built, String> {
     let dir = tempfile::tempdir().unwrap();
-    let path = gltf_writer::write(gltf_writer::demo(SHAPES), v, dir.path());
-    let bytes = std::fs::read(&path).unwrap();
-    let jlen = u32::from_le_bytes(bytes[12..16].try_into().unwrap()) as usize;
-    let mut doc: serde_json::Value = serde_json::from_slice(&bytes[20..20 + jlen]).unwrap();
-    edit(&mut doc);
-    std::fs::write(&path, gltf_writer::glb(&doc, &bytes[20 + jlen + 8..])).unwrap();
-    let src = sources(dir.path(), &path, Some("cm"));
+    let src = edited_sources(dir.path(), v, |doc, _| edit(doc));
     build_with(&src, 4000, None).map_err(|e| e.to_string())
 }
 
@@ -519,27 +518,17 @@ fn required_extensions_are_read_ignored_or_named() {
 #[test]
 fn a_rig_posed_by_default_weights_is_said_and_built_from_its_base() {
     let dir = tempfile::tempdir().unwrap();
-    let path = gltf_writer::write(gltf_writer::demo(SHAPES), Variant::REFERENCE, dir.path());
-    let bytes = std::fs::read(&path).unwrap();
-    let jlen = u32::from_le_bytes(bytes[12..16].try_into().unwrap()) as usize;
-    let mut doc: serde_json::Value = serde_json::from_slice(&bytes[20..20 + jlen]).unwrap();
-    // The mesh says jawOpen 0.3; the node overrides it with 0.5 and a blink.
-    let mut weights = vec![0.0; SHAPES.len()];
-    weights[0] = 0.3;
-    doc["meshes"][0]["weights"] = serde_json::json!(weights);
-    weights[0] = 0.5;
-    weights[3] = -0.25;
-    doc["nodes"][0]["weights"] = serde_json::json!(weights);
-    std::fs::write(&path, gltf_writer::glb(&doc, &bytes[20 + jlen + 8..])).unwrap();
-    let src = sources(dir.path(), &path, Some("cm"));
-    let out = dir.path().join("a.lpk");
-    let run = std::process::Command::new(env!("CARGO_BIN_EXE_lianpu-content"))
-        .args(["build", "--samples", "4000"])
-        .arg(&src)
-        .arg("-o")
-        .arg(&out)
-        .output()
-        .unwrap();
+    let src = edited_sources(dir.path(), Variant::REFERENCE, |doc, _| {
+        // The mesh says jawOpen 0.3; the node overrides it with 0.5 and a
+        // blink.
+        let mut weights = vec![0.0; SHAPES.len()];
+        weights[0] = 0.3;
+        doc["meshes"][0]["weights"] = serde_json::json!(weights);
+        weights[0] = 0.5;
+        weights[3] = -0.25;
+        doc["nodes"][0]["weights"] = serde_json::json!(weights);
+    });
+    let run = build_cli(&src, &dir.path().join("a.lpk"), 4000);
     let stderr = String::from_utf8_lossy(&run.stderr);
     assert!(run.status.success(), "{stderr}");
     assert!(

@@ -653,11 +653,12 @@ fn read_primitive(
     };
     let get = |b: gltf::Buffer| buffers.data.get(b.index()).map(|d| &d.0[..]);
     let reader = prim.reader(get);
+    let refused = |what: &str, e: Unreadable| match e {
+        Unreadable::Type(t) => err(path, item, format!("{what} {t}")),
+        Unreadable::OutOfBuffer => unreadable(what),
+    };
     let read = |what: &str, a: &gltf::Accessor, attribute: Attribute| {
-        accessor::vec3(a, attribute, buffers.quantized, &get).map_err(|e| match e {
-            Unreadable::Type(t) => err(path, item, format!("{what} {t}")),
-            Unreadable::OutOfBuffer => unreadable(what),
-        })
+        accessor::vec3(a, attribute, buffers.quantized, &get).map_err(|e| refused(what, e))
     };
     let Some(a) = prim.get(&gltf::Semantic::Positions) else {
         return Err(err(path, item, "has no POSITION"));
@@ -699,10 +700,7 @@ fn read_primitive(
     let uvs: Vec<Vec2> = match prim.get(&gltf::Semantic::TexCoords(set)) {
         None => vec![Vec2::ZERO; count],
         Some(a) => accessor::vec2(&a, Attribute::TexCoord, buffers.quantized, &get)
-            .map_err(|e| match e {
-                Unreadable::Type(t) => err(path, item, format!("{name} {t}")),
-                Unreadable::OutOfBuffer => unreadable(&name),
-            })?
+            .map_err(|e| refused(&name, e))?
             .into_iter()
             .map(|uv| to_texture.transform_point2(Vec2::from(uv)))
             .collect(),
