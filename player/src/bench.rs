@@ -7,6 +7,7 @@
 //! from the start of its CPU work to the GPU finishing it. Figures, not a
 //! test.
 
+use std::sync::Arc;
 use std::time::Instant;
 
 use anyhow::Result;
@@ -20,8 +21,11 @@ use lianpu_render::{
 };
 use serde::Serialize;
 
+use crate::args;
 use crate::library::{Character, LoadedPack};
+use crate::offscreen;
 use crate::scene;
+use crate::show::loader::{self, OnGpu};
 
 #[derive(Clone, Debug)]
 pub struct Scene {
@@ -187,7 +191,7 @@ pub struct ControllerFigures {
 struct Bench<'a> {
     gpu: &'a Gpu,
     renderer: &'a Renderer,
-    character: &'a Character,
+    character: Arc<Character>,
     /// Parsed once: the CPU reference path walks it every frame.
     tree: SplatTree<'a>,
     first_children: Vec<u32>,
@@ -196,20 +200,22 @@ struct Bench<'a> {
 }
 
 impl<'a> Bench<'a> {
-    /// The character's tree on the GPU in its first scheme.
+    /// Character `id`'s tree on the GPU in its first scheme.
     fn new(
         gpu: &'a Gpu,
         renderer: &'a Renderer,
         pack: &'a LoadedPack,
-        character: &'a Character,
+        id: &str,
     ) -> Result<Bench<'a>> {
+        let scheme = &pack.entry(id)?.schemes[0].id;
+        let OnGpu { character, face } = loader::on_gpu(gpu, renderer, pack, id, scheme)?;
         let tree = pack.tree(&character.entry)?;
-        let colours = character.colours(pack, &character.entry.schemes[0].id)?;
+        let colours = character.colours(pack, scheme)?;
         Ok(Bench {
             gpu,
             renderer,
             character,
-            face: Face::new(gpu, renderer, &tree, &colours)?,
+            face,
             first_children: tree.first_children(),
             tree,
             colours,
@@ -218,7 +224,7 @@ impl<'a> Bench<'a> {
 
     /// The pose `frame` frames into the character's first clip, at 60 Hz.
     fn pose(&self, frame: usize) -> (Deformed, [f32; 3]) {
-        let c = self.character;
+        let c = &self.character;
         let (weights, rotation) = match c.tracks.first() {
             Some((_, track)) => {
                 let s = clip::sample(track, frame as f64 * 1000.0 / 60.0);
@@ -311,19 +317,20 @@ pub fn run_scenes(
     gpu: &Gpu,
     renderer: &Renderer,
     pack: &LoadedPack,
-    character: &Character,
+    id: &str,
     scenes: &[Scene],
     settings: &Settings,
     mut report: impl FnMut(&SceneFigures),
 ) -> Result<Vec<SceneFigures>> {
-    let mut bench = Bench::new(gpu, renderer, pack, character)?;
+    let mut bench = Bench::new(gpu, renderer, pack, id)?;
+    let character = bench.character.clone();
     // The two-pass way needs its own pipelines, face and targets.
     let two_pass = (renderer.small_raster() == SmallRaster::Packed64).then(|| {
         Renderer::with_small_raster(gpu, renderer.colour_format, SmallRaster::DepthThenColour)
     });
     let mut bench_two_pass = two_pass
         .as_ref()
-        .map(|r| Bench::new(gpu, r, pack, character))
+        .map(|r| Bench::new(gpu, r, pack, id))
         .transpose()?;
     let header = bench.tree.header;
     let mut out = Vec::new();
@@ -386,12 +393,13 @@ pub fn run_controller(
     gpu: &Gpu,
     renderer: &Renderer,
     pack: &LoadedPack,
-    character: &Character,
+    id: &str,
     (width, height): (u32, u32),
     fps: f32,
     (settle, measure): (f32, f32),
 ) -> Result<ControllerFigures> {
-    let mut bench = Bench::new(gpu, renderer, pack, character)?;
+    let mut bench = Bench::new(gpu, renderer, pack, id)?;
+    let character = bench.character.clone();
     let target = Target::new(gpu, renderer, width, height);
     let mut lod = LodController::new(LodConfig::for_rate(fps, 4_000_000), 0.5);
     let interval = 1.0 / fps;
@@ -519,6 +527,74 @@ pub fn table_row(f: &SceneFigures) -> String {
     )
 }
 
+/// `bench`: frame-time figures of the GPU, CPU-reference and
+/// draw-everything paths.
+#[derive(clap::Args, Debug)]
+pub struct BenchArgs {
+    /// Packs to measure (one per sample count); the first character of each.
+    #[arg(long, required = true)]
+    pack: Vec<std::path::PathBuf>,
+    #[arg(long)]
+    key: Option<std::path::PathBuf>,
+    /// Timed frames per path and scene (after two warm-up frames).
+    #[arg(long, default_value_t = 30)]
+    frames: usize,
+    /// Stop a path after this many seconds (at least three frames).
+    #[arg(long, default_value_t = 8.0)]
+    max_seconds: f32,
+    #[arg(long, default_value_t = 1.0)]
+    threshold: f32,
+    /// The hybrid path draws splats at most this many pixels across
+    /// with the compute rasteriser.
+    #[arg(long, default_value_t = 3.0)]
+    small: f32,
+    /// Only the scenes whose name contains this (e.g. 1280x720).
+    #[arg(long)]
+    scenes: Option<String>,
+    /// square, round, quad, triangle, gaussian or sphere.
+    #[arg(long, default_value = "round")]
+    shape: Shape,
+    /// Also run the LOD controller at this rate (first pack).
+    #[arg(long)]
+    controller_fps: Option<f32>,
+    /// The LOD controller run's picture size.
+    #[arg(long, default_value = "1280x720")]
+    controller_size: String,
+    /// Write the figures as JSON here (the table goes to stdout).
+    #[arg(long)]
+    json: Option<std::path::PathBuf>,
+}
+
+impl BenchArgs {
+    pub fn run(self) -> Result<()> {
+        let packs = self
+            .pack
+            .iter()
+            .map(|p| args::open_pack(p, self.key.as_deref()))
+            .collect::<Result<Vec<_>>>()?;
+        let (gpu, renderer) = offscreen::offscreen_gpu()?;
+        let controller = self
+            .controller_fps
+            .map(|fps| Ok::<_, anyhow::Error>((fps, args::parse_size(&self.controller_size)?)))
+            .transpose()?;
+        run_command(
+            &gpu,
+            &renderer,
+            &packs,
+            &Settings {
+                frames: self.frames,
+                max_seconds: self.max_seconds,
+                threshold_px: self.threshold,
+                small_px: self.small,
+                shape: self.shape,
+            },
+            self.scenes.as_deref(),
+            controller,
+            self.json.as_deref(),
+        )
+    }
+}
+
 /// `lianpu-player bench`: the scenes chosen by `filter` (all when `None`)
 /// for the first character of each pack, the table on stdout, the LOD
 /// controller at `controller` (rate, size) on the first pack, and the
@@ -550,12 +626,11 @@ pub fn run_command(
     let mut held = None;
     for (i, loaded) in packs.iter().enumerate() {
         let id = loaded.manifest.characters[0].id.clone();
-        let ch = Character::load(loaded, &id)?;
         all.extend(run_scenes(
             gpu,
             renderer,
             loaded,
-            &ch,
+            &id,
             &chosen,
             settings,
             |f| println!("{}", table_row(f)),
@@ -565,7 +640,7 @@ pub fn run_command(
                 gpu,
                 renderer,
                 loaded,
-                &ch,
+                &id,
                 size,
                 fps,
                 (2.0, 6.0),

@@ -5,15 +5,18 @@
 //! with the panel's thread and sound; the figures printed and written as
 //! JSON at the end.
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::sync::mpsc::{Receiver, Sender};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use anyhow::{Context, Result};
 use lianpu_kiosk::KioskConfig;
-use lianpu_render::{Gpu, Renderer, OFFSCREEN_FORMAT};
+use lianpu_render::{Gpu, Renderer, Shape, OFFSCREEN_FORMAT};
 
+use crate::args;
+use crate::config::ConfigRead;
+use crate::control::Control;
 use crate::headless::{self, HeadlessOptions};
 use crate::installed::{self, PackSettings};
 use crate::library::LoadedPack;
@@ -21,18 +24,9 @@ use crate::metrics::Metrics;
 use crate::panel::{self, PanelSource};
 use crate::show::ShowOptions;
 use crate::systemd::{Liveness, Systemd};
-use crate::window::{self, Control, Controls, PlayOptions};
+use crate::window::{self, Controls, PlayOptions};
 
 const DEMO_WARNING: &str = "the DEMO key is trusted";
-
-/// A config as read: its value, or why it could not be read.
-pub type ConfigRead = Result<KioskConfig, String>;
-
-/// Reads and checks `path` (no devices, windows or sound are touched).
-pub fn load_config(path: &Path) -> ConfigRead {
-    let text = crate::library::read_small_text(path, 1 << 20).map_err(|e| e.to_string())?;
-    KioskConfig::parse(&text).map_err(|e| format!("{}:{}: {}", path.display(), e.line, e.message))
-}
 
 pub struct Headless {
     pub size: (u32, u32),
@@ -98,6 +92,107 @@ fn wait_for_content(s: &PackSettings, why: &[String]) -> Result<Arc<LoadedPack>>
             Ok(_) | Err(std::sync::mpsc::RecvTimeoutError::Timeout) => {}
             Err(e) => anyhow::bail!("the import thread stopped: {e}"),
         }
+    }
+}
+
+/// `play`: the exhibit, from the command line.
+#[derive(clap::Args, Debug)]
+pub struct PlayArgs {
+    /// Play this pack file instead of the library's (development).
+    #[arg(long)]
+    pack: Option<PathBuf>,
+    /// With --pack: the minisign public key it must be signed with.
+    #[arg(long, requires = "pack")]
+    key: Option<PathBuf>,
+    #[command(flatten)]
+    library: installed::Overrides,
+    /// Kiosk config (buttons, hours, packs); the built-in one when absent.
+    #[arg(long)]
+    config: Option<PathBuf>,
+    /// A window of WIDTHxHEIGHT instead of fullscreen (Escape quits).
+    #[arg(long)]
+    windowed: Option<String>,
+    /// Stop after this many frames.
+    #[arg(long)]
+    frames: Option<u64>,
+    /// square, round, quad, triangle, gaussian or sphere.
+    #[arg(long, default_value = "round")]
+    shape: Shape,
+    /// Hard cap on splats per frame.
+    #[arg(long, default_value_t = 4_000_000)]
+    splat_budget: u32,
+    /// Write the frame-time figures here as JSON when the player stops.
+    #[arg(long)]
+    report: Option<PathBuf>,
+    /// The panel's serial port or udev symlink.
+    #[arg(long, default_value = "/dev/lianpu-panel")]
+    panel: PathBuf,
+    /// Do not look for the panel's HID interface.
+    #[arg(long)]
+    no_hid: bool,
+    /// No sound, even where there is a sound card.
+    #[arg(long)]
+    no_sound: bool,
+    /// Tests only: the frame loop hangs after this many frames (the
+    /// systemd watchdog test).
+    #[arg(long, hide = true)]
+    test_hang_after: Option<u64>,
+    /// Tests only: the GPU device is destroyed after this many frames,
+    /// as a driver reset would lose it (the recovery test).
+    #[arg(long, hide = true)]
+    test_lose_gpu_after: Option<u64>,
+    /// No window, no panel: the same show offscreen on a simulated
+    /// clock (one display interval per frame), printing the process's
+    /// memory, descriptors and GPU bytes (soak runs, CI). Needs --frames.
+    #[arg(long, requires = "frames")]
+    headless: bool,
+    /// The headless picture's size.
+    #[arg(long, default_value = "320x180")]
+    size: String,
+    /// Headless: a random visitor's action every this many frames (0: none).
+    #[arg(long, default_value_t = 0)]
+    actions_every: u64,
+    /// Headless: sample memory every this many frames.
+    #[arg(long, default_value_t = 1000)]
+    sample_every: u64,
+}
+
+impl PlayArgs {
+    /// The exhibit these arguments ask for, played.
+    pub fn run(self) -> Result<()> {
+        let config = self.config.as_deref().map(crate::config::load_config);
+        let packs = match &self.pack {
+            Some(p) => Packs::File(Arc::new(args::open_pack(p, self.key.as_deref())?)),
+            None => Packs::Library(self.library.clone()),
+        };
+        let windowed = self.windowed.as_deref().map(args::parse_size).transpose()?;
+        let headless = match self.headless {
+            true => Some(Headless {
+                size: args::parse_size(&self.size)?,
+                actions_every: self.actions_every,
+                sample_every: self.sample_every,
+            }),
+            false => None,
+        };
+        let exhibit = Exhibit {
+            packs,
+            config,
+            windowed,
+            frames: self.frames,
+            show: ShowOptions {
+                shape: self.shape,
+                splat_budget: self.splat_budget,
+                ..ShowOptions::default()
+            },
+            report: self.report,
+            panel: self.panel,
+            hid: !self.no_hid,
+            sound: !self.no_sound,
+            hang_after: self.test_hang_after,
+            lose_gpu_after: self.test_lose_gpu_after,
+            headless,
+        };
+        exhibit.run()
     }
 }
 

@@ -13,9 +13,9 @@ use lianpu_kiosk::{Action, KioskConfig};
 use lianpu_render::{Gpu, Renderer, Target};
 use serde::Serialize;
 
+use crate::control::Control;
 use crate::library::LoadedPack;
 use crate::show::{Show, ShowOptions};
-use crate::window::Control;
 
 /// What the process holds at one moment.
 #[derive(Clone, Copy, Debug, Default, Serialize)]
@@ -99,7 +99,7 @@ pub struct HeadlessOptions {
     /// Sample resources every this many frames (0: only start and end).
     pub sample_every: u64,
     /// Packs imported while playing, and the import's notices.
-    pub controls: Option<std::sync::mpsc::Receiver<crate::window::Control>>,
+    pub controls: Option<std::sync::mpsc::Receiver<Control>>,
     pub pack_source: String,
     /// A standing warning about whom packs are trusted from.
     pub trust_warning: Option<String>,
@@ -267,7 +267,7 @@ pub fn run(gpu: &Gpu, renderer: &Renderer, opts: HeadlessOptions) -> Result<Head
                     (Control::Message(_), Arrival::Opening) => Arrival::Quiet,
                     (_, a) => a,
                 };
-                event.apply(&mut show, now_ms);
+                show.apply(event, now_ms);
             }
         }
         let busy = arrival != Arrival::Quiet || show.pack_arriving();
@@ -304,9 +304,9 @@ pub fn run(gpu: &Gpu, renderer: &Renderer, opts: HeadlessOptions) -> Result<Head
     report.frames = opts.frames;
     report.show_seconds = opts.frames as f64 * interval_ms / 1000.0;
     report.wall_seconds = started.elapsed().as_secs_f64();
-    report.median_ms = show.stats.frame_quantile(0.5).unwrap_or(0.0) * 1000.0;
-    report.p99_ms = show.stats.frame_quantile(0.99).unwrap_or(0.0) * 1000.0;
-    report.deadline_misses = show.stats.deadline_misses() as u64;
+    report.median_ms = show.stats().frame_quantile(0.5).unwrap_or(0.0) * 1000.0;
+    report.p99_ms = show.stats().frame_quantile(0.99).unwrap_or(0.0) * 1000.0;
+    report.deadline_misses = show.stats().deadline_misses() as u64;
     report.gpu_errors = gpu.error_count();
     report.messages = show.messages_shown();
     report.pack_switches = show.pack_switches;

@@ -14,9 +14,10 @@ use lianpu_packs::import::{Outcome, Policy, TrustedKey};
 use lianpu_packs::watch::{self, Event, Service};
 use lianpu_packs::Library;
 
+use crate::args::DEFAULT_CONFIG;
+use crate::control::Control;
 use crate::library::{read_small_text, LoadedPack};
 use crate::metrics::Metrics;
-use crate::window::Control;
 
 /// The demo key, whose secret half is in the repository: trusted for
 /// imports only when staff pass `--demo`.
@@ -112,13 +113,19 @@ impl PackSettings {
     }
 }
 
-/// The command line's changes to the config's `[packs]`.
-#[derive(Clone, Debug, Default)]
+/// The command line's changes to the config's `[packs]`: where the
+/// library is and whom packs must come from.
+#[derive(clap::Args, Clone, Debug, Default)]
 pub struct Overrides {
+    /// The pack library directory.
+    #[arg(long)]
     pub library: Option<PathBuf>,
-    /// Trusted key files in place of the config's.
+    /// A trusted public key file, in place of the config's keys (repeatable).
+    #[arg(long = "trust")]
     pub trust: Vec<PathBuf>,
-    /// Also trust the demo key.
+    /// Also trust the demo key. Its secret half is in the repository, so
+    /// anyone can sign for it: for trying the player, never in a museum.
+    #[arg(long)]
     pub demo: bool,
 }
 
@@ -129,6 +136,100 @@ impl Overrides {
             packs.library = l.display().to_string();
         }
         PackSettings::new(&packs, &self.trust, self.demo)
+    }
+
+    /// The settings from `config` (strictly: a technician's command stops
+    /// on a broken config or an unreadable key) or, where that file is
+    /// absent, the defaults.
+    pub fn settings_from(&self, config: &Path) -> anyhow::Result<PackSettings> {
+        let packs = if config.exists() {
+            crate::config::load_config(config)
+                .map_err(anyhow::Error::msg)?
+                .packs
+        } else {
+            lianpu_kiosk::Packs::default()
+        };
+        let s = self.settings(&packs);
+        if !s.problems.is_empty() {
+            anyhow::bail!("{}", s.problems.join("; "));
+        }
+        Ok(s)
+    }
+}
+
+/// `import`: install a pack into the library as a stick would.
+#[derive(clap::Args, Debug)]
+pub struct ImportArgs {
+    pack: PathBuf,
+    #[command(flatten)]
+    library: Overrides,
+    /// The kiosk config naming the library, exhibit and trusted keys.
+    #[arg(long, default_value = DEFAULT_CONFIG)]
+    config: PathBuf,
+    /// Install it even if it is not newer than the installed pack.
+    #[arg(long)]
+    force: bool,
+}
+
+impl ImportArgs {
+    pub fn run(self) -> anyhow::Result<()> {
+        use anyhow::Context;
+        let s = self.library.settings_from(&self.config)?;
+        let lib = Library::open(&s.library)?;
+        let shown = self.pack.display().to_string();
+        let mut last = 0u64;
+        let outcome = lianpu_packs::import(&lib, &self.pack, &s.policy, self.force, &mut |p| {
+            let pct = 100 * p.done / p.total.max(1);
+            if pct >= last + 25 {
+                last = pct;
+                eprintln!("{shown}: {pct}% of {} bytes", p.total);
+            }
+        })
+        .with_context(|| format!("{shown}: refused; nothing installed changed"))?;
+        match outcome {
+            Outcome::Installed { summary, path } => println!(
+                "installed {summary} as {}; a running player switches to it after its clip",
+                path.display()
+            ),
+            Outcome::AlreadyCurrent { summary } => {
+                println!("already installed, nothing to do: {summary}")
+            }
+        }
+        Ok(())
+    }
+}
+
+/// `packs` and `rollback`: the library named by a config and the command line.
+#[derive(clap::Args, Debug)]
+pub struct LibraryCommandArgs {
+    #[command(flatten)]
+    library: Overrides,
+    #[arg(long, default_value = DEFAULT_CONFIG)]
+    config: PathBuf,
+}
+
+impl LibraryCommandArgs {
+    /// `packs`: prints the installed packs.
+    pub fn list(self) -> anyhow::Result<()> {
+        let s = self.library.settings_from(&self.config)?;
+        for line in list(&s).map_err(anyhow::Error::msg)? {
+            println!("{line}");
+        }
+        Ok(())
+    }
+
+    /// `rollback`: the previous pack plays again.
+    pub fn rollback(self) -> anyhow::Result<()> {
+        let s = self.library.settings_from(&self.config)?;
+        let lib = Library::open(&s.library)?;
+        let lock = lib.lock()?;
+        let now = lib.rollback(&lock)?;
+        drop(lock);
+        println!(
+            "rolled back: {} is current; a running player switches to it after its clip",
+            now.display()
+        );
+        Ok(())
     }
 }
 

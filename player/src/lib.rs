@@ -2,8 +2,11 @@
 //! camera framing, offscreen pictures and the benchmark. The binary
 //! (`main.rs`) is the thin edge: arguments, logging, exit codes.
 
+pub mod args;
 pub mod audio;
 pub mod bench;
+pub mod config;
+pub mod control;
 pub mod exhibit;
 pub mod headless;
 pub mod installed;
@@ -13,6 +16,7 @@ pub mod metrics;
 pub mod offscreen;
 pub mod panel;
 pub mod scene;
+pub mod sheet;
 pub mod show;
 pub mod systemd;
 pub mod text;

@@ -1,14 +1,15 @@
 //! Pictures without a window, through the same renderer the kiosk uses:
-//! one character to a PNG, and the contact sheet a curator approves a pack
-//! from (every character by scheme and a few poses, labelled).
+//! one character posed, turned and framed into a PNG (`render`).
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result};
-use lianpu_render::{CpuText, Cut, Face, Gpu, Lighting, Renderer, Shape, Target, TextBlock, View};
+use lianpu_render::{Cut, Face, Gpu, Lighting, Renderer, Shape, Target, View, OFFSCREEN_FORMAT};
 
-use crate::library::{Character, LoadedPack};
+use crate::args::{self, PackArgs};
+use crate::library::Character;
 use crate::scene;
+use crate::show::loader::Prepared;
 
 /// What one picture shows.
 #[derive(Clone, Debug)]
@@ -97,160 +98,99 @@ pub fn write_png(path: &Path, width: u32, height: u32, rgba: &[u8]) -> Result<()
     Ok(())
 }
 
-/// An RGBA canvas (sRGB) with text in the pack's caption font, shaped
-/// and drawn as the kiosk's text is (cosmic-text; rasterised here on the
-/// CPU): enough for labels a curator reads, in both scripts.
-pub struct Canvas {
-    pub width: u32,
-    pub height: u32,
-    pub rgba: Vec<u8>,
-}
-
-impl Canvas {
-    pub fn new(width: u32, height: u32, rgb: [u8; 3]) -> Canvas {
-        Canvas {
-            width,
-            height,
-            rgba: [rgb[0], rgb[1], rgb[2], 255].repeat((width * height) as usize),
-        }
-    }
-
-    pub fn blit(&mut self, x: u32, y: u32, w: u32, h: u32, rgba: &[u8]) {
-        for row in 0..h.min(self.height.saturating_sub(y)) {
-            let n = w.min(self.width.saturating_sub(x)) as usize * 4;
-            let dst = (((y + row) * self.width + x) * 4) as usize;
-            let src = (row * w * 4) as usize;
-            self.rgba[dst..dst + n].copy_from_slice(&rgba[src..src + n]);
-        }
-    }
-
-    /// One line of `text`, its em `size_px`, its top left at (x, y),
-    /// clipped at the canvas's right edge.
-    pub fn text(
-        &mut self,
-        fonts: &mut CpuText,
-        x: u32,
-        y: u32,
-        size_px: f32,
-        rgb: [u8; 3],
-        text: &str,
-    ) {
-        let block = TextBlock {
-            text: text.to_string(),
-            size_px,
-            rgb,
-            left: x as f32,
-            top: y as f32,
-            // Wide enough never to wrap: a label is one line.
-            width: 1.0e6,
-            centred: false,
-        };
-        fonts.draw(&block, &mut self.rgba, self.width);
-    }
-}
-
-/// The poses a contact sheet shows, those of them the character has.
-pub const SHEET_POSES: [&str; 4] = ["neutral", "smile_open", "big_aah", "look_left"];
-
-pub struct SheetFigures {
-    pub characters: usize,
-    pub pictures: usize,
-    pub width: u32,
-    pub height: u32,
-}
-
-/// Every character by scheme (rows) and pose (columns), `cell` pixels a
-/// picture, with a label over each row and each picture.
-pub fn contact_sheet(
-    gpu: &Gpu,
-    renderer: &Renderer,
-    pack: &LoadedPack,
-    cell: u32,
-) -> Result<(Canvas, SheetFigures)> {
-    let font = pack.caption_font();
-    if font.is_none() {
-        tracing::warn!("this pack carries no caption font: the contact sheet has no labels");
-    }
-    let mut fonts = CpuText::new(font);
-    let label_h = 22;
-    let header_h = 34;
-    let height = header_h
-        + pack
-            .manifest
-            .characters
-            .iter()
-            .map(|c| label_h + c.schemes.len() as u32 * cell)
-            .sum::<u32>();
-    let width = cell * SHEET_POSES.len() as u32;
-    let mut canvas = Canvas::new(width, height, [24, 24, 28]);
-    canvas.text(
-        &mut fonts,
-        8,
-        6,
-        18.0,
-        [240, 240, 240],
-        &format!("{} {}", pack.manifest.name, pack.manifest.version),
+/// A device and a renderer for pictures that no window shows.
+pub fn offscreen_gpu() -> Result<(Gpu, Renderer)> {
+    let gpu = Gpu::new()?;
+    tracing::info!(
+        "GPU: {} ({:?})",
+        gpu.adapter_info.name,
+        gpu.adapter_info.backend
     );
-    let target = Target::new(gpu, renderer, cell, cell);
-    let mut y = header_h;
-    let mut pictures = 0;
-    for entry in &pack.manifest.characters {
-        let character = Character::load(pack, &entry.id)?;
-        canvas.text(
-            &mut fonts,
-            8,
-            y + 3,
-            13.0,
-            [255, 214, 120],
-            &format!(
-                "{} {} ({}) - {} samples, {} levels",
-                entry.name.zh, entry.name.en, entry.id, entry.samples, entry.levels
-            ),
+    let renderer = Renderer::new(&gpu, OFFSCREEN_FORMAT);
+    Ok((gpu, renderer))
+}
+
+/// `render`: one character into a PNG.
+#[derive(clap::Args, Debug)]
+pub struct RenderArgs {
+    #[command(flatten)]
+    pack: PackArgs,
+    #[arg(long)]
+    character: String,
+    /// A scheme id, or `LEFT/RIGHT` for a split face made at run time.
+    #[arg(long)]
+    scheme: String,
+    /// A pose, or a blend: `smile_open=0.6,aah=0.4`.
+    #[arg(long)]
+    pose: Option<String>,
+    /// Head rotation X,Y,Z in degrees.
+    #[arg(long, value_delimiter = ',', default_values_t = [0.0, 0.0, 0.0])]
+    rotate: Vec<f32>,
+    /// 1 frames the whole head; larger values close in on its centre.
+    #[arg(long, default_value_t = 1.0)]
+    zoom: f32,
+    /// square, round, quad, triangle, gaussian or sphere.
+    #[arg(long, default_value = "round")]
+    shape: Shape,
+    /// Picture size, WIDTHxHEIGHT.
+    #[arg(long, default_value = "640x480")]
+    size: String,
+    /// Level-of-detail threshold: splats smaller than this many pixels.
+    #[arg(long, default_value_t = 1.0)]
+    threshold: f32,
+    /// Draw splats at most this many pixels across with the compute
+    /// rasteriser (0: every splat by the raster draw).
+    #[arg(long, default_value_t = 0.0)]
+    small: f32,
+    /// The paint as it is, without the portrait lights.
+    #[arg(long)]
+    unlit: bool,
+    #[arg(short, long)]
+    output: PathBuf,
+}
+
+impl RenderArgs {
+    pub fn run(self) -> Result<()> {
+        let rotation: [f32; 3] = self
+            .rotate
+            .try_into()
+            .ok()
+            .context("--rotate takes three angles, X,Y,Z in degrees")?;
+        let (w, h) = args::parse_size(&self.size)?;
+        let loaded = self.pack.open()?;
+        let prepared = Prepared::new(&loaded, &self.character, &self.scheme)?;
+        let weights = match &self.pose {
+            Some(p) => prepared
+                .character
+                .parse_pose(p)
+                .map_err(anyhow::Error::msg)?,
+            None => Vec::new(),
+        };
+        let (gpu, renderer) = offscreen_gpu()?;
+        let mut on = prepared.onto_gpu(&gpu, &renderer, &loaded, crate::show::loader::WHOLE)?;
+        let target = Target::new(&gpu, &renderer, w, h);
+        let shot = Shot {
+            weights,
+            rotation,
+            zoom: self.zoom,
+            shape: self.shape,
+            threshold_px: self.threshold,
+            small_px: self.small,
+            light: if self.unlit {
+                Lighting::UNLIT
+            } else {
+                Lighting::default()
+            },
+        };
+        let (rgba, drawn) = render(&gpu, &renderer, &mut on.face, &on.character, &shot, &target)?;
+        write_png(&self.output, w, h, &rgba)?;
+        println!(
+            "wrote {} ({w}x{h}, {drawn} {} splats of {} nodes, on {})",
+            self.output.display(),
+            self.shape,
+            on.face.loaded().1,
+            gpu.adapter_info.name
         );
-        y += label_h;
-        let tree = pack.tree(&character.entry)?;
-        let mut face = Face::new(
-            gpu,
-            renderer,
-            &tree,
-            &character.colours(pack, &entry.schemes[0].id)?,
-        )?;
-        for scheme in &entry.schemes {
-            face.set_colours(gpu, &character.colours(pack, &scheme.id)?);
-            for (col, pose) in SHEET_POSES.iter().enumerate() {
-                let weights = if *pose == "neutral" {
-                    Vec::new()
-                } else {
-                    match character.poses.find(pose) {
-                        Some(i) => vec![(i as u16, 1.0)],
-                        None => continue,
-                    }
-                };
-                let shot = Shot {
-                    weights,
-                    ..Shot::default()
-                };
-                let (rgba, _) = render(gpu, renderer, &mut face, &character, &shot, &target)?;
-                let x = col as u32 * cell;
-                canvas.blit(x, y, cell, cell, &rgba);
-                canvas.text(
-                    &mut fonts,
-                    x + 4,
-                    y + 3,
-                    11.0,
-                    [230, 230, 230],
-                    &format!("{} / {pose}", scheme.id),
-                );
-                pictures += 1;
-            }
-            y += cell;
-        }
+        Ok(())
     }
-    let figures = SheetFigures {
-        characters: pack.manifest.characters.len(),
-        pictures,
-        width,
-        height,
-    };
-    Ok((canvas, figures))
 }

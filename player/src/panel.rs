@@ -17,7 +17,7 @@ use lianpu_panel_protocol::hid::{InputReport, LedReport};
 use lianpu_panel_protocol::message::{check_peer, LedMode, Message};
 use lianpu_panel_protocol::{PROTOCOL_MAJOR, PROTOCOL_MINOR};
 
-use crate::window::Control;
+use crate::control::Control;
 
 pub use lianpu_panel_protocol::{USB_PID, USB_VID};
 

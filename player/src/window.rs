@@ -23,6 +23,7 @@ use winit::keyboard::{Key, NamedKey};
 use winit::window::{Fullscreen, Window, WindowId};
 
 use crate::audio::AudioFigures;
+use crate::control::Control;
 use crate::library::LoadedPack;
 use crate::show::{Show, ShowOptions};
 use crate::systemd::{Liveness, Systemd};
@@ -33,72 +34,6 @@ const DISPLAY_AWAY_AFTER: Duration = Duration::from_secs(1);
 
 /// How often the show keeps time while no display shows it.
 const AWAY_TICK: Duration = Duration::from_millis(100);
-
-/// Input from outside the window (the control panel's thread).
-#[derive(Clone)]
-pub enum Control {
-    Act(Action),
-    /// Something staff should see (a panel unplugged, garbled input).
-    Message(String),
-    /// A line for staff while something is under way; `None` clears it.
-    Notice(Option<String>),
-    /// A pack installed while playing: it plays from the end of the clip.
-    Pack(Arc<LoadedPack>),
-    /// The panel's connection and its garbled frames so far (for metrics).
-    Panel {
-        connected: bool,
-        garbled: u64,
-    },
-}
-
-impl std::fmt::Debug for Control {
-    fn fmt(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
-        match self {
-            Control::Act(a) => write!(f, "Act({a:?})"),
-            Control::Message(m) => write!(f, "Message({m:?})"),
-            Control::Notice(n) => write!(f, "Notice({n:?})"),
-            Control::Pack(p) => write!(f, "Pack({} {})", p.manifest.name, p.manifest.version),
-            Control::Panel { connected, garbled } => {
-                write!(f, "Panel {{ connected: {connected}, garbled: {garbled} }}")
-            }
-        }
-    }
-}
-
-impl PartialEq for Control {
-    fn eq(&self, other: &Control) -> bool {
-        match (self, other) {
-            (Control::Act(a), Control::Act(b)) => a == b,
-            (Control::Message(a), Control::Message(b)) => a == b,
-            (Control::Notice(a), Control::Notice(b)) => a == b,
-            (Control::Pack(a), Control::Pack(b)) => Arc::ptr_eq(a, b),
-            (
-                Control::Panel {
-                    connected: a,
-                    garbled: x,
-                },
-                Control::Panel {
-                    connected: b,
-                    garbled: y,
-                },
-            ) => a == b && x == y,
-            _ => false,
-        }
-    }
-}
-
-impl Control {
-    /// Hands the control to the show.
-    pub fn apply(self, show: &mut Show, now_ms: u64) {
-        match self {
-            Control::Act(a) => show.act(&a, now_ms),
-            Control::Message(m) => show.message(now_ms, m),
-            Control::Notice(n) => show.set_notice(n),
-            Control::Pack(p) => show.offer_pack(p, now_ms),
-            Control::Panel { connected, garbled } => show.panel_state(connected, garbled),
-        }
-    }
-}
 
 pub struct Controls {
     pub events: Receiver<Control>,
@@ -521,7 +456,7 @@ fn take_controls(opts: &PlayOptions, show: &mut Show, now_ms: u64) {
                     i.force();
                 }
             }
-            event.apply(show, now_ms);
+            show.apply(event, now_ms);
         }
     }
 }
@@ -601,9 +536,9 @@ pub fn play(opts: PlayOptions) -> Result<PlayReport> {
     }
     let mut r = app.report;
     if let Some(show) = &app.show {
-        r.median_ms = show.stats.frame_quantile(0.5).unwrap_or(0.0) * 1000.0;
-        r.p99_ms = show.stats.frame_quantile(0.99).unwrap_or(0.0) * 1000.0;
-        r.deadline_misses = show.stats.deadline_misses();
+        r.median_ms = show.stats().frame_quantile(0.5).unwrap_or(0.0) * 1000.0;
+        r.p99_ms = show.stats().frame_quantile(0.99).unwrap_or(0.0) * 1000.0;
+        r.deadline_misses = show.stats().deadline_misses();
         r.audio = show.audio().map(|a| a.figures());
         r.messages = show.messages_said().to_vec();
     }

@@ -4,7 +4,7 @@
 //! not run as root, so as root the test runs it as `nobody` (setpriv),
 //! with the binary and the pack copied where `nobody` may read them.
 
-mod common;
+use crate::common;
 
 use std::path::Path;
 

@@ -2,7 +2,7 @@
 //! Sans CJK SC the compiler cut), laid out by `text.rs`, drawn by glyphon
 //! over a translucent box through the real pipeline, read back.
 
-mod common;
+use crate::common;
 
 use common::*;
 use lianpu_player::text;

@@ -1,6 +1,6 @@
 //! `check-config` and what `play` does with a config that does not parse.
 
-mod common;
+use crate::common;
 
 use std::process::Command;
 

@@ -15,7 +15,7 @@
 //! Both run wlroots' headless backend with the pixman renderer, as `nobody`
 //! when the test runs as root (neither compositor runs as root).
 
-mod common;
+use crate::common;
 
 use std::os::unix::fs::PermissionsExt;
 use std::path::{Path, PathBuf};

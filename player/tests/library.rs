@@ -3,7 +3,7 @@
 //! import, a hundred times; and which pack `play` starts on when the
 //! installed ones are damaged.
 
-mod common;
+use crate::common;
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};

@@ -2,7 +2,7 @@
 //! read back with a Prometheus text-format parser, first from figures set
 //! here, then from a running headless show.
 
-mod common;
+use crate::common;
 
 use std::io::{BufRead, BufReader, Read, Write};
 use std::net::TcpStream;

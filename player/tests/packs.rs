@@ -3,7 +3,7 @@
 //! that are not regular files (a FIFO would block it forever, a device
 //! would be read until memory runs out). Each exits 1 naming the cause.
 
-mod common;
+use crate::common;
 
 use std::path::{Path, PathBuf};
 use std::process::Command;

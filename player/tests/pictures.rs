@@ -3,7 +3,7 @@
 //! holes, the Gaussian's normalisation, streaming, split faces and a lost
 //! device.
 
-mod common;
+use crate::common;
 
 use common::*;
 use lianpu_player::offscreen::{self, Shot};

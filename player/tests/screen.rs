@@ -4,7 +4,7 @@
 //! The caption bar holds the Chinese line over the smaller English line:
 //! the bar's taller band of ink must be the upper one.
 
-mod common;
+use crate::common;
 
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};

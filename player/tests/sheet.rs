@@ -1,9 +1,9 @@
 //! The contact sheet's labels: in the pack's caption font (both scripts),
 //! shaped as the kiosk's text is and drawn where the layout puts them.
 
-mod common;
+use crate::common;
 
-use lianpu_player::offscreen::{contact_sheet, Canvas};
+use lianpu_player::sheet::{contact_sheet, Canvas};
 use lianpu_render::{CpuText, Gpu, Renderer, OFFSCREEN_FORMAT};
 
 /// Pixels of `rgba` (`width` a row) in the box within 40 levels of `rgb`.

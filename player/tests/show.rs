@@ -8,7 +8,7 @@
 //! rules are tested in `lianpu-kiosk`, and a tree too large for a smaller
 //! GPU here.)
 
-mod common;
+use crate::common;
 
 use common::*;
 use lianpu_kiosk::{Action, KioskConfig, Mode};

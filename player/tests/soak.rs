@@ -5,7 +5,7 @@
 //! flat after warm-up. The long soak is `lianpu-player play --headless`
 //! with more frames (see the README).
 
-mod common;
+use crate::common;
 
 use std::process::Command;
 

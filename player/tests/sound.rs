@@ -6,7 +6,7 @@
 //! that follows a real card is tested with a simulated one
 //! (`lianpu_anim::media_clock`).
 
-mod common;
+use crate::common;
 
 use std::path::{Path, PathBuf};
 use std::process::Command;

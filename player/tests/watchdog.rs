@@ -3,7 +3,7 @@
 //! frame is up, WATCHDOG pings from the frame loop, and silence when that
 //! loop hangs, which is what makes systemd restart it.
 
-mod common;
+use crate::common;
 
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};

@@ -2,7 +2,7 @@
 //! installs it), presenting through the real wgpu surface; and its errors
 //! when there is no display or the pack is bad.
 
-mod common;
+use crate::common;
 
 use std::process::Command;
 

@@ -9,8 +9,8 @@ use lianpu_panel_protocol::gestures::GestureConfig;
 use lianpu_panel_protocol::hid::LedReport;
 use lianpu_panel_protocol::message::LedMode;
 use lianpu_panel_protocol::panel::PanelCore;
+use lianpu_player::control::Control;
 use lianpu_player::panel::{led_report, PanelSession};
-use lianpu_player::window::Control;
 
 #[test]
 fn firmware_reports_become_actions_and_led_reports_reach_the_panel() {

@@ -11,8 +11,8 @@ use std::time::{Duration, Instant};
 
 use lianpu_kiosk::{Action, KioskConfig};
 use lianpu_panel_protocol::message::{LedMode, Message};
+use lianpu_player::control::Control;
 use lianpu_player::panel::{self, PanelSource};
-use lianpu_player::window::Control;
 use lianpu_tests::SimPanel;
 
 /// The panel tests take their timing from the wall clock on two loaded

@@ -14,8 +14,8 @@ use std::time::{Duration, Instant};
 use lianpu_kiosk::{Action, KioskConfig};
 use lianpu_panel_protocol::frame::{self, MAX_FRAME};
 use lianpu_panel_protocol::message::Message;
+use lianpu_player::control::Control;
 use lianpu_player::panel::{self, PanelSource};
-use lianpu_player::window::Control;
 
 fn image() -> PathBuf {
     let p = PathBuf::from(env!("CARGO_MANIFEST_DIR"))

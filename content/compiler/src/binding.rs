@@ -7,11 +7,11 @@ use glam::Vec3;
 use lianpu_format::features::Part;
 use rstar::{PointDistance, RTree, RTreeObject, AABB};
 
-use crate::poses::PosedShape;
+use crate::posed::PosedShape;
+use crate::progress::Progress;
 use crate::regions::Regions;
 use crate::rig::Rig;
 use crate::samples::{self, Sample};
-use crate::Progress;
 
 pub use lianpu_model::frame::Frame;
 

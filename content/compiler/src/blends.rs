@@ -18,7 +18,7 @@ use serde::Serialize;
 
 use crate::binding::Binding;
 use crate::hierarchy::BuiltTree;
-use crate::poses::PosedShape;
+use crate::posed::PosedShape;
 use crate::rig::Rig;
 use crate::samples::{self, Sample};
 

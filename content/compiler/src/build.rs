@@ -9,9 +9,9 @@ use serde::Serialize;
 use crate::character::{self, CharacterReport, Options, RigCache};
 use crate::error::{Result, SourceError};
 use crate::packing;
+use crate::progress::Progress;
 use crate::signing::SecretKey;
 use crate::sources::{PackSrc, Text};
-use crate::Progress;
 
 #[derive(Serialize, Debug)]
 pub struct BuildReport {

@@ -18,11 +18,13 @@ use crate::fap::{self, PoseDef};
 use crate::hierarchy::{self, BuiltTree};
 use crate::packing::Layout;
 use crate::paint::Schemes;
+use crate::poses::PoseReport;
+use crate::progress::Progress;
 use crate::regions::{self, Regions};
 use crate::rig::{weld, LoadOptions, Rig};
 use crate::samples::{self, Sample};
-use crate::sources::{CharacterSrc, ClipSrc, Text};
-use crate::{blends, capture, clips, poses, Progress};
+use crate::sources::{check_id, CharacterSrc, ClipSrc, Text};
+use crate::{blends, capture, clips, posed, poses};
 
 /// Options that apply to every character of a build.
 #[derive(Clone, Debug)]
@@ -106,21 +108,6 @@ impl RigCache {
             })
             .clone()
     }
-}
-
-#[derive(Serialize, Clone, Debug)]
-pub struct PoseReport {
-    pub name: String,
-    pub category: &'static str,
-    pub moves: Vec<&'static str>,
-    pub max_error_mm: f32,
-    /// The largest error on the visible skin alone.
-    pub max_skin_error_mm: f32,
-    pub rms_error_mm: f32,
-    /// RMS over the visible skin alone (the face and the back of the head).
-    pub rms_skin_error_mm: f32,
-    pub residuals: usize,
-    pub max_error_with_residuals_mm: f32,
 }
 
 #[derive(Serialize, Clone, Debug)]
@@ -443,7 +430,7 @@ pub fn compile(
         samples.len() as u64,
     );
     let bind_start = Instant::now();
-    let posed = poses::pose_shapes(&rig, &neutral, &regions, &pose_defs);
+    let posed = posed::pose_shapes(&rig, &neutral, &regions, &pose_defs);
     let (bindings, unbound_inside) =
         binding::bind(&rig, &regions, &frames, &samples, &posed, progress)
             .map_err(|m| SourceError::new(&rig_path, "binding", m))?;
@@ -455,7 +442,15 @@ pub fn compile(
 
     progress.step(&format!("{}: compiling {} poses", src.id, pose_defs.len()));
     let (library, pose_reports) = poses::compile_poses(
-        &rig, &regions, &units, &samples, &bindings, &tree, &pose_defs, &posed, opts,
+        &rig,
+        &regions,
+        &units,
+        &samples,
+        &bindings,
+        &tree,
+        &pose_defs,
+        &posed,
+        opts.residual_threshold_mm,
     );
 
     let features = FeatureTable {
@@ -565,20 +560,4 @@ pub fn compile(
             units_per_mm: crate::rig::UNITS_PER_MM,
         },
     })
-}
-
-pub fn check_id(text: &Text, id: &str, key: &str) -> Result<()> {
-    if id.is_empty()
-        || id.len() > 40
-        || !id
-            .chars()
-            .all(|c| c.is_ascii_lowercase() || c.is_ascii_digit() || c == '-')
-    {
-        return Err(SourceError::new(
-            &text.path,
-            format!("key {key}"),
-            format!("{id:?} must be 1 to 40 lower-case letters, digits or hyphens"),
-        ));
-    }
-    Ok(())
 }

@@ -9,8 +9,9 @@ use glam::Vec3;
 use lianpu_format::quant;
 use lianpu_format::tree::{cone_class, NodeKind, NodeRecord, TreeData, UpperNode, NO_REGION};
 
-use crate::binding::{Binding, Frame};
+use crate::binding::Binding;
 use crate::samples::Sample;
+use lianpu_model::frame::Frame;
 
 pub const NO_UNIT: u8 = 0xFF;
 

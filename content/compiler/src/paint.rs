@@ -8,13 +8,12 @@ use glam::{Vec2, Vec3};
 use lianpu_format::pack::{Names, SchemeEntry};
 use resvg::tiny_skia::{Color, Pixmap, Transform};
 
-use crate::character::check_id;
 use crate::error::{Result, SourceError};
 use crate::hierarchy::BuiltTree;
 use crate::packing::Layout;
 use crate::rig::{Rig, Surface};
 use crate::samples::{self, Sample};
-use crate::sources::{CharacterSrc, SchemeSrc, Text};
+use crate::sources::{check_id, CharacterSrc, SchemeSrc, Text};
 
 const RASTER: u32 = 1024;
 

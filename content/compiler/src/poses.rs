@@ -6,48 +6,15 @@ use glam::Vec3;
 use lianpu_format::features::Part;
 use lianpu_format::poses::{Displacement, Pose, PoseLibrary, Residual};
 use lianpu_format::quant;
+use serde::Serialize;
 
-use crate::binding::{Binding, Frame};
-use crate::character::{Options, PoseReport};
-use crate::fap::{self, PoseDef};
+use crate::binding::Binding;
+use crate::fap::PoseDef;
 use crate::hierarchy::BuiltTree;
+use crate::posed::PosedShape;
 use crate::regions::Regions;
 use crate::rig::Rig;
 use crate::samples::{self, Sample};
-
-/// A key pose applied to the whole rig: vertex positions and region frames.
-pub struct PosedShape {
-    pub displacement: Vec<Vec3>,
-    pub positions: Vec<Vec3>,
-    pub frames: Vec<Frame>,
-}
-
-pub fn pose_shapes(
-    rig: &Rig,
-    neutral: &[Vec3],
-    regions: &Regions,
-    defs: &[PoseDef],
-) -> Vec<PosedShape> {
-    defs.iter()
-        .map(|def| {
-            let d = fap::displacement(rig, neutral, def);
-            let positions: Vec<Vec3> = neutral.iter().zip(&d).map(|(p, q)| *p + *q).collect();
-            let frames = regions
-                .regions
-                .iter()
-                .map(|(t, _)| {
-                    let [a, b, c] = t.map(|p| positions[regions.points[p as usize] as usize]);
-                    Frame::new(a, b, c)
-                })
-                .collect();
-            PosedShape {
-                displacement: d,
-                positions,
-                frames,
-            }
-        })
-        .collect()
-}
 
 #[allow(clippy::too_many_arguments)]
 pub fn compile_poses(
@@ -59,7 +26,7 @@ pub fn compile_poses(
     tree: &BuiltTree,
     defs: &[PoseDef],
     shapes: &[PosedShape],
-    opts: &Options,
+    residual_threshold_mm: f32,
 ) -> (PoseLibrary, Vec<PoseReport>) {
     let mm = 1.0 / crate::rig::UNITS_PER_MM;
     // A unit counts as moved where a region corner moves half a millimetre.
@@ -109,7 +76,7 @@ pub fn compile_poses(
                 skin_n += 1;
             }
             sum2 += (err as f64).powi(2);
-            if err > opts.residual_threshold_mm {
+            if err > residual_threshold_mm {
                 let node = tree.node_of_sample[si];
                 res.push((node, f.to_local(truth) - b.local));
             }
@@ -202,4 +169,19 @@ fn residual_error(
         );
     }
     max
+}
+
+#[derive(Serialize, Clone, Debug)]
+pub struct PoseReport {
+    pub name: String,
+    pub category: &'static str,
+    pub moves: Vec<&'static str>,
+    pub max_error_mm: f32,
+    /// The largest error on the visible skin alone.
+    pub max_skin_error_mm: f32,
+    pub rms_error_mm: f32,
+    /// RMS over the visible skin alone (the face and the back of the head).
+    pub rms_skin_error_mm: f32,
+    pub residuals: usize,
+    pub max_error_with_residuals_mm: f32,
 }

@@ -264,3 +264,21 @@ impl Text {
         self.path.parent().unwrap_or(Path::new(".")).join(rel)
     }
 }
+
+/// An id a pack's sources give (a character's, a scheme's, a clip's):
+/// what the pack format and file names allow.
+pub fn check_id(text: &Text, id: &str, key: &str) -> Result<()> {
+    if id.is_empty()
+        || id.len() > 40
+        || !id
+            .chars()
+            .all(|c| c.is_ascii_lowercase() || c.is_ascii_digit() || c == '-')
+    {
+        return Err(SourceError::new(
+            &text.path,
+            format!("key {key}"),
+            format!("{id:?} must be 1 to 40 lower-case letters, digits or hyphens"),
+        ));
+    }
+    Ok(())
+}

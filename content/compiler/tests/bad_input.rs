@@ -1,7 +1,7 @@
 //! Bad sources: each is a clear error naming the file and the item, and a
 //! failed build leaves nothing behind.
 
-mod common;
+use crate::common;
 
 use std::path::Path;
 use std::process::Command;

@@ -1,7 +1,7 @@
 //! Performance capture: Live Link Face CSV takes compiled to tracks, round
 //! trip against a known performance, and bad takes with line and column.
 
-mod common;
+use crate::common;
 
 use std::path::Path;
 

@@ -1,7 +1,7 @@
 //! The `lianpu-content` command line, run as staff would run it, with the
 //! standard minisign tool on the other side of the signatures.
 
-mod common;
+use crate::common;
 
 use std::path::Path;
 use std::process::{Command, Output};

@@ -1,7 +1,7 @@
 //! Packs built from the real demo sources: contents, invariants,
 //! determinism, signatures, and damage of every kind.
 
-mod common;
+use crate::common;
 
 use common::*;
 use glam::Vec3;

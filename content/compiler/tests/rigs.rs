@@ -2,7 +2,7 @@
 //! ways other exporters lay out glTF 2.0 must compile to the same pack, and
 //! broken rigs must say what is wrong with figures.
 
-mod common;
+use crate::common;
 
 use std::path::Path;
 

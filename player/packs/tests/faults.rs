@@ -3,7 +3,7 @@
 //! ext4 image, which needs root: without it the test says so and checks
 //! nothing.
 
-mod common;
+use crate::common;
 
 use common::*;
 use lianpu_packs::{import, ImportError, Library, Outcome};

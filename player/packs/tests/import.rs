@@ -1,7 +1,7 @@
 //! Importing real packs from real files: what is installed, what is
 //! refused and why, and that a refusal changes nothing installed.
 
-mod common;
+use crate::common;
 
 use common::*;
 use lianpu_format::pack::PackError;

@@ -1,7 +1,7 @@
 //! What counts as a stick's pack, and what is refused before any pack is
 //! opened.
 
-mod common;
+use crate::common;
 
 use common::{run, Mounted};
 use lianpu_packs::stick::{find_pack, StickError};

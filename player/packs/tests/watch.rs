@@ -3,7 +3,7 @@
 //! stale one waits for staff to force it; a technician's import or
 //! rollback made beside it is noticed as a change of the current pack.
 
-mod common;
+use crate::common;
 
 use std::sync::mpsc::Receiver;
 use std::time::{Duration, Instant};

@@ -99,8 +99,8 @@ fn node_words(i: u32) -> vec3<u32> {
 @group(0) @binding(3) var<storage, read> cut_regions: array<Region>;
 @group(0) @binding(4) var<storage, read> cut_upper: array<Upper>;
 @group(0) @binding(5) var<storage, read> cut_colours: array<u32>;
-@group(0) @binding(6) var<storage, read_write> cut_splats: array<Splat>;
-@group(0) @binding(7) var<storage, read_write> cut_draw: DrawArgs;
+@group(0) @binding(6) var<storage, read_write> splats: array<Splat>;
+@group(0) @binding(7) var<storage, read_write> draw_args: DrawArgs;
 
 struct Frontier {
     // Nodes on the frontier being visited, and on the next one.
@@ -328,8 +328,8 @@ fn visit(
     }
     workgroupBarrier();
     if (lid == 0u) {
-        wg_splat_base = atomicAdd(&cut_draw.splats, atomicLoad(&wg_splats));
-        wg_small_base = atomicAdd(&cut_draw.small, atomicLoad(&wg_small));
+        wg_splat_base = atomicAdd(&draw_args.splats, atomicLoad(&wg_splats));
+        wg_small_base = atomicAdd(&draw_args.small, atomicLoad(&wg_small));
         wg_child_base = atomicAdd(&cut_frontier.next_count, atomicLoad(&wg_children));
     }
     workgroupBarrier();
@@ -343,7 +343,7 @@ fn visit(
         }
         if (wg_splat_base + local < cut_uniforms.splat_capacity || action == 3u) {
             if (action == 1u || wg_small_base + local < cut_uniforms.splat_capacity) {
-                cut_splats[slot] = Splat(vec4<f32>(n.sphere.xyz, n.drawn), pack4x8snorm(vec4<f32>(n.normal, 0.0)), cut_colours[i], i, 0u);
+                splats[slot] = Splat(vec4<f32>(n.sphere.xyz, n.drawn), pack4x8snorm(vec4<f32>(n.normal, 0.0)), cut_colours[i], i, 0u);
             }
         }
     } else if (action == 2u) {
@@ -367,10 +367,10 @@ fn advance() {
     visit_groups[0] = min(groups, 65535u);
     visit_groups[1] = (groups + 65534u) / 65535u;
     visit_groups[2] = 1u;
-    let large = min(atomicLoad(&cut_draw.splats), cut_uniforms.splat_capacity);
-    cut_draw.vertex_count = 6u * large;
-    cut_draw.instance_count = 1u;
-    let small = min(atomicLoad(&cut_draw.small), cut_uniforms.splat_capacity - large);
+    let large = min(atomicLoad(&draw_args.splats), cut_uniforms.splat_capacity);
+    draw_args.vertex_count = 6u * large;
+    draw_args.instance_count = 1u;
+    let small = min(atomicLoad(&draw_args.small), cut_uniforms.splat_capacity - large);
     let raster = (small + 63u) / 64u;
     visit_groups[3] = min(raster, 65535u);
     visit_groups[4] = (raster + 65534u) / 65535u;

@@ -5,7 +5,7 @@
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::Arc;
 
-use crate::RenderError;
+use crate::error::RenderError;
 
 #[derive(Default)]
 struct Health {
@@ -137,4 +137,50 @@ impl Gpu {
             .map(|_| ())
             .map_err(|e| RenderError::Readback(e.to_string()))
     }
+}
+
+/// `size` bytes of `src` from its start, read back (waits for the GPU).
+pub(crate) fn read_buffer(
+    gpu: &Gpu,
+    src: &wgpu::Buffer,
+    size: u64,
+) -> Result<Vec<u8>, RenderError> {
+    read_buffer_from(gpu, src, 0, size)
+}
+
+/// `size` bytes of `src` from byte `from`.
+pub(crate) fn read_buffer_from(
+    gpu: &Gpu,
+    src: &wgpu::Buffer,
+    from: u64,
+    size: u64,
+) -> Result<Vec<u8>, RenderError> {
+    let staging = gpu.device.create_buffer(&wgpu::BufferDescriptor {
+        label: Some("readback"),
+        size,
+        usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+        mapped_at_creation: false,
+    });
+    let mut enc = gpu.device.create_command_encoder(&Default::default());
+    enc.copy_buffer_to_buffer(src, from, &staging, 0, size);
+    gpu.queue.submit([enc.finish()]);
+    map_read(gpu, &staging)
+}
+
+pub(crate) fn map_read(gpu: &Gpu, buf: &wgpu::Buffer) -> Result<Vec<u8>, RenderError> {
+    let slice = buf.slice(..);
+    let (tx, rx) = std::sync::mpsc::channel();
+    slice.map_async(wgpu::MapMode::Read, move |r| {
+        let _ = tx.send(r);
+    });
+    gpu.wait()?;
+    rx.recv()
+        .map_err(|e| RenderError::Readback(e.to_string()))?
+        .map_err(|e| RenderError::Readback(e.to_string()))?;
+    let out = slice
+        .get_mapped_range()
+        .map_err(|e| RenderError::Readback(e.to_string()))?
+        .to_vec();
+    buf.unmap();
+    Ok(out)
 }

@@ -6,7 +6,9 @@
 //! into a window's surface or into an offscreen texture.
 
 mod dissolve;
+mod error;
 mod face;
+mod formats;
 mod gpu;
 mod over;
 mod overlay;
@@ -16,87 +18,15 @@ mod target;
 mod text;
 
 pub use dissolve::Dissolve;
+pub use error::RenderError;
 pub use face::{splat_for, Face, FaceLayouts, FaceMemory, FacePlan, Source, Splat};
+pub use formats::OFFSCREEN_FORMAT;
 pub use gpu::{instance_descriptor, Gpu};
 pub use overlay::Overlay;
-pub use renderer::{Cut, Lighting, Renderer, SmallRaster, View, BACKGROUND, OFFSCREEN_FORMAT};
+pub use renderer::{Cut, Lighting, Renderer, SmallRaster, View, BACKGROUND};
 pub use shape::Shape;
-pub use target::{Attachments, Target};
+pub use target::{Attachments, Target, TargetLayouts};
 pub use text::{CpuText, TextBlock, TextLayer};
-
-#[derive(Debug, thiserror::Error)]
-pub enum RenderError {
-    #[error("no GPU adapter (on Debian, apt-get install mesa-vulkan-drivers libvulkan1 gives a software one): {0}")]
-    NoAdapter(String),
-    #[error("the GPU lacks a feature the renderer needs: {0}")]
-    MissingFeature(String),
-    #[error("the GPU refused a device: {0}")]
-    Device(String),
-    #[error("reading back from the GPU failed: {0}")]
-    Readback(String),
-    #[error("streaming a tree: {0}")]
-    Stream(String),
-    #[error(
-        "the tree is too large for this GPU: its {what} need {} MiB, and {adapter} can bind {} MiB of them",
-        mib(*needed),
-        mib(*limit)
-    )]
-    TooLarge {
-        what: &'static str,
-        needed: u64,
-        limit: u64,
-        adapter: String,
-    },
-}
-
-fn mib(bytes: u64) -> String {
-    format!("{:.1}", bytes as f64 / (1024.0 * 1024.0))
-}
-
-pub(crate) fn read_buffer(
-    gpu: &Gpu,
-    src: &wgpu::Buffer,
-    size: u64,
-) -> Result<Vec<u8>, RenderError> {
-    read_buffer_from(gpu, src, 0, size)
-}
-
-/// `size` bytes of `src` from byte `from`.
-pub(crate) fn read_buffer_from(
-    gpu: &Gpu,
-    src: &wgpu::Buffer,
-    from: u64,
-    size: u64,
-) -> Result<Vec<u8>, RenderError> {
-    let staging = gpu.device.create_buffer(&wgpu::BufferDescriptor {
-        label: Some("readback"),
-        size,
-        usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
-        mapped_at_creation: false,
-    });
-    let mut enc = gpu.device.create_command_encoder(&Default::default());
-    enc.copy_buffer_to_buffer(src, from, &staging, 0, size);
-    gpu.queue.submit([enc.finish()]);
-    map_read(gpu, &staging)
-}
-
-pub(crate) fn map_read(gpu: &Gpu, buf: &wgpu::Buffer) -> Result<Vec<u8>, RenderError> {
-    let slice = buf.slice(..);
-    let (tx, rx) = std::sync::mpsc::channel();
-    slice.map_async(wgpu::MapMode::Read, move |r| {
-        let _ = tx.send(r);
-    });
-    gpu.wait()?;
-    rx.recv()
-        .map_err(|e| RenderError::Readback(e.to_string()))?
-        .map_err(|e| RenderError::Readback(e.to_string()))?;
-    let out = slice
-        .get_mapped_range()
-        .map_err(|e| RenderError::Readback(e.to_string()))?
-        .to_vec();
-    buf.unmap();
-    Ok(out)
-}
 
 #[cfg(test)]
 mod layout_tests {
@@ -139,7 +69,10 @@ mod layout_tests {
         );
         assert_eq!(draw["Splat"] as usize, size_of::<crate::face::Splat>());
         let raster = struct_sizes(&crate::renderer::modules::RASTER.concat());
-        assert_eq!(raster["Counts"] as usize, 4 * crate::face::DRAW_ARGS.len());
+        assert_eq!(
+            raster["DrawArgs"] as usize,
+            4 * crate::face::DRAW_ARGS.len()
+        );
     }
 
     /// Each bound variable of `source`: name to (group, binding).

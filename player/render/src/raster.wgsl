@@ -36,14 +36,13 @@ fn raster_small(gid: vec3<u32>, groups: vec3<u32>, colour_pass: bool) {
         whole = shade(paint * lambert(splat_normal(s)));
     }
     let half = highlight_half();
-    let width = u32(draw_uniforms.viewport.x);
     for (var y = f.lo.y; y <= f.hi.y; y++) {
         for (var x = f.lo.x; x <= f.hi.x; x++) {
             let p = vec2<i32>(x, y);
             if (!covers(f, p)) {
                 continue;
             }
-            let i = u32(y) * width + u32(x);
+            let i = pixel_index(x, y);
             var key = f.key;
             var colour = whole;
             if (sphere) {

@@ -21,7 +21,6 @@ fn raster_packed_pass(
     let paint = splat_paint(s);
     let whole = u64(f.key) << 32u | u64(pack_colour(paint * lambert(splat_normal(s))));
     let half = highlight_half();
-    let width = u32(draw_uniforms.viewport.x);
     for (var y = f.lo.y; y <= f.hi.y; y++) {
         for (var x = f.lo.x; x <= f.hi.x; x++) {
             let p = vec2<i32>(x, y);
@@ -33,7 +32,7 @@ fn raster_packed_pass(
                 let surface = sphere_surface(f, s, p);
                 word = u64(surface.key) << 32u | u64(pack_colour(sphere_lit(paint, surface.normal, half)));
             }
-            atomicMax(&raster_colour[u32(y) * width + u32(x)], word);
+            atomicMax(&raster_colour[pixel_index(x, y)], word);
         }
     }
 }

@@ -14,7 +14,7 @@
 // won, in a second pass.
 
 // As cut.wgsl's DrawArgs (read here, written by the cut).
-struct Counts {
+struct DrawArgs {
     vertex_count: u32,
     instance_count: u32,
     first_vertex: u32,
@@ -27,7 +27,7 @@ struct Counts {
     _pad1: u32,
 }
 
-@group(0) @binding(2) var<storage, read> raster_counts: Counts;
+@group(0) @binding(2) var<storage, read> draw_args: DrawArgs;
 // The most pixels a small splat's footprint spans on each axis.
 const MAX_SPAN: i32 = 9;
 
@@ -43,8 +43,8 @@ struct Footprint {
 
 fn small_count() -> u32 {
     let cap = draw_uniforms.splat_capacity;
-    let large = min(raster_counts.splats, cap);
-    return min(raster_counts.small, cap - large);
+    let large = min(draw_args.splats, cap);
+    return min(draw_args.small, cap - large);
 }
 
 fn footprint(s: Splat) -> Footprint {
@@ -100,10 +100,15 @@ fn small_splat(gid: vec3<u32>, groups: vec3<u32>) -> Small {
     out.f.inside = false;
     let k = gid.x + gid.y * groups.x * 64u;
     if (k < small_count()) {
-        out.splat = draw_splats[draw_uniforms.splat_capacity - 1u - k];
+        out.splat = splats[draw_uniforms.splat_capacity - 1u - k];
         out.f = footprint(out.splat);
     }
     return out;
+}
+
+// Where pixel (x, y) sits in the per-pixel buffers (row by row).
+fn pixel_index(x: i32, y: i32) -> u32 {
+    return u32(y) * u32(draw_uniforms.viewport.x) + u32(x);
 }
 
 // The sphere shape's surface at pixel `p`, as fs_sphere finds it: its

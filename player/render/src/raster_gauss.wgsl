@@ -29,11 +29,10 @@ fn gauss_small_depth(
     }
     let back = draw_uniforms.view_proj * vec4<f32>(s.sphere.xyz - draw_uniforms.toward.xyz * s.sphere.w, 1.0);
     let key = max(bitcast<u32>(1.0 - clamp(back.z / back.w, 0.0, 1.0)), 1u);
-    let width = u32(draw_uniforms.viewport.x);
     for (var y = f.lo.y; y <= f.hi.y; y++) {
         for (var x = f.lo.x; x <= f.hi.x; x++) {
             if (covers(f, vec2<i32>(x, y))) {
-                atomicMax(&raster_depth[u32(y) * width + u32(x)], key);
+                atomicMax(&raster_depth[pixel_index(x, y)], key);
             }
         }
     }
@@ -52,7 +51,6 @@ fn gauss_small_accum(
     }
     let depth = 1.0 - bitcast<f32>(f.key);
     let lit = splat_paint(s) * lambert(splat_normal(s));
-    let width = u32(draw_uniforms.viewport.x);
     let bounds = reach_box(f, GAUSS_REACH);
     for (var y = bounds[0].y; y <= bounds[1].y; y++) {
         for (var x = bounds[0].x; x <= bounds[1].x; x++) {
@@ -66,7 +64,7 @@ fn gauss_small_accum(
             if (depth > textureLoad(gauss_front, vec2<i32>(x, y), 0)) {
                 continue;
             }
-            let i = 4u * (u32(y) * width + u32(x));
+            let i = 4u * (pixel_index(x, y));
             let add = vec4<u32>(vec4<f32>(lit * w, w) * GAUSS_FIXED);
             atomicAdd(&raster_colour[i], add.x);
             atomicAdd(&raster_colour[i + 1u], add.y);

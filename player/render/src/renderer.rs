@@ -4,15 +4,11 @@
 use glam::{Mat4, Vec3};
 use lianpu_anim::cut::Camera;
 
-use crate::face::{storage_entry, CutFlags, CutView, DrawUniforms, Face, FaceLayouts};
+use crate::face::{CutFlags, CutView, DrawUniforms, Face, FaceLayouts};
+use crate::formats::{ACCUM_FORMAT, DEPTH_FORMAT};
 use crate::gpu::Gpu;
 use crate::shape::Shape;
-use crate::target::Attachments;
-
-pub const DEPTH_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Depth32Float;
-pub const ACCUM_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Rgba16Float;
-/// The offscreen colour format (tests, tools, benchmarks).
-pub const OFFSCREEN_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Rgba8UnormSrgb;
+use crate::target::{Attachments, TargetLayouts};
 
 /// Which splats a frame draws.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -122,14 +118,12 @@ pub struct Renderer {
     pub colour_format: wgpu::TextureFormat,
     /// What every face's bind groups are made for.
     face_layouts: FaceLayouts,
-    pub(crate) accum_layout: wgpu::BindGroupLayout,
-    pub(crate) raster_layout: wgpu::BindGroupLayout,
-    pub(crate) resolve_layout: wgpu::BindGroupLayout,
+    /// What every target's bind groups are made for.
+    target_layouts: TargetLayouts,
     small: SmallPasses,
     resolve: wgpu::RenderPipeline,
     /// The Gaussian's small splats (raster_gauss.wgsl) and the passes that
     /// join them to the raster draw's.
-    pub(crate) front_layout: wgpu::BindGroupLayout,
     gauss_small_depth: wgpu::ComputePipeline,
     gauss_small_accum: wgpu::ComputePipeline,
     gauss_resolve_depth: wgpu::RenderPipeline,
@@ -169,49 +163,11 @@ impl Renderer {
         wanted: SmallRaster,
     ) -> Renderer {
         let device = &gpu.device;
-        use wgpu::BufferBindingType::Storage;
-        let c = wgpu::ShaderStages::COMPUTE;
-        let ro = Storage { read_only: true };
-        let rw = Storage { read_only: false };
-        let entry = storage_entry;
-        use crate::target::binding::*;
         let face_layouts = FaceLayouts::new(device);
-        let f = wgpu::ShaderStages::FRAGMENT;
         let (cut_layout, draw_layout) = (&face_layouts.cut, &face_layouts.draw);
-        let raster_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
-            label: Some("raster"),
-            entries: &[entry(RASTER_DEPTH, c, rw), entry(RASTER_COLOUR, c, rw)],
-        });
-        let resolve_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
-            label: Some("resolve"),
-            entries: &[entry(RESOLVE_DEPTH, f, ro), entry(RESOLVE_COLOUR, f, ro)],
-        });
-        let accum_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
-            label: Some("accum"),
-            entries: &[wgpu::BindGroupLayoutEntry {
-                binding: ACCUM,
-                visibility: wgpu::ShaderStages::FRAGMENT,
-                ty: wgpu::BindingType::Texture {
-                    sample_type: wgpu::TextureSampleType::Float { filterable: false },
-                    view_dimension: wgpu::TextureViewDimension::D2,
-                    multisampled: false,
-                },
-                count: None,
-            }],
-        });
-        let front_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
-            label: Some("gauss_front"),
-            entries: &[wgpu::BindGroupLayoutEntry {
-                binding: GAUSS_FRONT,
-                visibility: c,
-                ty: wgpu::BindingType::Texture {
-                    sample_type: wgpu::TextureSampleType::Depth,
-                    view_dimension: wgpu::TextureViewDimension::D2,
-                    multisampled: false,
-                },
-                count: None,
-            }],
-        });
+        let targets = TargetLayouts::new(device, colour_format);
+        let (raster_layout, resolve_layout) = (&targets.raster, &targets.resolve);
+        let (accum_layout, front_layout) = (&targets.accum, &targets.front);
         let layout = |groups: &[Option<&wgpu::BindGroupLayout>]| {
             device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
                 label: None,
@@ -251,7 +207,7 @@ impl Renderer {
         };
         let module = with_common("splat", &modules::SPLAT);
         let raster_module = with_common("raster", &modules::RASTER);
-        let raster_groups = [Some(draw_layout), Some(&raster_layout)];
+        let raster_groups = [Some(draw_layout), Some(raster_layout)];
         let small = if wanted == SmallRaster::Packed64 && gpu.has_atomics_64() {
             let module = with_common("raster64", &modules::RASTER64);
             SmallPasses::Packed64 {
@@ -268,7 +224,7 @@ impl Renderer {
         let gauss_small_accum = compute(
             &gauss_module,
             "gauss_small_accum",
-            &[Some(draw_layout), Some(&raster_layout), Some(&front_layout)],
+            &[Some(draw_layout), Some(raster_layout), Some(front_layout)],
         );
         // A fullscreen pass of raster.wgsl's `entry` that reads the compute
         // rasteriser's buffers and writes depth (and `targets`).
@@ -278,7 +234,7 @@ impl Renderer {
                           targets: &[Option<wgpu::ColorTargetState>]| {
             device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
                 label: Some(label),
-                layout: Some(&layout(&[Some(draw_layout), None, Some(&resolve_layout)])),
+                layout: Some(&layout(&[Some(draw_layout), None, Some(resolve_layout)])),
                 vertex: wgpu::VertexState {
                     module: &raster_module,
                     entry_point: Some("vs_full"),
@@ -410,7 +366,7 @@ impl Renderer {
             "fs_normalise",
             Some(colour_format.into()),
             None,
-            &layout(&[Some(draw_layout), Some(&accum_layout)]),
+            &layout(&[Some(draw_layout), Some(accum_layout)]),
         );
         let normalise_hybrid = pipeline(
             "normalise_hybrid",
@@ -418,21 +374,14 @@ impl Renderer {
             "fs_normalise_hybrid",
             Some(colour_format.into()),
             None,
-            &layout(&[
-                Some(draw_layout),
-                Some(&accum_layout),
-                Some(&resolve_layout),
-            ]),
+            &layout(&[Some(draw_layout), Some(accum_layout), Some(resolve_layout)]),
         );
         Renderer {
             colour_format,
             face_layouts,
-            accum_layout,
-            raster_layout,
-            resolve_layout,
+            target_layouts: targets,
             small,
             resolve,
-            front_layout,
             gauss_small_depth,
             gauss_small_accum,
             gauss_resolve_depth,
@@ -642,7 +591,7 @@ impl Renderer {
                 pass.push_debug_group("large splats' depth");
                 pass.set_pipeline(&self.gauss_depth);
                 pass.set_bind_group(0, &face.draw_bind, &[]);
-                pass.draw_indirect(&face.cut_draw, 0);
+                pass.draw_indirect(&face.draw_args, 0);
                 pass.pop_debug_group();
             }
             if hybrid {
@@ -674,7 +623,7 @@ impl Renderer {
                 pass.push_debug_group("accumulate large splats");
                 pass.set_pipeline(&self.gauss_accum);
                 pass.set_bind_group(0, &face.draw_bind, &[]);
-                pass.draw_indirect(&face.cut_draw, 0);
+                pass.draw_indirect(&face.draw_args, 0);
                 pass.pop_debug_group();
             }
             let mut pass = enc.begin_render_pass(&wgpu::RenderPassDescriptor {
@@ -720,15 +669,21 @@ impl Renderer {
                 &self.opaque
             });
             pass.set_bind_group(0, &face.draw_bind, &[]);
-            pass.draw_indirect(&face.cut_draw, 0);
+            pass.draw_indirect(&face.draw_args, 0);
             pass.pop_debug_group();
         }
         gpu.queue.submit([enc.finish()]);
     }
 
     /// `render` into an offscreen target.
-    pub fn render_to(&self, gpu: &Gpu, face: &Face, view: &View, target: &crate::Target) {
+    pub fn render_to(&self, gpu: &Gpu, face: &Face, view: &View, target: &crate::target::Target) {
         self.render(gpu, face, view, &target.colour_view, &target.attachments);
+    }
+}
+
+impl AsRef<TargetLayouts> for Renderer {
+    fn as_ref(&self) -> &TargetLayouts {
+        &self.target_layouts
     }
 }
 

@@ -27,7 +27,7 @@ fn splat_vertex(vertex: u32, scale: f32, push_back: f32) -> VsOut {
     } else if (v == 1u) {
         triangle = vec2<f32>(1.7320508, -1.0);
     }
-    let s = draw_splats[inst];
+    let s = splats[inst];
     let normal = splat_normal(s);
     var c = square * scale;
     if (draw_uniforms.shape == TRIANGLE) {

@@ -46,7 +46,7 @@ const GAUSS_K: f32 = 1.2;
 const GAUSS_FIXED: f32 = 1048576.0;
 
 @group(0) @binding(0) var<storage, read> draw_uniforms: Uniforms;
-@group(0) @binding(1) var<storage, read> draw_splats: array<Splat>;
+@group(0) @binding(1) var<storage, read> splats: array<Splat>;
 
 struct VsOut {
     @builtin(position) position: vec4<f32>,

@@ -2,9 +2,10 @@
 //! (depth, and the Gaussian's accumulation), and an offscreen colour
 //! texture that can be read back for tests, tools and benchmarks.
 
+use crate::error::RenderError;
+use crate::face::storage_entry;
+use crate::formats::{ACCUM_FORMAT, DEPTH_FORMAT};
 use crate::gpu::Gpu;
-use crate::renderer::{Renderer, ACCUM_FORMAT, DEPTH_FORMAT};
-use crate::RenderError;
 
 /// Where each per-size buffer and texture sits in the modules that bind
 /// them (`renderer::modules`), named as the WGSL variable that does; the
@@ -42,6 +43,67 @@ pub(crate) mod binding {
         (1, RASTER_COLOUR, "raster_colour"),
         (2, GAUSS_FRONT, "gauss_front"),
     ];
+}
+
+/// The bind group layouts of a target's buffers and textures, and its
+/// colour format: made once by the renderer, whose pipelines use them.
+pub struct TargetLayouts {
+    pub(crate) colour_format: wgpu::TextureFormat,
+    pub(crate) raster: wgpu::BindGroupLayout,
+    pub(crate) resolve: wgpu::BindGroupLayout,
+    pub(crate) accum: wgpu::BindGroupLayout,
+    pub(crate) front: wgpu::BindGroupLayout,
+}
+
+impl TargetLayouts {
+    pub(crate) fn new(device: &wgpu::Device, colour_format: wgpu::TextureFormat) -> TargetLayouts {
+        use binding::*;
+        use wgpu::BufferBindingType::Storage;
+        let (c, f) = (wgpu::ShaderStages::COMPUTE, wgpu::ShaderStages::FRAGMENT);
+        let (ro, rw) = (Storage { read_only: true }, Storage { read_only: false });
+        let entry = storage_entry;
+        let raster_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+            label: Some("raster"),
+            entries: &[entry(RASTER_DEPTH, c, rw), entry(RASTER_COLOUR, c, rw)],
+        });
+        let resolve_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+            label: Some("resolve"),
+            entries: &[entry(RESOLVE_DEPTH, f, ro), entry(RESOLVE_COLOUR, f, ro)],
+        });
+        let accum_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+            label: Some("accum"),
+            entries: &[wgpu::BindGroupLayoutEntry {
+                binding: ACCUM,
+                visibility: wgpu::ShaderStages::FRAGMENT,
+                ty: wgpu::BindingType::Texture {
+                    sample_type: wgpu::TextureSampleType::Float { filterable: false },
+                    view_dimension: wgpu::TextureViewDimension::D2,
+                    multisampled: false,
+                },
+                count: None,
+            }],
+        });
+        let front_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+            label: Some("gauss_front"),
+            entries: &[wgpu::BindGroupLayoutEntry {
+                binding: GAUSS_FRONT,
+                visibility: c,
+                ty: wgpu::BindingType::Texture {
+                    sample_type: wgpu::TextureSampleType::Depth,
+                    view_dimension: wgpu::TextureViewDimension::D2,
+                    multisampled: false,
+                },
+                count: None,
+            }],
+        });
+        TargetLayouts {
+            colour_format,
+            raster: raster_layout,
+            resolve: resolve_layout,
+            accum: accum_layout,
+            front: front_layout,
+        }
+    }
 }
 
 /// Depth and accumulation textures of one size, shared by every shape.
@@ -92,7 +154,13 @@ fn texture(
 }
 
 impl Attachments {
-    pub fn new(gpu: &Gpu, renderer: &Renderer, width: u32, height: u32) -> Attachments {
+    pub fn new(
+        gpu: &Gpu,
+        layouts: &impl AsRef<TargetLayouts>,
+        width: u32,
+        height: u32,
+    ) -> Attachments {
+        let layouts = layouts.as_ref();
         // Also read in compute: the Gaussian's small splats are tested
         // against the front surface.
         let depth = texture(
@@ -105,7 +173,7 @@ impl Attachments {
         let depth_view = depth.create_view(&Default::default());
         let front_bind = gpu.device.create_bind_group(&wgpu::BindGroupDescriptor {
             label: Some("gauss_front"),
-            layout: &renderer.front_layout,
+            layout: &layouts.front,
             entries: &[wgpu::BindGroupEntry {
                 binding: binding::GAUSS_FRONT,
                 resource: wgpu::BindingResource::TextureView(&depth_view),
@@ -121,7 +189,7 @@ impl Attachments {
         let accum_view = accum.create_view(&Default::default());
         let accum_bind = gpu.device.create_bind_group(&wgpu::BindGroupDescriptor {
             label: Some("accum"),
-            layout: &renderer.accum_layout,
+            layout: &layouts.accum,
             entries: &[wgpu::BindGroupEntry {
                 binding: binding::ACCUM,
                 resource: wgpu::BindingResource::TextureView(&accum_view),
@@ -189,12 +257,12 @@ impl Attachments {
             accum_bind,
             raster_bind: bind(
                 "raster",
-                &renderer.raster_layout,
+                &layouts.raster,
                 (binding::RASTER_DEPTH, binding::RASTER_COLOUR),
             ),
             resolve_bind: bind(
                 "resolve",
-                &renderer.resolve_layout,
+                &layouts.resolve,
                 (binding::RESOLVE_DEPTH, binding::RESOLVE_COLOUR),
             ),
             raster_depth,
@@ -212,13 +280,20 @@ pub struct Target {
     pub attachments: Attachments,
 }
 
+impl AsRef<TargetLayouts> for TargetLayouts {
+    fn as_ref(&self) -> &TargetLayouts {
+        self
+    }
+}
+
 impl Target {
-    pub fn new(gpu: &Gpu, renderer: &Renderer, width: u32, height: u32) -> Target {
+    pub fn new(gpu: &Gpu, layouts: &impl AsRef<TargetLayouts>, width: u32, height: u32) -> Target {
+        let layouts = layouts.as_ref();
         let colour = texture(
             gpu,
             width,
             height,
-            renderer.colour_format,
+            layouts.colour_format,
             wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::COPY_SRC,
         );
         Target {
@@ -226,7 +301,7 @@ impl Target {
             height,
             colour_view: colour.create_view(&Default::default()),
             colour,
-            attachments: Attachments::new(gpu, renderer, width, height),
+            attachments: Attachments::new(gpu, layouts, width, height),
         }
     }
 
@@ -267,7 +342,7 @@ impl Target {
             },
         );
         gpu.queue.submit([enc.finish()]);
-        let raw = crate::map_read(gpu, &staging)?;
+        let raw = crate::gpu::map_read(gpu, &staging)?;
         let bgra = matches!(
             self.colour.format(),
             wgpu::TextureFormat::Bgra8Unorm | wgpu::TextureFormat::Bgra8UnormSrgb

@@ -15,10 +15,10 @@ use std::time::{Duration, Instant};
 use anyhow::{Context, Result};
 use clap::Parser;
 use lianpu_kiosk::{Action, KioskConfig};
+use lianpu_player::control::Control;
 use lianpu_player::library::LoadedPack;
 use lianpu_player::panel::{self, PanelSource};
 use lianpu_player::show::{Show, ShowOptions};
-use lianpu_player::window::Control;
 use lianpu_render::{Gpu, Renderer, Target, OFFSCREEN_FORMAT};
 use lianpu_tests::SimPanel;
 

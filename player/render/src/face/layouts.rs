@@ -14,7 +14,7 @@ pub(crate) mod binding {
     pub const CUT_UPPER: u32 = 4;
     pub const CUT_COLOURS: u32 = 5;
     pub const CUT_SPLATS: u32 = 6;
-    pub const CUT_DRAW: u32 = 7;
+    pub const CUT_DRAW_ARGS: u32 = 7;
     pub const CUT_FRONTIER: u32 = 8;
     pub const CUT_RESIDUALS: u32 = 9;
     // The node records' further chunks (`cut_nodes` is the first).
@@ -31,7 +31,7 @@ pub(crate) mod binding {
     // counts the cut wrote, read by the draw and the compute rasteriser.
     pub const DRAW_UNIFORMS: u32 = 0;
     pub const DRAW_SPLATS: u32 = 1;
-    pub const RASTER_COUNTS: u32 = 2;
+    pub const DRAW_ARGS_IN_DRAW: u32 = 2;
 
     /// (group, binding, WGSL variable) in cut.wgsl.
     #[cfg(test)]
@@ -42,8 +42,8 @@ pub(crate) mod binding {
         (0, CUT_REGIONS, "cut_regions"),
         (0, CUT_UPPER, "cut_upper"),
         (0, CUT_COLOURS, "cut_colours"),
-        (0, CUT_SPLATS, "cut_splats"),
-        (0, CUT_DRAW, "cut_draw"),
+        (0, CUT_SPLATS, "splats"),
+        (0, CUT_DRAW_ARGS, "draw_args"),
         (0, CUT_FRONTIER, "cut_frontier"),
         (0, CUT_RESIDUALS, "cut_residuals"),
         (0, CUT_NODES_1, "cut_nodes_1"),
@@ -58,8 +58,8 @@ pub(crate) mod binding {
     #[cfg(test)]
     pub const IN_DRAW: [(u32, u32, &str); 3] = [
         (0, DRAW_UNIFORMS, "draw_uniforms"),
-        (0, DRAW_SPLATS, "draw_splats"),
-        (0, RASTER_COUNTS, "raster_counts"),
+        (0, DRAW_SPLATS, "splats"),
+        (0, DRAW_ARGS_IN_DRAW, "draw_args"),
     ];
 }
 
@@ -121,7 +121,7 @@ impl FaceLayouts {
                     e(CUT_UPPER, c, ro),
                     e(CUT_COLOURS, c, ro),
                     e(CUT_SPLATS, c, rw),
-                    e(CUT_DRAW, c, rw),
+                    e(CUT_DRAW_ARGS, c, rw),
                     e(CUT_FRONTIER, c, rw),
                     e(CUT_RESIDUALS, c, ro),
                     e(CUT_NODES_1, c, ro),
@@ -136,7 +136,7 @@ impl FaceLayouts {
                 &[
                     e(DRAW_UNIFORMS, vf | c, ro),
                     e(DRAW_SPLATS, v | c, ro),
-                    e(RASTER_COUNTS, c, ro),
+                    e(DRAW_ARGS_IN_DRAW, c, ro),
                 ],
             ),
         }

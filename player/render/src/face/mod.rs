@@ -4,6 +4,7 @@
 //! first (a picture at once), the rest a slice per frame from the pack's
 //! memory map, so switching character never stalls a frame.
 
+mod count_reader;
 mod layouts;
 mod plan;
 mod readback;
@@ -16,6 +17,7 @@ use lianpu_anim::pose::{Deformed, UpperTree};
 use lianpu_format::tree::SplatTree;
 use wgpu::util::DeviceExt;
 
+use count_reader::CountReader;
 #[cfg(test)]
 pub(crate) use layouts::binding as binding_names;
 use layouts::binding;
@@ -23,14 +25,13 @@ pub(crate) use layouts::storage_entry;
 pub use layouts::FaceLayouts;
 use plan::Pending;
 pub use plan::{FacePlan, Source};
-use readback::CountReader;
 pub use records::{splat_for, Splat};
 pub(crate) use records::{CutFlags, CutView, DrawUniforms};
 use records::{CutUniforms, FaceScales, FrontierState, RegionGpu, UpperGpu, VERTICES_PER_SPLAT};
 pub(crate) use records::{DRAW_ARGS, SPLAT_BYTES};
 
+use crate::error::RenderError;
 use crate::gpu::Gpu;
-use crate::RenderError;
 
 const NODE_LEN: u64 = lianpu_format::tree::NODE_LEN as u64;
 /// The most buffers a tree's node records are split across, where one
@@ -70,8 +71,8 @@ pub struct Face {
     draw_uniforms: wgpu::Buffer,
     cut_regions: wgpu::Buffer,
     cut_upper: wgpu::Buffer,
-    cut_splats: wgpu::Buffer,
-    pub(crate) cut_draw: wgpu::Buffer,
+    splats: wgpu::Buffer,
+    pub(crate) draw_args: wgpu::Buffer,
     pub(crate) cut_bind: wgpu::BindGroup,
     cut_layout: wgpu::BindGroupLayout,
     /// The cut's bind group but for the residuals, which may grow.
@@ -331,12 +332,12 @@ impl Face {
         );
         let splats = buffer(
             device,
-            "cut_splats",
+            "splats",
             splat_capacity as u64 * SPLAT_BYTES,
             storage | wgpu::BufferUsages::COPY_SRC,
         );
         let draw_args = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
-            label: Some("cut_draw"),
+            label: Some("draw_args"),
             contents: bytemuck::cast_slice(&DRAW_ARGS),
             usage: wgpu::BufferUsages::STORAGE
                 | wgpu::BufferUsages::INDIRECT
@@ -382,7 +383,7 @@ impl Face {
             (CUT_UPPER, upper.clone()),
             (CUT_COLOURS, colour_buf.clone()),
             (CUT_SPLATS, splats.clone()),
-            (CUT_DRAW, draw_args.clone()),
+            (CUT_DRAW_ARGS, draw_args.clone()),
             (CUT_FRONTIER, frontier_state.clone()),
         ];
         let cut_bind = cut_bind_group(device, &layouts.cut, &cut_buffers, &residuals);
@@ -409,7 +410,7 @@ impl Face {
             &[
                 (DRAW_UNIFORMS, &draw_uniforms),
                 (DRAW_SPLATS, &splats),
-                (RASTER_COUNTS, &draw_args),
+                (DRAW_ARGS_IN_DRAW, &draw_args),
             ],
         );
         let count_reader = CountReader::new(device);
@@ -457,8 +458,8 @@ impl Face {
             draw_uniforms,
             cut_regions: regions,
             cut_upper: upper,
-            cut_splats: splats,
-            cut_draw: draw_args,
+            splats,
+            draw_args,
             cut_bind,
             cut_layout: layouts.cut.clone(),
             cut_buffers,
@@ -529,7 +530,7 @@ impl Face {
             return;
         }
         let q = &gpu.queue;
-        q.write_buffer(&self.cut_draw, 0, bytemuck::cast_slice(&DRAW_ARGS));
+        q.write_buffer(&self.draw_args, 0, bytemuck::cast_slice(&DRAW_ARGS));
         q.write_buffer(&self.frontier_a, 0, bytemuck::bytes_of(&0u32));
         q.write_buffer(
             &self.cut_frontier,
@@ -621,9 +622,9 @@ impl Face {
     pub fn upload_splats(&self, gpu: &Gpu, splats: &[Splat]) {
         let n = splats.len().min(self.splat_capacity as usize);
         gpu.queue
-            .write_buffer(&self.cut_splats, 0, bytemuck::cast_slice(&splats[..n]));
+            .write_buffer(&self.splats, 0, bytemuck::cast_slice(&splats[..n]));
         gpu.queue.write_buffer(
-            &self.cut_draw,
+            &self.draw_args,
             0,
             bytemuck::cast_slice(&[VERTICES_PER_SPLAT * n as u32, 1, 0, 0, n as u32, 0, 0, 0]),
         );

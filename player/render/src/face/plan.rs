@@ -7,7 +7,7 @@ use std::sync::Arc;
 use lianpu_anim::pose::UpperTree;
 use lianpu_format::tree::SplatTree;
 
-use crate::RenderError;
+use crate::error::RenderError;
 
 /// The CPU's share of putting a tree on the GPU (O(nodes): child
 /// offsets, the upper tree, level ranges), done once per character and

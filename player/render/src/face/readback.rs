@@ -2,36 +2,10 @@
 //! without stalling (for the level-of-detail controller and the staff
 //! screen), and the whole splat list outside a frame (tests, tools).
 
-use std::sync::Arc;
-
 use super::records::{Splat, SPLAT_BYTES};
 use super::Face;
+use crate::error::RenderError;
 use crate::gpu::Gpu;
-use crate::RenderError;
-
-/// Reads the splat count back without waiting: a copy of the draw
-/// arguments is mapped asynchronously and read a frame or more later.
-pub(super) struct CountReader {
-    pub staging: wgpu::Buffer,
-    /// 0 idle, 1 copy submitted and mapping, 2 mapped (ready to read).
-    pub state: Arc<std::sync::atomic::AtomicU8>,
-    pub last: Option<u32>,
-}
-
-impl CountReader {
-    pub fn new(device: &wgpu::Device) -> CountReader {
-        CountReader {
-            staging: device.create_buffer(&wgpu::BufferDescriptor {
-                label: Some("splat_count"),
-                size: 16,
-                usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
-                mapped_at_creation: false,
-            }),
-            state: Arc::new(std::sync::atomic::AtomicU8::new(0)),
-            last: None,
-        }
-    }
-}
 
 impl Face {
     /// The splat count of a recent frame, without stalling: call once per
@@ -44,7 +18,7 @@ impl Face {
         match r.state.load(Ordering::Acquire) {
             0 => {
                 let mut enc = gpu.device.create_command_encoder(&Default::default());
-                enc.copy_buffer_to_buffer(&self.cut_draw, 16, &r.staging, 0, 16);
+                enc.copy_buffer_to_buffer(&self.draw_args, 16, &r.staging, 0, 16);
                 gpu.queue.submit([enc.finish()]);
                 r.state.store(1, Ordering::Release);
                 let state = r.state.clone();
@@ -78,7 +52,7 @@ impl Face {
     /// How many splats the last frame drew by the raster draw and by the
     /// compute rasteriser (a read-back, outside any frame).
     pub fn read_counts(&self, gpu: &Gpu) -> Result<[u32; 2], RenderError> {
-        let args = crate::read_buffer(gpu, &self.cut_draw, 32)?;
+        let args = crate::gpu::read_buffer(gpu, &self.draw_args, 32)?;
         let word = |k: usize| u32::from_le_bytes(args[4 * k..4 * k + 4].try_into().expect("4"));
         Ok(clamp_counts(self.splat_capacity, word(4), word(5)))
     }
@@ -89,7 +63,7 @@ impl Face {
         let [large, small] = self.read_counts(gpu)?;
         let mut out = Vec::with_capacity((large + small) as usize);
         if large > 0 {
-            let bytes = crate::read_buffer(gpu, &self.cut_splats, large as u64 * SPLAT_BYTES)?;
+            let bytes = crate::gpu::read_buffer(gpu, &self.splats, large as u64 * SPLAT_BYTES)?;
             out.extend(bytemuck::pod_collect_to_vec::<u8, Splat>(&bytes));
         }
         if small > 0 {
@@ -97,7 +71,7 @@ impl Face {
             // the first small splat.
             let from = (self.splat_capacity - small) as u64 * SPLAT_BYTES;
             let bytes =
-                crate::read_buffer_from(gpu, &self.cut_splats, from, small as u64 * SPLAT_BYTES)?;
+                crate::gpu::read_buffer_from(gpu, &self.splats, from, small as u64 * SPLAT_BYTES)?;
             out.extend(
                 bytemuck::pod_collect_to_vec::<u8, Splat>(&bytes)
                     .into_iter()

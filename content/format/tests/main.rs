@@ -1,0 +1,4 @@
+//! The pack formats' integration tests, one binary.
+
+mod hostile;
+mod readers;

@@ -1,0 +1,133 @@
+//! What is drawn over the face: the crossfade from the picture shown
+//! last, captions and staff text with their boxes; made again on a new
+//! device, and the text's font again with a new pack.
+
+use lianpu_render::{Dissolve, Gpu, Overlay, Renderer, TextLayer};
+
+use crate::library::LoadedPack;
+use crate::text;
+
+/// Staff lines (warning or not), the caption (Chinese, English), the frame size.
+type TextShown = (Vec<(String, bool)>, Option<(String, String)>, (u32, u32));
+
+pub struct Layers {
+    text: TextLayer,
+    caption_box: Overlay,
+    staff_box: Overlay,
+    dissolve: Dissolve,
+    /// What the text layer shows now.
+    text_shown: TextShown,
+    /// When the running crossfade began.
+    fade_from: Option<u64>,
+}
+
+impl Layers {
+    pub fn new(gpu: &Gpu, renderer: &Renderer, pack: &LoadedPack) -> Layers {
+        Layers {
+            text: text_layer(gpu, renderer, pack),
+            caption_box: Overlay::new(gpu, renderer.colour_format),
+            staff_box: Overlay::new(gpu, renderer.colour_format),
+            dissolve: Dissolve::new(gpu, renderer.colour_format),
+            text_shown: Default::default(),
+            fade_from: None,
+        }
+    }
+
+    pub fn gpu_bytes(&self) -> u64 {
+        self.caption_box.gpu_bytes() + self.staff_box.gpu_bytes() + self.dissolve.gpu_bytes()
+    }
+
+    /// The text in `pack`'s font from now on.
+    pub fn set_font(&mut self, gpu: &Gpu, renderer: &Renderer, pack: &LoadedPack) {
+        self.text = text_layer(gpu, renderer, pack);
+        self.text_shown = Default::default();
+    }
+
+    /// After a switch (`switched`), lays the picture shown last over the
+    /// new one in `colour`, fading out over `fade_ms`; every frame (before
+    /// captions and staff text) is remembered as the picture a switch
+    /// would fade from, where `picture` can be copied.
+    pub fn crossfade(
+        &mut self,
+        gpu: &Gpu,
+        picture: &wgpu::Texture,
+        colour: &wgpu::TextureView,
+        switched: bool,
+        fade_ms: u64,
+        now_ms: u64,
+    ) {
+        if fade_ms == 0 {
+            return;
+        }
+        if switched && self.dissolve.begin() {
+            self.fade_from = Some(now_ms);
+        }
+        if let Some(t0) = self.fade_from {
+            if now_ms < t0 + fade_ms {
+                let opacity = 1.0 - (now_ms - t0) as f32 / fade_ms as f32;
+                self.dissolve.draw(gpu, colour, opacity);
+            } else {
+                self.fade_from = None;
+            }
+        }
+        if picture.usage().contains(wgpu::TextureUsages::COPY_SRC) {
+            self.dissolve.remember(gpu, picture);
+        }
+    }
+
+    /// Lays out `lines` for staff and `caption` over a frame of `size`,
+    /// when they differ from what is laid out already.
+    pub fn set_text(
+        &mut self,
+        gpu: &Gpu,
+        lines: Vec<(String, bool)>,
+        caption: Option<(String, String)>,
+        size: (u32, u32),
+    ) {
+        let shown = (lines, caption, size);
+        if shown == self.text_shown {
+            return;
+        }
+        let caption_panel = shown
+            .1
+            .as_ref()
+            .and_then(|(zh, en)| text::caption_bar(&mut self.text, zh, en, size));
+        let staff_panel = text::staff_panel(&mut self.text, &shown.0, size);
+        let mut blocks = Vec::new();
+        for (panel, overlay) in [
+            (&caption_panel, &mut self.caption_box),
+            (&staff_panel, &mut self.staff_box),
+        ] {
+            match panel {
+                Some(p) => {
+                    let (x, y, w, h) = p.rect;
+                    let (w, h) = (w.clamp(1, size.0), h.clamp(1, size.1));
+                    // A translucent box keeps the text readable over paint.
+                    overlay.fill(gpu, [0, 0, 0, 170], (x, y, w, h), size);
+                    blocks.extend(p.blocks.iter().cloned());
+                }
+                None => overlay.set(gpu, None, (0, 0), size),
+            }
+        }
+        if let Err(e) = self.text.set(gpu, &blocks, size) {
+            tracing::warn!("text: {e}");
+        }
+        self.text_shown = shown;
+    }
+
+    /// Draws the caption's and staff text's boxes, then the text, over `colour`.
+    pub fn draw_text(&self, gpu: &Gpu, colour: &wgpu::TextureView) {
+        self.caption_box.draw(gpu, colour);
+        self.staff_box.draw(gpu, colour);
+        self.text.draw(gpu, colour);
+    }
+}
+
+/// The text layer in the pack's own caption font.
+fn text_layer(gpu: &Gpu, renderer: &Renderer, pack: &LoadedPack) -> TextLayer {
+    let font = pack.caption_font();
+    if font.is_none() {
+        tracing::warn!("this pack carries no caption font: no captions or staff text");
+    }
+    TextLayer::new(gpu, renderer.colour_format, font)
+}

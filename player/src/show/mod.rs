@@ -1,0 +1,674 @@
+//! The exhibit as it runs, frame by frame, independent of where frames go
+//! (a window's surface, or a texture in tests and benchmarks). `Show`
+//! holds the kiosk state machine, which chooses what to show, and the
+//! parts that carry it out: the character on the GPU and the loader
+//! preparing the next ([`loader`]), a pack on its way in ([`incoming`]),
+//! the hours ([`hours`]), the clip's clock and sound ([`clip_clock`]),
+//! what staff are told ([`staff`]) and what is drawn over the face
+//! ([`layers`]); the LOD controller holds the frame rate.
+
+pub mod clip_clock;
+pub mod hours;
+pub mod incoming;
+pub mod layers;
+pub mod loader;
+pub mod pacing;
+pub mod staff;
+
+use std::sync::Arc;
+use std::time::Instant;
+
+use anyhow::{Context, Result};
+use lianpu_anim::clip;
+use lianpu_anim::lod::FrameStats;
+use lianpu_kiosk::kiosk::Request;
+use lianpu_kiosk::{Action, Civil, Kiosk, KioskConfig, Light, Showing};
+use lianpu_render::{Attachments, Cut, Face, Gpu, Lighting, Renderer, Shape, View};
+
+use crate::audio::{Audio, ClipKey};
+use crate::control::Control;
+use crate::library::{Character, LoadedPack};
+use crate::metrics::Metrics;
+use crate::scene;
+use clip_clock::ClipClock;
+use hours::Opening;
+use incoming::Incoming;
+use layers::Layers;
+use loader::{Loader, Prepared};
+use pacing::Pacing;
+use staff::Staff;
+
+/// Nodes uploaded before a new face is first drawn, and per frame after.
+const FIRST_NODES: usize = 32_768;
+const NODES_PER_FRAME: usize = 262_144;
+
+#[derive(Clone, Copy, Debug)]
+pub struct ShowOptions {
+    pub shape: Shape,
+    pub splat_budget: u32,
+    pub start_threshold_px: f32,
+    pub captions: bool,
+}
+
+impl Default for ShowOptions {
+    fn default() -> ShowOptions {
+        ShowOptions {
+            shape: Shape::Round,
+            splat_budget: 4_000_000,
+            start_threshold_px: 1.0,
+            captions: true,
+        }
+    }
+}
+
+/// The character drawn: its place in the kiosk's catalogue, and its
+/// scheme's.
+struct Current {
+    index: usize,
+    character: Arc<Character>,
+    face: Face,
+    scheme: usize,
+}
+
+impl Current {
+    /// `prepared` (with the scheme index it took) on the GPU, its coarse
+    /// levels first.
+    fn upload(
+        gpu: &Gpu,
+        renderer: &Renderer,
+        pack: &LoadedPack,
+        index: usize,
+        (prepared, scheme): (Prepared, usize),
+    ) -> Result<Current> {
+        let on = prepared.onto_gpu(gpu, renderer, pack, FIRST_NODES)?;
+        Ok(Current {
+            index,
+            character: on.character,
+            face: on.face,
+            scheme,
+        })
+    }
+}
+
+/// What a frame did, for the caller's records.
+#[derive(Clone, Debug, Default)]
+pub struct FrameInfo {
+    pub showing: Option<Showing>,
+    pub threshold_px: f32,
+    pub splats: Option<u32>,
+    /// How many splats the current face's list holds, where a cut can
+    /// outgrow it.
+    pub splat_room: Option<u32>,
+    /// Nodes of the current face on the GPU, of its total.
+    pub loaded: (u32, u32),
+    /// The character drawn (the previous one while the next loads).
+    pub drawn_character: usize,
+    /// The caption shown: Chinese, English.
+    pub caption: Option<(String, String)>,
+}
+
+/// What a frame shows, to tell a switch: character drawn, scheme, clip,
+/// its start, open.
+type Look = (usize, usize, usize, u64, bool);
+
+pub struct Show {
+    pack: Arc<LoadedPack>,
+    pub config: KioskConfig,
+    pub kiosk: Kiosk,
+    options: ShowOptions,
+    current: Current,
+    loader: Loader,
+    pacing: Pacing,
+    layers: Layers,
+    look: Option<Look>,
+    colour_format: wgpu::TextureFormat,
+    adapter: String,
+    clip_clock: ClipClock,
+    opening: Opening,
+    staff: Staff,
+    /// A pack installed while playing, being prepared; it replaces the
+    /// playing one when a clip ends.
+    incoming: Option<Incoming>,
+    /// Packs switched to while playing.
+    pub pack_switches: u64,
+    metrics: Option<Arc<Metrics>>,
+}
+
+/// The renderer's lights from the config's.
+pub fn lighting(light: &Light) -> Lighting {
+    if !light.lit {
+        return Lighting::UNLIT;
+    }
+    Lighting {
+        key_direction: glam::Vec3::from(light.key_direction),
+        key: light.key,
+        fill: light.fill,
+        ambient: light.ambient,
+    }
+}
+
+impl Show {
+    pub fn new(
+        gpu: &Gpu,
+        renderer: &Renderer,
+        pack: Arc<LoadedPack>,
+        config: KioskConfig,
+        options: ShowOptions,
+        now_ms: u64,
+    ) -> Result<Show> {
+        let cat = incoming::catalogue(&pack)
+            .context("the pack has no character with a scheme and a clip")?;
+        let mut kiosk = Kiosk::new(cat, config.idle_return_ms, now_ms);
+        // A character that cannot be shown here (a tree too large for this
+        // GPU) is left out and the loop starts with the next; only when
+        // none can be shown does the show fail.
+        let mut left_out = Vec::new();
+        let current = loop {
+            let showing = kiosk.showing();
+            let id = kiosk.catalogue.characters[showing.character].id.clone();
+            let made = Prepared::with_scheme_index(&pack, &id, showing.scheme)
+                .and_then(|p| Current::upload(gpu, renderer, &pack, showing.character, p));
+            match made {
+                Ok(current) => break current,
+                Err(e) if kiosk.withdraw(showing.character, now_ms) => {
+                    tracing::warn!("cannot show {id}: {e:#}");
+                    left_out.push(format!(
+                        "cannot show {id}: {e:#}; it is left out until the pack changes"
+                    ));
+                }
+                Err(e) => {
+                    return Err(e.context(format!("cannot show {id}, nor any other character")))
+                }
+            }
+        };
+        let pacing = Pacing::new(
+            config.frames_per_second,
+            options.splat_budget,
+            options.start_threshold_px,
+        );
+        let mut show = Show {
+            loader: Loader::new(pack.clone()),
+            layers: Layers::new(gpu, renderer, &pack),
+            pack,
+            config,
+            kiosk,
+            options,
+            current,
+            pacing,
+            look: None,
+            colour_format: renderer.colour_format,
+            adapter: gpu.adapter_info.name.clone(),
+            clip_clock: ClipClock::default(),
+            opening: Opening::default(),
+            staff: Staff::default(),
+            incoming: None,
+            pack_switches: 0,
+            metrics: None,
+        };
+        for m in left_out.into_iter().chain(show.missing_characters()) {
+            show.message(now_ms, m);
+        }
+        Ok(show)
+    }
+
+    /// Rebuilds everything on the GPU (after a lost device) on `gpu`.
+    pub fn rebuild(&mut self, gpu: &Gpu, renderer: &Renderer) -> Result<()> {
+        let id = self.current.character.entry.id.clone();
+        let prepared = Prepared::with_scheme_index(&self.pack, &id, self.current.scheme)?;
+        self.current = Current::upload(gpu, renderer, &self.pack, self.current.index, prepared)?;
+        self.layers = Layers::new(gpu, renderer, &self.pack);
+        self.colour_format = renderer.colour_format;
+        self.adapter = gpu.adapter_info.name.clone();
+        Ok(())
+    }
+
+    /// The presented frames' times so far.
+    pub fn stats(&self) -> &FrameStats {
+        &self.pacing.stats
+    }
+
+    /// Bytes of the GPU buffers and textures the show holds (the face and
+    /// the overlay; the target belongs to the caller).
+    pub fn gpu_bytes(&self) -> u64 {
+        self.current.face.gpu_bytes() + self.layers.gpu_bytes()
+    }
+
+    /// Says where the pack came from on the staff screen.
+    pub fn set_pack_source(&mut self, source: String) {
+        if let Some(m) = &self.metrics {
+            m.set_pack(&self.pack.manifest, &source);
+        }
+        self.staff.pack_source = source;
+    }
+
+    pub fn set_trust_warning(&mut self, warning: Option<String>) {
+        self.staff.trust_warning = warning;
+    }
+
+    /// Keeps `metrics` up to date from now on.
+    pub fn set_metrics(&mut self, metrics: Arc<Metrics>) {
+        metrics.set_pack(&self.pack.manifest, &self.staff.pack_source);
+        self.metrics = Some(metrics);
+    }
+
+    /// The panel's connection, as its thread last saw it.
+    pub fn panel_state(&self, connected: bool, garbled: u64) {
+        if let Some(m) = &self.metrics {
+            m.panel_connected.set(connected as i64);
+            m.panel_garbled.set(garbled as i64);
+        }
+    }
+
+    /// A line for staff while something is under way; `None` clears it.
+    pub fn set_notice(&mut self, notice: Option<String>) {
+        self.staff.notice = notice;
+    }
+
+    /// Input from outside the frame loop, taken at `now_ms`.
+    pub fn apply(&mut self, control: Control, now_ms: u64) {
+        match control {
+            Control::Act(a) => self.act(&a, now_ms),
+            Control::Message(m) => self.message(now_ms, m),
+            Control::Notice(n) => self.set_notice(n),
+            Control::Pack(p) => self.offer_pack(p, now_ms),
+            Control::Panel { connected, garbled } => self.panel_state(connected, garbled),
+        }
+    }
+
+    /// A pack to play from the end of the current clip (its first
+    /// character is prepared meanwhile, off the frame loop).
+    pub fn offer_pack(&mut self, pack: Arc<LoadedPack>, now_ms: u64) {
+        match Incoming::new(pack, self.config.idle_return_ms, now_ms) {
+            Ok(incoming) => self.incoming = Some(incoming),
+            Err(why) => self.message(now_ms, why),
+        }
+    }
+
+    /// Whether a pack offered while playing is still being prepared.
+    pub fn pack_arriving(&self) -> bool {
+        self.incoming.is_some()
+    }
+
+    /// Switches to the incoming pack once it is prepared and a clip has
+    /// just begun (or the exhibit is closed).
+    fn follow_incoming(&mut self, gpu: &Gpu, renderer: &Renderer, now_ms: u64) {
+        let Some(inc) = self.incoming.as_mut() else {
+            return;
+        };
+        match inc.poll() {
+            Ok(true) => {}
+            Ok(false) => return,
+            Err(why) => {
+                self.incoming = None;
+                self.message(now_ms, why);
+                return;
+            }
+        }
+        let showing = self.kiosk.showing();
+        let clip_began = self.look.is_some_and(|l| l.3 != showing.started_ms);
+        if self.opening.is_open() && !clip_began {
+            return;
+        }
+        let Some((inc, prepared)) = self.incoming.take().and_then(Incoming::arrived) else {
+            return;
+        };
+        match Current::upload(gpu, renderer, &inc.pack, inc.first, prepared) {
+            Ok(current) => self.switch_pack(gpu, renderer, inc, current, now_ms),
+            Err(e) => self.message(
+                now_ms,
+                format!("the new pack cannot be shown: {e:#}; playing on"),
+            ),
+        }
+    }
+
+    fn switch_pack(
+        &mut self,
+        gpu: &Gpu,
+        renderer: &Renderer,
+        inc: Incoming,
+        current: Current,
+        now_ms: u64,
+    ) {
+        self.current = current;
+        self.kiosk = Kiosk::new(inc.catalogue, self.config.idle_return_ms, now_ms);
+        self.loader = inc.loader;
+        self.layers.set_font(gpu, renderer, &inc.pack);
+        let m = &inc.pack.manifest;
+        let line = format!(
+            "now playing {} {} (sequence {})",
+            m.name, m.version, m.sequence
+        );
+        tracing::info!("{line}");
+        let source = format!("installed while playing: {} {}", m.name, m.version);
+        self.pack = inc.pack;
+        self.set_pack_source(source);
+        self.pack_switches += 1;
+        for m in self.missing_characters() {
+            self.message(now_ms, m);
+        }
+    }
+
+    /// Plays the clips' sound from now on (the window does; headless runs
+    /// on a simulated clock, faster than sound could follow).
+    pub fn enable_audio(&mut self, now_ms: u64) {
+        if let Some(m) = self.clip_clock.enable_audio(self.config.sound.volume) {
+            self.message(now_ms, m);
+        }
+    }
+
+    pub fn audio(&self) -> Option<&Audio> {
+        self.clip_clock.audio()
+    }
+
+    /// The local date and time for opening and quiet hours.
+    pub fn set_local_time(&mut self, at: Civil) {
+        self.opening.set_local_time(at);
+    }
+
+    /// Whether the exhibit is within its opening hours.
+    pub fn is_open(&self) -> bool {
+        self.opening.is_open()
+    }
+
+    /// Opens or closes on the hours: closed, the screen is black and the
+    /// sound silent; at opening the attract loop starts from its top.
+    fn follow_hours(&mut self, now_ms: u64) {
+        let Some((open, failed)) = self.opening.follow(&self.config) else {
+            return;
+        };
+        if open {
+            self.kiosk = Kiosk::new(
+                self.kiosk.catalogue.clone(),
+                self.config.idle_return_ms,
+                now_ms,
+            );
+        }
+        if let Some(m) = failed {
+            self.message(now_ms, m);
+        }
+    }
+
+    /// The clip's time: the sound's position while the clip has sound,
+    /// else the display clock; starts and stops the clip's sound.
+    fn clip_time(&mut self, showing: &Showing, now_ms: u64) -> f64 {
+        let display_ms = self.kiosk.clip_ms(now_ms) as f64;
+        let volume = self
+            .opening
+            .local_time()
+            .map(|at| self.config.sound.volume_at(at.minute));
+        // Sound starts once the clip's own face is drawn.
+        let ready = self.opening.is_open() && showing.character == self.current.index;
+        let key = ready.then_some(ClipKey {
+            character: showing.character,
+            clip: showing.clip,
+            started_ms: showing.started_ms,
+        });
+        let (tracks, pack) = (&self.current.character.tracks, &self.pack);
+        let wav = || {
+            tracks
+                .get(showing.clip)
+                .map(|(_, t)| t.audio.as_str())
+                .filter(|a| !a.is_empty())
+                .and_then(|a| pack.file(a).ok())
+        };
+        let (clip_ms, said) = self.clip_clock.clip_ms(display_ms, volume, key, wav);
+        if let Some(m) = said {
+            self.message(now_ms, m);
+        }
+        clip_ms
+    }
+
+    /// Messages put on screen for staff so far.
+    pub fn messages_shown(&self) -> u64 {
+        self.staff.messages_shown()
+    }
+
+    /// Every distinct message said so far (the first 64), for reports.
+    pub fn messages_said(&self) -> &[String] {
+        self.staff.messages_said()
+    }
+
+    pub fn message(&mut self, now_ms: u64, text: String) {
+        self.staff.message(now_ms, text);
+    }
+
+    fn missing_characters(&self) -> Vec<String> {
+        staff::missing_characters(&self.config.buttons, &self.kiosk.catalogue)
+    }
+
+    /// A visitor's or technician's action.
+    pub fn act(&mut self, action: &Action, now_ms: u64) {
+        if let Action::Character(id) = action {
+            if self.kiosk.catalogue.find(id).is_none() {
+                let text = format!(
+                    "a button asks for character {id:?}, which this pack does not have (it has {})",
+                    staff::character_ids(&self.kiosk.catalogue)
+                );
+                // Once on screen is enough while it is still up.
+                if !self.staff.is_up(&text) {
+                    self.message(now_ms, text);
+                }
+                return;
+            }
+        }
+        match self.kiosk.act(action, now_ms) {
+            Some(Request::NextShape) => {
+                self.options.shape = self.options.shape.next();
+                tracing::info!("splat shape: {}", self.options.shape);
+            }
+            Some(Request::Staff) => self.staff.open_screen(now_ms),
+            None => {}
+        }
+    }
+
+    /// A character that cannot be shown: said once, and left out of the
+    /// loop and of visitors' choices until the pack changes (so it is not
+    /// loaded again every frame), while what plays goes on.
+    fn withdraw(&mut self, character: usize, why: &str, now_ms: u64) {
+        let id = self.kiosk.catalogue.characters[character].id.clone();
+        self.kiosk.withdraw(character, now_ms);
+        self.message(
+            now_ms,
+            format!("cannot show {id}: {why}; it is left out until the pack changes"),
+        );
+    }
+
+    fn follow_kiosk(&mut self, gpu: &Gpu, renderer: &Renderer, now_ms: u64) {
+        let wanted = self.kiosk.showing();
+        // Withdrawn and nothing else to go to: the face shown stays.
+        if wanted.character != self.current.index && !self.kiosk.is_withdrawn(wanted.character) {
+            let id = &self.kiosk.catalogue.characters[wanted.character].id;
+            self.loader.want(wanted.character, id, wanted.scheme);
+            let made = match self.loader.ready() {
+                Some(Ok(prepared)) => Some(
+                    Current::upload(gpu, renderer, &self.pack, wanted.character, prepared)
+                        .map_err(|e| format!("{e:#}")),
+                ),
+                Some(Err(e)) => Some(Err(format!("{e:#}"))),
+                None => None,
+            };
+            match made {
+                Some(Ok(c)) => self.current = c,
+                Some(Err(why)) => self.withdraw(wanted.character, &why, now_ms),
+                None => {}
+            }
+        }
+        let wanted = self.kiosk.showing();
+        if wanted.character == self.current.index && wanted.scheme != self.current.scheme {
+            let scheme = self.current.character.entry.schemes[wanted.scheme]
+                .id
+                .clone();
+            match self.current.character.colours(&self.pack, &scheme) {
+                Ok(c) => {
+                    self.current.face.set_colours(gpu, &c);
+                    self.current.scheme = wanted.scheme;
+                }
+                Err(e) => self.message(now_ms, format!("cannot switch to {scheme}: {e}")),
+            }
+        }
+        if !self.current.face.is_complete() {
+            self.current.face.stream(gpu, NODES_PER_FRAME);
+        }
+    }
+
+    /// Records the time from the previous frame's presentation to this
+    /// one's: a frame later than one and a half intervals missed its
+    /// display refresh.
+    pub fn record_present(&mut self, seconds: f32) {
+        let (late, splats) = self.pacing.presented(seconds);
+        if let Some(m) = &self.metrics {
+            m.frame(seconds, late, splats);
+            m.audio_open
+                .set(self.audio().is_some_and(|a| a.has_device()) as i64);
+        }
+    }
+
+    /// The show goes on to `now_ms` without a picture, while no display
+    /// shows one (unplugged, switched off, hidden): the hours, the loop,
+    /// a pack arriving and the sound keep time as if frames were drawn,
+    /// so the face that comes back is the one the sound is at.
+    pub fn keep_time(&mut self, gpu: &Gpu, renderer: &Renderer, now_ms: u64) {
+        self.advance(gpu, renderer, now_ms);
+    }
+
+    /// Moves every clock-driven part of the show to `now_ms`: what is
+    /// showing and the clip's time.
+    fn advance(&mut self, gpu: &Gpu, renderer: &Renderer, now_ms: u64) -> (Showing, f64) {
+        self.follow_hours(now_ms);
+        self.kiosk.tick(now_ms);
+        self.follow_incoming(gpu, renderer, now_ms);
+        self.follow_kiosk(gpu, renderer, now_ms);
+        let showing = self.kiosk.showing();
+        let clip_ms = self.clip_time(&showing, now_ms);
+        (showing, clip_ms)
+    }
+
+    /// Draws the frame at `now_ms` (animation time, advanced by whole
+    /// display intervals) into `picture` (a crossfade needs it to allow
+    /// COPY_SRC; without, switches cut).
+    pub fn frame(
+        &mut self,
+        gpu: &Gpu,
+        renderer: &Renderer,
+        picture: &wgpu::Texture,
+        attachments: &Attachments,
+        now_ms: u64,
+    ) -> FrameInfo {
+        let started = Instant::now();
+        let view = picture.create_view(&Default::default());
+        let colour = &view;
+        self.pacing.begin(&self.current.face);
+        let (showing, clip_ms) = self.advance(gpu, renderer, now_ms);
+        let caption = self.draw_face(gpu, renderer, colour, attachments, &showing, clip_ms);
+        let switched = self.switched(&showing);
+        self.layers.crossfade(
+            gpu,
+            picture,
+            colour,
+            switched,
+            self.config.crossfade_ms,
+            now_ms,
+        );
+        self.pacing.submitted(gpu, started);
+        let shown = caption
+            .clone()
+            .filter(|_| self.options.captions)
+            .filter(|(zh, en)| !zh.trim().is_empty() || !en.trim().is_empty());
+        let size = (attachments.width, attachments.height);
+        let lines = self.staff_lines(now_ms);
+        self.layers.set_text(gpu, lines, shown, size);
+        self.layers.draw_text(gpu, colour);
+        self.pacing.end(gpu, &mut self.current.face);
+        FrameInfo {
+            showing: Some(showing),
+            threshold_px: self.pacing.threshold_px(),
+            splats: self.pacing.splats(),
+            splat_room: self.current.face.splat_room(),
+            loaded: self.current.face.loaded(),
+            drawn_character: self.current.index,
+            caption,
+        }
+    }
+
+    /// Draws the face as `showing` is at `clip_ms` (black while closed);
+    /// the clip's caption there.
+    fn draw_face(
+        &mut self,
+        gpu: &Gpu,
+        renderer: &Renderer,
+        colour: &wgpu::TextureView,
+        attachments: &Attachments,
+        showing: &Showing,
+        clip_ms: f64,
+    ) -> Option<(String, String)> {
+        let open = self.opening.is_open();
+        let ch = self.current.character.clone();
+        let (weights, rotation, caption) = match ch.tracks.get(showing.clip) {
+            Some((_, track)) if open && showing.character == self.current.index => {
+                let s = clip::sample(track, clip_ms);
+                (
+                    s.state.weights,
+                    s.state.rotation,
+                    s.caption.map(|(zh, en)| (zh.to_string(), en.to_string())),
+                )
+            }
+            _ => (Vec::new(), [0.0; 3], None),
+        };
+        if !open {
+            renderer.clear(gpu, colour);
+            return caption;
+        }
+        let def = ch.deformed(&weights);
+        self.current.face.set_pose(gpu, &def, &ch.neutral);
+        let camera = scene::framing(
+            ch.head,
+            rotation,
+            1.0,
+            attachments.width,
+            attachments.height,
+        );
+        let view = View {
+            camera: &camera,
+            cut: Cut::Hybrid {
+                threshold_px: self.pacing.threshold_px(),
+                small_px: self.config.compute_splats_px,
+            },
+            shape: self.options.shape,
+            light: lighting(&self.config.light),
+        };
+        renderer.render(gpu, &self.current.face, &view, colour, attachments);
+        caption
+    }
+
+    /// Whether what this frame shows differs from the last frame's (a
+    /// switch, which the crossfade fades across).
+    fn switched(&mut self, showing: &Showing) -> bool {
+        let look = (
+            self.current.index,
+            self.current.scheme,
+            showing.clip,
+            showing.started_ms,
+            self.opening.is_open(),
+        );
+        let switched = self.look.is_some_and(|l| l != look);
+        self.look = Some(look);
+        switched
+    }
+
+    fn staff_lines(&mut self, now_ms: u64) -> Vec<(String, bool)> {
+        let (character, splats) = (&self.current.character.entry.id, self.pacing.splats());
+        let figures = staff::Figures {
+            manifest: &self.pack.manifest,
+            adapter: &self.adapter,
+            colour_format: self.colour_format,
+            frames_per_second: self.config.frames_per_second,
+            stats: &self.pacing.stats,
+            character,
+            splats: splats.unwrap_or(0),
+            threshold_px: self.pacing.threshold_px(),
+            loaded: self.current.face.loaded(),
+            shape: self.options.shape,
+        };
+        self.staff.lines(now_ms, &figures)
+    }
+}

@@ -1,0 +1,96 @@
+//! Holding the frame rate: each frame's GPU time, measured from its start
+//! to the GPU finishing it, feeds the LOD controller, which sets the
+//! threshold the cut draws at; the splats drawn come back a frame or two
+//! late, and every presented frame's time goes into the statistics.
+
+use std::sync::{Arc, Mutex};
+use std::time::Instant;
+
+use lianpu_anim::lod::{FrameStats, LodConfig, LodController};
+use lianpu_render::{Face, Gpu};
+
+/// The first frames compile pipelines and upload the tree: their time
+/// says nothing about the load.
+const WARM_UP_FRAMES: u64 = 5;
+
+/// When a frame started, and how long it took once the GPU finished it.
+type FrameWork = (Instant, Option<f32>);
+
+pub struct Pacing {
+    lod: LodController,
+    /// Seconds from a frame's start to the GPU finishing it (the LOD
+    /// controller's input), written by the GPU's completion callback.
+    work: Arc<Mutex<Option<FrameWork>>>,
+    frames_seen: u64,
+    /// The splats the GPU last said it drew.
+    splats: Option<u32>,
+    pub stats: FrameStats,
+}
+
+impl Pacing {
+    pub fn new(frames_per_second: f32, splat_budget: u32, start_threshold_px: f32) -> Pacing {
+        Pacing {
+            lod: LodController::new(
+                LodConfig::for_rate(frames_per_second, splat_budget),
+                start_threshold_px,
+            ),
+            work: Arc::new(Mutex::new(None)),
+            frames_seen: 0,
+            splats: None,
+            stats: FrameStats::default(),
+        }
+    }
+
+    pub fn threshold_px(&self) -> f32 {
+        self.lod.threshold_px()
+    }
+
+    pub fn splats(&self) -> Option<u32> {
+        self.splats
+    }
+
+    /// At a frame's start: feeds the controller the last frame the GPU
+    /// finished, keeping the cut within `face`'s splat list.
+    pub fn begin(&mut self, face: &Face) {
+        let finished = self
+            .work
+            .lock()
+            .ok()
+            .and_then(|mut w| w.as_mut().and_then(|w| w.1.take()));
+        if let Some(work) = finished.filter(|_| self.frames_seen > WARM_UP_FRAMES) {
+            tracing::trace!("frame work {:.1} ms", work * 1000.0);
+            let room = face.splat_room().unwrap_or(u32::MAX);
+            self.lod.update_within(work, self.splats.unwrap_or(0), room);
+        }
+        self.frames_seen += 1;
+    }
+
+    /// Once the frame begun at `started` is submitted: times it to when
+    /// the GPU finishes it.
+    pub fn submitted(&self, gpu: &Gpu, started: Instant) {
+        let work = self.work.clone();
+        *work.lock().expect("not poisoned") = Some((started, None));
+        gpu.queue.on_submitted_work_done(move || {
+            if let Ok(mut w) = work.lock() {
+                if let Some((t0, done)) = w.as_mut() {
+                    *done = Some(t0.elapsed().as_secs_f32());
+                }
+            }
+        });
+    }
+
+    /// At a frame's end: the splats `face` last said it drew.
+    pub fn end(&mut self, gpu: &Gpu, face: &mut Face) {
+        self.splats = face.recent_splat_count(gpu).or(self.splats);
+    }
+
+    /// Records the time from the previous frame's presentation to this
+    /// one's; whether it was late (missed its display refresh: later than
+    /// one and a half intervals), and the splats it drew.
+    pub fn presented(&mut self, seconds: f32) -> (bool, u32) {
+        let late = self.lod.config.interval * 1.5;
+        let splats = self.splats.unwrap_or(0);
+        self.stats.record(seconds, splats, late);
+        (seconds > late, splats)
+    }
+}
