@@ -59,3 +59,17 @@ pub fn whole_sphere(bounds: (Vec3, f32)) -> Head {
         front: 0.0,
     }
 }
+
+/// The renderer's lights from the config's.
+pub fn lighting(light: &lianpu_kiosk::Light) -> lianpu_render::Lighting {
+    use lianpu_render::Lighting;
+    if !light.lit {
+        return Lighting::UNLIT;
+    }
+    Lighting {
+        key_direction: glam::Vec3::from(light.key_direction),
+        key: light.key,
+        fill: light.fill,
+        ambient: light.ambient,
+    }
+}

@@ -1,13 +1,16 @@
 //! The exhibit as it runs, frame by frame, independent of where frames go
 //! (a window's surface, or a texture in tests and benchmarks). `Show`
 //! holds the kiosk state machine, which chooses what to show, and the
-//! parts that carry it out: the character on the GPU and the loader
-//! preparing the next ([`loader`]), a pack on its way in ([`incoming`]),
-//! the hours ([`hours`]), the clip's clock and sound ([`clip_clock`]),
-//! what staff are told ([`staff`]) and what is drawn over the face
-//! ([`layers`]); the LOD controller holds the frame rate.
+//! parts that carry it out: the character drawn ([`current`]) and the
+//! loader preparing the next ([`loader`]), a pack on its way in
+//! ([`incoming`]), the hours ([`hours`]), the clip's clock and sound
+//! ([`clip_clock`]), the frame rate held by the LOD controller
+//! ([`pacing`]), what staff are told ([`staff`]) and what is drawn over
+//! the face ([`layers`]). Each frame flows one way: the kiosk's choice,
+//! the clip's time, the face, then the layers over it.
 
 pub mod clip_clock;
+pub mod current;
 pub mod hours;
 pub mod incoming;
 pub mod layers;
@@ -19,28 +22,24 @@ use std::sync::Arc;
 use std::time::Instant;
 
 use anyhow::{Context, Result};
-use lianpu_anim::clip;
 use lianpu_anim::lod::FrameStats;
 use lianpu_kiosk::kiosk::Request;
-use lianpu_kiosk::{Action, Civil, Kiosk, KioskConfig, Light, Showing};
-use lianpu_render::{Attachments, Cut, Face, Gpu, Lighting, Renderer, Shape, View};
+use lianpu_kiosk::{Action, Civil, Kiosk, KioskConfig, Showing};
+use lianpu_render::{Attachments, Gpu, Renderer, Shape};
 
 use crate::audio::{Audio, ClipKey};
 use crate::control::Control;
-use crate::library::{Character, LoadedPack};
+use crate::library::LoadedPack;
 use crate::metrics::Metrics;
 use crate::scene;
 use clip_clock::ClipClock;
+use current::Current;
 use hours::Opening;
 use incoming::Incoming;
 use layers::Layers;
 use loader::{Loader, Prepared};
 use pacing::Pacing;
 use staff::Staff;
-
-/// Nodes uploaded before a new face is first drawn, and per frame after.
-const FIRST_NODES: usize = 32_768;
-const NODES_PER_FRAME: usize = 262_144;
 
 #[derive(Clone, Copy, Debug)]
 pub struct ShowOptions {
@@ -58,35 +57,6 @@ impl Default for ShowOptions {
             start_threshold_px: 1.0,
             captions: true,
         }
-    }
-}
-
-/// The character drawn: its place in the kiosk's catalogue, and its
-/// scheme's.
-struct Current {
-    index: usize,
-    character: Arc<Character>,
-    face: Face,
-    scheme: usize,
-}
-
-impl Current {
-    /// `prepared` (with the scheme index it took) on the GPU, its coarse
-    /// levels first.
-    fn upload(
-        gpu: &Gpu,
-        renderer: &Renderer,
-        pack: &LoadedPack,
-        index: usize,
-        (prepared, scheme): (Prepared, usize),
-    ) -> Result<Current> {
-        let on = prepared.onto_gpu(gpu, renderer, pack, FIRST_NODES)?;
-        Ok(Current {
-            index,
-            character: on.character,
-            face: on.face,
-            scheme,
-        })
     }
 }
 
@@ -132,19 +102,6 @@ pub struct Show {
     /// Packs switched to while playing.
     pub pack_switches: u64,
     metrics: Option<Arc<Metrics>>,
-}
-
-/// The renderer's lights from the config's.
-pub fn lighting(light: &Light) -> Lighting {
-    if !light.lit {
-        return Lighting::UNLIT;
-    }
-    Lighting {
-        key_direction: glam::Vec3::from(light.key_direction),
-        key: light.key,
-        fill: light.fill,
-        ambient: light.ambient,
-    }
 }
 
 impl Show {
@@ -494,21 +451,12 @@ impl Show {
             }
         }
         let wanted = self.kiosk.showing();
-        if wanted.character == self.current.index && wanted.scheme != self.current.scheme {
-            let scheme = self.current.character.entry.schemes[wanted.scheme]
-                .id
-                .clone();
-            match self.current.character.colours(&self.pack, &scheme) {
-                Ok(c) => {
-                    self.current.face.set_colours(gpu, &c);
-                    self.current.scheme = wanted.scheme;
-                }
-                Err(e) => self.message(now_ms, format!("cannot switch to {scheme}: {e}")),
+        if wanted.character == self.current.index {
+            if let Err(why) = self.current.follow_scheme(gpu, &self.pack, wanted.scheme) {
+                self.message(now_ms, why);
             }
         }
-        if !self.current.face.is_complete() {
-            self.current.face.stream(gpu, NODES_PER_FRAME);
-        }
+        self.current.stream(gpu);
     }
 
     /// Records the time from the previous frame's presentation to this
@@ -559,7 +507,20 @@ impl Show {
         let colour = &view;
         self.pacing.begin(&self.current.face);
         let (showing, clip_ms) = self.advance(gpu, renderer, now_ms);
-        let caption = self.draw_face(gpu, renderer, colour, attachments, &showing, clip_ms);
+        let caption = if self.opening.is_open() {
+            let settings = current::DrawSettings {
+                threshold_px: self.pacing.threshold_px(),
+                small_px: self.config.compute_splats_px,
+                shape: self.options.shape,
+                light: scene::lighting(&self.config.light),
+            };
+            let at = (showing.character == self.current.index).then_some((showing.clip, clip_ms));
+            self.current
+                .draw(gpu, renderer, colour, attachments, &settings, at)
+        } else {
+            renderer.clear(gpu, colour);
+            None
+        };
         let switched = self.switched(&showing);
         self.layers.crossfade(
             gpu,
@@ -588,56 +549,6 @@ impl Show {
             drawn_character: self.current.index,
             caption,
         }
-    }
-
-    /// Draws the face as `showing` is at `clip_ms` (black while closed);
-    /// the clip's caption there.
-    fn draw_face(
-        &mut self,
-        gpu: &Gpu,
-        renderer: &Renderer,
-        colour: &wgpu::TextureView,
-        attachments: &Attachments,
-        showing: &Showing,
-        clip_ms: f64,
-    ) -> Option<(String, String)> {
-        let open = self.opening.is_open();
-        let ch = self.current.character.clone();
-        let (weights, rotation, caption) = match ch.tracks.get(showing.clip) {
-            Some((_, track)) if open && showing.character == self.current.index => {
-                let s = clip::sample(track, clip_ms);
-                (
-                    s.state.weights,
-                    s.state.rotation,
-                    s.caption.map(|(zh, en)| (zh.to_string(), en.to_string())),
-                )
-            }
-            _ => (Vec::new(), [0.0; 3], None),
-        };
-        if !open {
-            renderer.clear(gpu, colour);
-            return caption;
-        }
-        let def = ch.deformed(&weights);
-        self.current.face.set_pose(gpu, &def, &ch.neutral);
-        let camera = scene::framing(
-            ch.head,
-            rotation,
-            1.0,
-            attachments.width,
-            attachments.height,
-        );
-        let view = View {
-            camera: &camera,
-            cut: Cut::Hybrid {
-                threshold_px: self.pacing.threshold_px(),
-                small_px: self.config.compute_splats_px,
-            },
-            shape: self.options.shape,
-            light: lighting(&self.config.light),
-        };
-        renderer.render(gpu, &self.current.face, &view, colour, attachments);
-        caption
     }
 
     /// Whether what this frame shows differs from the last frame's (a
