@@ -172,10 +172,11 @@ fn run(settings: Settings, events: Sender<Event>, force: Receiver<()>) {
         };
         if force.try_recv().is_ok() {
             if let Some(p) = stale.take() {
-                if handle(&settings, import_dir, &p, true, &events).is_err() {
-                    return;
+                match handle(&settings, import_dir, &p, true, &events) {
+                    Ok(Handled::Installed(path)) => current = Some(path),
+                    Ok(_) => {}
+                    Err(()) => return,
                 }
-                current = library.current().ok().flatten();
             }
         }
         let seen = fingerprint(import_dir);
@@ -202,8 +203,11 @@ fn run(settings: Settings, events: Sender<Event>, force: Receiver<()>) {
         match find_pack(import_dir) {
             Ok(None) => {}
             Ok(Some(pack)) => match handle(&settings, import_dir, &pack, false, &events) {
-                Ok(true) => stale = Some(pack),
-                Ok(false) => {}
+                // This thread's own install was said as `Done`, not as a
+                // change of the current pack.
+                Ok(Handled::Installed(path)) => current = Some(path),
+                Ok(Handled::Stale) => stale = Some(pack),
+                Ok(Handled::Other) => {}
                 Err(()) => return,
             },
             Err(e) => {
@@ -212,8 +216,9 @@ fn run(settings: Settings, events: Sender<Event>, force: Receiver<()>) {
                 }
             }
         }
-        // This thread's own install was said as `Done`, not as a change.
-        current = library.current().ok().flatten();
+        // `current` is left as it was otherwise: a technician's import or
+        // rollback made while this thread settled or imported is a change
+        // the next turn says (reading the library here swallowed it).
         // The report written back changes nothing that is looked at.
         handled = fingerprint(import_dir);
     }
@@ -236,14 +241,24 @@ fn refuse(
         .map_err(|_| ())
 }
 
-/// Imports `pack`; `Ok(true)` when it was refused only as not newer.
+/// What an import from the import directory did to the library.
+enum Handled {
+    /// It made this pack the current one.
+    Installed(PathBuf),
+    /// Refused only as not newer: staff may force it.
+    Stale,
+    /// Nothing changed (refused, or already current).
+    Other,
+}
+
+/// Imports `pack`; `Err` once nobody listens for the events.
 fn handle(
     settings: &Settings,
     import_dir: &Path,
     pack: &Path,
     force: bool,
     events: &Sender<Event>,
-) -> Result<bool, ()> {
+) -> Result<Handled, ()> {
     let file = pack
         .file_name()
         .map(|n| n.to_string_lossy().into_owned())
@@ -273,13 +288,21 @@ fn handle(
             };
             tracing::info!("{file}: {line}");
             report(import_dir, &format!("found: {file}\nverified and {line}\n"));
+            let handled = match &outcome {
+                Outcome::Installed { path, .. } => Handled::Installed(path.clone()),
+                Outcome::AlreadyCurrent { .. } => Handled::Other,
+            };
             events.send(Event::Done(outcome)).map_err(|_| ())?;
-            Ok(false)
+            Ok(handled)
         }
         Err(e) => {
             let stale = e.is_stale();
             refuse(import_dir, &format!("{file}: {e}"), stale, events)?;
-            Ok(stale)
+            Ok(if stale {
+                Handled::Stale
+            } else {
+                Handled::Other
+            })
         }
     }
 }

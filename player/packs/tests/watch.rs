@@ -168,3 +168,40 @@ fn a_current_pack_changed_beside_the_watcher_is_said() {
     assert!(events.recv_timeout(Duration::from_millis(1000)).is_err());
     assert_eq!(current_sequence(&lib, &policy), Some(1));
 }
+
+/// A technician's rollback made while the watcher waits for the import
+/// directory to settle (its first look, at start, always does) is said
+/// too: the thread used to read the library's current pack again after
+/// each look at the directory and took the rollback for its own, so the
+/// running show never switched (the player's rollback test failed this
+/// way under load).
+#[test]
+fn a_rollback_while_the_import_directory_settles_is_said() {
+    let tmp = tempfile::tempdir().unwrap();
+    let s = signer();
+    let policy = policy(&s);
+    let library = tmp.path().join("library");
+    let lib = Library::open(&library).unwrap();
+    let import_dir = tmp.path().join("import");
+    std::fs::create_dir(&import_dir).unwrap();
+    for (name, sequence) in [("one.lpk", 1), ("two.lpk", 2)] {
+        let p = write(tmp.path(), name, &pack(EXHIBIT, sequence, Some(&s.secret)));
+        import(&lib, &p, &policy, false, &mut |_| {}).unwrap();
+    }
+    let settle = Duration::from_secs(3);
+    let (_service, events) = Service::spawn(Settings {
+        library: library.clone(),
+        import_dir: Some(import_dir.clone()),
+        policy: policy.clone(),
+        rescan: Duration::from_millis(300),
+        settle,
+    });
+    // Well inside the first look's settling time.
+    std::thread::sleep(Duration::from_millis(500));
+    let lock = lib.lock().unwrap();
+    let back = lib.rollback(&lock).unwrap();
+    drop(lock);
+    let seen = until(&events, |e| matches!(e, Event::CurrentChanged { .. }));
+    assert_eq!(seen, vec![Event::CurrentChanged { path: back }]);
+    assert_eq!(current_sequence(&lib, &policy), Some(1));
+}
