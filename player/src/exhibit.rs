@@ -71,9 +71,13 @@ fn write_report(path: &Option<PathBuf>, report: &impl serde::Serialize) -> Resul
 /// seconds with nothing on screen), tell systemd the player is up, keep
 /// its watchdog fed, and wait for a pack in the import directory or one
 /// a technician installs.
-fn wait_for_content(s: &PackSettings, why: &[String]) -> Result<Arc<LoadedPack>> {
+fn wait_for_content(
+    s: &PackSettings,
+    current: Option<PathBuf>,
+    why: &[String],
+) -> Result<Arc<LoadedPack>> {
     let (tx, rx): (Sender<Control>, Receiver<Control>) = std::sync::mpsc::channel();
-    let _service = installed::spawn_imports(s, tx, None);
+    let _service = installed::spawn_imports(s, current, tx, None);
     tracing::error!(
         "no pack to play ({}); waiting for one in {}{}",
         why.join("; "),
@@ -211,6 +215,9 @@ impl Exhibit {
             }
             None => KioskConfig::default(),
         };
+        // What the library's current pack was as the exhibit chose: a
+        // technician's change after this is one the import thread says.
+        let mut library_current = None;
         let (pack, pack_source, settings) = match self.packs {
             Packs::File(p) => (p, "the pack given with --pack".to_string(), None),
             Packs::Library(overrides) => {
@@ -221,6 +228,7 @@ impl Exhibit {
                         "{DEMO_WARNING}: anyone can sign a pack this kiosk installs"
                     ));
                 }
+                library_current = installed::library_current(&s);
                 match installed::choose_start(&s) {
                     Ok(start) => {
                         notes.extend(start.notes);
@@ -230,7 +238,9 @@ impl Exhibit {
                         if self.headless.is_some() {
                             anyhow::bail!("no pack to play: {}", why.join("; "));
                         }
-                        let pack = wait_for_content(&s, &why)?;
+                        let pack = wait_for_content(&s, library_current.clone(), &why)?;
+                        // What it waited for is current now, and plays.
+                        library_current = installed::library_current(&s);
                         notes.extend(why);
                         (pack, "imported while waiting for content".into(), Some(s))
                     }
@@ -266,7 +276,7 @@ impl Exhibit {
             let (tx, rx) = std::sync::mpsc::channel();
             let _imports = settings
                 .as_ref()
-                .map(|s| installed::spawn_imports(s, tx, metrics.clone()));
+                .map(|s| installed::spawn_imports(s, library_current.clone(), tx, metrics.clone()));
             let r = headless::run(
                 &gpu,
                 &renderer,
@@ -292,9 +302,14 @@ impl Exhibit {
         }
         let (events_tx, events) = std::sync::mpsc::channel();
         let (leds, leds_rx) = std::sync::mpsc::channel();
-        let imports = settings
-            .as_ref()
-            .map(|s| installed::spawn_imports(s, events_tx.clone(), metrics.clone()));
+        let imports = settings.as_ref().map(|s| {
+            installed::spawn_imports(
+                s,
+                library_current.clone(),
+                events_tx.clone(),
+                metrics.clone(),
+            )
+        });
         panel::spawn(
             PanelSource {
                 serial: Some(self.panel),

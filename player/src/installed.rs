@@ -242,6 +242,12 @@ pub struct Start {
     pub notes: Vec<String>,
 }
 
+/// The library's current pack now (none when it has none, or its link
+/// cannot be read), for [`spawn_imports`] to tell later changes by.
+pub fn library_current(s: &PackSettings) -> Option<PathBuf> {
+    Library::at(&s.library).current().ok().flatten()
+}
+
 /// The library's current pack, else its previous one, else the built-in
 /// pack: the first that verifies. `Err` lists why none did.
 pub fn choose_start(s: &PackSettings) -> Result<Start, Vec<String>> {
@@ -314,9 +320,11 @@ pub fn choose_start(s: &PackSettings) -> Result<Start, Vec<String>> {
 /// `rollback` makes current, are opened here (off the frame loop) and
 /// handed to the show with its notices through `controls`. Returns the
 /// service's force switch (staff's long press installs a pack refused as
-/// not newer).
+/// not newer). `current` is the library's current pack as read before the
+/// exhibit chose what to play ([`library_current`]).
 pub fn spawn_imports(
     s: &PackSettings,
+    current: Option<PathBuf>,
     controls: Sender<Control>,
     metrics: Option<Arc<Metrics>>,
 ) -> Arc<Service> {
@@ -326,6 +334,7 @@ pub fn spawn_imports(
         policy: s.policy.clone(),
         rescan: Duration::from_secs(2),
         settle: Duration::from_millis(800),
+        current,
     });
     let settings = s.clone();
     std::thread::Builder::new()

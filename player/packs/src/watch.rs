@@ -26,6 +26,11 @@ pub struct Settings {
     pub rescan: Duration,
     /// How long a directory must stay unchanged before it is read.
     pub settle: Duration,
+    /// The library's current pack as the caller read it when it chose
+    /// what to play: any other is a change to say. (Read by the thread
+    /// instead, at nice 19 and after the player's GPU start, a rollback
+    /// made in between was taken as the start and never said.)
+    pub current: Option<PathBuf>,
 }
 
 #[derive(Clone, Debug, PartialEq, Eq)]
@@ -140,7 +145,7 @@ fn run(settings: Settings, events: Sender<Event>, force: Receiver<()>) {
     let library = Library::at(&settings.library);
     // What was current when the exhibit chose what to play; a change
     // this thread did not make is a technician's.
-    let mut current = library.current().ok().flatten();
+    let mut current = settings.current.clone();
     let mut handled = None;
     let mut stale: Option<PathBuf> = None;
     // A stick already in at start is looked at at once.

@@ -43,6 +43,7 @@ fn packs_dropped_in_the_import_directory_are_imported_or_refused() {
         policy: policy.clone(),
         rescan: Duration::from_millis(300),
         settle: Duration::from_millis(200),
+        current: None,
     });
 
     // Written under a hidden name and renamed, as sync tools do.
@@ -143,6 +144,7 @@ fn a_current_pack_changed_beside_the_watcher_is_said() {
         policy: policy.clone(),
         rescan: Duration::from_millis(300),
         settle: Duration::from_millis(200),
+        current: lib.current().unwrap(),
     });
     // What was current when it started is no change.
     assert!(events.recv_timeout(Duration::from_millis(1000)).is_err());
@@ -195,6 +197,7 @@ fn a_rollback_while_the_import_directory_settles_is_said() {
         policy: policy.clone(),
         rescan: Duration::from_millis(300),
         settle,
+        current: lib.current().unwrap(),
     });
     // Well inside the first look's settling time.
     std::thread::sleep(Duration::from_millis(500));
@@ -204,4 +207,37 @@ fn a_rollback_while_the_import_directory_settles_is_said() {
     let seen = until(&events, |e| matches!(e, Event::CurrentChanged { .. }));
     assert_eq!(seen, vec![Event::CurrentChanged { path: back }]);
     assert_eq!(current_sequence(&lib, &policy), Some(1));
+}
+
+/// A rollback made after the player read the library's current pack and
+/// before its import thread ran (it starts after the GPU, at nice 19) is
+/// said: the thread starts from what the player read, not from what it
+/// finds. Reading it in the thread took the rollback for the start, and
+/// the running show never switched (the player's rollback test failed so
+/// in every full run of this session, also on the code before it).
+#[test]
+fn a_rollback_before_the_watcher_starts_is_said() {
+    let tmp = tempfile::tempdir().unwrap();
+    let s = signer();
+    let policy = policy(&s);
+    let library = tmp.path().join("library");
+    let lib = Library::open(&library).unwrap();
+    for (name, sequence) in [("one.lpk", 1), ("two.lpk", 2)] {
+        let p = write(tmp.path(), name, &pack(EXHIBIT, sequence, Some(&s.secret)));
+        import(&lib, &p, &policy, false, &mut |_| {}).unwrap();
+    }
+    let chosen = lib.current().unwrap();
+    let lock = lib.lock().unwrap();
+    let back = lib.rollback(&lock).unwrap();
+    drop(lock);
+    let (_service, events) = Service::spawn(Settings {
+        library: library.clone(),
+        import_dir: None,
+        policy: policy.clone(),
+        rescan: Duration::from_millis(300),
+        settle: Duration::from_millis(200),
+        current: chosen,
+    });
+    let seen = until(&events, |e| matches!(e, Event::CurrentChanged { .. }));
+    assert_eq!(seen, vec![Event::CurrentChanged { path: back }]);
 }
