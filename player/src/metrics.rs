@@ -41,6 +41,7 @@ pub struct Metrics {
     pub panel_garbled: Gauge,
     pub audio_open: Gauge,
     pub imports: Family<ImportLabels, Counter>,
+    pub staff_messages: Counter,
     pub start_time: Gauge<f64, AtomicU64>,
 }
 
@@ -102,6 +103,12 @@ impl Metrics {
             "Packs imported from the import directory, by result",
             imports.clone(),
         );
+        let staff_messages = Counter::default();
+        registry.register(
+            "staff_messages",
+            "Messages for staff (faults, refusals, what came back), on the staff screen and in the log",
+            staff_messages.clone(),
+        );
         let start_time = Gauge::<f64, AtomicU64>::default();
         registry.register(
             "start_time_seconds",
@@ -124,6 +131,7 @@ impl Metrics {
             panel_garbled,
             audio_open,
             imports,
+            staff_messages,
             start_time,
         }
     }

@@ -1,7 +1,8 @@
 //! The exhibit's runtime, frame by frame, into an offscreen target on the
 //! real pipeline: the attract loop plays with captions, a visitor's choice
 //! takes over without a blank frame, a switch crossfades, a button for a
-//! character the pack lacks is said on screen, and the hours close and
+//! character the pack lacks is said to staff, faults at start stay off
+//! the exhibit (the staff screen shows them), and the hours close and
 //! open the show. (A character whose files are broken cannot reach the
 //! show: a pack is refused whole when any member fails its checks. What is
 //! left, a character the GPU cannot take, is withdrawn by the kiosk: its
@@ -395,4 +396,108 @@ fn the_cut_stays_within_a_small_gpus_splat_list() {
     let mut show = show_with(&rig, KioskConfig::default());
     let target = Target::new(&rig.gpu, &rig.renderer, 32, 24);
     assert_eq!(draw(&rig, &mut show, &target, 0).0.splat_room, None);
+}
+
+/// Pixels of the staff screen's warning colour (red text on its dark box).
+fn warning_pixels(rgba: &[u8]) -> usize {
+    let [r, g, b] = lianpu_player::text::WARNING_RGB;
+    rgba.chunks_exact(4)
+        .filter(|p| p[0].abs_diff(r) < 40 && p[1].abs_diff(g) < 40 && p[2].abs_diff(b) < 40)
+        .count()
+}
+
+/// Pixels of the staff indicator's amber in the frame's bottom right
+/// eighth (the face never reaches there).
+fn indicator_pixels(rgba: &[u8], (w, h): (u32, u32)) -> usize {
+    let [r, g, b, _] = lianpu_player::show::layers::INDICATOR_RGBA;
+    (h * 7 / 8..h)
+        .flat_map(|y| (w * 7 / 8..w).map(move |x| (y * w + x) as usize * 4))
+        .filter(|&i| {
+            let p = &rgba[i..i + 4];
+            p[0].abs_diff(r) < 24 && p[1].abs_diff(g) < 24 && p[2].abs_diff(b) < 24
+        })
+        .count()
+}
+
+/// A kiosk started without a sound card or a panel says so to staff, not
+/// to visitors: nothing of it over the exhibit but the indicator (the
+/// corner of the frame, where the staff box began, is background), both
+/// lines on the staff screen, and the indicator gone once they are read,
+/// or never there where the config turns it off.
+#[test]
+fn faults_at_start_go_to_the_staff_screen_not_over_the_exhibit() {
+    let rig = rig();
+    let size = (320, 240);
+    let target = Target::new(&rig.gpu, &rig.renderer, size.0, size.1);
+    let faults = [
+        "no sound card (Failed to get the config for the given device): the show plays silently (looking for one every 5 s)",
+        "no panel found; keyboard only",
+    ];
+    let started = |config: KioskConfig| {
+        let mut show = show_with(&rig, config);
+        for f in faults {
+            show.apply(lianpu_player::control::Control::Message(f.into()), 10);
+        }
+        show
+    };
+    let corner = |rgba: &[u8]| {
+        // Inside where the staff box's top left corner was (3% margin).
+        let i = (12 * size.0 + 12) as usize * 4;
+        rgba[i..i + 3].to_vec()
+    };
+    let mut show = started(KioskConfig::default());
+    assert_eq!(show.messages_shown(), 2);
+    for t in [100, 5_000, 25_000] {
+        let (_, rgba) = draw(&rig, &mut show, &target, t);
+        assert_eq!(
+            corner(&rgba),
+            background(),
+            "staff box over the exhibit at {t} ms"
+        );
+        assert_eq!(
+            warning_pixels(&rgba),
+            0,
+            "staff text over the exhibit at {t} ms"
+        );
+        assert!(indicator_pixels(&rgba, size) >= 4, "no indicator at {t} ms");
+    }
+    // The staff screen (a long press) shows both, in the warning colour.
+    show.act(&Action::Staff, 26_000);
+    let (_, staff) = draw(&rig, &mut show, &target, 26_050);
+    assert_ne!(
+        corner(&staff),
+        background(),
+        "no staff box on the staff screen"
+    );
+    assert!(
+        warning_pixels(&staff) > 100,
+        "the faults are not on the staff screen"
+    );
+    assert_eq!(indicator_pixels(&staff, size), 0);
+    // Read: once the screen closes (20 s) the exhibit is clean again.
+    let (_, after) = draw(&rig, &mut show, &target, 50_000);
+    assert_eq!(corner(&after), background());
+    assert_eq!(
+        indicator_pixels(&after, size),
+        0,
+        "the indicator stays after reading"
+    );
+    // A new fault lights it again.
+    show.apply(
+        lianpu_player::control::Control::Message(faults[1].into()),
+        50_100,
+    );
+    let (_, again) = draw(&rig, &mut show, &target, 50_150);
+    assert!(indicator_pixels(&again, size) >= 4);
+    // Turned off in the config: nothing at all.
+    let config = KioskConfig::parse(&format!(
+        "{}\nstaff_indicator = false\n",
+        lianpu_kiosk::config::DEFAULT_TOML
+    ))
+    .unwrap();
+    let mut quiet = started(config);
+    let (_, rgba) = draw(&rig, &mut quiet, &target, 100);
+    assert_eq!(indicator_pixels(&rgba, size), 0);
+    assert_eq!(warning_pixels(&rgba), 0);
+    assert_eq!(rig.gpu.error_count(), 0);
 }

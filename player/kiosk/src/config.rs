@@ -65,6 +65,7 @@ struct RawConfig {
     frames_per_second: Option<S<f32>>,
     compute_splats_px: Option<S<f32>>,
     crossfade_s: Option<S<f32>>,
+    staff_indicator: Option<bool>,
     sound: Option<RawSound>,
     hours: Option<RawHours>,
     light: Option<RawLight>,
@@ -193,6 +194,11 @@ pub struct KioskConfig {
     /// A switch of character, scheme or clip blends the old picture into
     /// the new over this long (0: a cut).
     pub crossfade_ms: u64,
+    /// A small mark in a corner of the exhibit while staff have an unread
+    /// message or an import is under way (`staff_indicator`); false:
+    /// nothing for staff is ever drawn over the exhibit unless the staff
+    /// screen is open.
+    pub staff_indicator: bool,
     pub sound: Sound,
     pub hours: Hours,
     /// Commands run when the exhibit closes and opens (DPMS, say
@@ -520,6 +526,7 @@ impl KioskConfig {
             frames_per_second: fps,
             compute_splats_px,
             crossfade_ms: (crossfade * 1000.0) as u64,
+            staff_indicator: raw.staff_indicator.unwrap_or(true),
             light: c.light(&raw.light)?,
             packs: c.packs(&raw.packs)?,
             metrics_listen: match raw.metrics.and_then(|m| m.listen) {

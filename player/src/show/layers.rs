@@ -1,11 +1,15 @@
 //! What is drawn over the face: the crossfade from the picture shown
-//! last, captions and staff text with their boxes; made again on a new
-//! device, and the text's font again with a new pack.
+//! last, captions, the staff screen's text with its box and the staff
+//! indicator; made again on a new device, and the text's font again with a
+//! new pack.
 
 use lianpu_render::{Dissolve, Gpu, Overlay, Renderer, TextLayer};
 
 use crate::library::LoadedPack;
 use crate::text;
+
+/// The staff indicator's colour: amber, as a panel's warning lamp.
+pub const INDICATOR_RGBA: [u8; 4] = [255, 176, 0, 255];
 
 /// Staff lines (warning or not), the caption (Chinese, English), the frame size.
 type TextShown = (Vec<(String, bool)>, Option<(String, String)>, (u32, u32));
@@ -14,6 +18,9 @@ pub struct Layers {
     text: TextLayer,
     caption_box: Overlay,
     staff_box: Overlay,
+    indicator: Overlay,
+    /// The frame size the indicator is placed for, while it shows.
+    indicator_shown: Option<(u32, u32)>,
     dissolve: Dissolve,
     /// What the text layer shows now.
     text_shown: TextShown,
@@ -27,6 +34,8 @@ impl Layers {
             text: text_layer(gpu, renderer, pack),
             caption_box: Overlay::new(gpu, renderer.colour_format),
             staff_box: Overlay::new(gpu, renderer.colour_format),
+            indicator: Overlay::new(gpu, renderer.colour_format),
+            indicator_shown: None,
             dissolve: Dissolve::new(gpu, renderer.colour_format),
             text_shown: Default::default(),
             fade_from: None,
@@ -34,7 +43,10 @@ impl Layers {
     }
 
     pub fn gpu_bytes(&self) -> u64 {
-        self.caption_box.gpu_bytes() + self.staff_box.gpu_bytes() + self.dissolve.gpu_bytes()
+        self.caption_box.gpu_bytes()
+            + self.staff_box.gpu_bytes()
+            + self.indicator.gpu_bytes()
+            + self.dissolve.gpu_bytes()
     }
 
     /// The text in `pack`'s font from now on.
@@ -115,11 +127,35 @@ impl Layers {
         self.text_shown = shown;
     }
 
-    /// Draws the caption's and staff text's boxes, then the text, over `colour`.
+    /// Shows the staff indicator (`on`) in a frame of `size`: a small amber
+    /// square in the bottom right corner, about 0.6% of the frame's height
+    /// (6 px at 1080p), where a visitor's eye is not.
+    pub fn set_indicator(&mut self, gpu: &Gpu, on: bool, size: (u32, u32)) {
+        let wanted = on.then_some(size);
+        if wanted == self.indicator_shown {
+            return;
+        }
+        match wanted {
+            Some((w, h)) => {
+                let side = (h / 160).max(2);
+                let margin = (h / 90).max(1);
+                let x = w.saturating_sub(side + margin) as i32;
+                let y = h.saturating_sub(side + margin) as i32;
+                self.indicator
+                    .fill(gpu, INDICATOR_RGBA, (x, y, side, side), size);
+            }
+            None => self.indicator.set(gpu, None, (0, 0), size),
+        }
+        self.indicator_shown = wanted;
+    }
+
+    /// Draws the caption's and staff text's boxes, then the text and the
+    /// indicator, over `colour`.
     pub fn draw_text(&self, gpu: &Gpu, colour: &wgpu::TextureView) {
         self.caption_box.draw(gpu, colour);
         self.staff_box.draw(gpu, colour);
         self.text.draw(gpu, colour);
+        self.indicator.draw(gpu, colour);
     }
 }
 

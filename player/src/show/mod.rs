@@ -375,7 +375,7 @@ impl Show {
         clip_ms
     }
 
-    /// Messages put on screen for staff so far.
+    /// Messages for staff so far.
     pub fn messages_shown(&self) -> u64 {
         self.staff.messages_shown()
     }
@@ -386,6 +386,9 @@ impl Show {
     }
 
     pub fn message(&mut self, now_ms: u64, text: String) {
+        if let Some(m) = &self.metrics {
+            m.staff_messages.inc();
+        }
         self.staff.message(now_ms, text);
     }
 
@@ -538,6 +541,8 @@ impl Show {
         let size = (attachments.width, attachments.height);
         let lines = self.staff_lines(now_ms);
         self.layers.set_text(gpu, lines, shown, size);
+        let attention = self.config.staff_indicator && self.staff.wants_attention(now_ms);
+        self.layers.set_indicator(gpu, attention, size);
         self.layers.draw_text(gpu, colour);
         self.pacing.end(gpu, &mut self.current.face);
         FrameInfo {

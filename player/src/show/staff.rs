@@ -1,17 +1,18 @@
-//! What the show tells staff: messages (said in the log too, up on screen
-//! for a while), a notice while something is under way, where the pack
-//! came from with any standing trust warning, and the staff screen's
-//! figures while it is open.
+//! What the show tells staff: messages (said in the log too), a notice
+//! while something is under way, where the pack came from with any
+//! standing trust warning, and the figures of the frame loop. All of it is
+//! on the staff screen (the staff key or a long press), none of it over
+//! the exhibit: visitors see at most the indicator, a small mark while
+//! staff have something unread or an import is under way.
 
 use lianpu_anim::lod::FrameStats;
 use lianpu_format::pack::Manifest;
 use lianpu_kiosk::{Action, ButtonMap, Catalogue};
 use lianpu_render::Shape;
 
-/// How long the staff screen and an error message stay up.
+/// How long the staff screen stays up.
 const STAFF_MS: u64 = 20_000;
-const MESSAGE_MS: u64 = 30_000;
-/// Messages on screen at once; older ones give way.
+/// Messages on the staff screen at once; older ones give way.
 const MESSAGES_SHOWN: usize = 4;
 /// Distinct messages kept for reports.
 const MESSAGES_KEPT: usize = 64;
@@ -21,6 +22,9 @@ pub struct Staff {
     screen_until: u64,
     messages: Vec<(u64, String)>,
     messages_shown: u64,
+    /// `messages_shown` when the staff screen last closed: later ones are
+    /// unread.
+    messages_read: u64,
     said: Vec<String>,
     /// A line while something is under way (an import).
     pub notice: Option<String>,
@@ -47,7 +51,7 @@ pub struct Figures<'a> {
 }
 
 impl Staff {
-    /// Says `text` in the log and on screen.
+    /// Says `text` in the log and on the staff screen.
     pub fn message(&mut self, now_ms: u64, text: String) {
         tracing::warn!("{text}");
         self.messages_shown += 1;
@@ -60,13 +64,24 @@ impl Staff {
         }
     }
 
-    /// Whether `text` is on screen now.
+    /// Whether `text` is among the latest messages.
     pub fn is_up(&self, text: &str) -> bool {
         self.messages.iter().any(|(_, m)| m == text)
     }
 
     pub fn open_screen(&mut self, now_ms: u64) {
         self.screen_until = now_ms + STAFF_MS;
+    }
+
+    pub fn is_screen_open(&self, now_ms: u64) -> bool {
+        now_ms < self.screen_until
+    }
+
+    /// Whether the indicator shows at `now_ms`: a message staff have not
+    /// had the screen open for, or a notice under way.
+    pub fn wants_attention(&self, now_ms: u64) -> bool {
+        !self.is_screen_open(now_ms)
+            && (self.messages_shown > self.messages_read || self.notice.is_some())
     }
 
     pub fn messages_shown(&self) -> u64 {
@@ -77,16 +92,23 @@ impl Staff {
         &self.said
     }
 
-    /// The lines on screen at `now_ms` (a warning or not): the staff
-    /// screen's figures while it is open, the notice, the messages still up.
+    /// The lines on screen at `now_ms` (a warning or not): none unless the
+    /// staff screen is open; then its figures, the notice and the latest
+    /// messages with their age.
     pub fn lines(&mut self, now_ms: u64, figures: &Figures) -> Vec<(String, bool)> {
-        self.messages.retain(|(t, _)| now_ms < t + MESSAGE_MS);
-        let mut lines: Vec<String> = Vec::new();
-        if now_ms < self.screen_until {
-            self.screen(figures, &mut lines);
+        if !self.is_screen_open(now_ms) {
+            return Vec::new();
         }
+        self.messages_read = self.messages_shown;
+        let mut lines: Vec<String> = Vec::new();
+        self.screen(figures, &mut lines);
         lines.extend(self.notice.iter().cloned());
-        lines.extend(self.messages.iter().map(|(_, m)| format!("! {m}")));
+        lines.extend(
+            self.messages
+                .iter()
+                .rev()
+                .map(|(t, m)| format!("! {m} ({})", age(now_ms.saturating_sub(*t)))),
+        );
         lines
             .into_iter()
             .map(|l| {
@@ -124,6 +146,16 @@ impl Staff {
             "{} - {} splats - threshold {:.2} px - {loaded}/{total} nodes - {}",
             f.character, f.splats, f.threshold_px, f.shape
         ));
+    }
+}
+
+/// How long ago, in words that change once a minute (the text is laid out
+/// again only when it changes).
+fn age(ms: u64) -> String {
+    match ms / 60_000 {
+        0 => "just now".into(),
+        m if m < 120 => format!("{m} min ago"),
+        m => format!("{} h ago", m / 60),
     }
 }
 
