@@ -134,6 +134,7 @@ impl Audio {
     }
 
     fn open(&mut self) -> Option<String> {
+        crate::alsa_log::to_log_on_this_thread();
         self.next_try = Instant::now() + RETRY;
         let lost = Arc::new(AtomicBool::new(false));
         let flag = lost.clone();

@@ -2,6 +2,7 @@
 //! camera framing, offscreen pictures and the benchmark. The binary
 //! (`main.rs`) is the thin edge: arguments, logging, exit codes.
 
+pub mod alsa_log;
 pub mod args;
 pub mod audio;
 pub mod bench;

@@ -221,3 +221,91 @@ fn a_sound_card_back_mid_clip_joins_the_clip_under_way() {
         bytes.len()
     );
 }
+
+/// A minute without a card, as the journal gets it: alsa-lib's own lines
+/// (eight each time the player looks, every 5 s, with ALSA's default
+/// config on a machine whose card is missing) go to the log at debug
+/// level, and what reaches stderr at the kiosk's level is the player's
+/// one line. `ALSA_CARD` names a card no machine has, so the run is the
+/// same on a machine with sound. The debug lines are asked for (and
+/// counted apart) to show that ALSA did try to print, a dozen times.
+#[test]
+fn a_minute_without_a_card_is_one_line_in_the_journal() {
+    use std::io::BufRead;
+    use std::time::{Duration, Instant};
+    // No .asoundrc: ALSA's own default device, on the card named below.
+    let dir = home_dir("minute");
+    std::fs::create_dir_all(&dir).unwrap();
+    let pack = dir.join("demo.lpk");
+    std::fs::write(&pack, common::demo_pack_bytes()).unwrap();
+    // 65 s of frames at 60 Hz (Fifo paces them; slower only makes it
+    // longer), so the player ends by itself and xvfb-run takes its X
+    // server down.
+    let mut child = Command::new("xvfb-run")
+        .args(["-a", "-s", "-screen 0 640x480x24"])
+        .arg(env!("CARGO_BIN_EXE_lianpu-player"))
+        .args(["play", "--windowed", "64x48", "--no-hid"])
+        .args(["--panel", "/nonexistent/panel", "--frames", "3900"])
+        .arg("--pack")
+        .arg(&pack)
+        .env("HOME", &dir)
+        .env("ALSA_CARD", "lianpu_no_such_card")
+        .env("LIANPU_LOG", "info,alsa=debug")
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let stderr = std::io::BufReader::new(child.stderr.take().unwrap());
+    let lines: Vec<(Instant, String)> = stderr
+        .lines()
+        .map_while(Result::ok)
+        .map(|l| (Instant::now(), l))
+        .collect();
+    let status = child.wait().unwrap();
+    let _ = std::fs::remove_dir_all(&dir);
+    let all: Vec<&str> = lines.iter().map(|(_, l)| l.as_str()).collect();
+    let all = all.join("\n");
+    assert!(status.success(), "play failed: {all}");
+    let first = lines
+        .iter()
+        .find(|(_, l)| l.contains("sound card") && !l.contains(" DEBUG "))
+        .map(|(t, _)| *t)
+        .unwrap_or_else(|| panic!("the player never said the card is missing: {all}"));
+    let (end, _) = lines.last().unwrap();
+    assert!(
+        end.duration_since(first) >= Duration::from_secs(55),
+        "the run was shorter than a minute: {all}"
+    );
+    let minute: Vec<&str> = lines
+        .iter()
+        .filter(|(t, _)| t.saturating_duration_since(first) < Duration::from_secs(60))
+        .map(|(_, l)| l.as_str())
+        .collect();
+    let (alsa_debug, journal): (Vec<&str>, Vec<&str>) =
+        minute.iter().partition(|l| l.contains(" DEBUG alsa"));
+    let text = journal.join("\n");
+    assert!(!all.contains("panicked"), "{all}");
+    assert_eq!(
+        journal.iter().filter(|l| l.contains("ALSA lib")).count(),
+        0,
+        "ALSA printed its own lines: {text}"
+    );
+    assert_eq!(
+        journal.iter().filter(|l| l.contains("sound card")).count(),
+        1,
+        "{text}"
+    );
+    // Start-up says a few lines (the display, the panel, the pack); none
+    // come back every few seconds.
+    assert!(journal.len() <= 12, "{} lines: {text}", journal.len());
+    // Looked for about twelve times (each try is eight lines).
+    assert!(
+        alsa_debug.len() >= 8 * 8,
+        "ALSA tried to print only {} lines",
+        alsa_debug.len()
+    );
+    eprintln!(
+        "a minute without a card: {} journal lines, {} ALSA lines sent to debug",
+        journal.len(),
+        alsa_debug.len()
+    );
+}
