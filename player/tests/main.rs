@@ -7,6 +7,7 @@ mod captions;
 mod common;
 mod config;
 mod display;
+mod eyes;
 mod library;
 mod metrics;
 mod packs;

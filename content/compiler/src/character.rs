@@ -14,10 +14,11 @@ use serde::Serialize;
 
 use crate::binding::{self, Binding, Frame};
 use crate::error::{Result, SourceError};
+use crate::eyes;
 use crate::fap::{self, PoseDef};
 use crate::hierarchy::{self, BuiltTree};
 use crate::packing::Layout;
-use crate::paint::Schemes;
+use crate::paint::{FaceGeometry, Schemes};
 use crate::poses::PoseReport;
 use crate::progress::Progress;
 use crate::regions::{self, Regions};
@@ -424,6 +425,15 @@ pub fn compile(
     let target = opts.samples.or(src.samples).unwrap_or(100_000);
     progress.step(&format!("{}: sampling {target} points", src.id));
     let samples = samples::generate(&rig, &neutral, &normals, target);
+    // The cornea is clear: its samples would hide the iris.
+    let eyes = eyes::find(&rig, &neutral);
+    let samples: Vec<Sample> = samples
+        .into_iter()
+        .filter(|s| {
+            let v = rig.vertices[rig.triangles[s.triangle as usize][0] as usize];
+            !eyes::of(&eyes, v.part).is_some_and(|e| e.is_cornea(v.surface, s.position))
+        })
+        .collect();
 
     progress.counted(
         &format!("{}: binding samples", src.id),
@@ -487,7 +497,12 @@ pub fn compile(
         src.id,
         src.schemes.len()
     ));
-    let schemes = schemes.paint(&rig, &neutral, &samples, &tree, &layout, &mut files);
+    let face = FaceGeometry {
+        rig: &rig,
+        neutral: &neutral,
+        eyes: &eyes,
+    };
+    let schemes = schemes.paint(&face, &samples, &tree, &layout, &mut files);
 
     let mut clip_entries = Vec::new();
     let mut tracks = Vec::new();

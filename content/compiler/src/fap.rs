@@ -6,7 +6,8 @@ use lianpu_format::features::Part;
 use lianpu_format::poses::PoseCategory;
 
 use crate::error::{suggest, Result};
-use crate::rig::{Rig, Surface};
+use crate::eyes;
+use crate::rig::Rig;
 use crate::sources::{PosesSrc, Text};
 
 #[derive(Clone, Debug)]
@@ -104,6 +105,11 @@ pub fn load(text: &Text, rig: &Rig) -> Result<(Vec<PoseDef>, Unavailable)> {
     Ok((out, unavailable))
 }
 
+/// The eye turns a full weight of an ARKit-style eye-look shape stands for,
+/// in degrees: sideways, and up or down (the demo poses' `eyes`).
+const LOOK_SIDEWAYS_DEG: f32 = 25.0;
+const LOOK_UP_DOWN_DEG: f32 = 20.0;
+
 /// Per-vertex displacement of a pose on the neutral positions `pos`.
 pub fn displacement(rig: &Rig, pos: &[Vec3], def: &PoseDef) -> Vec<Vec3> {
     let mut d = vec![Vec3::ZERO; pos.len()];
@@ -114,25 +120,108 @@ pub fn displacement(rig: &Rig, pos: &[Vec3], def: &PoseDef) -> Vec<Vec3> {
             }
         }
     }
-    if let Some([pitch, yaw]) = def.eyes {
+    for eye in eyes::find(rig, pos) {
+        let Some([pitch, yaw]) = def.eyes.or_else(|| look_shapes_turn(rig, def, eye.part)) else {
+            continue;
+        };
+        if pitch == 0.0 && yaw == 0.0 {
+            continue;
+        }
         let r = Mat3::from_rotation_y(yaw.to_radians()) * Mat3::from_rotation_x(pitch.to_radians());
-        for part in [Part::EyeLeft, Part::EyeRight] {
-            let sclera: Vec<usize> = (0..pos.len())
-                .filter(|&i| {
-                    rig.vertices[i].part == part && rig.vertices[i].surface == Surface::Sclera
-                })
-                .collect();
-            if sclera.is_empty() {
-                continue;
-            }
-            let centre = sclera.iter().map(|&i| pos[i]).sum::<Vec3>() / sclera.len() as f32;
-            for (i, v) in rig.vertices.iter().enumerate() {
-                if v.part == part {
-                    let p = pos[i] + d[i];
-                    d[i] = centre + r * (p - centre) - pos[i];
-                }
+        for (i, v) in rig.vertices.iter().enumerate() {
+            if v.part == eye.part {
+                let p = pos[i] + d[i];
+                d[i] = eye.centre + r * (p - eye.centre) - pos[i];
             }
         }
     }
     d
+}
+
+/// The turn (`[pitch, yaw]`, degrees) of the eye `part` from the pose's
+/// eye-look shapes (`eyeLookOut_L`, `eyeLookDownRight`...), where the rig's
+/// shapes move the lids but not the eyeball (ICT's, ARKit's own): a
+/// capture take's gaze and a pose's then turn the eye. `None` when no such
+/// shape is in the pose.
+fn look_shapes_turn(rig: &Rig, def: &PoseDef, part: Part) -> Option<[f32; 2]> {
+    let (mut pitch, mut yaw, mut any) = (0.0, 0.0, false);
+    for (name, w) in &def.shapes {
+        let Some((direction, side)) = eye_look(name) else {
+            continue;
+        };
+        if side != part {
+            continue;
+        }
+        let moves_eyeball = rig.target(name).is_some_and(|t| {
+            rig.vertices
+                .iter()
+                .zip(t)
+                .any(|(v, d)| v.part == part && d.length() > 1e-4)
+        });
+        if moves_eyeball {
+            continue;
+        }
+        any = true;
+        // Yaw is towards the subject's left: out for the left eye, in for
+        // the right one. Pitch is down.
+        let outward = if part == Part::EyeLeft { 1.0 } else { -1.0 };
+        match direction {
+            Look::Up => pitch -= w * LOOK_UP_DOWN_DEG,
+            Look::Down => pitch += w * LOOK_UP_DOWN_DEG,
+            Look::Out => yaw += w * LOOK_SIDEWAYS_DEG * outward,
+            Look::In => yaw -= w * LOOK_SIDEWAYS_DEG * outward,
+        }
+    }
+    any.then_some([pitch, yaw])
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Look {
+    Up,
+    Down,
+    In,
+    Out,
+}
+
+/// An eye-look shape's direction and eye, by the usual names:
+/// `eyeLookUp_L`, `eyeLookUpLeft`, `EyeLookUpL`, `eye_look_up_l`.
+fn eye_look(name: &str) -> Option<(Look, Part)> {
+    let n: String = name
+        .chars()
+        .filter(|c| c.is_ascii_alphanumeric())
+        .flat_map(|c| c.to_lowercase())
+        .collect();
+    let rest = n.strip_prefix("eyelook")?;
+    let (direction, side) = [
+        ("up", Look::Up),
+        ("down", Look::Down),
+        ("in", Look::In),
+        ("out", Look::Out),
+    ]
+    .into_iter()
+    .find_map(|(w, l)| rest.strip_prefix(w).map(|s| (l, s)))?;
+    let part = match side {
+        "l" | "left" => Part::EyeLeft,
+        "r" | "right" => Part::EyeRight,
+        _ => return None,
+    };
+    Some((direction, part))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn eye_look_shapes_are_read_by_their_usual_names() {
+        assert_eq!(eye_look("eyeLookOut_L"), Some((Look::Out, Part::EyeLeft)));
+        assert_eq!(
+            eye_look("eyeLookDownRight"),
+            Some((Look::Down, Part::EyeRight))
+        );
+        assert_eq!(eye_look("EyeLookInL"), Some((Look::In, Part::EyeLeft)));
+        assert_eq!(eye_look("eye_look_up_r"), Some((Look::Up, Part::EyeRight)));
+        assert_eq!(eye_look("eyeBlink_L"), None);
+        assert_eq!(eye_look("eyeLookOut"), None);
+    }
 }

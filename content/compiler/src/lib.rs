@@ -9,6 +9,7 @@ pub mod character;
 pub mod cli;
 pub mod clips;
 pub mod error;
+pub mod eyes;
 pub mod fap;
 pub mod font;
 pub mod hierarchy;

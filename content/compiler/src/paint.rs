@@ -9,6 +9,7 @@ use lianpu_format::pack::{Names, SchemeEntry};
 use resvg::tiny_skia::{Color, Pixmap, Transform};
 
 use crate::error::{Result, SourceError};
+use crate::eyes::{self, Eye, Zone};
 use crate::hierarchy::BuiltTree;
 use crate::packing::Layout;
 use crate::rig::{Rig, Surface};
@@ -45,6 +46,14 @@ impl Source {
     }
 }
 
+/// Where the samples lie: the rig, its neutral positions and its eyes.
+#[derive(Clone, Copy)]
+pub struct FaceGeometry<'a> {
+    pub rig: &'a Rig,
+    pub neutral: &'a [Vec3],
+    pub eyes: &'a [Eye],
+}
+
 /// One base (not split) scheme, ready to colour samples.
 pub struct Painter {
     face: Source,
@@ -53,6 +62,7 @@ pub struct Painter {
     gums: Rgb,
     sclera: Rgb,
     iris: Rgb,
+    pupil: Rgb,
 }
 
 impl Painter {
@@ -64,6 +74,15 @@ impl Painter {
             Surface::GumsTongue => self.gums.0,
             Surface::Sclera => self.sclera.0,
             Surface::Iris => self.iris.0,
+        }
+    }
+
+    /// The colour of a sample on an eye, by its zone there.
+    pub fn eye_colour(&self, zone: Zone) -> [u8; 3] {
+        match zone {
+            Zone::Pupil => self.pupil.0,
+            Zone::Iris => self.iris.0,
+            Zone::White => self.sclera.0,
         }
     }
 
@@ -139,6 +158,7 @@ impl Painter {
             gums: colour("gums", &src.gums, "#a8434d")?,
             sclera: colour("sclera", &src.sclera, "#f2eee6")?,
             iris: colour("iris", &src.iris, "#2b1b12")?,
+            pupil: colour("pupil", &src.pupil, "#050404")?,
         })
     }
 }
@@ -283,13 +303,13 @@ impl Schemes {
     /// entries in the author's order.
     pub fn paint(
         &self,
-        rig: &Rig,
-        neutral: &[Vec3],
+        face: &FaceGeometry,
         samples: &[Sample],
         tree: &BuiltTree,
         layout: &Layout,
         files: &mut Vec<(String, Vec<u8>)>,
     ) -> Vec<SchemeEntry> {
+        let FaceGeometry { rig, neutral, eyes } = *face;
         let mut base: HashMap<&str, Vec<[u8; 3]>> = HashMap::new();
         let mut entries = Vec::new();
         for (order, id, name, plan) in &self.plans {
@@ -298,7 +318,10 @@ impl Schemes {
                     .iter()
                     .map(|s| {
                         let v = rig.vertices[rig.triangles[s.triangle as usize][0] as usize];
-                        painter.colour(v.surface, s.uv)
+                        match eyes::of(eyes, v.part) {
+                            Some(eye) => painter.eye_colour(eye.zone(v.surface, s.position)),
+                            None => painter.colour(v.surface, s.uv),
+                        }
                     })
                     .collect(),
                 Plan::Split([l, r]) => {

@@ -140,6 +140,8 @@ pub struct SchemeSrc {
     pub gums: Option<String>,
     pub sclera: Option<String>,
     pub iris: Option<String>,
+    /// The pupil, painted at the iris's centre.
+    pub pupil: Option<String>,
     /// A split face: `[left, right]`, the schemes of the subject's halves.
     pub split: Option<[String; 2]>,
 }

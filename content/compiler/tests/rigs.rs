@@ -584,3 +584,42 @@ fn thousands(v: usize) -> String {
     }
     out
 }
+
+/// The demo rig's eyeballs have a cornea bulge over an inner iris ball
+/// (ICT's): each is found with its centre inside the sclera, looking
+/// forward, the cornea clear inside a limbus of about 28 degrees, a pupil
+/// at the centre of the iris and the inside of the eyeball dark.
+#[test]
+fn the_demo_rigs_eyes_are_found_with_a_clear_cornea() {
+    use lianpu_content::eyes::{self, Zone};
+    use lianpu_content::rig::{LoadOptions, Rig, Surface, Units};
+    let opts = LoadOptions {
+        units: Some(Units::Centimetres),
+        ..LoadOptions::default()
+    };
+    let rig = Rig::load(&rig_path(), &opts).unwrap();
+    let pos = rig.positions();
+    let found = eyes::find(&rig, &pos);
+    assert_eq!(found.len(), 2, "{found:?}");
+    for eye in &found {
+        // A human eyeball is about 24 mm across.
+        assert!((1.0..1.8).contains(&eye.radius), "{eye:?}");
+        assert!(eye.axis.z > 0.95, "looks forward: {eye:?}");
+        let limbus = eye.limbus_degrees();
+        assert!((20.0..35.0).contains(&limbus), "limbus at {limbus} degrees");
+        let front = eye.centre + eye.axis * eye.radius;
+        assert!(eye.is_cornea(Surface::Sclera, front));
+        assert_eq!(eye.zone(Surface::Iris, front), Zone::Pupil);
+        let at = |deg: f32| {
+            let side = eye.axis.cross(glam::Vec3::Y).normalize();
+            let d = eye.axis * deg.to_radians().cos() + side * deg.to_radians().sin();
+            eye.centre + d * eye.radius
+        };
+        assert_eq!(eye.zone(Surface::Iris, at(0.7 * limbus)), Zone::Iris);
+        assert_eq!(eye.zone(Surface::Iris, at(limbus + 5.0)), Zone::White);
+        assert!(!eye.is_cornea(Surface::Sclera, at(limbus + 5.0)));
+        assert_eq!(eye.zone(Surface::Sclera, at(limbus + 5.0)), Zone::White);
+        assert_eq!(eye.zone(Surface::Sclera, at(170.0)), Zone::Pupil);
+        assert!(!eye.is_cornea(Surface::Iris, front));
+    }
+}
