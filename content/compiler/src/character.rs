@@ -424,14 +424,20 @@ pub fn compile(
 
     let target = opts.samples.or(src.samples).unwrap_or(100_000);
     progress.step(&format!("{}: sampling {target} points", src.id));
-    let samples = samples::generate(&rig, &neutral, &normals, target);
-    // The cornea is clear: its samples would hide the iris.
+    // The cornea is clear: its samples (about 1% of a face's) would hide
+    // the iris. Left out after sampling, so that the rest are the samples
+    // the surface would have had anyway.
     let eyes = eyes::find(&rig, &neutral);
-    let samples: Vec<Sample> = samples
+    let samples: Vec<Sample> = samples::generate(&rig, &neutral, &normals, target)
         .into_iter()
         .filter(|s| {
-            let v = rig.vertices[rig.triangles[s.triangle as usize][0] as usize];
-            !eyes::of(&eyes, v.part).is_some_and(|e| e.is_cornea(v.surface, s.position))
+            let t = rig.triangles[s.triangle as usize];
+            let v = rig.vertices[t[0] as usize];
+            let cornea = |e: &eyes::Eye| {
+                t.iter()
+                    .all(|&i| e.is_cornea(v.surface, neutral[i as usize]))
+            };
+            !eyes::of(&eyes, v.part).is_some_and(cornea)
         })
         .collect();
 

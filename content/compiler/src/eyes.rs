@@ -38,9 +38,9 @@ pub struct Eye {
     /// Cosine of the limbus's angle from the axis.
     limbus_cos: f32,
     pupil_cos: f32,
-    /// The sclera has a cornea bulge and an iris lies behind it: its
-    /// samples inside the limbus are left out.
-    clear_cornea: bool,
+    /// The sclera has a cornea bulge and an iris lies behind it: the
+    /// radius beyond which the sclera is the cornea, left out.
+    cornea_from: Option<f32>,
     /// The rig has an iris mesh for this eye (else the iris and pupil are
     /// painted on the sclera).
     has_iris: bool,
@@ -97,16 +97,26 @@ fn find_one(rig: &Rig, pos: &[Vec3], part: Part) -> Option<Eye> {
         side.get(side.len() / 2).copied().unwrap_or(fitted)
     };
     let bulged = apex_dir.dot(forward) > 0.5 && r(&apex) > side_radius(apex_dir) * (1.0 + BULGE);
+    let edge = side_radius(apex_dir) * (1.0 + BULGE);
     let (axis, limbus_cos) = if bulged {
-        let edge = side_radius(apex_dir) * (1.0 + BULGE);
-        // The limbus: the nearest sclera vertex to the apex (in angle) that
+        // Where the eye looks: the middle of the raised cap (not its one
+        // highest vertex, which a flat top leaves to rounding).
+        let raised =
+            |p: &&Vec3| r(p) > edge && (**p - centre).normalize_or_zero().dot(apex_dir) > 0.5;
+        let axis = sclera
+            .iter()
+            .filter(raised)
+            .map(|p| (*p - centre).normalize_or_zero())
+            .sum::<Vec3>()
+            .normalize_or(apex_dir);
+        // The limbus: the nearest sclera vertex to the axis (in angle) that
         // is no longer raised.
         let cos = sclera
             .iter()
             .filter(|p| r(p) <= edge)
-            .map(|p| (*p - centre).normalize_or_zero().dot(apex_dir))
+            .map(|p| (*p - centre).normalize_or_zero().dot(axis))
             .fold(-1.0f32, f32::max);
-        (apex_dir, cos.clamp(0.5, 0.9996))
+        (axis, cos.clamp(0.5, 0.9996))
     } else if !iris.is_empty() {
         // No cornea: the iris mesh says where the eye looks and how wide
         // the iris is (most of it, as a disk in front of the centre).
@@ -135,7 +145,7 @@ fn find_one(rig: &Rig, pos: &[Vec3], part: Part) -> Option<Eye> {
         axis,
         limbus_cos,
         pupil_cos: (1.0 - pupil_sin * pupil_sin).sqrt(),
-        clear_cornea: bulged && !iris.is_empty(),
+        cornea_from: (bulged && !iris.is_empty()).then_some(edge),
         has_iris: !iris.is_empty(),
     })
 }
@@ -145,9 +155,17 @@ impl Eye {
         (p - self.centre).normalize_or_zero().dot(self.axis)
     }
 
-    /// Whether a sample of `surface` at `p` is the clear cornea (left out).
+    /// Whether a vertex of `surface` at `p` is on the clear cornea: raised
+    /// off the eyeball, in front. A triangle all of whose corners are is
+    /// left out: decided by vertex, clear of the limbus by the bulge's
+    /// height (0.3 mm on the ICT rig), so that rounding in another export
+    /// of the rig does not move a sample across.
     pub fn is_cornea(&self, surface: Surface, p: Vec3) -> bool {
-        self.clear_cornea && surface == Surface::Sclera && self.cos_from_axis(p) > self.limbus_cos
+        self.cornea_from.is_some_and(|edge| {
+            surface == Surface::Sclera
+                && p.distance(self.centre) > edge
+                && self.cos_from_axis(p) > 0.5
+        })
     }
 
     /// The paint of a sample of `surface` at `p` on this eye: the iris mesh

@@ -136,7 +136,8 @@ fn tree_invariants_hold_for_every_character_at_full_count() {
     let pack = Pack::open(&built.bytes).unwrap();
     assert_eq!(pack.manifest.characters.len(), 4);
     for (c, internals) in pack.manifest.characters.iter().zip(&built.internals) {
-        assert!(c.samples >= 99_000, "{}: {} samples", c.id, c.samples);
+        // 100,000 asked for, less the clear cornea's (about 1%).
+        assert!(c.samples >= 98_000, "{}: {} samples", c.id, c.samples);
         let parts = pack.character(&c.id).unwrap();
         let (tree, features) = (&parts.tree, &parts.features);
         let frames: Vec<Frame> = posed_frames(features, &parts.poses, &[]);
