@@ -241,37 +241,63 @@ pub struct Character {
     pub residual_nodes: pose::ResidualNodes,
 }
 
-/// Where a portrait puts the head: centred on the eye line, with the crown
-/// (the highest sample) as far above it as the chin is below (the classic
-/// proportion); the bounding sphere when the rig has no eyes.
-fn portrait_head(
-    features: &FeatureTable,
+/// What a portrait is framed from: the samples (the tree's leaves), not
+/// the tree built over them, so that the same face exported another way
+/// (split meshes, another vertex order, quantised) frames the same.
+#[derive(Clone, Copy, Debug)]
+struct Landmarks {
+    /// The highest sample.
     crown: f32,
-    front: f32,
-    bounds: (Vec3, f32),
-) -> crate::scene::Head {
+    /// The samples' extent in depth (min, max).
+    depth: (f32, f32),
+    /// The eyes' samples: their mean (between the eyes, on the eye line).
+    eyes: Option<Vec3>,
+}
+
+fn landmarks(tree: &SplatTree, features: &FeatureTable, spheres: &[(Vec3, f32)]) -> Landmarks {
     use lianpu_format::features::Part;
-    let eye: Vec<f32> = features
-        .regions
-        .iter()
-        .filter(|r| matches!(r.part, Part::EyeLeft | Part::EyeRight))
-        .flat_map(|r| r.points)
-        .map(|p| features.points[p as usize].position[1])
-        .collect();
-    let whole = crate::scene::whole_sphere(bounds);
-    if eye.is_empty() || crown <= f32::MIN {
-        return whole;
+    let mut crown = f32::MIN;
+    let mut depth = (f32::MAX, f32::MIN);
+    let (mut eye_sum, mut eyes) = (Vec3::ZERO, 0usize);
+    for i in (0..tree.node_count()).filter(|&i| tree.node(i).children == 0) {
+        let c = spheres[i].0;
+        crown = crown.max(c.y);
+        depth = (depth.0.min(c.z), depth.1.max(c.z));
+        let part = features
+            .regions
+            .get(tree.node(i).region as usize)
+            .map(|r| r.part);
+        if matches!(part, Some(Part::EyeLeft | Part::EyeRight)) {
+            eye_sum += c;
+            eyes += 1;
+        }
     }
-    let eye_y = eye.iter().sum::<f32>() / eye.len() as f32;
-    let half = crown - eye_y;
+    Landmarks {
+        crown,
+        depth,
+        eyes: (eyes > 0).then(|| eye_sum / eyes as f32),
+    }
+}
+
+/// Where a portrait puts the head: centred between the eyes on the eye
+/// line, with the crown as far above it as the chin is below (the classic
+/// proportion); the bounding sphere when the rig has no eyes.
+fn portrait_head(marks: Landmarks, bounds: (Vec3, f32)) -> crate::scene::Head {
+    let whole = crate::scene::whole_sphere(bounds);
+    let Some(eyes) = marks.eyes else {
+        return whole;
+    };
+    let half = marks.crown - eyes.y;
     if !(half > bounds.1 * 0.1 && half < bounds.1 * 2.0) {
         return whole;
     }
+    // The head's middle in depth, from the samples' extent.
+    let middle = 0.5 * (marks.depth.0 + marks.depth.1);
     crate::scene::Head {
-        centre: Vec3::new(bounds.0.x, eye_y, bounds.0.z),
+        centre: Vec3::new(eyes.x, eyes.y, middle),
         half_height: half,
         // The cheeks and brow, not the nose tip: half the way out.
-        front: 0.5 * (front - bounds.0.z).clamp(0.0, bounds.1),
+        front: 0.5 * (marks.depth.1 - middle).clamp(0.0, bounds.1),
     }
 }
 
@@ -306,11 +332,7 @@ impl Character {
         let rest = Deformed::new(&features, &poses, &neutral, &[]).without_residuals();
         let spheres = pose::spheres(&tree, &rest, &neutral);
         let bounds = spheres[0];
-        let (crown, front) = (0..tree.node_count())
-            .filter(|&i| tree.node(i).children == 0)
-            .map(|i| spheres[i].0)
-            .fold((f32::MIN, f32::MIN), |(y, z), c| (y.max(c.y), z.max(c.z)));
-        let head = portrait_head(&features, crown, front, bounds);
+        let head = portrait_head(landmarks(&tree, &features, &spheres), bounds);
         let viewer_left = lianpu_anim::split::viewer_left(&spheres, bounds.0.x);
         let residual_nodes = pose::ResidualNodes::new(&tree, &features, &poses);
         let character = Character {

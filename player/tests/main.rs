@@ -8,6 +8,7 @@ mod common;
 mod config;
 mod display;
 mod eyes;
+mod framing;
 mod library;
 mod metrics;
 mod packs;
