@@ -32,6 +32,7 @@ pub struct Headless {
     pub size: (u32, u32),
     pub actions_every: u64,
     pub sample_every: u64,
+    pub picture: Option<PathBuf>,
 }
 
 /// What `play` plays.
@@ -159,6 +160,9 @@ pub struct PlayArgs {
     /// Headless: sample memory every this many frames.
     #[arg(long, default_value_t = 1000)]
     sample_every: u64,
+    /// Headless: the last frame, written as a PNG.
+    #[arg(long, requires = "headless")]
+    picture: Option<PathBuf>,
 }
 
 impl PlayArgs {
@@ -175,6 +179,7 @@ impl PlayArgs {
                 size: args::parse_size(&self.size)?,
                 actions_every: self.actions_every,
                 sample_every: self.sample_every,
+                picture: self.picture,
             }),
             false => None,
         };
@@ -293,6 +298,7 @@ impl Exhibit {
                     pack_source,
                     trust_warning,
                     metrics,
+                    picture: h.picture,
                 },
             )?;
             for line in r.lines() {
@@ -340,9 +346,9 @@ impl Exhibit {
             metrics,
         })?;
         println!(
-            "{} frames at {}x{} on {} ({}): median {:.1} ms, p99 {:.1} ms, {} missed, {} splats, threshold {:.2} px",
+            "{} frames at {}x{} on {} ({}): median {:.1} ms, p99 {:.1} ms, {} missed, {} splats, threshold {:.2} px at scale {:.0}%",
             r.frames, r.width, r.height, r.adapter, r.present_mode, r.median_ms, r.p99_ms,
-            r.deadline_misses, r.splats, r.threshold_px
+            r.deadline_misses, r.splats, r.threshold_px, r.scale * 100.0
         );
         write_report(&self.report, &r)
     }

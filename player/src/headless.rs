@@ -104,6 +104,8 @@ pub struct HeadlessOptions {
     /// A standing warning about whom packs are trusted from.
     pub trust_warning: Option<String>,
     pub metrics: Option<std::sync::Arc<crate::metrics::Metrics>>,
+    /// Where the last frame is written as a PNG.
+    pub picture: Option<std::path::PathBuf>,
 }
 
 #[derive(Debug, Default, Serialize)]
@@ -122,6 +124,15 @@ pub struct HeadlessReport {
     pub gpu_errors: u64,
     pub messages: u64,
     pub pack_switches: u64,
+    /// The face's render resolution at the end and its lowest after the
+    /// first second, as shares of the picture's.
+    pub scale: f32,
+    pub lowest_scale: f32,
+    /// The LOD threshold at the end, in the face's render pixels, and the
+    /// largest splat drawn on screen after the first second (the threshold
+    /// over the scale), in the picture's.
+    pub threshold_px: f32,
+    pub largest_splat_px: f32,
     /// Frames drawn while a pack arrived (imported, then opened and
     /// verified, then its first character prepared), and the others.
     pub arriving: Phase,
@@ -227,6 +238,7 @@ pub fn run(gpu: &Gpu, renderer: &Renderer, opts: HeadlessOptions) -> Result<Head
         adapter: gpu.adapter_info.name.clone(),
         width,
         height,
+        lowest_scale: 1.0,
         ..HeadlessReport::default()
     };
     let started = Instant::now();
@@ -276,6 +288,11 @@ pub fn run(gpu: &Gpu, renderer: &Renderer, opts: HeadlessOptions) -> Result<Head
             report.actions += 1;
         }
         let info = show.frame(gpu, renderer, target.colour(), &target.attachments, now_ms);
+        if now_ms >= 1000 {
+            report.lowest_scale = report.lowest_scale.min(info.scale);
+            report.largest_splat_px = report.largest_splat_px.max(info.threshold_px / info.scale);
+        }
+        (report.scale, report.threshold_px) = (info.scale, info.threshold_px);
         if last_drawn.is_some_and(|c| c != info.drawn_character) {
             report.character_switches += 1;
         }
@@ -300,6 +317,10 @@ pub fn run(gpu: &Gpu, renderer: &Renderer, opts: HeadlessOptions) -> Result<Head
     }
     if opts.sample_every == 0 || !opts.frames.is_multiple_of(opts.sample_every) {
         report.samples.push(sample(&show, opts.frames));
+    }
+    if let Some(path) = &opts.picture {
+        let rgba = target.read_rgba(gpu)?;
+        crate::offscreen::write_png(path, width, height, &rgba)?;
     }
     report.frames = opts.frames;
     report.show_seconds = opts.frames as f64 * interval_ms / 1000.0;
@@ -328,6 +349,13 @@ impl HeadlessReport {
             self.median_ms, self.p99_ms, self.deadline_misses, self.actions, self.character_switches,
             self.pack_switches, self.gpu_errors, self.messages
         )];
+        out.push(format!(
+            "  face: scale {:.0}% at the end, {:.0}% at the lowest; threshold {:.2} px; largest splat on screen {:.2} px (after the first second)",
+            self.scale * 100.0,
+            self.lowest_scale * 100.0,
+            self.threshold_px,
+            self.largest_splat_px
+        ));
         if self.arriving.frames > 0 {
             out.push(format!(
                 "  while a pack arrived: {}; other frames: {}",

@@ -84,6 +84,8 @@ pub struct PlayReport {
     pub deadline_misses: usize,
     pub splats: u32,
     pub threshold_px: f32,
+    /// The face's render resolution at the end, as a share of the frame's.
+    pub scale: f32,
     pub surface_recoveries: u32,
     pub device_recoveries: u32,
     /// Times no frame could be shown for a while (and frames came back,
@@ -430,6 +432,7 @@ impl App {
         }
         self.report.splats = info.splats.unwrap_or(0);
         self.report.threshold_px = info.threshold_px;
+        self.report.scale = info.scale;
         if self.opts.frames.is_some_and(|n| self.report.frames >= n) {
             el.exit();
         }

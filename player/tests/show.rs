@@ -501,3 +501,79 @@ fn faults_at_start_go_to_the_staff_screen_not_over_the_exhibit() {
     assert_eq!(warning_pixels(&rgba), 0);
     assert_eq!(rig.gpu.error_count(), 0);
 }
+
+/// Mean difference per colour channel over the pixels where either
+/// picture shows the face.
+fn face_difference(a: &[u8], b: &[u8]) -> f64 {
+    let (sum, n) = a
+        .chunks_exact(4)
+        .zip(b.chunks_exact(4))
+        .filter(|(p, q)| is_face(p) || is_face(q))
+        .fold((0u64, 0u64), |(sum, n), (p, q)| {
+            let d: u64 = (0..3).map(|i| p[i].abs_diff(q[i]) as u64).sum();
+            (sum + d, n + 3)
+        });
+    sum as f64 / n.max(1) as f64
+}
+
+#[test]
+fn a_slow_device_lowers_the_resolution_before_the_detail() {
+    // 240 frames a second: no frame here is in time, so the show is a
+    // kiosk on a GPU far too slow for it. It draws the face at half
+    // resolution (upscaled) and only then coarsens, never past splats of
+    // 3 px on screen; a face of blobs would be on time no more often.
+    let rig = rig();
+    let (w, h) = (320u32, 240u32);
+    let target = Target::new(&rig.gpu, &rig.renderer, w, h);
+    let slow = KioskConfig {
+        frames_per_second: 240.0,
+        crossfade_ms: 0,
+        ..KioskConfig::default()
+    };
+    let mut show = show_with(&rig, slow);
+    let mut last = None;
+    // The clip holds still (a millisecond a frame): what changes is how
+    // the face is drawn.
+    for f in 0..60u64 {
+        let (info, rgba) = draw(&rig, &mut show, &target, f);
+        let largest = info.threshold_px / info.scale;
+        assert!(
+            largest <= 3.0 + 1e-3,
+            "frame {f}: splats of {:.2} px at scale {} ({largest:.2} px on screen)",
+            info.threshold_px,
+            info.scale
+        );
+        assert!(coverage(&rgba) > 0.05, "frame {f} shows no face");
+        last = Some((info, rgba));
+    }
+    let (info, slow_picture) = last.unwrap();
+    assert_eq!(info.scale, 0.5, "the resolution was not lowered");
+    assert!(
+        (info.threshold_px - 1.5).abs() < 1e-3,
+        "at half resolution the threshold is {:.2} px, not 3 px on screen",
+        info.threshold_px
+    );
+    // The same moment on a GPU with time to spare (1 fps: every frame is
+    // early): full resolution, the finest cut.
+    let quick = KioskConfig {
+        frames_per_second: 1.0,
+        crossfade_ms: 0,
+        ..KioskConfig::default()
+    };
+    let mut show = show_with(&rig, quick);
+    let mut quick_picture = Vec::new();
+    for f in 0..10 {
+        let (info, rgba) = draw(&rig, &mut show, &target, 59);
+        assert_eq!(info.scale, 1.0, "frame {f} at 1 fps was drawn smaller");
+        quick_picture = rgba;
+    }
+    keep_picture("slow-device-half-scale", w, h, &slow_picture);
+    keep_picture("slow-device-full-scale", w, h, &quick_picture);
+    let difference = face_difference(&slow_picture, &quick_picture);
+    eprintln!("slow device against quick: {difference:.2} levels over the face");
+    assert!(
+        difference < 12.0,
+        "the slow device's face differs from the quick one's by {difference:.1} levels"
+    );
+    assert_eq!(rig.gpu.error_count(), 0);
+}

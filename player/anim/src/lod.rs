@@ -2,6 +2,13 @@
 //! the level-of-detail threshold fast when the frame was late, refine it
 //! slowly when there was time to spare, and never draw more splats than a
 //! hard budget. Animation time is never slowed to catch up.
+//!
+//! The kiosk's controller is graceful (`LodConfig::graceful`): when frames
+//! are slow it first draws the face at a lower resolution (upscaled with a
+//! good filter), down to half, and only then coarsens the threshold, never
+//! past splats of about 3 px on screen; when time is spare, detail comes
+//! back first, then resolution. A face drawn smaller stays a face; splats
+//! of 20 px are blobs.
 
 #[derive(Clone, Copy, Debug)]
 pub struct LodConfig {
@@ -15,6 +22,13 @@ pub struct LodConfig {
     /// Per-frame refinement step (threshold divided by it).
     pub refine_step: f32,
     pub splat_budget: u32,
+    /// The lowest render resolution, as a share of the picture's width and
+    /// height (1: never lowered).
+    pub min_scale: f32,
+    /// The largest splat on screen, in the picture's pixels: the threshold
+    /// in the render's pixels is at most this times the scale (unless the
+    /// hard splat budget needs more).
+    pub max_screen_px: f32,
 }
 
 impl LodConfig {
@@ -26,9 +40,32 @@ impl LodConfig {
             refine_below: 0.6,
             refine_step: 1.02,
             splat_budget,
+            min_scale: 1.0,
+            max_screen_px: 64.0,
+        }
+    }
+
+    /// The kiosk's: resolution first (down to `min_scale`; 0.5 by
+    /// default), splats no larger than `max_screen_px` (3) on screen.
+    pub fn graceful(
+        frames_per_second: f32,
+        splat_budget: u32,
+        min_scale: f32,
+        max_screen_px: f32,
+    ) -> LodConfig {
+        LodConfig {
+            min_scale,
+            max_screen_px,
+            ..LodConfig::for_rate(frames_per_second, splat_budget)
         }
     }
 }
+
+/// Render scales are steps of this (so that a changing scale does not make
+/// a new render target every frame).
+pub const SCALE_STEP: f32 = 1.0 / 16.0;
+/// Per-frame step of the scale when time is spare.
+const SCALE_UP: f32 = 1.01;
 
 /// Splats below this size cost by their number, not their area.
 const FILL_BOUND_PX: f32 = 4.0;
@@ -50,6 +87,8 @@ pub struct LodController {
     last_coarsening: Option<(f32, f32)>,
     /// The learned cap (at most `config.max_px`).
     cap_px: f32,
+    /// The render resolution's share of the picture's.
+    scale: f32,
 }
 
 impl LodController {
@@ -58,8 +97,20 @@ impl LodController {
             threshold_px: start_px.clamp(config.min_px, config.max_px),
             last_coarsening: None,
             cap_px: config.max_px,
+            scale: 1.0,
             config,
         }
+    }
+
+    /// The render resolution as a share of the picture's, in steps of
+    /// `SCALE_STEP`.
+    pub fn scale(&self) -> f32 {
+        ((self.scale / SCALE_STEP).round() * SCALE_STEP).clamp(SCALE_STEP, 1.0)
+    }
+
+    /// The threshold's largest value: splats of `max_screen_px` on screen.
+    fn screen_cap(&self) -> f32 {
+        self.config.max_screen_px * self.scale()
     }
 
     pub fn threshold_px(&self) -> f32 {
@@ -83,17 +134,18 @@ impl LodController {
     /// the budget stays a margin under the room.
     pub fn update_within(&mut self, frame_seconds: f32, splats: u32, room: u32) -> f32 {
         let c = self.config;
+        let before_px = self.threshold_px;
         let budget = c.splat_budget.min((room as f32 * ROOM_SHARE) as u32);
         let load = frame_seconds / c.interval;
-        if let Some((before_px, before_s)) = self.last_coarsening.take() {
+        if let Some((from_px, from_s)) = self.last_coarsening.take() {
             // Only splats of several pixels can cost more by their size;
             // below that a slower frame is noise or a busier pose.
-            if frame_seconds > before_s * 1.1
-                && before_px >= FILL_BOUND_PX
-                && before_px < self.threshold_px
+            if frame_seconds > from_s * 1.1
+                && from_px >= FILL_BOUND_PX
+                && from_px < self.threshold_px
             {
-                self.cap_px = before_px;
-                self.threshold_px = before_px;
+                self.cap_px = from_px;
+                self.threshold_px = from_px;
             }
         }
         // A cap learned from one scene must not bind forever.
@@ -105,15 +157,30 @@ impl LodController {
             return self.clamp(c.max_px);
         }
         if load > 1.0 {
-            let from = self.threshold_px;
-            self.threshold_px *= load.sqrt().clamp(1.05, 2.0);
-            if self.threshold_px.min(self.cap_px) > from {
-                self.last_coarsening = Some((from, frame_seconds));
+            if self.scale > c.min_scale {
+                // Fewer pixels first: the pixel count falls as the scale
+                // squared, so a frame `load` times too slow asks for the
+                // scale over its square root.
+                self.scale = (self.scale / load.sqrt().clamp(1.02, 1.25)).max(c.min_scale);
+            } else {
+                let from = self.threshold_px;
+                self.threshold_px *= load.sqrt().clamp(1.05, 2.0);
+                if self.threshold_px.min(self.cap_px) > from {
+                    self.last_coarsening = Some((from, frame_seconds));
+                }
             }
         } else if load < c.refine_below {
-            self.threshold_px /= c.refine_step;
+            if self.threshold_px > c.min_px * c.refine_step || self.scale >= 1.0 {
+                self.threshold_px /= c.refine_step;
+            } else {
+                self.scale = (self.scale * SCALE_UP).min(1.0);
+            }
         }
-        self.clamp(self.cap_px)
+        // A threshold the splat budget raised past the screen's cap comes
+        // down as a refinement does, not at once: the next frame would be
+        // over the budget again (a cut that jumps every frame).
+        let screen_cap = self.screen_cap().max(before_px / c.refine_step);
+        self.clamp(self.cap_px.min(screen_cap))
     }
 
     fn clamp(&mut self, max_px: f32) -> f32 {
@@ -309,6 +376,46 @@ mod tests {
             "the controller gave away too much detail: {} px",
             ctl.threshold_px()
         );
+    }
+
+    #[test]
+    fn a_slow_device_lowers_the_resolution_before_the_detail() {
+        let mut ctl = LodController::new(LodConfig::graceful(60.0, 4_000_000, 0.5, 3.0), 1.0);
+        // Far too slow whatever is done (a loaded software rasteriser).
+        for _ in 0..40 {
+            ctl.update(0.1, 50_000);
+            let cap = ctl.config.max_screen_px * ctl.scale();
+            assert!(
+                ctl.threshold_px() <= cap + 1e-6,
+                "{} px past {cap}",
+                ctl.threshold_px()
+            );
+            if ctl.scale() > ctl.config.min_scale {
+                assert!(ctl.threshold_px() <= 1.0, "coarsened before the scale fell");
+            }
+        }
+        assert_eq!(ctl.scale(), 0.5);
+        // On screen the largest splat is 3 px: 1.5 px of a half-size render.
+        assert!(
+            (ctl.threshold_px() - 1.5).abs() < 1e-4,
+            "{}",
+            ctl.threshold_px()
+        );
+        // Time to spare: detail comes back first, then the resolution.
+        let mut scale_rose_at = None;
+        for f in 0..2000 {
+            ctl.update(0.001, 50_000);
+            if scale_rose_at.is_none() && ctl.scale() > 0.5 {
+                scale_rose_at = Some(f);
+                assert!(
+                    ctl.threshold_px() <= 0.51,
+                    "the scale rose at {} px",
+                    ctl.threshold_px()
+                );
+            }
+        }
+        assert!(scale_rose_at.is_some());
+        assert_eq!(ctl.scale(), 1.0);
     }
 
     #[test]

@@ -64,6 +64,8 @@ struct RawConfig {
     idle_return_s: Option<S<f32>>,
     frames_per_second: Option<S<f32>>,
     compute_splats_px: Option<S<f32>>,
+    min_render_scale: Option<S<f32>>,
+    max_splat_px: Option<S<f32>>,
     crossfade_s: Option<S<f32>>,
     staff_indicator: Option<bool>,
     sound: Option<RawSound>,
@@ -191,6 +193,13 @@ pub struct KioskConfig {
     /// Splats at most this many pixels across are drawn by the compute
     /// rasteriser, the rest by the raster draw (0: all by the raster draw).
     pub compute_splats_px: f32,
+    /// Where frames are slow the face is drawn at a lower resolution and
+    /// upscaled, down to this share of the picture's width and height
+    /// (1: never), before its splats grow...
+    pub min_render_scale: f32,
+    /// ...and then never past this many pixels across on screen (unless
+    /// the splat budget needs more).
+    pub max_splat_px: f32,
     /// A switch of character, scheme or clip blends the old picture into
     /// the new over this long (0: a cut).
     pub crossfade_ms: u64,
@@ -500,6 +509,20 @@ impl KioskConfig {
             0.0..=8.0,
             " pixels",
         )?;
+        let min_render_scale = c.number(
+            &raw.min_render_scale,
+            "min_render_scale",
+            0.5,
+            0.25..=1.0,
+            "",
+        )?;
+        let max_splat_px = c.number(
+            &raw.max_splat_px,
+            "max_splat_px",
+            3.0,
+            1.0..=64.0,
+            " pixels",
+        )?;
         let crossfade = c.number(&raw.crossfade_s, "crossfade_s", 0.4, 0.0..=5.0, " seconds")?;
         let hours = c.hours(&raw.hours)?;
         let (display_off, display_on) = raw
@@ -525,6 +548,8 @@ impl KioskConfig {
             idle_return_ms: (idle * 1000.0) as u64,
             frames_per_second: fps,
             compute_splats_px,
+            min_render_scale,
+            max_splat_px,
             crossfade_ms: (crossfade * 1000.0) as u64,
             staff_indicator: raw.staff_indicator.unwrap_or(true),
             light: c.light(&raw.light)?,

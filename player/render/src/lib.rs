@@ -16,6 +16,7 @@ mod renderer;
 mod shape;
 mod target;
 mod text;
+mod upscale;
 
 pub use dissolve::Dissolve;
 pub use error::RenderError;
@@ -27,6 +28,7 @@ pub use renderer::{Cut, Lighting, Renderer, SmallRaster, View, BACKGROUND};
 pub use shape::Shape;
 pub use target::{Attachments, Target, TargetLayouts};
 pub use text::{CpuText, TextBlock, TextLayer};
+pub use upscale::Upscale;
 
 #[cfg(test)]
 mod layout_tests {

@@ -294,7 +294,10 @@ impl Target {
             width,
             height,
             layouts.colour_format,
-            wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::COPY_SRC,
+            // Bound as a texture when a smaller face is upscaled from it.
+            wgpu::TextureUsages::RENDER_ATTACHMENT
+                | wgpu::TextureUsages::COPY_SRC
+                | wgpu::TextureUsages::TEXTURE_BINDING,
         );
         Target {
             width,

@@ -1,9 +1,9 @@
-//! What is drawn over the face: the crossfade from the picture shown
-//! last, captions, the staff screen's text with its box and the staff
-//! indicator; made again on a new device, and the text's font again with a
-//! new pack.
+//! What is drawn over the face: the face itself upscaled where it was
+//! drawn smaller, the crossfade from the picture shown last, captions, the
+//! staff screen's text with its box and the staff indicator; made again on
+//! a new device, and the text's font again with a new pack.
 
-use lianpu_render::{Dissolve, Gpu, Overlay, Renderer, TextLayer};
+use lianpu_render::{Dissolve, Gpu, Overlay, Renderer, TextLayer, Upscale};
 
 use crate::library::LoadedPack;
 use crate::text;
@@ -22,6 +22,8 @@ pub struct Layers {
     /// The frame size the indicator is placed for, while it shows.
     indicator_shown: Option<(u32, u32)>,
     dissolve: Dissolve,
+    /// The smaller face's target, where the frames are slow.
+    pub upscale: Upscale,
     /// What the text layer shows now.
     text_shown: TextShown,
     /// When the running crossfade began.
@@ -37,6 +39,7 @@ impl Layers {
             indicator: Overlay::new(gpu, renderer.colour_format),
             indicator_shown: None,
             dissolve: Dissolve::new(gpu, renderer.colour_format),
+            upscale: Upscale::new(gpu, renderer),
             text_shown: Default::default(),
             fade_from: None,
         }
@@ -47,6 +50,7 @@ impl Layers {
             + self.staff_box.gpu_bytes()
             + self.indicator.gpu_bytes()
             + self.dissolve.gpu_bytes()
+            + self.upscale.gpu_bytes()
     }
 
     /// The text in `pack`'s font from now on.

@@ -64,7 +64,11 @@ impl Default for ShowOptions {
 #[derive(Clone, Debug, Default)]
 pub struct FrameInfo {
     pub showing: Option<Showing>,
+    /// In the face's render pixels (see `scale`).
     pub threshold_px: f32,
+    /// The face's render resolution as a share of the frame's (below 1
+    /// where frames were slow: drawn smaller and upscaled).
+    pub scale: f32,
     pub splats: Option<u32>,
     /// How many splats the current face's list holds, where a cut can
     /// outgrow it.
@@ -138,11 +142,7 @@ impl Show {
                 }
             }
         };
-        let pacing = Pacing::new(
-            config.frames_per_second,
-            options.splat_budget,
-            options.start_threshold_px,
-        );
+        let pacing = Pacing::new(&config, options.splat_budget, options.start_threshold_px);
         let mut show = Show {
             loader: Loader::new(pack.clone()),
             layers: Layers::new(gpu, renderer, &pack),
@@ -518,8 +518,25 @@ impl Show {
                 light: scene::lighting(&self.config.light),
             };
             let at = (showing.character == self.current.index).then_some((showing.clip, clip_ms));
-            self.current
-                .draw(gpu, renderer, colour, attachments, &settings, at)
+            let scale = self.pacing.scale();
+            let size = (attachments.width, attachments.height);
+            if scale < 1.0 {
+                let small = self.layers.upscale.target(gpu, renderer, size, scale);
+                let caption = self.current.draw(
+                    gpu,
+                    renderer,
+                    &small.colour_view,
+                    &small.attachments,
+                    &settings,
+                    at,
+                );
+                self.layers.upscale.draw(gpu, colour, size);
+                caption
+            } else {
+                self.layers.upscale.release();
+                self.current
+                    .draw(gpu, renderer, colour, attachments, &settings, at)
+            }
         } else {
             renderer.clear(gpu, colour);
             None
@@ -548,6 +565,7 @@ impl Show {
         FrameInfo {
             showing: Some(showing),
             threshold_px: self.pacing.threshold_px(),
+            scale: self.pacing.scale(),
             splats: self.pacing.splats(),
             splat_room: self.current.face.splat_room(),
             loaded: self.current.face.loaded(),
@@ -582,6 +600,7 @@ impl Show {
             character,
             splats: splats.unwrap_or(0),
             threshold_px: self.pacing.threshold_px(),
+            scale: self.pacing.scale(),
             loaded: self.current.face.loaded(),
             shape: self.options.shape,
         };

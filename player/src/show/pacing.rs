@@ -1,12 +1,15 @@
 //! Holding the frame rate: each frame's GPU time, measured from its start
 //! to the GPU finishing it, feeds the LOD controller, which sets the
 //! threshold the cut draws at; the splats drawn come back a frame or two
-//! late, and every presented frame's time goes into the statistics.
+//! late, and every presented frame's time goes into the statistics. A slow
+//! GPU first gets a smaller face to draw (the render scale), then a
+//! coarser one.
 
 use std::sync::{Arc, Mutex};
 use std::time::Instant;
 
 use lianpu_anim::lod::{FrameStats, LodConfig, LodController};
+use lianpu_kiosk::KioskConfig;
 use lianpu_render::{Face, Gpu};
 
 /// The first frames compile pipelines and upload the tree: their time
@@ -28,12 +31,15 @@ pub struct Pacing {
 }
 
 impl Pacing {
-    pub fn new(frames_per_second: f32, splat_budget: u32, start_threshold_px: f32) -> Pacing {
+    pub fn new(config: &KioskConfig, splat_budget: u32, start_threshold_px: f32) -> Pacing {
+        let lod = LodConfig::graceful(
+            config.frames_per_second,
+            splat_budget,
+            config.min_render_scale,
+            config.max_splat_px,
+        );
         Pacing {
-            lod: LodController::new(
-                LodConfig::for_rate(frames_per_second, splat_budget),
-                start_threshold_px,
-            ),
+            lod: LodController::new(lod, start_threshold_px),
             work: Arc::new(Mutex::new(None)),
             frames_seen: 0,
             splats: None,
@@ -43,6 +49,11 @@ impl Pacing {
 
     pub fn threshold_px(&self) -> f32 {
         self.lod.threshold_px()
+    }
+
+    /// The face's render resolution as a share of the frame's.
+    pub fn scale(&self) -> f32 {
+        self.lod.scale()
     }
 
     pub fn splats(&self) -> Option<u32> {

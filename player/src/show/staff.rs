@@ -45,6 +45,8 @@ pub struct Figures<'a> {
     pub character: &'a str,
     pub splats: u32,
     pub threshold_px: f32,
+    /// The face's render resolution, as a share of the frame's.
+    pub scale: f32,
     /// Nodes on the GPU, of the tree's.
     pub loaded: (u32, u32),
     pub shape: Shape,
@@ -143,8 +145,12 @@ impl Staff {
         ));
         let (loaded, total) = f.loaded;
         lines.push(format!(
-            "{} - {} splats - threshold {:.2} px - {loaded}/{total} nodes - {}",
-            f.character, f.splats, f.threshold_px, f.shape
+            "{} - {} splats - threshold {:.2} px - scale {:.0}% - {loaded}/{total} nodes - {}",
+            f.character,
+            f.splats,
+            f.threshold_px,
+            f.scale * 100.0,
+            f.shape
         ));
     }
 }
