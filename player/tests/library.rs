@@ -483,3 +483,228 @@ fn a_rollback_or_import_from_a_shell_reaches_the_running_show() {
     assert_eq!(out.matches("now playing lianpu-demo").count(), 2, "{out}");
     assert_eq!(k.current_sequence(), Some(3));
 }
+
+/// The syscalls by which an import or a rollback changes the disk; a kill
+/// before any of them is a kill between two steps.
+const CHANGING_SYSCALLS: [&str; 13] = [
+    "write",
+    "pwrite64",
+    "fsync",
+    "fdatasync",
+    "rename",
+    "renameat",
+    "renameat2",
+    "unlink",
+    "unlinkat",
+    "symlink",
+    "symlinkat",
+    "mkdir",
+    "ftruncate",
+];
+
+/// The library's (current, previous) packs by sequence.
+type Roles = (Option<u64>, Option<u64>);
+
+/// The library's roles, each pack read whole and verified.
+fn roles(k: &Kiosk) -> Roles {
+    let lib = k.library();
+    let verified = |path: Option<PathBuf>| {
+        let path = path?;
+        let bytes = std::fs::read(&path)
+            .unwrap_or_else(|e| panic!("{} is named but cannot be read: {e}", path.display()));
+        let (pack, _) = Pack::open_signed(&bytes, &[k.public.as_str()])
+            .unwrap_or_else(|e| panic!("{} does not verify: {e}", path.display()));
+        pack.validate_contents().unwrap();
+        Some(pack.manifest.sequence)
+    };
+    (
+        verified(lib.current().unwrap()),
+        verified(lib.previous().unwrap()),
+    )
+}
+
+/// Copies directory `from` to `to` (made anew), files and links alike.
+fn copy_tree(from: &Path, to: &Path) {
+    let _ = std::fs::remove_dir_all(to);
+    let status = Command::new("cp")
+        .arg("-a")
+        .arg(from)
+        .arg(to)
+        .status()
+        .unwrap();
+    assert!(status.success());
+}
+
+/// Runs the player with `args` under strace, killed (SIGKILL) at the
+/// `n`th call of `syscall`; whether the kill came before it finished.
+fn killed_at(k: &Kiosk, syscall: &str, n: usize, args: &[&str]) -> bool {
+    use std::os::unix::process::ExitStatusExt;
+    let status = Command::new("strace")
+        .args(["-f", "-qq", "-o", "/dev/null", "-e"])
+        .arg(format!("trace={syscall}"))
+        .arg("-e")
+        .arg(format!("inject={syscall}:signal=KILL:when={n}"))
+        .arg(env!("CARGO_BIN_EXE_lianpu-player"))
+        .args(args)
+        .arg("--config")
+        .arg(&k.config)
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::null())
+        .status()
+        .expect("strace runs (tests/run.sh installs it)");
+    let killed = status.signal() == Some(9) || status.code() == Some(128 + 9);
+    assert!(
+        killed || status.success(),
+        "{args:?} under strace: {status}"
+    );
+    killed
+}
+
+/// Every kill point of `args` (each call of each syscall that changes the
+/// disk) from the library as `before` holds it: after each kill the
+/// library is one of `allowed` (current, previous), both packs there and
+/// verifying. Returns the kill points tried and the states seen.
+fn kill_everywhere(
+    k: &Kiosk,
+    before: &Path,
+    args: &[&str],
+    allowed: [Roles; 2],
+) -> (usize, Vec<Roles>) {
+    let library = k.dir.path().join("library");
+    let mut points = 0;
+    let mut seen = Vec::new();
+    for syscall in CHANGING_SYSCALLS {
+        copy_tree(before, &library);
+        let calls = calls_of(k, syscall, args);
+        // Every call, except the pack's many writes into staging (every
+        // one of them is before anything named changes): there the first
+        // ten, one in every twentieth, and the last fifteen.
+        let step = (calls / 20).max(1);
+        let chosen =
+            (1..=calls + 1).filter(|&n| calls <= 40 || n <= 10 || n % step == 0 || n + 15 > calls);
+        for n in chosen {
+            copy_tree(before, &library);
+            let killed = killed_at(k, syscall, n, args);
+            let state = roles(k);
+            assert!(
+                allowed.contains(&state),
+                "{args:?} killed at call {n} of {calls} of {syscall}: (current, previous) = {state:?}, not one of {allowed:?}"
+            );
+            if !seen.contains(&state) {
+                seen.push(state);
+            }
+            assert_eq!(killed, n <= calls, "call {n} of {calls} of {syscall}");
+            points += killed as usize;
+        }
+    }
+    (points, seen)
+}
+
+/// How many times the player with `args` calls `syscall`, run to the end
+/// under strace.
+fn calls_of(k: &Kiosk, syscall: &str, args: &[&str]) -> usize {
+    let log = k.dir.path().join("strace.log");
+    let status = Command::new("strace")
+        .args(["-f", "-qq", "-e"])
+        .arg(format!("trace={syscall}"))
+        .arg("-o")
+        .arg(&log)
+        .arg(env!("CARGO_BIN_EXE_lianpu-player"))
+        .args(args)
+        .arg("--config")
+        .arg(&k.config)
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::null())
+        .status()
+        .expect("strace runs (tests/run.sh installs it)");
+    assert!(status.success(), "{args:?} under strace: {status}");
+    let text = std::fs::read_to_string(&log).unwrap();
+    // Lines are `PID NAME(...` (or `NAME(...` with one process).
+    let call = format!("{syscall}(");
+    text.lines()
+        .filter(|l| l.starts_with(&call) || l.contains(&format!(" {call}")))
+        .count()
+}
+
+#[test]
+fn a_kill_at_every_syscall_of_an_import_or_a_rollback_keeps_both_packs() {
+    // Two links re-pointed one after the other lost the rollback pack: a
+    // kill between the renames left both on the old current, and the next
+    // writer removed the pack neither named.
+    let _one_at_a_time = playing();
+    let k = Kiosk::new(None);
+    let (one, two, three) = (k.pack(1), k.pack(2), k.pack(3));
+    for p in [&one, &two] {
+        assert!(k.run(&["import", p.to_str().unwrap()]).status.success());
+    }
+    assert_eq!(roles(&k), (Some(2), Some(1)));
+    let before_import = k.dir.path().join("before-import");
+    copy_tree(&k.dir.path().join("library"), &before_import);
+    let (import_points, seen) = kill_everywhere(
+        &k,
+        &before_import,
+        &["import", three.to_str().unwrap()],
+        [(Some(2), Some(1)), (Some(3), Some(2))],
+    );
+    assert_eq!(
+        seen.len(),
+        2,
+        "the kills did not reach both sides: {seen:?}"
+    );
+    // The rollback from (3, 2).
+    assert!(k.run(&["import", three.to_str().unwrap()]).status.success());
+    assert_eq!(roles(&k), (Some(3), Some(2)));
+    let before_rollback = k.dir.path().join("before-rollback");
+    copy_tree(&k.dir.path().join("library"), &before_rollback);
+    let (rollback_points, seen) = kill_everywhere(
+        &k,
+        &before_rollback,
+        &["rollback"],
+        [(Some(3), Some(2)), (Some(2), Some(3))],
+    );
+    assert_eq!(
+        seen.len(),
+        2,
+        "the kills did not reach both sides: {seen:?}"
+    );
+    println!(
+        "killed an import at {import_points} points and a rollback at {rollback_points} (each call of each syscall that changes the disk, the pack's writes into staging sampled): every library after was the one before or the one after, both packs verifying"
+    );
+    // The next writer clears what the kills left, and keeps both packs.
+    assert!(k.run(&["import", three.to_str().unwrap()]).status.success());
+    assert_eq!(roles(&k), (Some(3), Some(2)));
+}
+
+#[test]
+fn a_damaged_current_pack_lets_no_older_pack_in() {
+    let k = Kiosk::new(None);
+    let (one, two) = (k.pack(1), k.pack(2));
+    for p in [&one, &two] {
+        assert!(k.run(&["import", p.to_str().unwrap()]).status.success());
+    }
+    // The current pack's file is damaged on the kiosk's disk.
+    let current = k.library().current().unwrap().unwrap();
+    let mut bytes = std::fs::read(&current).unwrap();
+    let middle = bytes.len() / 2;
+    bytes[middle..middle + 64]
+        .iter_mut()
+        .for_each(|b| *b ^= 0xa5);
+    bytes[..600].iter_mut().for_each(|b| *b ^= 0x5a);
+    std::fs::write(&current, &bytes).unwrap();
+    let o = k.run(&["import", one.to_str().unwrap()]);
+    let said = text(&o);
+    assert!(
+        !o.status.success(),
+        "an older pack installed over a damaged one: {said}"
+    );
+    assert!(
+        said.contains("not newer")
+            && said.contains("sequence 2")
+            && said.contains("no longer verifies"),
+        "{said}"
+    );
+    // Staff may still force it.
+    let o = k.run(&["import", one.to_str().unwrap(), "--force"]);
+    assert!(o.status.success(), "{}", text(&o));
+    assert_eq!(k.current_sequence(), Some(1));
+}

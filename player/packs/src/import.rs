@@ -27,7 +27,7 @@ use lianpu_format::pack::{
 use sha2::{Digest, Sha256};
 
 use crate::files::{free_bytes, open_regular, FileError};
-use crate::store::{Library, StoreError};
+use crate::store::{Library, Record, StoreError};
 
 const BLOCK: u64 = 512;
 /// Room kept free on the library's disk beyond the pack itself.
@@ -131,7 +131,8 @@ pub enum ImportError {
     #[error("{found} is not newer than the installed {installed}: refused (staff can force it)")]
     Stale {
         found: Box<Summary>,
-        installed: Box<Summary>,
+        /// The installed pack, described.
+        installed: String,
     },
     #[error("the pack needs {need} bytes and the library's disk has {free} free")]
     NoSpace { need: u64, free: u64 },
@@ -400,18 +401,34 @@ pub fn import(
     // What an import killed earlier left behind goes first: its space
     // counts towards this one.
     library.collect_garbage(&lock)?;
-    if let Some(current) = library.current()? {
-        if let Ok((installed, installed_summary)) = read_head(&current, policy) {
-            if installed.name == manifest.name {
-                if installed == manifest {
-                    return Ok(Outcome::AlreadyCurrent { summary });
-                }
-                if manifest.sequence <= installed.sequence && !force {
-                    return Err(ImportError::Stale {
-                        found: Box::new(summary),
-                        installed: Box::new(installed_summary),
-                    });
-                }
+    let state = library.state()?;
+    if let Some(record) = &state.current {
+        let head = read_head(&library.path_of(record), policy);
+        if let Ok((installed, _)) = &head {
+            if *installed == manifest {
+                return Ok(Outcome::AlreadyCurrent { summary });
+            }
+        }
+        // The name and sequence recorded at install, so that a current
+        // pack damaged since cannot lift the check; a library from before
+        // the state file has only the pack's own.
+        let recorded = match (&record.name, record.sequence, &head) {
+            (Some(name), Some(sequence), _) => Some((name.clone(), sequence)),
+            (_, _, Ok((m, _))) => Some((m.name.clone(), m.sequence)),
+            _ => None,
+        };
+        if let Some((name, sequence)) = recorded {
+            if name == manifest.name && manifest.sequence <= sequence && !force {
+                let installed = match &head {
+                    Ok((_, installed)) => installed.to_string(),
+                    Err(e) => {
+                        format!("{name} (sequence {sequence}, whose file no longer verifies: {e})")
+                    }
+                };
+                return Err(ImportError::Stale {
+                    found: Box::new(summary),
+                    installed,
+                });
             }
         }
     }
@@ -432,8 +449,12 @@ pub fn import(
     let result = stage(&mut s, &staged, &manifest, progress)
         .and_then(|streamed| check_staged(&staged, policy, &manifest, &streamed))
         .and_then(|digest| {
-            let name = library_name(&manifest, &digest);
-            Ok(library.commit(&lock, &staged, &name)?)
+            let record = Record {
+                file: library_name(&manifest, &digest),
+                name: Some(manifest.name.clone()),
+                sequence: Some(manifest.sequence),
+            };
+            Ok(library.commit(&lock, &staged, record)?)
         });
     match result {
         Ok(path) => Ok(Outcome::Installed { summary, path }),

@@ -2,25 +2,37 @@
 //!
 //! ```text
 //! LIBRARY/packs/NAME-SEQUENCE-DIGEST.lpk   verified, never changed once here
-//! LIBRARY/current  -> packs/...            what plays
-//! LIBRARY/previous -> packs/...            what `rollback` returns to
+//! LIBRARY/state                            which pack is current and which
+//!                                          previous, with their names and
+//!                                          sequences (TOML)
 //! LIBRARY/staging/                         imports in progress
 //! LIBRARY/lock                             one writer at a time (flock)
 //! ```
 //!
-//! A pack reaches `packs/` only complete, synced and verified; `current`
-//! and `previous` are symbolic links replaced by rename, so a kiosk killed
-//! at any instant finds `current` naming a whole pack, old or new. Files
-//! no link names are removed by the next writer.
+//! A pack reaches `packs/` only complete, synced and verified. The state is
+//! one file, written whole to `.state.new`, synced and renamed over the
+//! old one, so `current` and `previous` change together: a kiosk killed
+//! or cut off at any instant finds the state before the change or after
+//! it, never a mix (two links re-pointed one after the other lost the
+//! rollback pack between them). A pack no durable state names is removed
+//! by the next writer, only after the new state is on disk. The installed
+//! sequence is kept in the state, apart from the pack file, so a damaged
+//! current pack cannot open a downgrade.
+//!
+//! Libraries written before the state file have `current` and `previous`
+//! symbolic links; they are read until the first change writes the state,
+//! and removed after it.
 
 use std::fs::File;
-use std::io;
+use std::io::{self, Write};
 use std::path::{Path, PathBuf};
 
 use crate::files::sync_dir;
 
-pub const CURRENT: &str = "current";
-pub const PREVIOUS: &str = "previous";
+const STATE: &str = "state";
+const STATE_NEW: &str = ".state.new";
+const LEGACY_CURRENT: &str = "current";
+const LEGACY_PREVIOUS: &str = "previous";
 const PACKS: &str = "packs";
 const STAGING: &str = "staging";
 const LOCK: &str = "lock";
@@ -35,6 +47,8 @@ pub enum StoreError {
     },
     #[error("the pack library's {link} link is damaged: {reason}")]
     BadLink { link: &'static str, reason: String },
+    #[error("the pack library's state file is damaged: {reason}")]
+    BadState { reason: String },
     #[error("there is no previous pack to roll back to")]
     NoPrevious,
 }
@@ -104,8 +118,62 @@ impl Library {
         Ok(Lock { _file: file })
     }
 
-    /// The pack a link names, if the link is there.
-    fn link(&self, link: &'static str) -> Result<Option<PathBuf>, StoreError> {
+    /// The state as recorded: the state file, else (a library from before
+    /// it) the two links, whose packs' names and sequences are not known
+    /// here.
+    pub fn state(&self) -> Result<State, StoreError> {
+        match std::fs::read_to_string(self.root.join(STATE)) {
+            Ok(text) => {
+                let state: State = toml::from_str(&text).map_err(|e| StoreError::BadState {
+                    reason: e.message().to_string(),
+                })?;
+                for record in [&state.current, &state.previous].into_iter().flatten() {
+                    check_file_name(&record.file)?;
+                }
+                Ok(state)
+            }
+            Err(e) if e.kind() == io::ErrorKind::NotFound => Ok(State {
+                current: self.legacy_link(LEGACY_CURRENT)?.map(Record::file),
+                previous: self.legacy_link(LEGACY_PREVIOUS)?.map(Record::file),
+            }),
+            Err(e) => Err(self.io("read its state", e)),
+        }
+    }
+
+    /// Writes `state` so that it replaces the old one in one step, durably,
+    /// then removes the links of a library from before the state file.
+    fn write_state(&self, state: &State) -> Result<(), StoreError> {
+        let text = format!(
+            "# The pack library's state, written by lianpu-player: do not edit.\n{}",
+            toml::to_string(state).expect("the state serialises")
+        );
+        let new = self.root.join(STATE_NEW);
+        let written = (|| {
+            let mut f = std::fs::File::create(&new)?;
+            f.write_all(text.as_bytes())?;
+            f.sync_all()
+        })();
+        written.map_err(|e| self.io("write its state", e))?;
+        std::fs::rename(&new, self.root.join(STATE))
+            .map_err(|e| self.io("replace its state", e))?;
+        sync_dir(&self.root).map_err(|e| self.io("sync its state", e))?;
+        let mut removed = false;
+        for link in [LEGACY_CURRENT, LEGACY_PREVIOUS] {
+            match std::fs::remove_file(self.root.join(link)) {
+                Ok(()) => removed = true,
+                Err(e) if e.kind() == io::ErrorKind::NotFound => {}
+                Err(e) => return Err(self.io("remove an old link", e)),
+            }
+        }
+        if removed {
+            sync_dir(&self.root).map_err(|e| self.io("sync its state", e))?;
+        }
+        Ok(())
+    }
+
+    /// The pack a link of a library from before the state file names, if
+    /// the link is there.
+    fn legacy_link(&self, link: &'static str) -> Result<Option<String>, StoreError> {
         let target = match std::fs::read_link(self.root.join(link)) {
             Ok(t) => t,
             Err(e) if e.kind() == io::ErrorKind::NotFound => return Ok(None),
@@ -119,30 +187,32 @@ impl Library {
         // Only ever `packs/NAME`: a link edited by hand to point anywhere
         // else is not followed.
         let mut parts = target.components();
-        let name = match (parts.next(), parts.next(), parts.next()) {
+        match (parts.next(), parts.next(), parts.next()) {
             (
                 Some(std::path::Component::Normal(p)),
                 Some(std::path::Component::Normal(n)),
                 None,
-            ) if p == PACKS => n.to_owned(),
-            _ => {
-                return Err(StoreError::BadLink {
-                    link,
-                    reason: format!("it points to {}, not into {PACKS}/", target.display()),
-                })
-            }
-        };
-        Ok(Some(self.packs_dir().join(name)))
+            ) if p == PACKS => Ok(Some(n.to_string_lossy().into_owned())),
+            _ => Err(StoreError::BadLink {
+                link,
+                reason: format!("it points to {}, not into {PACKS}/", target.display()),
+            }),
+        }
+    }
+
+    /// The path of a recorded pack.
+    pub fn path_of(&self, record: &Record) -> PathBuf {
+        self.packs_dir().join(&record.file)
     }
 
     /// The pack that plays.
     pub fn current(&self) -> Result<Option<PathBuf>, StoreError> {
-        self.link(CURRENT)
+        Ok(self.state()?.current.map(|r| self.path_of(&r)))
     }
 
     /// The pack played before the current one.
     pub fn previous(&self) -> Result<Option<PathBuf>, StoreError> {
-        self.link(PREVIOUS)
+        Ok(self.state()?.previous.map(|r| self.path_of(&r)))
     }
 
     /// Every pack file in the library, in name order.
@@ -160,70 +230,68 @@ impl Library {
         Ok(v)
     }
 
-    /// Points `link` at `packs/name`, atomically (a new link renamed over
-    /// the old one).
-    fn point(&self, link: &'static str, name: &str) -> Result<(), StoreError> {
-        let tmp = self.root.join(format!(".{link}.new"));
-        match std::fs::remove_file(&tmp) {
-            Err(e) if e.kind() != io::ErrorKind::NotFound => {
-                return Err(self.io("replace a link", e))
-            }
-            _ => {}
-        }
-        std::os::unix::fs::symlink(Path::new(PACKS).join(name), &tmp)
-            .map_err(|e| self.io("make a link", e))?;
-        std::fs::rename(&tmp, self.root.join(link)).map_err(|e| self.io("replace a link", e))
-    }
-
     /// Moves a staged, synced and verified pack into the library as
-    /// `name` and makes it current; the pack that was current becomes the
-    /// previous one. Returns the installed file.
+    /// `installed.file` and makes it current; the pack that was current
+    /// becomes the previous one, in the same state. Returns the installed
+    /// file.
     pub(crate) fn commit(
         &self,
-        _lock: &Lock,
+        lock: &Lock,
         staged: &Path,
-        name: &str,
+        installed: Record,
     ) -> Result<PathBuf, StoreError> {
-        let installed = self.packs_dir().join(name);
-        std::fs::rename(staged, &installed).map_err(|e| self.io("move a pack into place", e))?;
+        check_file_name(&installed.file)?;
+        let path = self.path_of(&installed);
+        let old = self.state()?;
+        std::fs::rename(staged, &path).map_err(|e| self.io("move a pack into place", e))?;
         sync_dir(&self.packs_dir()).map_err(|e| self.io("sync its packs", e))?;
-        let old = self.current()?;
-        if let Some(old) = old.filter(|o| *o != installed) {
-            let old_name = file_name(&old);
-            self.point(PREVIOUS, &old_name)?;
-        }
-        self.point(CURRENT, name)?;
-        sync_dir(&self.root).map_err(|e| self.io("sync its links", e))?;
-        self.collect_garbage(_lock)?;
-        Ok(installed)
+        let previous = match old.current {
+            Some(c) if c.file != installed.file => Some(c),
+            _ => old.previous,
+        };
+        self.write_state(&State {
+            current: Some(installed),
+            previous,
+        })?;
+        self.collect_garbage(lock)?;
+        Ok(path)
     }
 
     /// Swaps the current and previous packs. Returns the pack now current.
     pub fn rollback(&self, lock: &Lock) -> Result<PathBuf, StoreError> {
-        let previous = self.previous()?.ok_or(StoreError::NoPrevious)?;
-        if !previous.is_file() {
+        let state = self.state()?;
+        let previous = state.previous.ok_or(StoreError::NoPrevious)?;
+        let path = self.path_of(&previous);
+        if !path.is_file() {
             return Err(StoreError::BadLink {
-                link: PREVIOUS,
-                reason: format!("{} is not there", previous.display()),
+                link: "previous",
+                reason: format!("{} is not there", path.display()),
             });
         }
-        let current = self.current()?;
-        self.point(CURRENT, &file_name(&previous))?;
-        if let Some(c) = current {
-            self.point(PREVIOUS, &file_name(&c))?;
-        }
-        sync_dir(&self.root).map_err(|e| self.io("sync its links", e))?;
+        self.write_state(&State {
+            current: Some(previous),
+            previous: state.current,
+        })?;
         self.collect_garbage(lock)?;
-        Ok(previous)
+        Ok(path)
     }
 
     /// Removes what an interrupted import left in `staging/` and every
-    /// pack neither link names. Returns the files removed.
+    /// pack the state does not name. Returns the files removed.
     pub fn collect_garbage(&self, _lock: &Lock) -> Result<Vec<PathBuf>, StoreError> {
-        let keep: Vec<PathBuf> = [self.current(), self.previous()]
+        let state = self.state()?;
+        let mut keep: Vec<PathBuf> = [state.current, state.previous]
             .into_iter()
-            .filter_map(|l| l.ok().flatten())
+            .flatten()
+            .map(|r| self.path_of(&r))
             .collect();
+        // Links a change left behind (killed before it removed them) may
+        // still be what a reader falls back to: their packs stay too.
+        for link in [LEGACY_CURRENT, LEGACY_PREVIOUS] {
+            if let Ok(Some(file)) = self.legacy_link(link) {
+                keep.push(self.packs_dir().join(file));
+            }
+        }
         let mut removed = Vec::new();
         for p in self.installed()? {
             if !keep.contains(&p) {
@@ -244,8 +312,51 @@ impl Library {
     }
 }
 
-fn file_name(p: &Path) -> String {
-    p.file_name()
-        .map(|n| n.to_string_lossy().into_owned())
-        .unwrap_or_default()
+/// A pack the state names: its file in `packs/` and, from its verified
+/// manifest at install, its name and sequence (unknown for a pack a
+/// library from before the state file names).
+#[derive(Clone, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Record {
+    pub file: String,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub name: Option<String>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub sequence: Option<u64>,
+}
+
+impl Record {
+    fn file(file: String) -> Record {
+        Record {
+            file,
+            name: None,
+            sequence: None,
+        }
+    }
+}
+
+/// Which pack plays and which `rollback` returns to.
+#[derive(Clone, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct State {
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub current: Option<Record>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub previous: Option<Record>,
+}
+
+/// A state naming anything but a file directly in `packs/` is refused.
+fn check_file_name(file: &str) -> Result<(), StoreError> {
+    let plain = Path::new(file).components().count() == 1
+        && matches!(
+            Path::new(file).components().next(),
+            Some(std::path::Component::Normal(_))
+        );
+    if plain && file.ends_with(".lpk") {
+        Ok(())
+    } else {
+        Err(StoreError::BadState {
+            reason: format!("it names {file:?}, not a pack file in {PACKS}/"),
+        })
+    }
 }

@@ -312,3 +312,58 @@ fn a_signed_pack_whose_contents_do_not_parse_is_refused() {
     assert_eq!(lib.current().unwrap(), None);
     assert!(staging_is_empty(&lib));
 }
+
+#[test]
+fn a_library_of_links_is_read_and_converted_at_its_next_change() {
+    // A kiosk updated from a player that kept `current` and `previous` as
+    // two links: they are read as they are, and the first change writes
+    // the state file and removes them.
+    let tmp = tempfile::tempdir().unwrap();
+    let s = signer();
+    let policy = policy(&s);
+    let root = tmp.path().join("library");
+    let lib = Library::open(&root).unwrap();
+    for (file, sequence) in [("old-1.lpk", 1), ("old-2.lpk", 2)] {
+        write(
+            &root.join("packs"),
+            file,
+            &pack(EXHIBIT, sequence, Some(&s.secret)),
+        );
+    }
+    std::os::unix::fs::symlink("packs/old-2.lpk", root.join("current")).unwrap();
+    std::os::unix::fs::symlink("packs/old-1.lpk", root.join("previous")).unwrap();
+    assert_eq!(current_sequence(&lib, &policy), Some(2));
+    assert_eq!(lib.previous().unwrap(), Some(root.join("packs/old-1.lpk")));
+    // The stale check reads the linked pack's own sequence.
+    let one = write(tmp.path(), "one.lpk", &pack(EXHIBIT, 1, Some(&s.secret)));
+    assert!(import(&lib, &one, &policy, false, &mut quiet())
+        .unwrap_err()
+        .is_stale());
+    let lock = lib.lock().unwrap();
+    lib.rollback(&lock).unwrap();
+    drop(lock);
+    assert_eq!(current_sequence(&lib, &policy), Some(1));
+    assert_eq!(lib.previous().unwrap(), Some(root.join("packs/old-2.lpk")));
+    assert!(root.join("state").is_file());
+    assert!(std::fs::symlink_metadata(root.join("current")).is_err());
+    assert!(std::fs::symlink_metadata(root.join("previous")).is_err());
+    assert_eq!(lib.installed().unwrap().len(), 2);
+}
+
+#[test]
+fn a_state_naming_a_file_outside_the_packs_is_refused() {
+    let tmp = tempfile::tempdir().unwrap();
+    let root = tmp.path().join("library");
+    let lib = Library::open(&root).unwrap();
+    for name in ["../../etc/passwd", "/etc/passwd.lpk", "sub/x.lpk", "x.txt"] {
+        std::fs::write(root.join("state"), format!("[current]\nfile = {name:?}\n")).unwrap();
+        let e = lib.current().unwrap_err().to_string();
+        assert!(
+            e.contains("state file is damaged") && e.contains("names"),
+            "{name}: {e}"
+        );
+    }
+    std::fs::write(root.join("state"), "[current]\nfile = 3\n").unwrap();
+    let e = lib.current().unwrap_err().to_string();
+    assert!(e.contains("state file is damaged"), "{e}");
+}
