@@ -73,11 +73,26 @@ fn main() -> std::process::ExitCode {
     if !tuned {
         tracing::debug!("the allocator's thresholds are its own (not glibc)");
     }
-    match run(Cli::parse()) {
+    let cli = Cli::parse();
+    if !matches!(cli.command, Command::Play(_)) {
+        quiet_on_a_closed_pipe();
+    }
+    match run(cli) {
         Ok(()) => std::process::ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("error: {e:#}");
             std::process::ExitCode::FAILURE
         }
+    }
+}
+
+/// A command whose output is piped into `head` ends quietly when the pipe
+/// closes, as other Unix tools do: SIGPIPE's default action, which Rust's
+/// runtime replaces (println! would panic on the error). Not for `play`,
+/// whose metrics server writes to sockets a client may close.
+fn quiet_on_a_closed_pipe() {
+    // SAFETY: sets one signal's disposition, before any thread is started.
+    unsafe {
+        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
     }
 }

@@ -708,3 +708,30 @@ fn a_damaged_current_pack_lets_no_older_pack_in() {
     assert!(o.status.success(), "{}", text(&o));
     assert_eq!(k.current_sequence(), Some(1));
 }
+
+#[test]
+fn the_technicians_commands_end_quietly_on_a_closed_pipe() {
+    use std::os::unix::process::ExitStatusExt;
+    let k = Kiosk::new(None);
+    let one = k.pack(1);
+    assert!(k.run(&["import", one.to_str().unwrap()]).status.success());
+    let mut child = k
+        .player(&["packs"])
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    // The reader (`| head`) goes before the command has written.
+    drop(child.stdout.take());
+    let out = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        !err.contains("panicked") && !err.contains("Broken pipe"),
+        "packs: {err}"
+    );
+    assert!(
+        out.status.success() || out.status.signal() == Some(13),
+        "packs: {}",
+        out.status
+    );
+}

@@ -17,6 +17,14 @@ fn main() -> ExitCode {
         // Colour codes only for a person at a terminal, not in logs or CI.
         .with_ansi(std::io::IsTerminal::is_terminal(&std::io::stderr()))
         .init();
+    // A command piped into `head` ends quietly when the pipe closes, as
+    // other Unix tools do: SIGPIPE's default action, which Rust's runtime
+    // replaces (println! would panic on the error). The compiler serves
+    // no sockets for this to end early.
+    // SAFETY: sets one signal's disposition, before any thread is started.
+    unsafe {
+        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
+    }
     match cli::run(Cli::parse()) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {

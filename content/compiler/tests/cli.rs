@@ -426,3 +426,33 @@ fn export_ply_writes_the_posed_samples_as_3dgs_gaussians() {
     assert!(!d.join("x.ply").exists());
     assert!(String::from_utf8_lossy(&missing.stderr).contains("no scheme \"nope\""));
 }
+
+#[test]
+fn a_closed_pipe_ends_a_command_quietly() {
+    // `lianpu-content inspect PACK | head` panicked: "failed printing to
+    // stdout: Broken pipe".
+    use std::os::unix::process::ExitStatusExt;
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let src = tiny_sources(d, &dome_obj(6));
+    ok(lianpu(&["build", src.to_str().unwrap(), "-o", "p.lpk"], d));
+    for args in [&["inspect", "p.lpk"][..], &["--json", "inspect", "p.lpk"]] {
+        let mut child = Command::new(env!("CARGO_BIN_EXE_lianpu-content"))
+            .args(args)
+            .current_dir(d)
+            .stdout(std::process::Stdio::piped())
+            .stderr(std::process::Stdio::piped())
+            .spawn()
+            .unwrap();
+        // The reader goes before the command has written a byte.
+        drop(child.stdout.take());
+        let out = child.wait_with_output().unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(err, "", "{args:?} into a closed pipe said");
+        assert!(
+            out.status.success() || out.status.signal() == Some(13),
+            "{args:?}: {}",
+            out.status
+        );
+    }
+}
