@@ -732,7 +732,9 @@ pub fn hex_digest(digest: &[u8]) -> String {
 }
 
 /// Accepts a minisign public key file (comment line plus key line) or the
-/// bare base64 key line.
+/// bare base64 key line, and nothing more: a key file with other lines is
+/// damaged or not a key file, and is refused (line ends may be CRLF, and
+/// blank lines may follow).
 pub fn parse_public_key(text: &str) -> Result<minisign::PublicKey, String> {
     use base64::Engine;
     if text.len() > MAX_PUBLIC_KEY_BYTES {
@@ -741,11 +743,27 @@ pub fn parse_public_key(text: &str) -> Result<minisign::PublicKey, String> {
             text.len()
         ));
     }
-    let line = text
-        .lines()
-        .map(str::trim)
-        .find(|l| !l.is_empty() && !l.starts_with("untrusted comment:"))
-        .ok_or("the public key is empty")?;
+    let mut lines: Vec<&str> = text.lines().map(str::trim_end).collect();
+    while lines.last() == Some(&"") {
+        lines.pop();
+    }
+    let line = match lines.as_slice() {
+        [] => return Err("the public key is empty".into()),
+        [key] => key.trim_start(),
+        [comment, key] if comment.starts_with("untrusted comment:") => key.trim_start(),
+        [comment, ..] if !comment.starts_with("untrusted comment:") => {
+            return Err(format!(
+                "not a minisign public key file: of its {} lines the first is not an 'untrusted comment:' line",
+                lines.len()
+            ))
+        }
+        _ => {
+            return Err(format!(
+                "not a minisign public key file: it has {} lines, where a key file has two (the comment, then the key)",
+                lines.len()
+            ))
+        }
+    };
     // minisign's parser takes any two algorithm bytes; Ed25519 keys say "Ed".
     match base64::engine::general_purpose::STANDARD.decode(line) {
         Ok(raw) if raw.len() == 42 && raw.starts_with(b"Ed") => {}

@@ -260,6 +260,37 @@ fn keys_of_another_algorithm_or_size_are_refused() {
 }
 
 #[test]
+fn a_key_file_with_lines_besides_its_two_is_refused() {
+    use base64::Engine;
+    let mut raw = b"Ed".to_vec();
+    raw.extend_from_slice(&[7u8; 40]);
+    let key = base64::engine::general_purpose::STANDARD.encode(&raw);
+    let file = format!("untrusted comment: minisign public key 0707070707070707\n{key}\n");
+    for good in [
+        file.clone(),
+        file.replace('\n', "\r\n"),
+        format!("{file}\n\n"),
+        format!("{key}\n"),
+        key.clone(),
+    ] {
+        assert!(
+            pack::parse_public_key(&good).is_ok(),
+            "{good:?} was refused"
+        );
+    }
+    for (bad, says) in [
+        (format!("{file}garbage\n"), "3 lines"),
+        (format!("{file}{key}\n"), "3 lines"),
+        (format!("{file}\nuntrusted comment: again\n"), "4 lines"),
+        (format!("garbage\n{key}\n"), "of its 2 lines the first"),
+        (format!("{key}\n{key}\n"), "of its 2 lines the first"),
+    ] {
+        let err = pack::parse_public_key(&bad).expect_err(&bad);
+        assert!(err.contains(says), "{bad:?}: {err}");
+    }
+}
+
+#[test]
 fn the_signature_is_checked_before_the_contents() {
     use tar::EntryType::Regular as R;
     // A manifest that lists a file whose digest is wrong, and no signature:
