@@ -68,10 +68,15 @@ pub struct Summary {
     /// The trusted key that signed it.
     pub signer: String,
     pub bytes: u64,
+    /// The file it was read from.
+    pub file: String,
+    /// The SHA-256 of its manifest, in hex: two packs that share a name
+    /// and sequence (a replay, or a rebuild) differ here or nowhere.
+    pub manifest_digest: String,
 }
 
 impl Summary {
-    fn of(m: &Manifest, signer: &str, bytes: u64) -> Summary {
+    fn of(m: &Manifest, head: &Head, signer: &str, bytes: u64, file: &str) -> Summary {
         Summary {
             name: m.name.clone(),
             version: m.version.clone(),
@@ -80,7 +85,20 @@ impl Summary {
             characters: m.characters.len(),
             signer: signer.to_string(),
             bytes,
+            file: file.to_string(),
+            manifest_digest: head.manifest_digest.clone(),
         }
+    }
+
+    /// What tells this pack from another of its name and sequence: its
+    /// file, when it was made and its manifest's digest.
+    pub fn identity(&self) -> String {
+        format!(
+            "{}, created {}, manifest {}",
+            self.file,
+            self.created,
+            &self.manifest_digest[..self.manifest_digest.len().min(12)]
+        )
     }
 }
 
@@ -128,7 +146,7 @@ pub enum ImportError {
     Pack { path: String, error: PackError },
     #[error("the pack is for the exhibit {found:?}; this kiosk shows {expected:?}")]
     OtherExhibit { found: String, expected: String },
-    #[error("{found} is not newer than the installed {installed}: refused (staff can force it)")]
+    #[error("{found} ({}) is not newer than the installed {installed}: refused (staff can force it)", found.identity())]
     Stale {
         found: Box<Summary>,
         /// The installed pack, described.
@@ -328,13 +346,21 @@ impl<R: Read> Stream<R> {
 pub fn read_head(path: &Path, policy: &Policy) -> Result<(Manifest, Summary), ImportError> {
     let mut s = Stream::open(path, 1 << 16)?;
     let size = s.size;
-    let (manifest, signer) = head(&mut s, policy)?;
-    let summary = Summary::of(&manifest, &policy.keys[signer].name, size);
+    let (manifest, h) = head(&mut s, policy)?;
+    let summary = Summary::of(&manifest, &h, &policy.keys[h.signer].name, size, &s.path);
     Ok((manifest, summary))
 }
 
-/// Reads and authenticates the manifest: returns it and its signer.
-fn head<R: Read>(s: &mut Stream<R>, policy: &Policy) -> Result<(Manifest, usize), ImportError> {
+/// What the head of a pack gives besides its manifest.
+struct Head {
+    /// The trusted key's index.
+    signer: usize,
+    manifest_digest: String,
+}
+
+/// Reads and authenticates the manifest: returns it, its signer and its
+/// digest.
+fn head<R: Read>(s: &mut Stream<R>, policy: &Policy) -> Result<(Manifest, Head), ImportError> {
     let pack_err = |path: &str, error| ImportError::Pack {
         path: path.to_string(),
         error,
@@ -353,8 +379,16 @@ fn head<R: Read>(s: &mut Stream<R>, policy: &Policy) -> Result<(Manifest, usize)
         }
         _ => None,
     };
-    authenticate(&manifest, signature.as_deref(), &policy.key_texts())
-        .map_err(|e| pack_err(&s.path, e))
+    let manifest_digest = hex_sha256(&manifest);
+    let (m, signer) = authenticate(&manifest, signature.as_deref(), &policy.key_texts())
+        .map_err(|e| pack_err(&s.path, e))?;
+    Ok((
+        m,
+        Head {
+            signer,
+            manifest_digest,
+        },
+    ))
 }
 
 /// A file name for the library: the pack's name made plain, its sequence,
@@ -386,8 +420,8 @@ pub fn import(
 ) -> Result<Outcome, ImportError> {
     let mut s = Stream::open(source, 1 << 20)?;
     let size = s.size;
-    let (manifest, signer) = head(&mut s, policy)?;
-    let summary = Summary::of(&manifest, &policy.keys[signer].name, size);
+    let (manifest, h) = head(&mut s, policy)?;
+    let summary = Summary::of(&manifest, &h, &policy.keys[h.signer].name, size, &s.path);
     if let Some(expected) = &policy.exhibit {
         if &manifest.name != expected {
             return Err(ImportError::OtherExhibit {
@@ -420,7 +454,7 @@ pub fn import(
         if let Some((name, sequence)) = recorded {
             if name == manifest.name && manifest.sequence <= sequence && !force {
                 let installed = match &head {
-                    Ok((_, installed)) => installed.to_string(),
+                    Ok((_, installed)) => format!("{installed} ({})", installed.identity()),
                     Err(e) => {
                         format!("{name} (sequence {sequence}, whose file no longer verifies: {e})")
                     }

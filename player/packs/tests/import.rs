@@ -88,6 +88,37 @@ fn a_stale_pack_is_refused_unless_forced() {
 }
 
 #[test]
+fn a_refusal_says_which_pack_is_which() {
+    // A replay of the installed release and another build of it carry the
+    // same version and sequence: the refusal tells them apart by file,
+    // time made and manifest digest.
+    let tmp = tempfile::tempdir().unwrap();
+    let s = signer();
+    let policy = policy(&s);
+    let lib = Library::open(&tmp.path().join("library")).unwrap();
+    let made = |created| pack_made(EXHIBIT, 5, Some(created), Some(&s.secret));
+    let first = write(tmp.path(), "first.lpk", &made("2027-01-05T10:00:00Z"));
+    let rebuild = write(tmp.path(), "rebuild.lpk", &made("2027-01-06T09:30:00Z"));
+    import(&lib, &first, &policy, false, &mut quiet()).unwrap();
+    let (_, installed) =
+        lianpu_packs::read_head(&lib.current().unwrap().unwrap(), &policy).unwrap();
+    let (_, found) = lianpu_packs::read_head(&rebuild, &policy).unwrap();
+    assert_ne!(installed.manifest_digest, found.manifest_digest);
+    let e = import(&lib, &rebuild, &policy, false, &mut quiet()).unwrap_err();
+    assert!(e.is_stale(), "{e}");
+    let text = e.to_string();
+    for part in [
+        "rebuild.lpk",
+        "created 2027-01-06T09:30:00Z",
+        &found.manifest_digest[..12],
+        "created 2027-01-05T10:00:00Z",
+        &installed.manifest_digest[..12],
+    ] {
+        assert!(text.contains(part), "{part:?} is not in: {text}");
+    }
+}
+
+#[test]
 fn another_exhibits_pack_is_refused() {
     let tmp = tempfile::tempdir().unwrap();
     let s = signer();

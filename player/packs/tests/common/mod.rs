@@ -27,12 +27,26 @@ pub fn signer() -> Signer {
 
 /// The demo pack as `name`, release `sequence`, signed by `key` (or not).
 pub fn pack(name: &str, sequence: u64, key: Option<&SecretKey>) -> Vec<u8> {
+    pack_made(name, sequence, None, key)
+}
+
+/// As `pack`, saying it was made at `created` (another build of the same
+/// release) where given.
+pub fn pack_made(
+    name: &str,
+    sequence: u64,
+    created: Option<&str>,
+    key: Option<&SecretKey>,
+) -> Vec<u8> {
     let demo =
         Pack::open(lianpu_content::build::demo_pack_for_tests()).expect("the demo pack opens");
     let mut m = demo.manifest.clone();
     m.name = name.to_string();
     m.sequence = sequence;
     m.version = format!("1.{sequence}");
+    if let Some(c) = created {
+        m.created = c.to_string();
+    }
     let files: Vec<(String, Vec<u8>)> = m
         .files
         .iter()
