@@ -127,6 +127,10 @@ pub struct Overrides {
     /// anyone can sign for it: for trying the player, never in a museum.
     #[arg(long)]
     pub demo: bool,
+    /// The exhibit whose packs are accepted, in place of the config's
+    /// `[packs] exhibit` (without either, the one the library holds).
+    #[arg(long)]
+    pub exhibit: Option<String>,
 }
 
 impl Overrides {
@@ -134,6 +138,9 @@ impl Overrides {
         let mut packs = packs.clone();
         if let Some(l) = &self.library {
             packs.library = l.display().to_string();
+        }
+        if let Some(e) = &self.exhibit {
+            packs.exhibit = Some(e.clone());
         }
         PackSettings::new(&packs, &self.trust, self.demo)
     }

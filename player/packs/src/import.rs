@@ -146,6 +146,8 @@ pub enum ImportError {
     Pack { path: String, error: PackError },
     #[error("the pack is for the exhibit {found:?}; this kiosk shows {expected:?}")]
     OtherExhibit { found: String, expected: String },
+    #[error("the pack is for the exhibit {found:?}; this library holds {installed:?}'s packs and no exhibit is configured: refused (name the exhibit in kiosk.toml's [packs] exhibit, or with --exhibit {found:?}, to change it)")]
+    OtherExhibitInstalled { found: String, installed: String },
     #[error("{found} ({}) is not newer than the installed {installed}: refused (staff can force it)", found.identity())]
     Stale {
         found: Box<Summary>,
@@ -452,6 +454,14 @@ pub fn import(
             _ => None,
         };
         if let Some((name, sequence)) = recorded {
+            // With no exhibit configured, the library's own is the one it
+            // holds: a pack for another is not an update of it.
+            if policy.exhibit.is_none() && name != manifest.name {
+                return Err(ImportError::OtherExhibitInstalled {
+                    found: manifest.name,
+                    installed: name,
+                });
+            }
             if name == manifest.name && manifest.sequence <= sequence && !force {
                 let installed = match &head {
                     Ok((_, installed)) => format!("{installed} ({})", installed.identity()),

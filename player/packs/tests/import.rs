@@ -119,6 +119,48 @@ fn a_refusal_says_which_pack_is_which() {
 }
 
 #[test]
+fn without_a_configured_exhibit_the_librarys_own_is_kept() {
+    // A kiosk with no [packs] exhibit took any pack: another exhibit's
+    // installed over the current one, with no sequence to compare.
+    let tmp = tempfile::tempdir().unwrap();
+    let s = signer();
+    let open = Policy {
+        exhibit: None,
+        ..policy(&s)
+    };
+    let lib = Library::open(&tmp.path().join("library")).unwrap();
+    let ours = write(tmp.path(), "ours.lpk", &pack(EXHIBIT, 3, Some(&s.secret)));
+    let theirs = write(
+        tmp.path(),
+        "theirs.lpk",
+        &pack("another-hall", 9, Some(&s.secret)),
+    );
+    let older = write(tmp.path(), "older.lpk", &pack(EXHIBIT, 2, Some(&s.secret)));
+    import(&lib, &ours, &open, false, &mut quiet()).unwrap();
+    for force in [false, true] {
+        let e = import(&lib, &theirs, &open, force, &mut quiet()).unwrap_err();
+        let text = e.to_string();
+        assert!(
+            matches!(e, ImportError::OtherExhibitInstalled { .. })
+                && text.contains("another-hall")
+                && text.contains(EXHIBIT),
+            "{text}"
+        );
+    }
+    assert!(import(&lib, &older, &open, false, &mut quiet())
+        .unwrap_err()
+        .is_stale());
+    assert_eq!(current_sequence(&lib, &open), Some(3));
+    // Told its name, the kiosk changes exhibit.
+    let told = Policy {
+        exhibit: Some("another-hall".into()),
+        ..policy(&s)
+    };
+    import(&lib, &theirs, &told, false, &mut quiet()).unwrap();
+    assert_eq!(current_sequence(&lib, &told), Some(9));
+}
+
+#[test]
 fn another_exhibits_pack_is_refused() {
     let tmp = tempfile::tempdir().unwrap();
     let s = signer();
