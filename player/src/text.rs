@@ -31,7 +31,8 @@ fn margins(size: (u32, u32)) -> (f32, f32) {
 
 /// The caption bar for a clip's lines (either may be empty).
 pub fn caption_bar(layer: &mut TextLayer, zh: &str, en: &str, size: (u32, u32)) -> Option<Panel> {
-    if zh.trim().is_empty() && en.trim().is_empty() {
+    // No font, no text: an empty box would only cover the face.
+    if layer.family().is_none() || zh.trim().is_empty() && en.trim().is_empty() {
         return None;
     }
     let (side, bottom) = margins(size);
@@ -78,7 +79,7 @@ pub fn staff_panel(
     lines: &[(String, bool)],
     size: (u32, u32),
 ) -> Option<Panel> {
-    if lines.is_empty() {
+    if layer.family().is_none() || lines.is_empty() {
         return None;
     }
     let px = (size.1 as f32 / 40.0).max(11.0);

@@ -577,3 +577,95 @@ fn a_slow_device_lowers_the_resolution_before_the_detail() {
     );
     assert_eq!(rig.gpu.error_count(), 0);
 }
+
+/// The demo pack with its caption font left out (`None`) or replaced by
+/// `font`'s bytes, unsigned.
+fn demo_with_font(font: Option<&[u8]>) -> std::sync::Arc<lianpu_player::library::LoadedPack> {
+    use lianpu_format::pack::{hex_sha256, Pack};
+    let demo = Pack::open(demo_pack_bytes()).unwrap();
+    let mut m = demo.manifest.clone();
+    let path = m
+        .caption_font
+        .clone()
+        .expect("the demo pack carries a font");
+    let mut files = Vec::new();
+    m.files.retain_mut(|f| {
+        if f.path != path {
+            files.push((f.path.clone(), demo.file(&f.path).unwrap().to_vec()));
+            return true;
+        }
+        let Some(bytes) = font else {
+            return false;
+        };
+        (f.size, f.sha256) = (bytes.len() as u64, hex_sha256(bytes));
+        files.push((f.path.clone(), bytes.to_vec()));
+        true
+    });
+    if font.is_none() {
+        m.caption_font = None;
+    }
+    let bytes = lianpu_content::packing::assemble(&m, &files, None, 0).unwrap();
+    let pack = lianpu_player::library::LoadedPack::from_bytes(
+        std::sync::Arc::new(bytes.leak() as &[u8]),
+        "a pack with its font changed",
+        None,
+    )
+    .unwrap();
+    std::sync::Arc::new(pack)
+}
+
+#[test]
+fn a_pack_without_a_readable_caption_font_plays_on_without_captions_and_says_so() {
+    // Without a font the text shaper failed inside itself: a pack with no
+    // [captions], or whose font file is not one, took the kiosk down at
+    // its first caption.
+    let rig = rig();
+    let (w, h) = (160u32, 120u32);
+    let target = Target::new(&rig.gpu, &rig.renderer, w, h);
+    let not_a_font = [b"OTTO".as_slice(), &[0u8; 60]].concat();
+    for (font, says) in [
+        (None, "carries no caption font"),
+        (Some(&not_a_font[..]), "cannot be read as a font"),
+    ] {
+        let pack = demo_with_font(font);
+        let mut show = Show::new(
+            &rig.gpu,
+            &rig.renderer,
+            pack,
+            KioskConfig::default(),
+            ShowOptions::default(),
+            0,
+        )
+        .unwrap();
+        let said: Vec<&String> = show
+            .messages_said()
+            .iter()
+            .filter(|m| m.contains(says) && m.contains("without captions"))
+            .collect();
+        assert_eq!(said.len(), 1, "{:?}", show.messages_said());
+        let mut captioned = 0;
+        let mut t = 0;
+        for _ in 0..40 {
+            let (info, rgba) = draw(&rig, &mut show, &target, t);
+            assert!(coverage(&rgba) > 0.05, "no face at {t} ms");
+            if info.caption.is_some() {
+                captioned += 1;
+                // No caption box: the rows under the face are the
+                // background's, not a dark bar.
+                let row = (h as usize - 12) * w as usize * 4;
+                let bar = rgba[row..row + 4 * w as usize]
+                    .chunks_exact(4)
+                    .filter(|p| p[..3] != background())
+                    .count();
+                assert!(bar < w as usize / 2, "a caption box at {t} ms ({bar} px)");
+            }
+            t += 250;
+        }
+        assert!(captioned > 0, "no frame was due a caption");
+        // The staff screen opens without text, and nothing is said twice.
+        show.act(&Action::Staff, t);
+        draw(&rig, &mut show, &target, t + 50);
+        assert_eq!(show.messages_shown(), 1, "{:?}", show.messages_said());
+        assert_eq!(rig.gpu.error_count(), 0);
+    }
+}

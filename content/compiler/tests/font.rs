@@ -50,3 +50,20 @@ fn a_missing_face_or_file_is_named() {
     let e = subset_for(Path::new("/nonexistent/font.otf"), "", &text).unwrap_err();
     assert!(e.to_string().contains("fonts-noto-cjk"), "{e}");
 }
+
+#[test]
+fn a_file_that_is_not_a_font_is_refused_by_name() {
+    let dir = tempfile::tempdir().unwrap();
+    let text = BTreeSet::from(['a', '包']);
+    let not_a_font = [b"OTTO".as_slice(), &[0u8; 60]].concat();
+    for (name, bytes) in [
+        ("otto.otf", not_a_font),
+        ("words.otf", b"this is not a font\n".to_vec()),
+        ("empty.otf", Vec::new()),
+    ] {
+        let path = dir.path().join(name);
+        std::fs::write(&path, bytes).unwrap();
+        let e = subset_for(&path, "", &text).expect_err(name);
+        assert!(e.to_string().contains(name), "{name}: {e}");
+    }
+}

@@ -138,6 +138,11 @@ impl TextLayer {
     /// The lines `block` wraps into, its height and its widest line in
     /// pixels. The shaped block is kept for the next `set`.
     pub fn measure(&mut self, block: &TextBlock) -> (usize, f32, f32) {
+        // Without a font there is nothing to shape (cosmic-text would fail
+        // inside itself looking for one).
+        if self.family.is_none() {
+            return (0, 0.0, 0.0);
+        }
         self.shapings += 1;
         let buffer = shape(&mut self.font_system, &self.family, block);
         let (lines, widest) = buffer
@@ -159,6 +164,11 @@ impl TextLayer {
         blocks: &[TextBlock],
         size: (u32, u32),
     ) -> Result<(), glyphon::PrepareError> {
+        if self.family.is_none() {
+            self.buffers.clear();
+            self.measured.clear();
+            return Ok(());
+        }
         self.buffers = blocks.iter().map(|b| (self.shaped(b), b.clone())).collect();
         // Measured and not shown: dropped, so nothing piles up.
         self.measured.clear();

@@ -45,6 +45,11 @@ impl Layers {
         }
     }
 
+    /// Whether the text layer has a font to draw with.
+    pub fn has_font(&self) -> bool {
+        self.text.family().is_some()
+    }
+
     pub fn gpu_bytes(&self) -> u64 {
         self.caption_box.gpu_bytes()
             + self.staff_box.gpu_bytes()
@@ -165,9 +170,21 @@ impl Layers {
 
 /// The text layer in the pack's own caption font.
 fn text_layer(gpu: &Gpu, renderer: &Renderer, pack: &LoadedPack) -> TextLayer {
-    let font = pack.caption_font();
-    if font.is_none() {
-        tracing::warn!("this pack carries no caption font: no captions or staff text");
+    TextLayer::new(gpu, renderer.colour_format, pack.caption_font())
+}
+
+/// What is wrong with `pack`'s caption font, in words for staff: none
+/// carried, or none that reads as a font (`layer` made from it has no
+/// family).
+pub fn font_problem(pack: &LoadedPack, layer_has_font: bool) -> Option<String> {
+    if layer_has_font {
+        return None;
     }
-    TextLayer::new(gpu, renderer.colour_format, font)
+    let what = match &pack.manifest.caption_font {
+        None => "this pack carries no caption font".to_string(),
+        Some(path) => format!("this pack's caption font {path} cannot be read as a font"),
+    };
+    Some(format!(
+        "{what}: the exhibit plays without captions, and the staff screen has no text (its messages are in the log)"
+    ))
 }

@@ -162,7 +162,12 @@ impl Show {
             pack_switches: 0,
             metrics: None,
         };
-        for m in left_out.into_iter().chain(show.missing_characters()) {
+        let font = layers::font_problem(&show.pack, show.layers.has_font());
+        for m in left_out
+            .into_iter()
+            .chain(show.missing_characters())
+            .chain(font)
+        {
             show.message(now_ms, m);
         }
         Ok(show)
@@ -300,7 +305,8 @@ impl Show {
         self.pack = inc.pack;
         self.set_pack_source(source);
         self.pack_switches += 1;
-        for m in self.missing_characters() {
+        let font = layers::font_problem(&self.pack, self.layers.has_font());
+        for m in self.missing_characters().into_iter().chain(font) {
             self.message(now_ms, m);
         }
     }
