@@ -141,6 +141,40 @@ fn a_megabyte_of_garbage_then_good_frames() {
         s.crc + s.cobs + s.too_long + s.malformed + s.unknown > 1000,
         "{s:?}"
     );
+    // A megabyte of noise is mostly frames too long or not COBS (one in
+    // 256 bytes is a delimiter), so its totals say little of the CRC. A
+    // frame damaged on the line but still framed (a flipped bit, a line at
+    // the wrong baud rate) passes COBS and the length check: the CRC must
+    // refuse it, and be counted as having done so.
+    let mut framed = Decoder::default();
+    let mut noise = Vec::new();
+    let tries = 20_000;
+    for _ in 0..tries {
+        let mut raw = Vec::new();
+        rng ^= rng << 13;
+        rng ^= rng >> 7;
+        rng ^= rng << 17;
+        let len = 3 + (rng % (MAX_MESSAGE as u64 - 1)) as usize;
+        for _ in 0..len {
+            rng ^= rng << 13;
+            rng ^= rng >> 7;
+            rng ^= rng << 17;
+            raw.push(rng as u8);
+        }
+        let mut out = [0u8; MAX_FRAME];
+        let n = cobs::encode(&raw, &mut out);
+        noise.extend_from_slice(&out[..n]);
+        noise.push(0);
+    }
+    let got = decode_all(&mut framed, &noise);
+    let passed = got.iter().filter(|r| r.is_ok()).count();
+    let s = framed.stats;
+    assert!(passed <= 1, "{passed} damaged frames decoded: {s:?}");
+    assert!(
+        s.crc as f64 >= 0.999 * tries as f64,
+        "of {tries} damaged frames the CRC refused {}: {s:?}",
+        s.crc
+    );
     // Valid frames right after the garbage (no delimiter in between) decode.
     let msgs = all_messages();
     let got = decode_all(&mut dec, &wire(&msgs));
