@@ -214,6 +214,30 @@ mod tests {
     }
 
     #[test]
+    fn long_clips_on_a_card_off_rate_follow_the_sound_not_the_display() {
+        // The playlist above is short enough that the display clock alone
+        // stays within a frame (6.1 s at 300 ppm: 1.8 ms). A two-minute
+        // narration on a card 300 to 1,000 ppm off (cheap USB audio) is
+        // not: the display alone would fall 36 to 120 ms behind.
+        let frame = 1000.0 / 60.0;
+        let clips = [120_000.0, 30_000.0];
+        for ppm in [-1000.0, -300.0, 300.0, 1000.0] {
+            let alone = clips[0] * f64::abs(ppm) * 1e-6;
+            assert!(alone > 2.0 * frame, "ppm {ppm}: the case cannot fail");
+            let card = SimulatedCard { ppm, ..CARD };
+            let d = simulate(card, 60.0, &clips, 1500.0, 600_000.0, 0.0);
+            assert!(
+                d.max_ms < frame,
+                "ppm {ppm}: {d:?} (the display alone: {alone:.0} ms)"
+            );
+            assert!(
+                d.max_step_error_ms <= MAX_SLEW_MS + 1e-9,
+                "ppm {ppm}: {d:?}"
+            );
+        }
+    }
+
+    #[test]
     fn a_card_far_off_rate_is_followed_not_lost() {
         // 5% fast: beyond what the slew can follow smoothly, so the clock
         // snaps now and then rather than drifting away without bound.
