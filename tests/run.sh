@@ -21,8 +21,10 @@ quick=0
 # cargo-deb (its dependencies, stripping); cage and Xwayland: the player
 # fullscreen under the kiosk compositor (wlroots headless); sway and grim:
 # a display hidden, shown again and changed in mode, and its screenshot;
-# strace: the library tests' kill at every syscall that changes the disk.
-apt_packages=(minisign tar mesa-vulkan-drivers libvulkan1 xvfb xauth x11-apps qemu-system-arm llvm python3 python3-serial libasound2-dev pkg-config fonts-noto-cjk e2fsprogs shellcheck systemd dpkg-dev binutils cage xwayland sway grim strace)
+# strace: the library tests' kill at every syscall that changes the disk;
+# fusefat, exfat-fuse, dosfstools, exfatprogs: vfat and exFAT sticks
+# through FUSE (this kernel has no driver for either).
+apt_packages=(minisign tar mesa-vulkan-drivers libvulkan1 xvfb xauth x11-apps qemu-system-arm llvm python3 python3-serial libasound2-dev pkg-config fonts-noto-cjk e2fsprogs shellcheck systemd dpkg-dev binutils cage xwayland sway grim strace fusefat exfat-fuse dosfstools exfatprogs)
 missing=()
 for p in "${apt_packages[@]}"; do
     dpkg -s "$p" >/dev/null 2>&1 || missing+=("$p")

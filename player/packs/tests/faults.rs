@@ -131,3 +131,65 @@ fn a_full_disk_loses_nothing() {
     import(&lib, &two, &policy, false, &mut |_| {}).unwrap();
     assert_eq!(current_sequence(&lib, &policy), Some(2));
 }
+
+/// vfat and exFAT sticks (most that staff carry), through FUSE where the
+/// kernel has no driver: a pack named as Windows names it is found among
+/// the OS's own files and installed whole, and a stick pulled mid-copy
+/// loses nothing.
+#[test]
+fn vfat_and_exfat_sticks_import_and_a_pull_loses_nothing() {
+    if !FuseStick::possible() {
+        eprintln!("vfat_and_exfat_sticks_import_and_a_pull_loses_nothing: SKIPPED, needs root, /dev/fuse, fusefat, exfat-fuse, dosfstools and exfatprogs");
+        return;
+    }
+    use lianpu_packs::stick::find_pack;
+    let tmp = tempfile::tempdir().unwrap();
+    let s = signer();
+    let policy = policy(&s);
+    let release = |n| pack(EXHIBIT, n, Some(&s.secret));
+    for fs in [StickFs::Vfat, StickFs::Exfat] {
+        let lib = Library::open(&tmp.path().join(format!("library-{fs:?}"))).unwrap();
+        let mut stick = FuseStick::new(
+            fs,
+            &tmp.path().join(format!("{fs:?}.img")),
+            &tmp.path().join(format!("{fs:?}")),
+            48,
+        );
+        std::fs::create_dir(stick.dir.join("System Volume Information")).unwrap();
+        write(&stick.dir, "._Hall-2027.LPK", b"Apple's resource fork");
+        write(&stick.dir, "Hall-2027.LPK", &release(1));
+        let found = find_pack(&stick.dir).unwrap_or_else(|e| panic!("{fs:?}: {e}"));
+        assert_eq!(found, Some(stick.dir.join("Hall-2027.LPK")), "{fs:?}");
+        let out = import(&lib, &found.unwrap(), &policy, false, &mut |_| {}).unwrap();
+        assert!(matches!(out, Outcome::Installed { .. }), "{fs:?}: {out:?}");
+        assert_eq!(current_sequence(&lib, &policy), Some(1), "{fs:?}");
+        // The next release, the stick pulled after its first progress.
+        std::fs::remove_file(stick.dir.join("Hall-2027.LPK")).unwrap();
+        let next = write(&stick.dir, "Hall-2027.LPK", &release(2));
+        // What was just written is in the page cache, which outlives the
+        // daemon: dropped, so the reads after the pull reach the stick.
+        let _ = std::process::Command::new("sh")
+            .args(["-c", "sync; echo 1 > /proc/sys/vm/drop_caches"])
+            .status();
+        let mut calls = 0;
+        let r = import(&lib, &next, &policy, false, &mut |_| {
+            calls += 1;
+            if calls == 1 {
+                stick.pull();
+            }
+        });
+        stick.pull();
+        // 18 MB with progress every 4 MiB: pulled with most of it unread.
+        let e = r.expect_err("the pull went unnoticed");
+        assert!(
+            matches!(
+                e,
+                ImportError::Read { .. } | ImportError::Truncated { .. } | ImportError::File(_)
+            ),
+            "{fs:?}: {e}"
+        );
+        assert_eq!(current_sequence(&lib, &policy), Some(1), "{fs:?}");
+        assert!(staging_is_empty(&lib), "{fs:?}");
+        println!("{fs:?} stick pulled mid-copy: {e}; the old pack plays on");
+    }
+}

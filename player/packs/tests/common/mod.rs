@@ -169,3 +169,101 @@ pub fn run(program: &str, args: &[&str]) {
         String::from_utf8_lossy(&out.stderr)
     );
 }
+
+/// The filesystems most sticks staff carry have, which this kernel has no
+/// driver for: read through FUSE (Debian's fusefat and exfat-fuse).
+#[derive(Clone, Copy, Debug)]
+pub enum StickFs {
+    Vfat,
+    Exfat,
+}
+
+/// A `fs` image of `mb` megabytes mounted through FUSE at `dir`;
+/// unmounted (lazily, as a pulled stick goes) when pulled or dropped.
+pub struct FuseStick {
+    pub dir: PathBuf,
+    mounted: bool,
+    loop_device: Option<String>,
+}
+
+impl FuseStick {
+    /// Whether this process can make and mount such sticks (root, the
+    /// tools, /dev/fuse); the tests that need it say so when it cannot.
+    pub fn possible() -> bool {
+        let tools = [
+            "mkfs.vfat",
+            "mkfs.exfat",
+            "fusefat",
+            "mount.exfat-fuse",
+            "losetup",
+        ];
+        rustix_like_uid() == 0
+            && Path::new("/dev/fuse").exists()
+            && tools.iter().all(|t| {
+                std::process::Command::new("sh")
+                    .args(["-c", &format!("command -v {t}")])
+                    .output()
+                    .is_ok_and(|o| o.status.success())
+            })
+    }
+
+    pub fn new(fs: StickFs, image: &Path, dir: &Path, mb: u64) -> FuseStick {
+        let f = std::fs::File::create(image).expect("image");
+        f.set_len(mb << 20).expect("image size");
+        std::fs::create_dir_all(dir).expect("mount point");
+        let (image, dir_s) = (image.to_str().unwrap(), dir.to_str().unwrap());
+        let loop_device = match fs {
+            StickFs::Vfat => {
+                run("mkfs.vfat", &["-F", "32", "-n", "STICK", image]);
+                run("fusefat", &["-o", "rw+", image, dir_s]);
+                None
+            }
+            StickFs::Exfat => {
+                run("mkfs.exfat", &["-L", "STICK", image]);
+                // exfat-fuse wants a block device.
+                let out = std::process::Command::new("losetup")
+                    .args(["-f", "--show", image])
+                    .output()
+                    .expect("losetup");
+                assert!(out.status.success(), "losetup: {out:?}");
+                let dev = String::from_utf8(out.stdout).unwrap().trim().to_string();
+                run("mount.exfat-fuse", &[&dev, dir_s]);
+                Some(dev)
+            }
+        };
+        FuseStick {
+            dir: dir.to_path_buf(),
+            mounted: true,
+            loop_device,
+        }
+    }
+
+    /// The stick goes: its FUSE daemon is killed (open files then fail,
+    /// as a removed device's do; a lazy unmount alone would keep serving
+    /// them), and the mount is taken down.
+    pub fn pull(&mut self) {
+        if self.mounted {
+            let dir = self.dir.to_str().unwrap();
+            let _ = std::process::Command::new("pkill")
+                .args(["-KILL", "-f", &format!("(fusefat|exfat).* {dir}( |$)")])
+                .status();
+            run("umount", &["-l", dir]);
+            self.mounted = false;
+        }
+    }
+}
+
+impl Drop for FuseStick {
+    fn drop(&mut self) {
+        if self.mounted {
+            let _ = std::process::Command::new("umount")
+                .args(["-l", self.dir.to_str().unwrap()])
+                .status();
+        }
+        if let Some(dev) = &self.loop_device {
+            let _ = std::process::Command::new("losetup")
+                .args(["-d", dev])
+                .status();
+        }
+    }
+}
