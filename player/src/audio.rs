@@ -36,6 +36,60 @@ pub struct AudioFigures {
     pub furthest_ms: f64,
 }
 
+/// What the show's clip clock asks of a sound card: the real one is
+/// [`Audio`] (rodio on ALSA); a test may give its own, a card whose rate
+/// it knows.
+pub trait SoundCard: Send {
+    /// Looks again for a lost or missing card; what to tell staff.
+    fn poll(&mut self) -> Option<String>;
+    fn set_volume(&mut self, volume: f32);
+    /// Makes `key`'s sound the one playing (its WAV asked of `wav` only
+    /// when it starts) at `clip_ms`; `None` stops the sound. Returns what
+    /// to tell staff when the sound cannot be played.
+    fn follow<'w>(
+        &mut self,
+        key: Option<ClipKey>,
+        wav: &mut dyn FnMut() -> Option<&'w [u8]>,
+        clip_ms: f64,
+    ) -> Option<String>;
+    /// Where `key`'s sound is, in milliseconds; `None` when it does not
+    /// play.
+    fn position_ms(&mut self, key: ClipKey) -> Option<f64>;
+    fn has_device(&self) -> bool;
+    fn figures(&self) -> AudioFigures;
+}
+
+impl SoundCard for Audio {
+    fn poll(&mut self) -> Option<String> {
+        Audio::poll(self)
+    }
+
+    fn set_volume(&mut self, volume: f32) {
+        Audio::set_volume(self, volume)
+    }
+
+    fn follow<'w>(
+        &mut self,
+        key: Option<ClipKey>,
+        wav: &mut dyn FnMut() -> Option<&'w [u8]>,
+        clip_ms: f64,
+    ) -> Option<String> {
+        Audio::follow(self, key, wav, clip_ms)
+    }
+
+    fn position_ms(&mut self, key: ClipKey) -> Option<f64> {
+        Audio::position_ms(self, key)
+    }
+
+    fn has_device(&self) -> bool {
+        Audio::has_device(self)
+    }
+
+    fn figures(&self) -> AudioFigures {
+        Audio::figures(self)
+    }
+}
+
 /// A source that ramps to silence and ends once `stop` is set: a linear
 /// ramp over `fade` from whatever gain it has, sample by sample.
 pub struct Fade<S> {

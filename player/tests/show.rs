@@ -669,3 +669,108 @@ fn a_pack_without_a_readable_caption_font_plays_on_without_captions_and_says_so(
         assert_eq!(rig.gpu.error_count(), 0);
     }
 }
+
+/// A sound card 2% fast against the display clock the test drives, its
+/// position reported in whole periods of 1024 frames at 48 kHz, as a
+/// mixer reports it. It plays a clip only when the clip has sound.
+struct FastCard {
+    /// The display time now (the test's clock), in milliseconds.
+    now: std::sync::Arc<std::sync::atomic::AtomicU64>,
+    /// The clip playing and the display time it started at.
+    playing: Option<(lianpu_player::audio::ClipKey, f64)>,
+}
+
+const FAST: f64 = 1.02;
+
+impl FastCard {
+    fn true_ms(&self, started: f64) -> f64 {
+        let now = self.now.load(std::sync::atomic::Ordering::Relaxed) as f64;
+        (now - started).max(0.0) * FAST
+    }
+}
+
+impl lianpu_player::audio::SoundCard for FastCard {
+    fn poll(&mut self) -> Option<String> {
+        None
+    }
+
+    fn set_volume(&mut self, _volume: f32) {}
+
+    fn follow<'w>(
+        &mut self,
+        key: Option<lianpu_player::audio::ClipKey>,
+        wav: &mut dyn FnMut() -> Option<&'w [u8]>,
+        _clip_ms: f64,
+    ) -> Option<String> {
+        if key.is_some() && key == self.playing.map(|(k, _)| k) {
+            return None;
+        }
+        // Joined where the clip is (as the real card seeks when it
+        // starts a clip already under way).
+        self.playing = key
+            .filter(|_| wav().is_some())
+            .map(|k| (k, k.started_ms as f64));
+        None
+    }
+
+    fn position_ms(&mut self, key: lianpu_player::audio::ClipKey) -> Option<f64> {
+        let (_, started) = self.playing.filter(|(k, _)| *k == key)?;
+        let period = 1024.0 / 48.0;
+        Some((self.true_ms(started) / period).floor() * period)
+    }
+
+    fn has_device(&self) -> bool {
+        true
+    }
+
+    fn figures(&self) -> lianpu_player::audio::AudioFigures {
+        Default::default()
+    }
+}
+
+#[test]
+fn the_animation_follows_the_sound_card_not_the_display_clock() {
+    // The media clock's own tests are good, but nothing checked that the
+    // show feeds it the card's position: passing none left sound and
+    // mouth to drift apart unseen. A card 2% fast runs 100 ms ahead of
+    // the display over a 5 s clip: the face must be posed on its time.
+    let rig = rig();
+    let target = Target::new(&rig.gpu, &rig.renderer, 64, 48);
+    let config = KioskConfig {
+        crossfade_ms: 0,
+        ..KioskConfig::default()
+    };
+    let mut show = show_with(&rig, config);
+    let now = std::sync::Arc::new(std::sync::atomic::AtomicU64::new(0));
+    show.use_sound_card(Box::new(FastCard {
+        now: now.clone(),
+        playing: None,
+    }));
+    let interval = 1000 / 60;
+    let (mut with_sound, mut checked) = (0, 0);
+    for f in 0..480u64 {
+        let t = f * interval;
+        now.store(t, std::sync::atomic::Ordering::Relaxed);
+        let (info, _) = draw(&rig, &mut show, &target, t);
+        let showing = info.showing.unwrap();
+        let display = (t - showing.started_ms) as f64;
+        if info.clip_ms > display + 1.0 {
+            with_sound += 1;
+        }
+        // Well into a clip with sound: the card is ahead by 2% of it.
+        if display > 3000.0 && (info.clip_ms - display) > 1.0 {
+            let card = display * FAST;
+            assert!(
+                (info.clip_ms - card).abs() < interval as f64 + 22.0,
+                "frame {f}: posed at {:.0} ms, the card at {card:.0}, the display at {display:.0}",
+                info.clip_ms
+            );
+            checked += 1;
+        }
+    }
+    println!("{with_sound} of 480 frames posed on the card's time, {checked} checked against it");
+    assert!(
+        with_sound > 100 && checked > 20,
+        "{with_sound} frames on the card's time, {checked} checked"
+    );
+}

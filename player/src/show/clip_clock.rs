@@ -3,11 +3,11 @@
 
 use lianpu_anim::media_clock::MediaClock;
 
-use crate::audio::{Audio, ClipKey};
+use crate::audio::{Audio, ClipKey, SoundCard};
 
 #[derive(Default)]
 pub struct ClipClock {
-    audio: Option<Audio>,
+    audio: Option<Box<dyn SoundCard>>,
     clock: MediaClock,
 }
 
@@ -16,12 +16,18 @@ impl ClipClock {
     /// (no sound card, say).
     pub fn enable_audio(&mut self, volume: f32) -> Option<String> {
         let (audio, said) = Audio::new(volume);
-        self.audio = Some(audio);
+        self.audio = Some(Box::new(audio));
         said
     }
 
-    pub fn audio(&self) -> Option<&Audio> {
-        self.audio.as_ref()
+    /// Plays the clips' sound on `card` from now on.
+    pub fn use_card(&mut self, card: Box<dyn SoundCard>) {
+        self.audio = Some(card);
+        self.clock.reset();
+    }
+
+    pub fn audio(&self) -> Option<&dyn SoundCard> {
+        self.audio.as_deref()
     }
 
     /// The clip's time at `display_ms` on the display clock, with `key`'s
@@ -32,7 +38,7 @@ impl ClipClock {
         display_ms: f64,
         volume: Option<f32>,
         key: Option<ClipKey>,
-        wav: impl FnOnce() -> Option<&'w [u8]>,
+        mut wav: impl FnMut() -> Option<&'w [u8]>,
     ) -> (f64, Option<String>) {
         let Some(audio) = self.audio.as_mut() else {
             return (display_ms, None);
@@ -41,7 +47,7 @@ impl ClipClock {
         if let Some(v) = volume {
             audio.set_volume(v);
         }
-        if let Some(m) = audio.follow(key, wav, display_ms) {
+        if let Some(m) = audio.follow(key, &mut wav, display_ms) {
             said.get_or_insert(m);
         }
         let position = key.and_then(|k| audio.position_ms(k));

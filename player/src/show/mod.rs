@@ -27,7 +27,7 @@ use lianpu_kiosk::kiosk::Request;
 use lianpu_kiosk::{Action, Civil, Kiosk, KioskConfig, Showing};
 use lianpu_render::{Attachments, Gpu, Renderer, Shape};
 
-use crate::audio::{Audio, ClipKey};
+use crate::audio::{ClipKey, SoundCard};
 use crate::control::Control;
 use crate::library::LoadedPack;
 use crate::metrics::Metrics;
@@ -64,6 +64,10 @@ impl Default for ShowOptions {
 #[derive(Clone, Debug, Default)]
 pub struct FrameInfo {
     pub showing: Option<Showing>,
+    /// The clip's time this frame was posed at, in milliseconds: the
+    /// sound's position while the clip's sound plays, else the display
+    /// clock's.
+    pub clip_ms: f64,
     /// In the face's render pixels (see `scale`).
     pub threshold_px: f32,
     /// The face's render resolution as a share of the frame's (below 1
@@ -319,7 +323,13 @@ impl Show {
         }
     }
 
-    pub fn audio(&self) -> Option<&Audio> {
+    /// Plays the clips' sound on `card` (a test's own, whose rate it
+    /// knows) from now on.
+    pub fn use_sound_card(&mut self, card: Box<dyn SoundCard>) {
+        self.clip_clock.use_card(card);
+    }
+
+    pub fn audio(&self) -> Option<&dyn SoundCard> {
         self.clip_clock.audio()
     }
 
@@ -570,6 +580,7 @@ impl Show {
         self.pacing.end(gpu, &mut self.current.face);
         FrameInfo {
             showing: Some(showing),
+            clip_ms,
             threshold_px: self.pacing.threshold_px(),
             scale: self.pacing.scale(),
             splats: self.pacing.splats(),
