@@ -12,6 +12,11 @@ pub const ENTRY_LEN: usize = 48;
 pub const DISP_LEN: usize = 16;
 pub const RESIDUAL_LEN: usize = 12;
 pub const NAME_LEN: usize = 24;
+/// The most poses a library may hold: a track's weights index them with a
+/// u16, and the player blends over them every frame, so a library of
+/// hundreds of thousands (within every other rule) would stall a kiosk.
+/// Rigs carry tens (ARKit's 52) to a few hundred.
+pub const MAX_POSES: u32 = 4096;
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum PoseCategory {
@@ -145,6 +150,13 @@ impl PoseLibrary {
         let mut b = Bytes::new(data);
         b.file_header(MAGIC, VERSION, HEADER_LEN, "pose library")?;
         let count = b.u32("pose count")?;
+        if count > MAX_POSES {
+            return Err(FormatError::invalid(
+                "pose count",
+                8,
+                format!("{count} poses: a library holds at most {MAX_POSES}"),
+            ));
+        }
         let point_count = b.u32("pose point count")?;
         let node_count = b.u32("pose node count")?;
         let residual_d_scale = b.f32("residual d scale")?;

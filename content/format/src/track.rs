@@ -12,6 +12,12 @@ pub const WEIGHT_LEN: usize = 8;
 pub const FLAG_STILL: u8 = 1;
 /// Longest clip a track may describe: one hour.
 pub const MAX_DURATION_MS: u32 = 3_600_000;
+/// The most keys a track may hold: an hour's capture take at 60 frames a
+/// second is 216,000.
+pub const MAX_KEYS: u32 = 262_144;
+/// The most weights a track may hold (128 MiB of them): the take above
+/// with 52 coefficients a key is 11.2 million.
+pub const MAX_WEIGHTS: u32 = 16 << 20;
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Easing {
@@ -160,6 +166,19 @@ impl Track {
                 24,
                 format!("{duration} ms is over an hour"),
             ));
+        }
+        for (what, at, count, most) in [
+            ("key count", 8, key_count, MAX_KEYS),
+            ("weight count", 12, weight_count, MAX_WEIGHTS),
+            ("track pose count", 20, pose_count, crate::poses::MAX_POSES),
+        ] {
+            if count > most {
+                return Err(FormatError::invalid(
+                    what,
+                    at,
+                    format!("{count}: a track holds at most {most}"),
+                ));
+            }
         }
         let mut keys_b = b.take(table_len(key_count, KEY_LEN, "keys")?, "keys")?;
         let weights_b = b.take(table_len(weight_count, WEIGHT_LEN, "weights")?, "weights")?;

@@ -47,21 +47,56 @@ fn pose_tables_cannot_be_shared() {
 }
 
 #[test]
-fn many_poses_parse_in_linear_time() {
-    // 100,000 poses: the name check was quadratic (30 s); now a set.
-    let lib = PoseLibrary {
+fn pose_and_track_counts_are_capped() {
+    // Within every other rule, 300,000 poses verified in 1.4 s and then
+    // took 7.4 s to draw a first frame: the counts are capped, and a
+    // header over a cap is refused before its tables are read.
+    use lianpu_format::poses::MAX_POSES;
+    use lianpu_format::track::{MAX_KEYS, MAX_WEIGHTS};
+    let lib = |n: u32| PoseLibrary {
         point_count: 1,
         node_count: 1,
         residual_ab_scale: 1e-4,
         residual_d_scale: 1e-5,
-        poses: (0..100_000).map(|i| pose(&format!("p{i}"), 0)).collect(),
+        poses: (0..n).map(|i| pose(&format!("p{i}"), 0)).collect(),
     };
-    let parsed = PoseLibrary::parse(&lib.encode()).unwrap();
-    assert_eq!(parsed.poses.len(), 100_000);
-    let mut dup = lib.clone();
-    dup.poses[99_999].name = "p7".into();
+    let most = lib(MAX_POSES);
+    assert_eq!(
+        PoseLibrary::parse(&most.encode()).unwrap().poses.len(),
+        4096
+    );
+    let err = PoseLibrary::parse(&lib(MAX_POSES + 1).encode())
+        .unwrap_err()
+        .to_string();
+    assert!(
+        err.contains("4097 poses") && err.contains("at most 4096"),
+        "{err}"
+    );
+    // The name check is a set (it was quadratic: 30 s at 100,000).
+    let mut dup = most.clone();
+    dup.poses[4095].name = "p7".into();
     let err = PoseLibrary::parse(&dup.encode()).unwrap_err().to_string();
     assert!(err.contains("repeats"), "{err}");
+    // A track header claiming more than a cap, with no tables behind it.
+    let track = Track {
+        pose_count: 3,
+        audio: String::new(),
+        keys: Vec::new(),
+    }
+    .encode();
+    for (at, over, says) in [
+        (8, MAX_KEYS + 1, "key count"),
+        (12, MAX_WEIGHTS + 1, "weight count"),
+        (20, MAX_POSES + 1, "track pose count"),
+    ] {
+        let mut bytes = track.clone();
+        bytes[at..at + 4].copy_from_slice(&over.to_le_bytes());
+        let err = Track::parse(&bytes).unwrap_err().to_string();
+        assert!(
+            err.contains(says) && err.contains(&format!("{over}: a track holds at most")),
+            "{err}"
+        );
+    }
 }
 
 #[test]
