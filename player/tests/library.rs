@@ -735,3 +735,335 @@ fn the_technicians_commands_end_quietly_on_a_closed_pipe() {
         out.status
     );
 }
+
+/// A power cut, modelled on a syscall trace: what an import or rollback
+/// did to the library (strace's record of the real binary), replayed into
+/// a model of the disk that keeps only what was made durable, as POSIX
+/// promises no more: a file's bytes once it is fsynced, a directory's
+/// entries (files made, renamed, removed) once the directory is.
+mod power {
+    use std::collections::BTreeMap;
+    use std::path::{Path, PathBuf};
+
+    #[derive(Clone, Debug, PartialEq)]
+    enum Node {
+        File(usize),
+        Dir,
+        Link(String),
+    }
+
+    #[derive(Clone, Debug)]
+    struct Inode {
+        /// Where the library before held it (its bytes come from there).
+        before: Option<PathBuf>,
+        written: u64,
+        durable: u64,
+    }
+
+    /// One step of the trace, its paths relative to the library.
+    #[derive(Clone, Debug)]
+    pub enum Op {
+        Create { path: PathBuf, truncate: bool },
+        Write { path: PathBuf, bytes: u64 },
+        Sync { path: PathBuf },
+        Rename { from: PathBuf, to: PathBuf },
+        Unlink { path: PathBuf },
+        Mkdir { path: PathBuf },
+        Symlink { target: String, path: PathBuf },
+    }
+
+    fn quoted(args: &str) -> Vec<String> {
+        args.split('"')
+            .enumerate()
+            .filter(|(i, _)| i % 2 == 1)
+            .map(|(_, s)| s.to_string())
+            .collect()
+    }
+
+    /// The path an fd argument or result (`3</a/b>`) names.
+    fn fd_path(s: &str) -> Option<String> {
+        let start = s.find('<')? + 1;
+        let end = s[start..].find('>')? + start;
+        Some(s[start..end].to_string())
+    }
+
+    /// The trace's steps (`strace -f -y -s 0`) under `root`.
+    pub fn parse(log: &str, root: &Path) -> Vec<Op> {
+        let rel = |p: &str| Path::new(p).strip_prefix(root).ok().map(Path::to_path_buf);
+        let mut ops = Vec::new();
+        for line in log.lines() {
+            let line = line
+                .trim_start_matches(|c: char| c.is_ascii_digit())
+                .trim_start();
+            let (Some(open), Some(eq)) = (line.find('('), line.rfind(") = ")) else {
+                continue;
+            };
+            let (name, args, ret) = (&line[..open], &line[open + 1..eq], &line[eq + 4..]);
+            if ret.starts_with('-') {
+                continue;
+            }
+            let q = quoted(args);
+            let op = match name {
+                "openat" if args.contains("O_CREAT") => {
+                    fd_path(ret).and_then(|p| rel(&p)).map(|path| Op::Create {
+                        path,
+                        truncate: args.contains("O_TRUNC"),
+                    })
+                }
+                "write" | "pwrite64" => fd_path(args).and_then(|p| rel(&p)).map(|path| Op::Write {
+                    path,
+                    bytes: ret.split_whitespace().next().unwrap().parse().unwrap(),
+                }),
+                "fsync" | "fdatasync" => fd_path(args)
+                    .and_then(|p| rel(&p))
+                    .map(|path| Op::Sync { path }),
+                "rename" | "renameat" | "renameat2" if q.len() == 2 => {
+                    match (rel(&q[0]), rel(&q[1])) {
+                        (Some(from), Some(to)) => Some(Op::Rename { from, to }),
+                        _ => None,
+                    }
+                }
+                "unlink" | "unlinkat" if q.len() == 1 => rel(&q[0]).map(|path| Op::Unlink { path }),
+                "mkdir" | "mkdirat" if q.len() == 1 => rel(&q[0]).map(|path| Op::Mkdir { path }),
+                "symlink" | "symlinkat" if q.len() == 2 => rel(&q[1]).map(|path| Op::Symlink {
+                    target: q[0].clone(),
+                    path,
+                }),
+                _ => None,
+            };
+            ops.extend(op);
+        }
+        ops
+    }
+
+    fn parent(p: &Path) -> PathBuf {
+        p.parent().map(Path::to_path_buf).unwrap_or_default()
+    }
+
+    pub struct Disk {
+        inodes: Vec<Inode>,
+        now: BTreeMap<PathBuf, Node>,
+        durable: BTreeMap<PathBuf, Node>,
+    }
+
+    impl Disk {
+        /// The library as `before` holds it, all of it durable.
+        pub fn of(before: &Path) -> Disk {
+            let mut disk = Disk {
+                inodes: Vec::new(),
+                now: BTreeMap::new(),
+                durable: BTreeMap::new(),
+            };
+            let mut stack = vec![PathBuf::new()];
+            while let Some(dir) = stack.pop() {
+                for e in std::fs::read_dir(before.join(&dir)).unwrap() {
+                    let e = e.unwrap();
+                    let rel = dir.join(e.file_name());
+                    let kind = e.file_type().unwrap();
+                    let node = if kind.is_symlink() {
+                        Node::Link(std::fs::read_link(e.path()).unwrap().display().to_string())
+                    } else if kind.is_dir() {
+                        stack.push(rel.clone());
+                        Node::Dir
+                    } else {
+                        let len = e.metadata().unwrap().len();
+                        disk.inodes.push(Inode {
+                            before: Some(rel.clone()),
+                            written: len,
+                            durable: len,
+                        });
+                        Node::File(disk.inodes.len() - 1)
+                    };
+                    disk.now.insert(rel, node);
+                }
+            }
+            disk.durable = disk.now.clone();
+            disk
+        }
+
+        pub fn apply(&mut self, op: &Op) {
+            match op {
+                Op::Create { path, truncate } => {
+                    if *truncate || !self.now.contains_key(path) {
+                        self.inodes.push(Inode {
+                            before: None,
+                            written: 0,
+                            durable: 0,
+                        });
+                        self.now
+                            .insert(path.clone(), Node::File(self.inodes.len() - 1));
+                    }
+                }
+                Op::Write { path, bytes } => {
+                    if let Some(Node::File(i)) = self.now.get(path) {
+                        self.inodes[*i].written += bytes;
+                    }
+                }
+                Op::Sync { path } => match self.now.get(path) {
+                    Some(Node::File(i)) => self.inodes[*i].durable = self.inodes[*i].written,
+                    Some(Node::Dir) | None
+                        if path.as_os_str().is_empty()
+                            || self.now.get(path) == Some(&Node::Dir) =>
+                    {
+                        self.durable.retain(|p, _| parent(p) != *path);
+                        for (p, n) in &self.now {
+                            if parent(p) == *path {
+                                self.durable.insert(p.clone(), n.clone());
+                            }
+                        }
+                    }
+                    _ => {}
+                },
+                Op::Rename { from, to } => {
+                    if let Some(n) = self.now.remove(from) {
+                        self.now.insert(to.clone(), n);
+                    }
+                }
+                Op::Unlink { path } => {
+                    self.now.remove(path);
+                }
+                Op::Mkdir { path } => {
+                    self.now.insert(path.clone(), Node::Dir);
+                }
+                Op::Symlink { target, path } => {
+                    self.now.insert(path.clone(), Node::Link(target.clone()));
+                }
+            }
+        }
+
+        /// Writes what survives a power cut now into `out`: the durable
+        /// names, each file its durable bytes (from `before` for what was
+        /// there, else from `after`, where the finished run left it).
+        pub fn cut(&self, before: &Path, after: &Path, finished: &Disk, out: &Path) {
+            let _ = std::fs::remove_dir_all(out);
+            std::fs::create_dir_all(out).unwrap();
+            for (p, node) in &self.durable {
+                let at = out.join(p);
+                std::fs::create_dir_all(at.parent().unwrap()).unwrap();
+                match node {
+                    Node::Dir => std::fs::create_dir_all(&at).unwrap(),
+                    Node::Link(t) => std::os::unix::fs::symlink(t, &at).unwrap(),
+                    Node::File(i) => {
+                        let inode = &self.inodes[*i];
+                        let source = match &inode.before {
+                            Some(b) => Some(before.join(b)),
+                            None => finished
+                                .now
+                                .iter()
+                                .find(|(_, n)| **n == Node::File(*i))
+                                .map(|(q, _)| after.join(q)),
+                        };
+                        let mut bytes = source
+                            .and_then(|s| std::fs::read(s).ok())
+                            .unwrap_or_default();
+                        bytes.resize(inode.durable as usize, 0);
+                        std::fs::write(&at, bytes).unwrap();
+                    }
+                }
+            }
+        }
+    }
+}
+
+/// The library at `root`'s (current, previous), each pack read whole and
+/// verified, or what is wrong.
+fn roles_at(k: &Kiosk, root: &Path) -> Result<Roles, String> {
+    let lib = Library::at(root);
+    let verified = |path: Option<PathBuf>| -> Result<Option<u64>, String> {
+        let Some(path) = path else { return Ok(None) };
+        let bytes = std::fs::read(&path)
+            .map_err(|e| format!("{} is named but gone: {e}", path.display()))?;
+        let (pack, _) = Pack::open_signed(&bytes, &[k.public.as_str()])
+            .map_err(|e| format!("{} does not verify: {e}", path.display()))?;
+        pack.validate_contents().map_err(|e| e.to_string())?;
+        Ok(Some(pack.manifest.sequence))
+    };
+    Ok((
+        verified(lib.current().map_err(|e| e.to_string())?)?,
+        verified(lib.previous().map_err(|e| e.to_string())?)?,
+    ))
+}
+
+/// `args` run under strace from the library `before`, then a power cut
+/// after each sync of the trace: each leaves one of `allowed`, and the
+/// finished run's durable state is the last of them. Returns the cuts.
+fn cut_everywhere(k: &Kiosk, before: &Path, args: &[&str], allowed: [Roles; 2]) -> usize {
+    let library = k.dir.path().join("library");
+    copy_tree(before, &library);
+    let log = k.dir.path().join("power.log");
+    let status = Command::new("strace")
+        .args(["-f", "-y", "-s", "0", "-qq", "-o"])
+        .arg(&log)
+        .args(["-e", "trace=openat,write,pwrite64,fsync,fdatasync,rename,renameat,renameat2,unlink,unlinkat,mkdir,mkdirat,symlink,symlinkat"])
+        .arg(env!("CARGO_BIN_EXE_lianpu-player"))
+        .args(args)
+        .arg("--config")
+        .arg(&k.config)
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::null())
+        .status()
+        .expect("strace runs (tests/run.sh installs it)");
+    assert!(status.success(), "{args:?} under strace: {status}");
+    let root = std::fs::canonicalize(&library).unwrap();
+    let ops = power::parse(&std::fs::read_to_string(&log).unwrap(), &root);
+    assert!(
+        ops.len() > 3,
+        "the trace holds {} steps: {ops:?}",
+        ops.len()
+    );
+    let mut finished = power::Disk::of(before);
+    for op in &ops {
+        finished.apply(op);
+    }
+    let mut disk = power::Disk::of(before);
+    let out = k.dir.path().join("after-the-cut");
+    let mut cuts = 0;
+    let mut last = None;
+    for (i, op) in ops.iter().enumerate() {
+        disk.apply(op);
+        if !matches!(op, power::Op::Sync { .. }) && i + 1 != ops.len() {
+            continue;
+        }
+        disk.cut(before, &library, &finished, &out);
+        let state = roles_at(k, &out);
+        assert!(
+            state.as_ref().is_ok_and(|s| allowed.contains(s)),
+            "{args:?}, power cut after step {i} ({op:?}): {state:?}, not one of {allowed:?}"
+        );
+        last = state.ok();
+        cuts += 1;
+    }
+    assert_eq!(
+        last,
+        Some(allowed[1]),
+        "{args:?}: done, but a power cut then loses it"
+    );
+    cuts
+}
+
+#[test]
+fn a_power_cut_at_any_sync_of_an_import_or_a_rollback_keeps_both_packs() {
+    let _one_at_a_time = playing();
+    let k = Kiosk::new(None);
+    let (one, two, three) = (k.pack(1), k.pack(2), k.pack(3));
+    for p in [&one, &two] {
+        assert!(k.run(&["import", p.to_str().unwrap()]).status.success());
+    }
+    let before_import = k.dir.path().join("before-import");
+    copy_tree(&k.dir.path().join("library"), &before_import);
+    let import_cuts = cut_everywhere(
+        &k,
+        &before_import,
+        &["import", three.to_str().unwrap()],
+        [(Some(2), Some(1)), (Some(3), Some(2))],
+    );
+    let before_rollback = k.dir.path().join("before-rollback");
+    copy_tree(&k.dir.path().join("library"), &before_rollback);
+    let rollback_cuts = cut_everywhere(
+        &k,
+        &before_rollback,
+        &["rollback"],
+        [(Some(3), Some(2)), (Some(2), Some(3))],
+    );
+    println!("power cut after each of {import_cuts} syncs of an import and {rollback_cuts} of a rollback: every library was the one before or after, and each finished one survived");
+}

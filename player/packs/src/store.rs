@@ -31,6 +31,7 @@ use crate::files::sync_dir;
 
 const STATE: &str = "state";
 const STATE_NEW: &str = ".state.new";
+const STATE_FORMAT: u32 = 1;
 const LEGACY_CURRENT: &str = "current";
 const LEGACY_PREVIOUS: &str = "previous";
 const PACKS: &str = "packs";
@@ -127,12 +128,21 @@ impl Library {
                 let state: State = toml::from_str(&text).map_err(|e| StoreError::BadState {
                     reason: e.message().to_string(),
                 })?;
+                if state.format != STATE_FORMAT {
+                    return Err(StoreError::BadState {
+                        reason: format!(
+                            "format {}, where this player writes {STATE_FORMAT}",
+                            state.format
+                        ),
+                    });
+                }
                 for record in [&state.current, &state.previous].into_iter().flatten() {
                     check_file_name(&record.file)?;
                 }
                 Ok(state)
             }
             Err(e) if e.kind() == io::ErrorKind::NotFound => Ok(State {
+                format: STATE_FORMAT,
                 current: self.legacy_link(LEGACY_CURRENT)?.map(Record::file),
                 previous: self.legacy_link(LEGACY_PREVIOUS)?.map(Record::file),
             }),
@@ -250,6 +260,7 @@ impl Library {
             _ => old.previous,
         };
         self.write_state(&State {
+            format: STATE_FORMAT,
             current: Some(installed),
             previous,
         })?;
@@ -269,6 +280,7 @@ impl Library {
             });
         }
         self.write_state(&State {
+            format: STATE_FORMAT,
             current: Some(previous),
             previous: state.current,
         })?;
@@ -336,9 +348,13 @@ impl Record {
 }
 
 /// Which pack plays and which `rollback` returns to.
-#[derive(Clone, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[derive(Clone, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct State {
+    /// Always 1: required, so that an empty or cut-short file (a disk
+    /// that lost it) reads as damaged, never as a library with no packs,
+    /// whose next writer would remove them all.
+    pub format: u32,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub current: Option<Record>,
     #[serde(default, skip_serializing_if = "Option::is_none")]

@@ -429,7 +429,11 @@ fn a_state_naming_a_file_outside_the_packs_is_refused() {
     let root = tmp.path().join("library");
     let lib = Library::open(&root).unwrap();
     for name in ["../../etc/passwd", "/etc/passwd.lpk", "sub/x.lpk", "x.txt"] {
-        std::fs::write(root.join("state"), format!("[current]\nfile = {name:?}\n")).unwrap();
+        std::fs::write(
+            root.join("state"),
+            format!("format = 1\n[current]\nfile = {name:?}\n"),
+        )
+        .unwrap();
         let e = lib.current().unwrap_err().to_string();
         assert!(
             e.contains("state file is damaged") && e.contains("names"),
@@ -439,4 +443,22 @@ fn a_state_naming_a_file_outside_the_packs_is_refused() {
     std::fs::write(root.join("state"), "[current]\nfile = 3\n").unwrap();
     let e = lib.current().unwrap_err().to_string();
     assert!(e.contains("state file is damaged"), "{e}");
+    // An empty or cut-short state is damaged, not a library of no packs
+    // (whose next writer would remove them all).
+    write(&root.join("packs"), "kept.lpk", b"a pack");
+    for text in [
+        "",
+        "format = 1\n[current]\n",
+        "[current]\nfile = \"kept.lpk\"\n",
+    ] {
+        std::fs::write(root.join("state"), text).unwrap();
+        let e = lib.current().unwrap_err().to_string();
+        assert!(e.contains("state file is damaged"), "{text:?}: {e}");
+        let lock = lib.lock().unwrap();
+        assert!(lib.collect_garbage(&lock).is_err(), "{text:?}");
+        assert!(
+            root.join("packs/kept.lpk").is_file(),
+            "{text:?}: the pack went"
+        );
+    }
 }
