@@ -535,15 +535,12 @@ fn copy_tree(from: &Path, to: &Path) {
     assert!(status.success());
 }
 
-/// Runs the player with `args` under strace, killed (SIGKILL) at the
-/// `n`th call of `syscall`; whether the kill came before it finished.
-fn killed_at(k: &Kiosk, syscall: &str, n: usize, args: &[&str]) -> bool {
-    use std::os::unix::process::ExitStatusExt;
-    let status = Command::new("strace")
-        .args(["-f", "-qq", "-o", "/dev/null", "-e"])
-        .arg(format!("trace={syscall}"))
-        .arg("-e")
-        .arg(format!("inject={syscall}:signal=KILL:when={n}"))
+/// The player with `args` (and this kiosk's config) under strace with
+/// `strace_args`, quiet, run to its end.
+fn under_strace(k: &Kiosk, strace_args: &[String], args: &[&str]) -> std::process::ExitStatus {
+    Command::new("strace")
+        .args(["-f", "-qq"])
+        .args(strace_args)
         .arg(env!("CARGO_BIN_EXE_lianpu-player"))
         .args(args)
         .arg("--config")
@@ -551,7 +548,22 @@ fn killed_at(k: &Kiosk, syscall: &str, n: usize, args: &[&str]) -> bool {
         .stdout(std::process::Stdio::null())
         .stderr(std::process::Stdio::null())
         .status()
-        .expect("strace runs (tests/run.sh installs it)");
+        .expect("strace runs (tests/run.sh installs it)")
+}
+
+/// Runs the player with `args` under strace, killed (SIGKILL) at the
+/// `n`th call of `syscall`; whether the kill came before it finished.
+fn killed_at(k: &Kiosk, syscall: &str, n: usize, args: &[&str]) -> bool {
+    use std::os::unix::process::ExitStatusExt;
+    let strace = [
+        "-o".into(),
+        "/dev/null".into(),
+        "-e".into(),
+        format!("trace={syscall}"),
+        "-e".into(),
+        format!("inject={syscall}:signal=KILL:when={n}"),
+    ];
+    let status = under_strace(k, &strace, args);
     let killed = status.signal() == Some(9) || status.code() == Some(128 + 9);
     assert!(
         killed || status.success(),
@@ -604,19 +616,13 @@ fn kill_everywhere(
 /// under strace.
 fn calls_of(k: &Kiosk, syscall: &str, args: &[&str]) -> usize {
     let log = k.dir.path().join("strace.log");
-    let status = Command::new("strace")
-        .args(["-f", "-qq", "-e"])
-        .arg(format!("trace={syscall}"))
-        .arg("-o")
-        .arg(&log)
-        .arg(env!("CARGO_BIN_EXE_lianpu-player"))
-        .args(args)
-        .arg("--config")
-        .arg(&k.config)
-        .stdout(std::process::Stdio::null())
-        .stderr(std::process::Stdio::null())
-        .status()
-        .expect("strace runs (tests/run.sh installs it)");
+    let strace = [
+        "-e".into(),
+        format!("trace={syscall}"),
+        "-o".into(),
+        log.display().to_string(),
+    ];
+    let status = under_strace(k, &strace, args);
     assert!(status.success(), "{args:?} under strace: {status}");
     let text = std::fs::read_to_string(&log).unwrap();
     // Lines are `PID NAME(...` (or `NAME(...` with one process).
@@ -991,18 +997,13 @@ fn cut_everywhere(k: &Kiosk, before: &Path, args: &[&str], allowed: [Roles; 2]) 
     let library = k.dir.path().join("library");
     copy_tree(before, &library);
     let log = k.dir.path().join("power.log");
-    let status = Command::new("strace")
-        .args(["-f", "-y", "-s", "0", "-qq", "-o"])
-        .arg(&log)
-        .args(["-e", "trace=openat,write,pwrite64,fsync,fdatasync,rename,renameat,renameat2,unlink,unlinkat,mkdir,mkdirat,symlink,symlinkat"])
-        .arg(env!("CARGO_BIN_EXE_lianpu-player"))
-        .args(args)
-        .arg("--config")
-        .arg(&k.config)
-        .stdout(std::process::Stdio::null())
-        .stderr(std::process::Stdio::null())
-        .status()
-        .expect("strace runs (tests/run.sh installs it)");
+    let traced = "trace=openat,write,pwrite64,fsync,fdatasync,rename,renameat,renameat2,unlink,unlinkat,mkdir,mkdirat,symlink,symlinkat";
+    let strace = ["-y", "-s", "0", "-e", traced, "-o"]
+        .map(String::from)
+        .into_iter()
+        .chain([log.display().to_string()])
+        .collect::<Vec<_>>();
+    let status = under_strace(k, &strace, args);
     assert!(status.success(), "{args:?} under strace: {status}");
     let root = std::fs::canonicalize(&library).unwrap();
     let ops = power::parse(&std::fs::read_to_string(&log).unwrap(), &root);

@@ -5,23 +5,28 @@
 
 use crate::gpu::Gpu;
 
-/// Parameters (binding 0, read-only storage: see face/mod.rs on lavapipe and
-/// uniforms) and a picture (binding 1, read texel by texel).
+/// Binding 0 of a layer's layout: its parameters, read-only storage (see
+/// face/mod.rs on lavapipe and uniforms).
+pub(crate) fn params_entry() -> wgpu::BindGroupLayoutEntry {
+    wgpu::BindGroupLayoutEntry {
+        binding: 0,
+        visibility: wgpu::ShaderStages::VERTEX_FRAGMENT,
+        ty: wgpu::BindingType::Buffer {
+            ty: wgpu::BufferBindingType::Storage { read_only: true },
+            has_dynamic_offset: false,
+            min_binding_size: None,
+        },
+        count: None,
+    }
+}
+
+/// Parameters (binding 0) and a picture (binding 1, read texel by texel).
 pub(crate) fn picture_layout(gpu: &Gpu, label: &str) -> wgpu::BindGroupLayout {
     gpu.device
         .create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
             label: Some(label),
             entries: &[
-                wgpu::BindGroupLayoutEntry {
-                    binding: 0,
-                    visibility: wgpu::ShaderStages::VERTEX_FRAGMENT,
-                    ty: wgpu::BindingType::Buffer {
-                        ty: wgpu::BufferBindingType::Storage { read_only: true },
-                        has_dynamic_offset: false,
-                        min_binding_size: None,
-                    },
-                    count: None,
-                },
+                params_entry(),
                 wgpu::BindGroupLayoutEntry {
                     binding: 1,
                     visibility: wgpu::ShaderStages::FRAGMENT,
