@@ -48,7 +48,7 @@ pub enum StoreError {
     },
     #[error("the pack library's {link} link is damaged: {reason}")]
     BadLink { link: &'static str, reason: String },
-    #[error("the pack library's state file is damaged: {reason}")]
+    #[error("the pack library's state file is damaged: {reason} (while it is, nothing is installed or removed; to start the library afresh, remove its state file and import a pack again)")]
     BadState { reason: String },
     #[error("there is no previous pack to roll back to")]
     NoPrevious,
