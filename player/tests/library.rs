@@ -709,10 +709,20 @@ fn a_damaged_current_pack_lets_no_older_pack_in() {
             && said.contains("no longer verifies"),
         "{said}"
     );
-    // Staff may still force it.
+    // Staff may still force it; the damaged pack does not become the one
+    // a rollback returns to (here the forced pack was the previous one,
+    // so there is none).
     let o = k.run(&["import", one.to_str().unwrap(), "--force"]);
     assert!(o.status.success(), "{}", text(&o));
-    assert_eq!(k.current_sequence(), Some(1));
+    assert_eq!(roles(&k), (Some(1), None));
+    // Over a damaged current pack, the previous one stays the rollback.
+    let three = k.pack(3);
+    assert!(k.run(&["import", three.to_str().unwrap()]).status.success());
+    let current = k.library().current().unwrap().unwrap();
+    std::fs::write(&current, b"damaged").unwrap();
+    let four = k.pack(4);
+    assert!(k.run(&["import", four.to_str().unwrap()]).status.success());
+    assert_eq!(roles(&k), (Some(4), Some(1)));
 }
 
 #[test]

@@ -438,8 +438,10 @@ pub fn import(
     // counts towards this one.
     library.collect_garbage(&lock)?;
     let state = library.state()?;
+    let mut current_verifies = true;
     if let Some(record) = &state.current {
         let head = read_head(&library.path_of(record), policy);
+        current_verifies = head.is_ok();
         if let Ok((installed, _)) = &head {
             if *installed == manifest {
                 return Ok(Outcome::AlreadyCurrent { summary });
@@ -498,7 +500,7 @@ pub fn import(
                 name: Some(manifest.name.clone()),
                 sequence: Some(manifest.sequence),
             };
-            Ok(library.commit(&lock, &staged, record)?)
+            Ok(library.commit(&lock, &staged, record, current_verifies)?)
         });
     match result {
         Ok(path) => Ok(Outcome::Installed { summary, path }),

@@ -244,11 +244,14 @@ impl Library {
     /// `installed.file` and makes it current; the pack that was current
     /// becomes the previous one, in the same state. Returns the installed
     /// file.
+    /// A current pack that no longer verifies (`current_verifies` false)
+    /// is not made the rollback target: the previous one stays it.
     pub(crate) fn commit(
         &self,
         lock: &Lock,
         staged: &Path,
         installed: Record,
+        current_verifies: bool,
     ) -> Result<PathBuf, StoreError> {
         check_file_name(&installed.file)?;
         let path = self.path_of(&installed);
@@ -256,9 +259,10 @@ impl Library {
         std::fs::rename(staged, &path).map_err(|e| self.io("move a pack into place", e))?;
         sync_dir(&self.packs_dir()).map_err(|e| self.io("sync its packs", e))?;
         let previous = match old.current {
-            Some(c) if c.file != installed.file => Some(c),
+            Some(c) if c.file != installed.file && current_verifies => Some(c),
             _ => old.previous,
-        };
+        }
+        .filter(|p| p.file != installed.file);
         self.write_state(&State {
             format: STATE_FORMAT,
             current: Some(installed),
