@@ -203,7 +203,17 @@ fn a_lost_gpu_is_recovered_and_the_show_goes_on() {
 fn a_display_that_goes_away_ends_the_player_at_once() {
     let _one_at_a_time = drawing();
     let pack = pack_file("demo-gone.lpk", common::demo_pack_bytes());
-    let display = format!(":{}", 90 + std::process::id() % 100);
+    // A display number no other server holds: xvfb-run -a (the sound
+    // tests) takes free ones from :99 up, and this one's Xvfb cannot start
+    // on a number taken (the player then met another server and stopped).
+    let display = (0..400u32)
+        .map(|i| 400 + (std::process::id() + i) % 400)
+        .find(|n| {
+            !std::path::Path::new(&format!("/tmp/.X{n}-lock")).exists()
+                && !std::path::Path::new(&format!("/tmp/.X11-unix/X{n}")).exists()
+        })
+        .map(|n| format!(":{n}"))
+        .expect("a free display number");
     let mut xvfb = Command::new("Xvfb")
         .args([
             display.as_str(),
