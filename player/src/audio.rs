@@ -59,37 +59,6 @@ pub trait SoundCard: Send {
     fn figures(&self) -> AudioFigures;
 }
 
-impl SoundCard for Audio {
-    fn poll(&mut self) -> Option<String> {
-        Audio::poll(self)
-    }
-
-    fn set_volume(&mut self, volume: f32) {
-        Audio::set_volume(self, volume)
-    }
-
-    fn follow<'w>(
-        &mut self,
-        key: Option<ClipKey>,
-        wav: &mut dyn FnMut() -> Option<&'w [u8]>,
-        clip_ms: f64,
-    ) -> Option<String> {
-        Audio::follow(self, key, wav, clip_ms)
-    }
-
-    fn position_ms(&mut self, key: ClipKey) -> Option<f64> {
-        Audio::position_ms(self, key)
-    }
-
-    fn has_device(&self) -> bool {
-        Audio::has_device(self)
-    }
-
-    fn figures(&self) -> AudioFigures {
-        Audio::figures(self)
-    }
-}
-
 /// A source that ramps to silence and ends once `stop` is set: a linear
 /// ramp over `fade` from whatever gain it has, sample by sample.
 pub struct Fade<S> {
@@ -229,10 +198,13 @@ impl Audio {
             }
         }
     }
+}
 
+/// The kiosk's sound card: rodio on ALSA's default device.
+impl SoundCard for Audio {
     /// Looks after the card: notices one lost, looks for a missing one.
     /// Returns what staff should be told.
-    pub fn poll(&mut self) -> Option<String> {
+    fn poll(&mut self) -> Option<String> {
         if self.device.is_some() && self.lost.load(Ordering::Relaxed) {
             self.current = None;
             self.fading.clear();
@@ -248,7 +220,7 @@ impl Audio {
         None
     }
 
-    pub fn set_volume(&mut self, volume: f32) {
+    fn set_volume(&mut self, volume: f32) {
         if volume != self.volume {
             self.volume = volume;
             if let Some(p) = &self.current {
@@ -257,14 +229,14 @@ impl Audio {
         }
     }
 
-    pub fn figures(&self) -> AudioFigures {
+    fn figures(&self) -> AudioFigures {
         AudioFigures {
             device: self.has_device(),
             ..self.figures.clone()
         }
     }
 
-    pub fn has_device(&self) -> bool {
+    fn has_device(&self) -> bool {
         self.device.is_some()
     }
 
@@ -272,10 +244,10 @@ impl Audio {
     /// of `wav` only then) at `clip_ms` when the clip is a new one; `None`
     /// stops the sound. Returns an error message when the sound cannot be
     /// decoded (the clip then plays silently).
-    pub fn follow<'w>(
+    fn follow<'w>(
         &mut self,
         key: Option<ClipKey>,
-        wav: impl FnOnce() -> Option<&'w [u8]>,
+        wav: &mut dyn FnMut() -> Option<&'w [u8]>,
         clip_ms: f64,
     ) -> Option<String> {
         if key == self.asked {
@@ -316,7 +288,7 @@ impl Audio {
 
     /// Where the current clip's sound is, in milliseconds; `None` when
     /// nothing plays (no sound, no card, or its sound has ended).
-    pub fn position_ms(&mut self, key: ClipKey) -> Option<f64> {
+    fn position_ms(&mut self, key: ClipKey) -> Option<f64> {
         let p = self.current.as_ref().filter(|p| p.key == key)?;
         if p.player.empty() {
             return None;

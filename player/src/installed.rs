@@ -260,16 +260,20 @@ pub fn library_current(s: &PackSettings) -> Option<PathBuf> {
 pub fn choose_start(s: &PackSettings) -> Result<Start, Vec<String>> {
     let lib = Library::at(&s.library);
     let mut notes = Vec::new();
-    let links = [("current", lib.current()), ("previous", lib.previous())];
-    for (which, link) in links {
-        let path = match link {
-            Ok(Some(p)) => p,
-            Ok(None) => continue,
-            Err(e) => {
-                notes.push(e.to_string());
-                continue;
-            }
+    // One read of the state: current and previous come from the same
+    // file, and a damaged one is said once.
+    let roles = match lib.state() {
+        Ok(state) => [("current", state.current), ("previous", state.previous)],
+        Err(e) => {
+            notes.push(e.to_string());
+            [("current", None), ("previous", None)]
+        }
+    };
+    for (which, record) in roles {
+        let Some(record) = record else {
+            continue;
         };
+        let path = lib.path_of(&record);
         match s.open(&path) {
             Ok((pack, signer)) => {
                 let m = &pack.manifest;
@@ -422,8 +426,9 @@ pub fn spawn_imports(
 /// previous, and who signed it (verified from its head).
 pub fn list(s: &PackSettings) -> Result<Vec<String>, String> {
     let lib = Library::at(&s.library);
-    let current = lib.current().map_err(|e| e.to_string())?;
-    let previous = lib.previous().map_err(|e| e.to_string())?;
+    let state = lib.state().map_err(|e| e.to_string())?;
+    let current = state.current.map(|r| lib.path_of(&r));
+    let previous = state.previous.map(|r| lib.path_of(&r));
     let mut lines = Vec::new();
     for p in lib.installed().map_err(|e| e.to_string())? {
         let role = if Some(&p) == current.as_ref() {

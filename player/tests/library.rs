@@ -507,20 +507,7 @@ type Roles = (Option<u64>, Option<u64>);
 
 /// The library's roles, each pack read whole and verified.
 fn roles(k: &Kiosk) -> Roles {
-    let lib = k.library();
-    let verified = |path: Option<PathBuf>| {
-        let path = path?;
-        let bytes = std::fs::read(&path)
-            .unwrap_or_else(|e| panic!("{} is named but cannot be read: {e}", path.display()));
-        let (pack, _) = Pack::open_signed(&bytes, &[k.public.as_str()])
-            .unwrap_or_else(|e| panic!("{} does not verify: {e}", path.display()));
-        pack.validate_contents().unwrap();
-        Some(pack.manifest.sequence)
-    };
-    (
-        verified(lib.current().unwrap()),
-        verified(lib.previous().unwrap()),
-    )
+    roles_at(k, k.library().root()).unwrap_or_else(|e| panic!("{e}"))
 }
 
 /// Copies directory `from` to `to` (made anew), files and links alike.

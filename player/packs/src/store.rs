@@ -367,11 +367,11 @@ pub struct State {
 
 /// A state naming anything but a file directly in `packs/` is refused.
 fn check_file_name(file: &str) -> Result<(), StoreError> {
-    let plain = Path::new(file).components().count() == 1
-        && matches!(
-            Path::new(file).components().next(),
-            Some(std::path::Component::Normal(_))
-        );
+    let mut parts = Path::new(file).components();
+    let plain = matches!(
+        (parts.next(), parts.next()),
+        (Some(std::path::Component::Normal(_)), None)
+    );
     if plain && file.ends_with(".lpk") {
         Ok(())
     } else {

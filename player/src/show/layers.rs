@@ -45,9 +45,20 @@ impl Layers {
         }
     }
 
-    /// Whether the text layer has a font to draw with.
-    pub fn has_font(&self) -> bool {
-        self.text.family().is_some()
+    /// What is wrong with the caption font of `pack` (the pack the text
+    /// layer was made for), in words for staff: none carried, or none that
+    /// reads as a font; `None` when the layer has a font to draw with.
+    pub fn font_problem(&self, pack: &LoadedPack) -> Option<String> {
+        if self.text.family().is_some() {
+            return None;
+        }
+        let what = match &pack.manifest.caption_font {
+            None => "this pack carries no caption font".to_string(),
+            Some(path) => format!("this pack's caption font {path} cannot be read as a font"),
+        };
+        Some(format!(
+            "{what}: the exhibit plays without captions, and the staff screen has no text (its messages are in the log)"
+        ))
     }
 
     pub fn gpu_bytes(&self) -> u64 {
@@ -171,20 +182,4 @@ impl Layers {
 /// The text layer in the pack's own caption font.
 fn text_layer(gpu: &Gpu, renderer: &Renderer, pack: &LoadedPack) -> TextLayer {
     TextLayer::new(gpu, renderer.colour_format, pack.caption_font())
-}
-
-/// What is wrong with `pack`'s caption font, in words for staff: none
-/// carried, or none that reads as a font (`layer` made from it has no
-/// family).
-pub fn font_problem(pack: &LoadedPack, layer_has_font: bool) -> Option<String> {
-    if layer_has_font {
-        return None;
-    }
-    let what = match &pack.manifest.caption_font {
-        None => "this pack carries no caption font".to_string(),
-        Some(path) => format!("this pack's caption font {path} cannot be read as a font"),
-    };
-    Some(format!(
-        "{what}: the exhibit plays without captions, and the staff screen has no text (its messages are in the log)"
-    ))
 }

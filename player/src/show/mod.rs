@@ -166,7 +166,7 @@ impl Show {
             pack_switches: 0,
             metrics: None,
         };
-        let font = layers::font_problem(&show.pack, show.layers.has_font());
+        let font = show.layers.font_problem(&show.pack);
         for m in left_out
             .into_iter()
             .chain(show.missing_characters())
@@ -309,7 +309,7 @@ impl Show {
         self.pack = inc.pack;
         self.set_pack_source(source);
         self.pack_switches += 1;
-        let font = layers::font_problem(&self.pack, self.layers.has_font());
+        let font = self.layers.font_problem(&self.pack);
         for m in self.missing_characters().into_iter().chain(font) {
             self.message(now_ms, m);
         }
@@ -536,23 +536,21 @@ impl Show {
             let at = (showing.character == self.current.index).then_some((showing.clip, clip_ms));
             let scale = self.pacing.scale();
             let size = (attachments.width, attachments.height);
-            if scale < 1.0 {
+            let smaller = scale < 1.0;
+            let (view, drawn_attachments) = if smaller {
                 let small = self.layers.upscale.target(gpu, renderer, size, scale);
-                let caption = self.current.draw(
-                    gpu,
-                    renderer,
-                    &small.colour_view,
-                    &small.attachments,
-                    &settings,
-                    at,
-                );
-                self.layers.upscale.draw(gpu, colour, size);
-                caption
+                (&small.colour_view, &small.attachments)
             } else {
                 self.layers.upscale.release();
-                self.current
-                    .draw(gpu, renderer, colour, attachments, &settings, at)
+                (colour, attachments)
+            };
+            let caption = self
+                .current
+                .draw(gpu, renderer, view, drawn_attachments, &settings, at);
+            if smaller {
+                self.layers.upscale.draw(gpu, colour, size);
             }
+            caption
         } else {
             renderer.clear(gpu, colour);
             None
