@@ -41,6 +41,11 @@ pub struct CharacterSummary {
     /// The pose library's file, and the part of it that residuals take.
     pub pose_library_bytes: usize,
     pub residual_bytes: usize,
+    /// The largest sample radius over its region's spacing, and inner
+    /// radius over its children's sphere (FORMAT.md, "Reach").
+    pub leaf_reach: f32,
+    pub area_reach: f32,
+    pub inner_reach: f32,
     pub schemes: Vec<String>,
     pub poses: Vec<PoseSummary>,
     pub clips: Vec<ClipSummary>,
@@ -109,6 +114,9 @@ pub fn summarise(bytes: &[u8]) -> Result<PackSummary, PackError> {
             .map(|s| pack.file(&s.file).map_or(0, <[u8]>::len))
             .sum();
         let nodes = tree.node_count() as f64;
+        let reach = lianpu_format::reach::check(&tree, &features).map_err(|e| {
+            PackError::Inconsistent(format!("character {}: node {}: {}", c.id, e.node, e.reason))
+        })?;
         characters.push(CharacterSummary {
             id: c.id.clone(),
             name_zh: c.name.zh.clone(),
@@ -130,6 +138,9 @@ pub fn summarise(bytes: &[u8]) -> Result<PackSummary, PackError> {
                 .iter()
                 .map(|p| p.residuals.len() * lianpu_format::poses::RESIDUAL_LEN)
                 .sum(),
+            leaf_reach: reach.leaf,
+            area_reach: reach.area,
+            inner_reach: reach.inner,
             schemes: c
                 .schemes
                 .iter()
@@ -205,6 +216,15 @@ pub fn print_human(s: &PackSummary) {
         println!(
             "  pose library {} bytes, of which residuals {} bytes",
             c.pose_library_bytes, c.residual_bytes
+        );
+        println!(
+            "  reach: samples up to {:.2} times their region's spacing (at most {}), a region's samples {:.1} discs of its extent (at most {}), inner nodes {:.3} times their children's sphere (at most {})",
+            c.leaf_reach,
+            lianpu_format::reach::LEAF_REACH,
+            c.area_reach,
+            lianpu_format::reach::AREA_REACH,
+            c.inner_reach,
+            lianpu_format::reach::INNER_REACH
         );
         println!("  schemes ({}): {}", c.schemes.len(), c.schemes.join(", "));
         println!("  poses ({}):", c.poses.len());

@@ -27,5 +27,6 @@ pub mod rig;
 pub mod samples;
 pub mod signing;
 pub mod sources;
+pub mod stress;
 
 pub use progress::Progress;

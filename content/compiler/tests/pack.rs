@@ -647,3 +647,146 @@ fn every_bit_of_the_demo_pack_is_refused() {
         members.len()
     );
 }
+
+/// `tree`'s file with sub node radius codes set by `code(node, its code,
+/// its region's sphere radius)`.
+fn recoded(tree: &[u8], code: impl Fn(usize, u8, f32) -> Option<u8>) -> Vec<u8> {
+    let t = lianpu_format::tree::SplatTree::parse(tree).unwrap();
+    let mut region_sphere = vec![0.0f32; t.header.region_count as usize];
+    for i in 0..t.node_count() {
+        let n = t.node(i);
+        if n.kind == NodeKind::Region {
+            region_sphere[n.region as usize] = t.upper(n.upper).unwrap().radius;
+        }
+    }
+    let mut out = tree.to_vec();
+    for i in 0..t.node_count() {
+        let n = t.node(i);
+        let at = t.header.nodes_offset as usize + 12 * i + 10;
+        if n.kind == NodeKind::Sub {
+            if let Some(q) = code(i, out[at], region_sphere[n.region as usize]) {
+                out[at] = q;
+            }
+        }
+    }
+    out
+}
+
+/// The demo pack with its first character's tree replaced by `edit` of it.
+fn with_tree(pack: &[u8], edit: impl Fn(&[u8]) -> Vec<u8>) -> Vec<u8> {
+    let p = Pack::open(pack).unwrap();
+    let c = &p.manifest.characters[0];
+    let tree = p.file(&c.tree).unwrap().to_vec();
+    let path = c.tree.clone();
+    let mut files: Vec<(String, Vec<u8>)> = p
+        .manifest
+        .files
+        .iter()
+        .map(|f| (f.path.clone(), p.file(&f.path).unwrap().to_vec()))
+        .collect();
+    files.iter_mut().find(|f| f.0 == path).unwrap().1 = edit(&tree);
+    let mut m = p.manifest.clone();
+    m.files = lianpu_content::packing::file_entries(&files);
+    lianpu_content::packing::assemble(&m, &files, None, 0).unwrap()
+}
+
+fn contents_error(bytes: &[u8]) -> Option<String> {
+    Pack::open(bytes)
+        .unwrap()
+        .validate_contents()
+        .err()
+        .map(|e| e.to_string())
+}
+
+#[test]
+fn splats_larger_than_their_samples_spacing_are_refused() {
+    // The region's sphere alone let every sample be as large as its
+    // region: a signed pack that took 6 s a frame. A radius is now held to
+    // its own samples (FORMAT.md, "Reach").
+    let demo = build::demo_pack_for_tests();
+    assert_eq!(contents_error(demo), None);
+    let summary = lianpu_content::inspect::summarise(demo).unwrap();
+    for c in &summary.characters {
+        eprintln!(
+            "{}: leaf reach {:.2}, area {:.1}, inner {:.3}",
+            c.id, c.leaf_reach, c.area_reach, c.inner_reach
+        );
+    }
+    let radius_min = {
+        let p = Pack::open(demo).unwrap();
+        let t = p.file(&p.manifest.characters[0].tree).unwrap();
+        lianpu_format::tree::SplatTree::parse_header(t)
+            .unwrap()
+            .radius_min
+    };
+    let largest_within = |sphere: f32| {
+        (0..=255u8)
+            .rev()
+            .find(|&q| quant::decode_radius(q, radius_min) <= sphere)
+    };
+    // The old attack: every sub node its region's size.
+    let err = contents_error(&with_tree(demo, |t| {
+        recoded(t, |_, _, sphere| largest_within(sphere))
+    }))
+    .expect("samples as large as their region were accepted");
+    assert!(err.contains("Reach"), "{err}");
+    // The widest pack within the rules is accepted...
+    let widest = lianpu_content::stress::widest_pack(demo, None).unwrap();
+    assert_eq!(contents_error(&widest), None);
+    let wide = lianpu_content::inspect::summarise(&widest).unwrap();
+    let c = &wide.characters[0];
+    eprintln!(
+        "widest: leaf reach {:.2}, area {:.1}, inner {:.3}",
+        c.leaf_reach, c.area_reach, c.inner_reach
+    );
+    assert!(c.area_reach > 0.9 * lianpu_format::reach::AREA_REACH);
+    assert!(c.inner_reach > 0.9 * lianpu_format::reach::INNER_REACH);
+    // ...and two radius steps more (9%) is not: on every sample (the
+    // region's area), on one sample (the leaf's own reach: one step is
+    // 4.4%, and its share of the area is small), and on one inner node.
+    let tree_of = |bytes: &[u8]| {
+        let p = Pack::open(bytes).unwrap();
+        p.file(&p.manifest.characters[0].tree).unwrap().to_vec()
+    };
+    let wide_tree = tree_of(&widest);
+    let t = lianpu_format::tree::SplatTree::parse(&wide_tree).unwrap();
+    // The deepest: well inside its region's sphere.
+    let inner = (0..t.node_count())
+        .rfind(|&i| t.node(i).kind == NodeKind::Sub && t.node(i).children > 0)
+        .unwrap();
+    let every_leaf = with_tree(demo, |_| {
+        recoded(&wide_tree, |i, q, sphere| {
+            let wider = q.saturating_add(2);
+            (t.node(i).children == 0 && quant::decode_radius(wider, radius_min) <= sphere)
+                .then_some(wider)
+        })
+    });
+    let err = contents_error(&every_leaf).expect("wider samples were accepted");
+    assert!(err.contains("discs of its extent"), "{err}");
+    let one_inner = with_tree(demo, |_| {
+        recoded(&wide_tree, |i, q, _| (i == inner).then(|| q + 6))
+    });
+    let err = contents_error(&one_inner).expect("a wider inner node was accepted");
+    assert!(err.contains("holds its children"), "{err}");
+    // One sample as large as its region's sphere, in the region where
+    // that is the most samples' spacings; the rest as compiled.
+    let room = std::cell::RefCell::new((0usize, 0.0f32));
+    let demo_tree = tree_of(demo);
+    let dt = lianpu_format::tree::SplatTree::parse(&demo_tree).unwrap();
+    recoded(&demo_tree, |i, q, sphere| {
+        let ratio = sphere / quant::decode_radius(q, radius_min);
+        let mut r = room.borrow_mut();
+        if dt.node(i).children == 0 && ratio > r.1 {
+            *r = (i, ratio);
+        }
+        None
+    });
+    let leaf = room.borrow().0;
+    let one_leaf = with_tree(demo, |t| {
+        recoded(t, |i, _, sphere| {
+            (i == leaf).then(|| largest_within(sphere).unwrap())
+        })
+    });
+    let err = contents_error(&one_leaf).expect("a sample its region's size was accepted");
+    assert!(err.contains("times its region's spacing"), "{err}");
+}

@@ -12,6 +12,7 @@ pub mod features;
 pub mod pack;
 pub mod poses;
 pub mod quant;
+pub mod reach;
 pub mod track;
 pub mod tree;
 

@@ -396,6 +396,12 @@ impl<'a> Pack<'a> {
                     features.regions.len()
                 ));
             }
+            if let Err(e) = crate::reach::check(&tree, &features) {
+                return inconsistent(format!(
+                    "{}: node {}: {} (FORMAT.md, \"Reach\")",
+                    c.tree, e.node, e.reason
+                ));
+            }
             if poses.point_count as usize != features.points.len()
                 || poses.node_count != h.node_count
             {
