@@ -286,6 +286,7 @@ impl<'a> Bench<'a> {
             };
             let view = View {
                 camera: &camera,
+                leaf_reach: f32::INFINITY,
                 cut: cut_kind,
                 shape: settings.shape,
                 light: Lighting::default(),
@@ -424,6 +425,7 @@ pub fn run_controller(
         bench.face.set_pose(gpu, &def, &character.neutral);
         let view = View {
             camera: &camera,
+            leaf_reach: f32::INFINITY,
             cut: Cut::Lod(lod.threshold_px()),
             shape: Shape::Round,
             light: Lighting::default(),

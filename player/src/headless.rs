@@ -133,6 +133,10 @@ pub struct HeadlessReport {
     /// over the scale), in the picture's.
     pub threshold_px: f32,
     pub largest_splat_px: f32,
+    /// The narrowest the samples were drawn after the first second, in
+    /// their regions' spacings (narrowed where frames were slow at the
+    /// coarsest threshold).
+    pub leaf_reach: f32,
     /// Frames drawn while a pack arrived (imported, then opened and
     /// verified, then its first character prepared), and the others.
     pub arriving: Phase,
@@ -239,6 +243,7 @@ pub fn run(gpu: &Gpu, renderer: &Renderer, opts: HeadlessOptions) -> Result<Head
         width,
         height,
         lowest_scale: 1.0,
+        leaf_reach: f32::INFINITY,
         ..HeadlessReport::default()
     };
     let started = Instant::now();
@@ -291,6 +296,7 @@ pub fn run(gpu: &Gpu, renderer: &Renderer, opts: HeadlessOptions) -> Result<Head
         if now_ms >= 1000 {
             report.lowest_scale = report.lowest_scale.min(info.scale);
             report.largest_splat_px = report.largest_splat_px.max(info.threshold_px / info.scale);
+            report.leaf_reach = report.leaf_reach.min(info.leaf_reach);
         }
         (report.scale, report.threshold_px) = (info.scale, info.threshold_px);
         if last_drawn.is_some_and(|c| c != info.drawn_character) {
@@ -350,11 +356,19 @@ impl HeadlessReport {
             self.pack_switches, self.gpu_errors, self.messages
         )];
         out.push(format!(
-            "  face: scale {:.0}% at the end, {:.0}% at the lowest; threshold {:.2} px; largest splat on screen {:.2} px (after the first second)",
+            "  face: scale {:.0}% at the end, {:.0}% at the lowest; threshold {:.2} px; largest splat on screen {:.2} px; {} (after the first second)",
             self.scale * 100.0,
             self.lowest_scale * 100.0,
             self.threshold_px,
-            self.largest_splat_px
+            self.largest_splat_px,
+            if self.leaf_reach < lianpu_format::reach::LEAF_REACH {
+                format!(
+                    "samples narrowed to {:.1} times their spacing",
+                    self.leaf_reach
+                )
+            } else {
+                "samples as wide as they are".into()
+            }
         ));
         if self.arriving.frames > 0 {
             out.push(format!(

@@ -239,6 +239,12 @@ pub struct Character {
     node_count: usize,
     /// Where the samples with residuals sit (to bound their motion).
     pub residual_nodes: pose::ResidualNodes,
+    /// How large its samples are for their spacing (FORMAT.md, "Reach"):
+    /// whether narrowing them on a slow GPU is the pack's doing.
+    pub reach: lianpu_format::reach::Reach,
+    /// Each region's sample spacing at the neutral pose: what a sample
+    /// is narrowed against when frames are slow.
+    pub spacing: Vec<f32>,
 }
 
 /// What a portrait is framed from: the samples (the tree's leaves), not
@@ -335,6 +341,13 @@ impl Character {
         let head = portrait_head(landmarks(&tree, &features, &spheres), bounds);
         let viewer_left = lianpu_anim::split::viewer_left(&spheres, bounds.0.x);
         let residual_nodes = pose::ResidualNodes::new(&tree, &features, &poses);
+        // Validated with the pack; measured again here for its figures.
+        let geometry = lianpu_format::reach::Geometry::of(&tree, &features)
+            .map_err(|e| PackError::Inconsistent(format!("{id}: node {}: {}", e.node, e.reason)))?;
+        let reach = lianpu_format::reach::check_with(&tree, &geometry).unwrap_or_default();
+        let spacing = (0..geometry.samples.len())
+            .map(|r| geometry.spacing(r))
+            .collect();
         let character = Character {
             entry,
             features,
@@ -347,6 +360,8 @@ impl Character {
             tree_id: tree.header.tree_id,
             node_count: tree.node_count(),
             residual_nodes,
+            reach,
+            spacing,
         };
         Ok((character, tree))
     }

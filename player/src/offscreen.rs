@@ -60,6 +60,7 @@ pub fn render(
     );
     let view = View {
         camera: &camera,
+        leaf_reach: f32::INFINITY,
         cut: if shot.small_px > 0.0 {
             Cut::Hybrid {
                 threshold_px: shot.threshold_px,

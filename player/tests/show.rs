@@ -774,3 +774,138 @@ fn the_animation_follows_the_sound_card_not_the_display_clock() {
         "{with_sound} frames on the card's time, {checked} checked"
     );
 }
+
+/// Frames of `show` into `target` until `seconds` of wall time have
+/// passed, then `more`: the seconds each of those last took.
+fn frame_seconds(
+    rig: &Rig,
+    show: &mut Show,
+    target: &Target,
+    seconds: f64,
+    more: usize,
+) -> (Vec<f64>, FrameInfo) {
+    let start = std::time::Instant::now();
+    let mut t = 0u64;
+    // As the show's controller times a frame: from its start to the GPU
+    // finishing it (no read-back).
+    let mut step = || {
+        let t0 = std::time::Instant::now();
+        let info = show.frame(
+            &rig.gpu,
+            &rig.renderer,
+            target.colour(),
+            &target.attachments,
+            t,
+        );
+        let _ = rig.gpu.device.poll(wgpu::PollType::wait_indefinitely());
+        t += 1;
+        (t0.elapsed().as_secs_f64(), info)
+    };
+    while start.elapsed().as_secs_f64() < seconds {
+        step();
+    }
+    let mut times = Vec::new();
+    let mut last = None;
+    for _ in 0..more {
+        let (s, info) = step();
+        times.push(s);
+        last = Some(info);
+    }
+    (times, last.expect("at least one frame"))
+}
+
+fn median(v: &[f64]) -> f64 {
+    let mut v = v.to_vec();
+    v.sort_by(f64::total_cmp);
+    v[v.len() / 2]
+}
+
+/// The widest pack within the format's rules (every splat as large as a
+/// reader accepts), as the player loads it.
+fn widest_pack() -> std::sync::Arc<lianpu_player::library::LoadedPack> {
+    let wide = lianpu_content::stress::widest_pack(demo_pack_bytes(), None).unwrap();
+    let pack = lianpu_player::library::LoadedPack::from_bytes(
+        std::sync::Arc::new(wide.leak() as &[u8]),
+        "the widest pack within the rules",
+        None,
+    )
+    .unwrap();
+    std::sync::Arc::new(pack)
+}
+
+#[test]
+fn the_widest_pack_within_the_rules_holds_the_rate_and_says_so() {
+    // A pack whose every splat is as large as the format allows (what a
+    // careless exporter could sign): the threshold cannot shrink a sample,
+    // so at the coarsest detail the controller narrows the widest splat.
+    let rig = rig();
+    let (w, h) = (960u32, 540u32);
+    let target = Target::new(&rig.gpu, &rig.renderer, w, h);
+    let config = |fps: f32| KioskConfig {
+        frames_per_second: fps,
+        crossfade_ms: 0,
+        ..KioskConfig::default()
+    };
+    let show_of = |pack, fps| {
+        Show::new(
+            &rig.gpu,
+            &rig.renderer,
+            pack,
+            config(fps),
+            ShowOptions::default(),
+            0,
+        )
+        .unwrap()
+    };
+    // No frame is in time at 240 a second: the samples come down to three
+    // times their spacing, counted by the GPU as it narrows them, and the
+    // face is still there.
+    let mut slow = show_of(widest_pack(), 240.0);
+    let (_, info) = frame_seconds(&rig, &mut slow, &target, 0.0, 30);
+    let rgba = target.read_rgba(&rig.gpu).unwrap();
+    assert!(
+        info.leaf_reach <= lianpu_anim::lod::MIN_LEAF_REACH + 1e-3,
+        "the samples are drawn up to {:.1} times their spacing",
+        info.leaf_reach
+    );
+    assert!(coverage(&rgba) > 0.05, "no face is left");
+    let said = slow.messages_said().to_vec();
+    let news = said
+        .iter()
+        .find(|m| m.contains("no sample is drawn wider than"))
+        .unwrap_or_else(|| panic!("the show did not say what it did: {said:?}"));
+    eprintln!("said: {news}");
+    keep_picture("widest-pack-slow-device", w, h, &rgba);
+    drop(slow);
+    // A rate the demo pack holds here with half again to spare: the
+    // widest pack, twice as costly at its first frames, holds it within
+    // 10 s (a tenth over for noise; without narrowing it settled at 1.26
+    // times the interval on this machine).
+    let mut demo = show_of(rig.pack.clone(), 240.0);
+    let (demo_times, _) = frame_seconds(&rig, &mut demo, &target, 3.0, 10);
+    let interval = 1.5 * median(&demo_times);
+    drop(demo);
+    let mut show = show_of(widest_pack(), 1.0 / interval as f32);
+    let (first, _) = frame_seconds(&rig, &mut show, &target, 0.0, 4);
+    let (settled, info) = frame_seconds(&rig, &mut show, &target, 10.0, 10);
+    eprintln!(
+        "interval {:.0} ms (the demo's {:.0} ms at the coarsest); the widest pack's first frames {:.0} ms at most, after 10 s a median of {:.0} ms; samples at most {:.1} times their spacing, scale {}",
+        interval * 1e3,
+        median(&demo_times) * 1e3,
+        first.iter().cloned().fold(0.0, f64::max) * 1e3,
+        median(&settled) * 1e3,
+        info.leaf_reach,
+        info.scale
+    );
+    assert!(
+        first.iter().any(|&s| s > interval),
+        "the widest pack was never slow: the test shows nothing"
+    );
+    assert!(
+        median(&settled) <= 1.1 * interval,
+        "after 10 s the widest pack takes {:.0} ms a frame, over the interval of {:.0} ms",
+        median(&settled) * 1e3,
+        interval * 1e3
+    );
+    assert_eq!(rig.gpu.error_count(), 0);
+}

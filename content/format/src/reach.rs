@@ -35,6 +35,15 @@ pub struct Reach {
     pub inner: f32,
 }
 
+impl Reach {
+    /// Beyond what the compiler's own trees reach with a third to spare
+    /// (the demo characters: 9.3 and 22): samples an exporter made too
+    /// large, though within the rules.
+    pub fn wider_than_made(&self) -> bool {
+        self.leaf > 12.0 || self.area > 30.0
+    }
+}
+
 /// Why a tree's radii were refused.
 #[derive(Clone, Debug, PartialEq)]
 pub struct ReachError {
@@ -144,8 +153,8 @@ impl Geometry {
             if n.children == 0 {
                 let r = &mut sums[n.region as usize];
                 r.0 += 1;
-                for k in 0..3 {
-                    r.1[k] += p[k] as f64;
+                for (sum, v) in r.1.iter_mut().zip(p) {
+                    *sum += v as f64;
                 }
                 r.2 += dot(p, p) as f64;
             }
@@ -192,7 +201,11 @@ impl Geometry {
 /// [`INNER_REACH`] or [`LEAF_REACH`], or the first region beyond
 /// [`AREA_REACH`]. `features` must be the tree's own.
 pub fn check(tree: &SplatTree, features: &FeatureTable) -> Result<Reach, ReachError> {
-    let g = Geometry::of(tree, features)?;
+    check_with(tree, &Geometry::of(tree, features)?)
+}
+
+/// [`check`], with the tree's geometry already measured.
+pub fn check_with(tree: &SplatTree, g: &Geometry) -> Result<Reach, ReachError> {
     let regions = g.samples.len();
     let mut area = vec![0.0f64; regions];
     let mut last_leaf = vec![0usize; regions];
@@ -208,7 +221,7 @@ pub fn check(tree: &SplatTree, features: &FeatureTable) -> Result<Reach, ReachEr
             area[r] += (n.radius as f64).powi(2);
             last_leaf[r] = i;
             let ratio = n.radius / s;
-            if !(ratio <= LEAF_REACH) {
+            if ratio.is_nan() || ratio > LEAF_REACH {
                 return Err(ReachError {
                     node: i,
                     reason: format!(
@@ -221,7 +234,7 @@ pub fn check(tree: &SplatTree, features: &FeatureTable) -> Result<Reach, ReachEr
         } else {
             let tight = g.children_sphere(i, n.children, |c| tree.node(c).radius);
             let ratio = n.radius / tight;
-            if !(ratio <= INNER_REACH) {
+            if ratio.is_nan() || ratio > INNER_REACH {
                 return Err(ReachError {
                     node: i,
                     reason: format!(
@@ -238,7 +251,7 @@ pub fn check(tree: &SplatTree, features: &FeatureTable) -> Result<Reach, ReachEr
             continue;
         }
         let ratio = (a / (g.extent[r] as f64).powi(2)) as f32;
-        if !(ratio <= AREA_REACH) {
+        if ratio.is_nan() || ratio > AREA_REACH {
             return Err(ReachError {
                 node: last_leaf[r],
                 reason: format!(

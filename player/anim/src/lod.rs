@@ -9,6 +9,16 @@
 //! past splats of about 3 px on screen; when time is spare, detail comes
 //! back first, then resolution. A face drawn smaller stays a face; splats
 //! of 20 px are blobs.
+//!
+//! The threshold cannot shrink a sample: a pack whose samples are large
+//! for their spacing (within the format's reach, FORMAT.md) fills the same
+//! area at any threshold. So at the coarsest threshold the controller
+//! narrows the samples (`leaf_reach`: none drawn wider than that many
+//! times its region's spacing), down to `min_leaf_reach`, where a
+//! well-made face's samples are all but untouched (theirs are about 1.1
+//! times, a few up to 9); what a frame may fill is then bounded by the
+//! face's own area whatever the pack holds. It is the first thing given
+//! back when time is spare.
 
 #[derive(Clone, Copy, Debug)]
 pub struct LodConfig {
@@ -29,6 +39,13 @@ pub struct LodConfig {
     /// in the render's pixels is at most this times the scale (unless the
     /// hard splat budget needs more).
     pub max_screen_px: f32,
+    /// No sample is drawn wider than this many times its region's spacing
+    /// while frames are on time (the format's own limit: no narrowing of
+    /// a valid pack)...
+    pub leaf_reach: f32,
+    /// ...and when frames are slow at the coarsest threshold it comes down
+    /// as far as this.
+    pub min_leaf_reach: f32,
 }
 
 impl LodConfig {
@@ -42,6 +59,8 @@ impl LodConfig {
             splat_budget,
             min_scale: 1.0,
             max_screen_px: 64.0,
+            leaf_reach: lianpu_format::reach::LEAF_REACH,
+            min_leaf_reach: MIN_LEAF_REACH,
         }
     }
 
@@ -66,6 +85,14 @@ impl LodConfig {
 pub const SCALE_STEP: f32 = 1.0 / 16.0;
 /// Per-frame step of the scale when time is spare.
 const SCALE_UP: f32 = 1.01;
+/// Per-frame step of the samples' reach when time is spare: an area 10%
+/// larger a frame, so a pack that needs the limit meets it again after a
+/// few frames of slack rather than at once.
+const REACH_UP: f32 = 1.05;
+/// The narrowest reach: three times the spacing. A sample of a well-made
+/// face is about 1.1 times its region's spacing (99% under 4.3); drawn
+/// narrower than about 1.5 the surface shows holes.
+pub const MIN_LEAF_REACH: f32 = 3.0;
 
 /// Splats below this size cost by their number, not their area.
 const FILL_BOUND_PX: f32 = 4.0;
@@ -89,6 +116,8 @@ pub struct LodController {
     cap_px: f32,
     /// The render resolution's share of the picture's.
     scale: f32,
+    /// How wide a sample may be drawn, in its region's spacings.
+    leaf_reach: f32,
 }
 
 impl LodController {
@@ -98,6 +127,7 @@ impl LodController {
             last_coarsening: None,
             cap_px: config.max_px,
             scale: 1.0,
+            leaf_reach: config.leaf_reach.max(config.min_leaf_reach),
             config,
         }
     }
@@ -115,6 +145,17 @@ impl LodController {
 
     pub fn threshold_px(&self) -> f32 {
         self.threshold_px
+    }
+
+    /// How wide a sample may be drawn, in its region's spacings.
+    pub fn leaf_reach(&self) -> f32 {
+        self.leaf_reach
+    }
+
+    /// Whether samples are narrowed below the configured reach: frames
+    /// were slow at the coarsest threshold.
+    pub fn narrows(&self) -> bool {
+        self.leaf_reach < self.config.leaf_reach.max(self.config.min_leaf_reach)
     }
 
     /// The coarsest threshold worth using, as learned so far.
@@ -162,15 +203,23 @@ impl LodController {
                 // squared, so a frame `load` times too slow asks for the
                 // scale over its square root.
                 self.scale = (self.scale / load.sqrt().clamp(1.02, 1.25)).max(c.min_scale);
-            } else {
+            } else if self.threshold_px < self.cap_px.min(self.screen_cap()) * 0.999 {
                 let from = self.threshold_px;
                 self.threshold_px *= load.sqrt().clamp(1.05, 2.0);
                 if self.threshold_px.min(self.cap_px) > from {
                     self.last_coarsening = Some((from, frame_seconds));
                 }
+            } else {
+                // Coarsest already: what is left is the samples' own size.
+                // The area falls as the width squared.
+                self.leaf_reach =
+                    (self.leaf_reach / load.sqrt().clamp(1.05, 4.0)).max(c.min_leaf_reach);
             }
         } else if load < c.refine_below {
-            if self.threshold_px > c.min_px * c.refine_step || self.scale >= 1.0 {
+            if self.narrows() {
+                self.leaf_reach =
+                    (self.leaf_reach * REACH_UP).min(c.leaf_reach.max(c.min_leaf_reach));
+            } else if self.threshold_px > c.min_px * c.refine_step || self.scale >= 1.0 {
                 self.threshold_px /= c.refine_step;
             } else {
                 self.scale = (self.scale * SCALE_UP).min(1.0);
@@ -416,6 +465,52 @@ mod tests {
         }
         assert!(scale_rose_at.is_some());
         assert_eq!(ctl.scale(), 1.0);
+    }
+
+    /// A frame of 20,000 samples each `reach` times their spacing of
+    /// 4 px in the picture (larger than any threshold, so the cut does not
+    /// shrink them) over a cut of 2e4 / threshold^2 splats: seconds.
+    fn wide_samples(ctl: &LodController, reach: f32) -> f32 {
+        let t = ctl.threshold_px();
+        let drawn = 4.0 * reach.min(ctl.leaf_reach()) * ctl.scale();
+        2.0e4 / (t * t) * 1e-6 + 2.0e4 * drawn * drawn * 2e-8
+    }
+
+    #[test]
+    fn samples_wider_than_the_coarsest_threshold_are_narrowed_until_the_rate_holds() {
+        let config = LodConfig::graceful(30.0, 4_000_000, 0.5, 3.0);
+        let run = |config: LodConfig| {
+            let mut ctl = LodController::new(config, 1.0);
+            for _ in 0..60 {
+                let t = wide_samples(&ctl, 8.0);
+                ctl.update(t, 20_000);
+            }
+            ctl
+        };
+        let ctl = run(config);
+        let t = wide_samples(&ctl, 8.0);
+        assert!(
+            t <= config.interval,
+            "{:.0} ms a frame after 60 frames",
+            t * 1e3
+        );
+        assert!(ctl.narrows());
+        assert!(ctl.leaf_reach() >= MIN_LEAF_REACH);
+        // Without narrowing, the coarsest threshold and half the
+        // resolution still leave the samples 16 px wide.
+        let unbounded = run(LodConfig {
+            leaf_reach: f32::INFINITY,
+            ..config
+        });
+        assert!(wide_samples(&unbounded, 8.0) > 2.0 * config.interval);
+        // When time is spare the width comes back before the detail does.
+        let mut ctl = ctl;
+        let (threshold, reach) = (ctl.threshold_px(), ctl.leaf_reach());
+        for _ in 0..5 {
+            ctl.update(0.1 * config.interval, 20_000);
+        }
+        assert!(ctl.leaf_reach() > reach * 1.2);
+        assert_eq!(ctl.threshold_px(), threshold);
     }
 
     #[test]

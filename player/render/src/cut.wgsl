@@ -30,7 +30,10 @@ struct Uniforms {
     small_px: f32,
     // Words of node records in each `cut_nodes` chunk (whole nodes).
     node_chunk_words: u32,
-    _pad: u32,
+    // No sample is drawn wider than this many times its region's spacing
+    // (`Region.c.w`): what a frame may fill stays bounded whatever the
+    // pack holds.
+    leaf_reach: f32,
 }
 
 // As face.rs's CutFlags.
@@ -40,7 +43,7 @@ const FLAG_NO_DETAIL: u32 = 2u;
 struct Region {
     a: vec4<f32>, // xyz corner A, w stretch
     b: vec4<f32>, // xyz corner B, w residual reach
-    c: vec4<f32>,
+    c: vec4<f32>, // w: the region's sample spacing at the neutral pose
     n: vec4<f32>,
 }
 
@@ -70,7 +73,8 @@ struct DrawArgs {
     splats: atomic<u32>,
     // Small splats, from the end of the list (raster.wgsl draws them).
     small: atomic<u32>,
-    _pad1: u32,
+    // Samples drawn narrower than their spheres, for `leaf_reach`.
+    clamped: atomic<u32>,
     _pad2: u32,
 }
 
@@ -162,6 +166,8 @@ struct Node {
     drawn: f32,
     // The normal cone's half-angle, radians (infinite: no bound).
     cone: f32,
+    // Drawn narrower than its sphere (`leaf_reach`).
+    narrowed: bool,
 }
 
 // As lianpu_format::tree::CONE_DEGREES, in radians (a switch: a constant
@@ -213,7 +219,15 @@ fn node_at(i: u32) -> Node {
     }
     let neutral_radius = cut_uniforms.radius_min * exp2(f32((w2 >> 16u) & 0xffu) / 16.0);
     var radius = neutral_radius * r.a.w;
-    out.drawn = neutral_radius * min(r.a.w, MAX_DRAW_STRETCH);
+    // A sample (not a coarser node standing in while the tree streams)
+    // is drawn no wider than its region's spacing allows; its sphere, for
+    // culling, stays whole.
+    var shown = neutral_radius;
+    if (((w2 >> 24u) & 7u) == 0u) {
+        shown = min(neutral_radius, cut_uniforms.leaf_reach * r.c.w);
+    }
+    out.narrowed = shown < neutral_radius;
+    out.drawn = shown * min(r.a.w, MAX_DRAW_STRETCH);
     if (out.children > 0u) {
         radius += r.b.w;
     }
@@ -269,6 +283,7 @@ fn splat_px(n: Node) -> f32 {
 var<workgroup> wg_splats: atomic<u32>;
 var<workgroup> wg_small: atomic<u32>;
 var<workgroup> wg_children: atomic<u32>;
+var<workgroup> wg_clamped: atomic<u32>;
 var<workgroup> wg_splat_base: u32;
 var<workgroup> wg_small_base: u32;
 var<workgroup> wg_child_base: u32;
@@ -290,6 +305,7 @@ fn visit(
         atomicStore(&wg_splats, 0u);
         atomicStore(&wg_small, 0u);
         atomicStore(&wg_children, 0u);
+        atomicStore(&wg_clamped, 0u);
     }
     workgroupBarrier();
     let k = gid.x + gid.y * groups.x * 64u;
@@ -314,6 +330,9 @@ fn visit(
             action = 2u;
         }
     }
+    if (action == 1u && n.narrowed) {
+        atomicAdd(&wg_clamped, 1u);
+    }
     // 3: draw this node in compute.
     if (action == 1u && cut_uniforms.small_px > 0.0 && drawn_px(n) <= cut_uniforms.small_px) {
         action = 3u;
@@ -331,6 +350,10 @@ fn visit(
         wg_splat_base = atomicAdd(&draw_args.splats, atomicLoad(&wg_splats));
         wg_small_base = atomicAdd(&draw_args.small, atomicLoad(&wg_small));
         wg_child_base = atomicAdd(&cut_frontier.next_count, atomicLoad(&wg_children));
+        let clamped = atomicLoad(&wg_clamped);
+        if (clamped > 0u) {
+            atomicAdd(&draw_args.clamped, clamped);
+        }
     }
     workgroupBarrier();
     if (action == 1u || action == 3u) {

@@ -20,7 +20,7 @@ mod upscale;
 
 pub use dissolve::Dissolve;
 pub use error::RenderError;
-pub use face::{splat_for, Face, FaceLayouts, FaceMemory, FacePlan, Source, Splat};
+pub use face::{splat_for, Drawn, Face, FaceLayouts, FaceMemory, FacePlan, Source, Splat};
 pub use formats::OFFSCREEN_FORMAT;
 pub use gpu::{instance_descriptor, Gpu};
 pub use overlay::Overlay;

@@ -31,6 +31,11 @@ pub enum Cut {
 pub struct View<'a> {
     pub camera: &'a Camera,
     pub cut: Cut,
+    /// No sample is drawn wider than this many times its region's
+    /// spacing (FORMAT.md, "Reach"; a face whose plan has no spacings is
+    /// never narrowed): a wider one is drawn at that width and counted
+    /// (`Face::recent_counts`). `f32::INFINITY`: each as large as it is.
+    pub leaf_reach: f32,
     pub shape: Shape,
     pub light: Lighting,
 }
@@ -437,6 +442,7 @@ impl Renderer {
         let View {
             camera,
             cut,
+            leaf_reach,
             shape,
             light,
         } = *view;
@@ -465,6 +471,7 @@ impl Renderer {
             threshold_px,
             flags,
             small_px,
+            leaf_reach,
         };
         let inv: Mat4 = camera.view.inverse();
         let right = inv.transform_vector3(Vec3::X).normalize();

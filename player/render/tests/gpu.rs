@@ -87,7 +87,19 @@ fn gpu_cut_equals_cpu_cut() {
     eprintln!("adapter: {:?}", gpu.adapter_info.name);
     let renderer = Renderer::new(&gpu, OFFSCREEN_FORMAT);
     let ch = character("guan-yu");
-    let mut face = Face::new(&gpu, &renderer, &ch.tree, ch.colours("classic").bytes()).unwrap();
+    let geometry = lianpu_format::reach::Geometry::of(&ch.tree, &ch.features).unwrap();
+    let spacing: Vec<f32> = (0..geometry.samples.len())
+        .map(|r| geometry.spacing(r))
+        .collect();
+    let plan = lianpu_render::FacePlan::new(&ch.tree).with_spacing(spacing.clone());
+    let mut face = Face::with_plan(
+        &gpu,
+        &renderer,
+        &ch.tree,
+        plan,
+        ch.colours("classic").bytes(),
+    )
+    .unwrap();
     let target = Target::new(&gpu, &renderer, 160, 120);
     let first = ch.tree.first_children();
     let views = [
@@ -139,6 +151,7 @@ fn gpu_cut_equals_cpu_cut() {
             for threshold in [6.0, 1.5] {
                 let view = View {
                     camera,
+                    leaf_reach: f32::INFINITY,
                     cut: Cut::Lod(threshold),
                     shape: Shape::Round,
                     light: Lighting::default(),
@@ -216,6 +229,46 @@ fn gpu_cut_equals_cpu_cut() {
                         sp.node
                     );
                 }
+                // Narrowed to one spacing: the same cut, each sample drawn
+                // at most its region's spacing (as stretched), and the GPU
+                // counts the ones it narrowed as the CPU does.
+                renderer.render_to(
+                    &gpu,
+                    &face,
+                    &View {
+                        leaf_reach: 1.0,
+                        ..hybrid
+                    },
+                    &target,
+                );
+                let mut narrowed = face.read_cut(&gpu).unwrap();
+                narrowed.sort_unstable();
+                assert_eq!(narrowed, on_cpu, "view {v}: narrowing changed the cut");
+                let mut wide = 0;
+                for sp in face.read_splats(&gpu).unwrap() {
+                    let node = ch.tree.node(sp.node as usize);
+                    let (_, bound) = spheres[sp.node as usize];
+                    let mut drawn = def.drawn_radius(&node, bound);
+                    if node.children == 0 {
+                        let s = spacing[node.region as usize];
+                        if node.radius > s {
+                            drawn *= s / node.radius;
+                            wide += 1;
+                        }
+                    }
+                    assert!(
+                        (sp.sphere[3] - drawn).abs() <= 1e-4 * (1.0 + drawn),
+                        "view {v}: node {} drawn at radius {}, the CPU has {drawn}",
+                        sp.node,
+                        sp.sphere[3]
+                    );
+                }
+                assert!(wide > 0, "view {v}: no sample was wider than its spacing");
+                let clamped = face.read_clamped(&gpu).unwrap() as usize;
+                assert!(
+                    clamped.abs_diff(wide) <= 1 + wide / 100,
+                    "view {v}, {threshold} px: the GPU narrowed {clamped} samples, {wide} were wider than their spacing"
+                );
             }
         }
     }
@@ -258,6 +311,7 @@ fn a_face_appears_and_a_scheme_switch_repaints_it() {
         face.set_colours(&gpu, ch.colours(scheme).bytes());
         let view = View {
             camera: &camera,
+            leaf_reach: f32::INFINITY,
             cut: Cut::Lod(1.0),
             shape: Shape::Round,
             light: Lighting::default(),
@@ -350,6 +404,7 @@ fn the_key_light_brightens_the_side_it_comes_from() {
     let halves = |light: Lighting| {
         let view = View {
             camera: &camera,
+            leaf_reach: f32::INFINITY,
             cut: Cut::Lod(1.0),
             shape: Shape::Round,
             light,

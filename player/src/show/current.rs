@@ -18,6 +18,8 @@ const NODES_PER_FRAME: usize = 262_144;
 /// How the face is drawn this frame.
 pub struct DrawSettings {
     pub threshold_px: f32,
+    /// No sample wider than this many times its region's spacing.
+    pub leaf_reach: f32,
     pub small_px: f32,
     pub shape: Shape,
     pub light: Lighting,
@@ -119,6 +121,7 @@ impl Current {
                 threshold_px: settings.threshold_px,
                 small_px: settings.small_px,
             },
+            leaf_reach: settings.leaf_reach,
             shape: settings.shape,
             light: settings.light,
         };

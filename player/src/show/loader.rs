@@ -58,7 +58,8 @@ impl Prepared {
         scheme: &str,
     ) -> Result<Prepared> {
         let colours = character.colours(pack, scheme)?;
-        let plan = FacePlan::in_source(tree, (*pack.bytes).as_ref())?;
+        let plan = FacePlan::in_source(tree, (*pack.bytes).as_ref())?
+            .with_spacing(character.spacing.clone());
         Ok(Prepared {
             character: Arc::new(character),
             plan,

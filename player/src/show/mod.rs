@@ -73,6 +73,10 @@ pub struct FrameInfo {
     /// The face's render resolution as a share of the frame's (below 1
     /// where frames were slow: drawn smaller and upscaled).
     pub scale: f32,
+    /// How wide a sample may be drawn, in its region's spacings: below
+    /// the format's limit where frames were slow at the coarsest
+    /// threshold.
+    pub leaf_reach: f32,
     pub splats: Option<u32>,
     /// How many splats the current face's list holds, where a cut can
     /// outgrow it.
@@ -529,6 +533,7 @@ impl Show {
         let caption = if self.opening.is_open() {
             let settings = current::DrawSettings {
                 threshold_px: self.pacing.threshold_px(),
+                leaf_reach: self.pacing.leaf_reach(),
                 small_px: self.config.compute_splats_px,
                 shape: self.options.shape,
                 light: scene::lighting(&self.config.light),
@@ -575,12 +580,16 @@ impl Show {
         let attention = self.config.staff_indicator && self.staff.wants_attention(now_ms);
         self.layers.set_indicator(gpu, attention, size);
         self.layers.draw_text(gpu, colour);
-        self.pacing.end(gpu, &mut self.current.face);
+        let wide = self.current.character.reach.wider_than_made();
+        if let Some(news) = self.pacing.end(gpu, &mut self.current.face, wide) {
+            self.message(now_ms, news);
+        }
         FrameInfo {
             showing: Some(showing),
             clip_ms,
             threshold_px: self.pacing.threshold_px(),
             scale: self.pacing.scale(),
+            leaf_reach: self.pacing.leaf_reach(),
             splats: self.pacing.splats(),
             splat_room: self.current.face.splat_room(),
             loaded: self.current.face.loaded(),
@@ -616,6 +625,7 @@ impl Show {
             splats: splats.unwrap_or(0),
             threshold_px: self.pacing.threshold_px(),
             scale: self.pacing.scale(),
+            narrowing: self.pacing.narrowing(),
             loaded: self.current.face.loaded(),
             shape: self.options.shape,
         };

@@ -3,14 +3,15 @@
 //! threshold the cut draws at; the splats drawn come back a frame or two
 //! late, and every presented frame's time goes into the statistics. A slow
 //! GPU first gets a smaller face to draw (the render scale), then a
-//! coarser one.
+//! coarser one, and at the coarsest narrower samples (a pack whose
+//! samples are large for their spacing); the show says so once.
 
 use std::sync::{Arc, Mutex};
 use std::time::Instant;
 
 use lianpu_anim::lod::{FrameStats, LodConfig, LodController};
 use lianpu_kiosk::KioskConfig;
-use lianpu_render::{Face, Gpu};
+use lianpu_render::{Drawn, Face, Gpu};
 
 /// The first frames compile pipelines and upload the tree: their time
 /// says nothing about the load.
@@ -25,8 +26,10 @@ pub struct Pacing {
     /// controller's input), written by the GPU's completion callback.
     work: Arc<Mutex<Option<FrameWork>>>,
     frames_seen: u64,
-    /// The splats the GPU last said it drew.
-    splats: Option<u32>,
+    /// What the GPU last said it drew.
+    drawn: Option<Drawn>,
+    /// Whether the show has been told that splats are drawn narrower.
+    said_largest: bool,
     pub stats: FrameStats,
 }
 
@@ -42,7 +45,8 @@ impl Pacing {
             lod: LodController::new(lod, start_threshold_px),
             work: Arc::new(Mutex::new(None)),
             frames_seen: 0,
-            splats: None,
+            drawn: None,
+            said_largest: false,
             stats: FrameStats::default(),
         }
     }
@@ -57,7 +61,20 @@ impl Pacing {
     }
 
     pub fn splats(&self) -> Option<u32> {
-        self.splats
+        self.drawn.map(|d| d.splats)
+    }
+
+    /// How wide a sample may be drawn, in its region's spacings.
+    pub fn leaf_reach(&self) -> f32 {
+        self.lod.leaf_reach()
+    }
+
+    /// The samples' reach where frames were slow enough to narrow them,
+    /// and how many a recent frame drew narrower than their spheres.
+    pub fn narrowing(&self) -> Option<(f32, u32)> {
+        self.lod
+            .narrows()
+            .then(|| (self.lod.leaf_reach(), self.drawn.map_or(0, |d| d.clamped)))
     }
 
     /// At a frame's start: feeds the controller the last frame the GPU
@@ -71,7 +88,8 @@ impl Pacing {
         if let Some(work) = finished.filter(|_| self.frames_seen > WARM_UP_FRAMES) {
             tracing::trace!("frame work {:.1} ms", work * 1000.0);
             let room = face.splat_room().unwrap_or(u32::MAX);
-            self.lod.update_within(work, self.splats.unwrap_or(0), room);
+            self.lod
+                .update_within(work, self.splats().unwrap_or(0), room);
         }
         self.frames_seen += 1;
     }
@@ -90,9 +108,30 @@ impl Pacing {
         });
     }
 
-    /// At a frame's end: the splats `face` last said it drew.
-    pub fn end(&mut self, gpu: &Gpu, face: &mut Face) {
-        self.splats = face.recent_splat_count(gpu).or(self.splats);
+    /// At a frame's end: what `face` last said it drew. Returns what the
+    /// show should tell staff, the first time splats were drawn narrower
+    /// where the character's samples are `wide` for their spacing (a GPU
+    /// too slow for a well-made pack narrows some samples too: the log
+    /// says so, at info).
+    pub fn end(&mut self, gpu: &Gpu, face: &mut Face, wide: bool) -> Option<String> {
+        self.drawn = face.recent_counts(gpu).or(self.drawn);
+        let (reach, clamped) = self.narrowing()?;
+        if self.said_largest || clamped == 0 {
+            return None;
+        }
+        self.said_largest = true;
+        let line = format!(
+            "frames were slow at the coarsest detail, so no sample is drawn wider than {reach:.1} \
+             times its spacing ({clamped} of {} splats were wider)",
+            self.splats().unwrap_or(0)
+        );
+        if !wide {
+            tracing::info!("{line}");
+            return None;
+        }
+        Some(format!(
+            "{line}: this pack's samples are large for their spacing; its export should be checked"
+        ))
     }
 
     /// Records the time from the previous frame's presentation to this
@@ -100,7 +139,7 @@ impl Pacing {
     /// one and a half intervals), and the splats it drew.
     pub fn presented(&mut self, seconds: f32) -> (bool, u32) {
         let late = self.lod.config.interval * 1.5;
-        let splats = self.splats.unwrap_or(0);
+        let splats = self.splats().unwrap_or(0);
         self.stats.record(seconds, splats, late);
         (seconds > late, splats)
     }

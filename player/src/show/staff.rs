@@ -47,6 +47,9 @@ pub struct Figures<'a> {
     pub threshold_px: f32,
     /// The face's render resolution, as a share of the frame's.
     pub scale: f32,
+    /// The samples' reach (in spacings) and how many were drawn narrower
+    /// than their spheres, where frames were slow enough to narrow them.
+    pub narrowing: Option<(f32, u32)>,
     /// Nodes on the GPU, of the tree's.
     pub loaded: (u32, u32),
     pub shape: Shape,
@@ -144,8 +147,11 @@ impl Staff {
             100.0 * stats.deadline_misses() as f64 / frames.max(1) as f64
         ));
         let (loaded, total) = f.loaded;
+        let narrowing = f.narrowing.map_or(String::new(), |(reach, n)| {
+            format!(" - samples at most {reach:.1}x spacing ({n} narrowed)")
+        });
         lines.push(format!(
-            "{} - {} splats - threshold {:.2} px - scale {:.0}% - {loaded}/{total} nodes - {}",
+            "{} - {} splats - threshold {:.2} px - scale {:.0}%{narrowing} - {loaded}/{total} nodes - {}",
             f.character,
             f.splats,
             f.threshold_px,

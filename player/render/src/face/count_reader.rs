@@ -1,5 +1,5 @@
-//! The staging buffer and state of a splat count read back without
-//! stalling the frame (see `Face::recent_splat_count`).
+//! The staging buffer and state of the splat counts read back without
+//! stalling the frame (see `Face::recent_counts`).
 
 use std::sync::Arc;
 
@@ -9,7 +9,7 @@ pub(super) struct CountReader {
     pub staging: wgpu::Buffer,
     /// 0 idle, 1 copy submitted and mapping, 2 mapped (ready to read).
     pub state: Arc<std::sync::atomic::AtomicU8>,
-    pub last: Option<u32>,
+    pub last: Option<super::readback::Drawn>,
 }
 
 impl CountReader {

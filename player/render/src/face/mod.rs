@@ -25,6 +25,7 @@ pub(crate) use layouts::storage_entry;
 pub use layouts::FaceLayouts;
 use plan::Pending;
 pub use plan::{FacePlan, Source};
+pub use readback::Drawn;
 pub use records::{splat_for, Splat};
 pub(crate) use records::{CutFlags, CutView, DrawUniforms};
 use records::{CutUniforms, FaceScales, FrontierState, RegionGpu, UpperGpu, VERTICES_PER_SPLAT};
@@ -55,6 +56,8 @@ pub struct Face {
     frontier_capacity: u32,
     upper_normals: Vec<[f32; 3]>,
     upper_tree: UpperTree,
+    /// Each region's sample spacing (empty: unknown, never narrowed).
+    spacing: Vec<f32>,
     first_children: Vec<u32>,
     /// The node records, `chunk_nodes` whole nodes a buffer.
     cut_nodes: Vec<wgpu::Buffer>,
@@ -155,7 +158,18 @@ impl Face {
         tree: &SplatTree,
         colours: &[u8],
     ) -> Result<Face, RenderError> {
-        let mut face = Face::create(gpu, layouts.as_ref(), FacePlan::new(tree), colours)?;
+        Face::with_plan(gpu, layouts, tree, FacePlan::new(tree), colours)
+    }
+
+    /// Uploads the whole tree now, from `plan` (made from `tree`).
+    pub fn with_plan(
+        gpu: &Gpu,
+        layouts: &impl AsRef<FaceLayouts>,
+        tree: &SplatTree,
+        plan: FacePlan,
+        colours: &[u8],
+    ) -> Result<Face, RenderError> {
+        let mut face = Face::create(gpu, layouts.as_ref(), plan, colours)?;
         face.upload(gpu, tree.node_bytes(), face.levels.len());
         Ok(face)
     }
@@ -444,6 +458,7 @@ impl Face {
             frontier_capacity,
             upper_normals: plan.upper_normals,
             upper_tree: plan.upper_tree,
+            spacing: plan.spacing,
             first_children: plan.first_children,
             cut_nodes: node_chunks,
             chunk_nodes,
@@ -570,7 +585,16 @@ impl Face {
             .map(|(r, f)| RegionGpu {
                 a: f.a.extend(def.stretch[r]).to_array(),
                 b: f.b.extend(def.residual_reach[r]).to_array(),
-                c: f.c.extend(0.0).to_array(),
+                c: f.c
+                    .extend(
+                        // Unknown or degenerate: never narrowed.
+                        self.spacing
+                            .get(r)
+                            .copied()
+                            .filter(|s| *s > 0.0 && s.is_finite())
+                            .unwrap_or(f32::INFINITY),
+                    )
+                    .to_array(),
                 n: f.n.extend(0.0).to_array(),
             })
             .collect();

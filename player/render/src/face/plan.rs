@@ -21,6 +21,9 @@ pub struct FacePlan {
     pub(super) first_children: Vec<u32>,
     /// Where the node records lie in the bytes the face streams from.
     pub(super) source_range: Option<Range<usize>>,
+    /// Each region's sample spacing at the neutral pose (empty: unknown,
+    /// and the face's samples are never narrowed).
+    pub(super) spacing: Vec<f32>,
 }
 
 impl FacePlan {
@@ -37,7 +40,15 @@ impl FacePlan {
             upper_tree: UpperTree::new(tree),
             first_children: tree.first_children(),
             source_range: None,
+            spacing: Vec::new(),
         }
+    }
+
+    /// This plan, with each region's sample spacing (as
+    /// `lianpu_format::reach::Geometry::spacing` measures it), so that a
+    /// view's `leaf_reach` can narrow its samples.
+    pub fn with_spacing(self, spacing: Vec<f32>) -> FacePlan {
+        FacePlan { spacing, ..self }
     }
 
     /// A plan for streaming from `source`, which must hold `tree`'s bytes.

@@ -1,4 +1,4 @@
-//! Reading back what the cut drew: the splat count of a recent frame
+//! Reading back what the cut drew: the splat counts of a recent frame
 //! without stalling (for the level-of-detail controller and the staff
 //! screen), and the whole splat list outside a frame (tests, tools).
 
@@ -7,11 +7,19 @@ use super::Face;
 use crate::error::RenderError;
 use crate::gpu::Gpu;
 
+/// What a frame drew: its splats, and how many of them were drawn
+/// narrower than their spheres (`View::largest_px`).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct Drawn {
+    pub splats: u32,
+    pub clamped: u32,
+}
+
 impl Face {
-    /// The splat count of a recent frame, without stalling: call once per
-    /// frame after `render`; it starts a read of this frame's count when
-    /// none is in flight and returns the latest that has arrived.
-    pub fn recent_splat_count(&mut self, gpu: &Gpu) -> Option<u32> {
+    /// What a recent frame drew, without stalling: call once per frame
+    /// after `render`; it starts a read of this frame's counts when none
+    /// is in flight and returns the latest that have arrived.
+    pub fn recent_counts(&mut self, gpu: &Gpu) -> Option<Drawn> {
         use std::sync::atomic::Ordering;
         let capacity = self.splat_capacity;
         let r = &mut self.count_reader;
@@ -33,7 +41,10 @@ impl Face {
                     let word = |k: usize| {
                         u32::from_le_bytes(view[4 * k..4 * k + 4].try_into().expect("4 bytes"))
                     };
-                    r.last = Some(clamp_counts(capacity, word(0), word(1)).iter().sum());
+                    r.last = Some(Drawn {
+                        splats: clamp_counts(capacity, word(0), word(1)).iter().sum(),
+                        clamped: word(2),
+                    });
                 }
                 r.staging.unmap();
                 r.state.store(0, Ordering::Release);
@@ -42,6 +53,13 @@ impl Face {
         }
         let _ = gpu.device.poll(wgpu::PollType::Poll);
         r.last
+    }
+
+    /// How many splats the last frame drew narrower than their spheres,
+    /// for `View::largest_px` (a read-back, outside any frame).
+    pub fn read_clamped(&self, gpu: &Gpu) -> Result<u32, RenderError> {
+        let args = crate::gpu::read_buffer(gpu, &self.draw_args, 32)?;
+        Ok(u32::from_le_bytes(args[24..28].try_into().expect("4")))
     }
 
     /// The nodes the last frame drew (for tests and tools: a read-back).

@@ -23,7 +23,7 @@ pub(crate) struct CutUniforms {
     pub small_px: f32,
     /// Words of node records in each of the `cut_nodes` chunks.
     pub node_chunk_words: u32,
-    pub _pad: u32,
+    pub leaf_reach: f32,
 }
 
 /// `CutUniforms::flags`, as cut.wgsl's `FLAG_` constants.
@@ -87,6 +87,8 @@ pub(crate) struct CutView {
     /// `CutFlags`.
     pub flags: u32,
     pub small_px: f32,
+    /// No sample is drawn wider than this many times its region's spacing.
+    pub leaf_reach: f32,
 }
 
 /// What the face adds to a `CutView`: its tree's scales and what of it is
@@ -122,7 +124,7 @@ impl CutView {
             residual_count: face.residual_count,
             small_px: self.small_px,
             node_chunk_words: 3 * face.chunk_nodes,
-            _pad: 0,
+            leaf_reach: self.leaf_reach,
         }
     }
 }
