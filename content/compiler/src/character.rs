@@ -246,7 +246,7 @@ pub fn prepare(path: &Path, cache: &mut RigCache) -> Result<Prepared> {
                 format!("identity.{name}"),
                 format!(
                     "the rig has no shape {name:?}{}, or the weight is not a number",
-                    crate::error::suggest(name, rig.target_names())
+                    rig.missing_shape_hint(name)
                 ),
             );
         }

@@ -5,7 +5,7 @@ use glam::{Mat3, Vec3};
 use lianpu_format::features::Part;
 use lianpu_format::poses::PoseCategory;
 
-use crate::error::{suggest, Result};
+use crate::error::Result;
 use crate::eyes;
 use crate::rig::Rig;
 use crate::sources::{PosesSrc, Text};
@@ -74,7 +74,7 @@ pub fn load(text: &Text, rig: &Rig) -> Result<(Vec<PoseDef>, Unavailable)> {
                     format!("{item}, shape {shape}"),
                     format!(
                         "the rig has no shape {shape:?}{}",
-                        suggest(shape, rig.target_names())
+                        rig.missing_shape_hint(shape)
                     ),
                 );
             }

@@ -126,7 +126,9 @@ impl Painter {
                 return file.err(
                     span.clone(),
                     format!("{item}, key {key}"),
-                    "the mesh has no UVs, so it cannot carry a painting",
+                    "the mesh has no UVs, so it cannot carry a painting: export the rig with its \
+                     texture coordinates (gltfpack drops them from a mesh without a texture unless \
+                     given -kv)",
                 );
             }
             let path = file.resolve(rel);

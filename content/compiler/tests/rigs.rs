@@ -267,7 +267,7 @@ fn node_transforms_and_units_are_applied() {
             Some("cm"),
         ),
         (
-            "KHR_mesh_quantization: 16-bit positions the node scales, byte normals",
+            "KHR_mesh_quantization: 16-bit positions the node scales, byte normals, plain SHORT deltas (gltfpack's)",
             Variant {
                 quantized: true,
                 ..Variant::REFERENCE
@@ -418,6 +418,33 @@ fn broken_rigs_are_refused_with_figures() {
     );
     // No ANSI colour codes when stderr is not a terminal.
     assert!(!e.contains('\u{1b}'), "{e:?}");
+    // A NaN position: which part, which attribute.
+    let e = broken(|doc, bin| {
+        let a = doc["meshes"][0]["primitives"][0]["attributes"]["POSITION"]
+            .as_u64()
+            .unwrap() as usize;
+        let acc = &doc["accessors"][a];
+        let view = &doc["bufferViews"][acc["bufferView"].as_u64().unwrap() as usize];
+        let at = view["byteOffset"].as_u64().unwrap_or(0) as usize
+            + acc["byteOffset"].as_u64().unwrap_or(0) as usize;
+        bin[at..at + 4].copy_from_slice(&f32::NAN.to_le_bytes());
+    });
+    assert!(
+        e.contains("(Face)") && e.contains("its position is not a finite number"),
+        "{e}"
+    );
+    // Morph targets with no names at all: said so, not "no shape browDown_L".
+    let e = broken(|doc, _| {
+        for m in doc["meshes"].as_array_mut().unwrap() {
+            if let Some(x) = m.get_mut("extras").and_then(|x| x.as_object_mut()) {
+                x.remove("targetNames");
+            }
+        }
+        for a in doc["accessors"].as_array_mut().unwrap() {
+            a.as_object_mut().unwrap().remove("name");
+        }
+    });
+    assert!(e.contains("morph targets have no names"), "{e}");
 }
 
 #[test]

@@ -42,9 +42,17 @@ impl Attribute {
                 &[(F32, false)]
             }
             (Attribute::Position | Attribute::TexCoord, true) => ANY_8_OR_16_BIT,
-            (Attribute::Normal | Attribute::TargetPosition, true) => {
-                &[(F32, false), (I8, true), (I16, true)]
-            }
+            (Attribute::Normal, true) => &[(F32, false), (I8, true), (I16, true)],
+            // Deltas are signed: plain or normalised BYTE and SHORT (the
+            // extension's table for morph target POSITION; gltfpack writes
+            // plain SHORT, in the units of its quantised positions).
+            (Attribute::TargetPosition, true) => &[
+                (F32, false),
+                (I8, false),
+                (I8, true),
+                (I16, false),
+                (I16, true),
+            ],
         }
     }
 
@@ -153,13 +161,16 @@ fn check(a: &gltf::Accessor, attribute: Attribute, quantized: bool) -> Result<()
         return Ok(());
     }
     let list: Vec<String> = allowed.iter().map(|&(t, n)| type_name(t, n)).collect();
-    let more = if quantized {
-        ""
+    let (rules, more) = if quantized {
+        ("glTF 2.0 with KHR_mesh_quantization", "")
     } else {
-        " (more with KHR_mesh_quantization, which the file does not require)"
+        (
+            "glTF 2.0",
+            " (more with KHR_mesh_quantization, which the file does not require)",
+        )
     };
     Err(Unreadable::Type(format!(
-        "is {} {dims:?}; glTF 2.0 allows {:?} of {}{more}",
+        "is {} {dims:?}; {rules} allows {:?} of {}{more}",
         type_name(t, normalized),
         attribute.dimensions(),
         list.join(", ")
@@ -222,5 +233,16 @@ mod tests {
         assert!(Attribute::Position.allows(true).contains(&(U16, false)));
         assert!(!Attribute::Normal.allows(true).contains(&(I16, false)));
         assert!(Attribute::TargetPosition.allows(true).contains(&(I8, true)));
+        // KHR_mesh_quantization's table: plain SHORT deltas (gltfpack's),
+        // never unsigned ones, and neither without the extension.
+        assert!(Attribute::TargetPosition
+            .allows(true)
+            .contains(&(I16, false)));
+        assert!(!Attribute::TargetPosition
+            .allows(true)
+            .contains(&(U16, false)));
+        assert!(!Attribute::TargetPosition
+            .allows(false)
+            .contains(&(I16, false)));
     }
 }

@@ -95,13 +95,26 @@ impl Rig {
         // From a head alone (about 15 cm wide) to a bust; anything else is a
         // unit mistake, not a face.
         if size.is_finite() && !(5.0..=250.0).contains(&cm) {
-            let likely = Units::ALL
+            // Every unit that makes it a head's size (a 15 cm head is both
+            // 15 cm and 38 cm in inches), else the nearest.
+            let off = |u: Units| (size * u.in_cm() / 25.0).ln().abs();
+            let mut fitting: Vec<Units> = Units::ALL
                 .into_iter()
-                .min_by(|a, b| {
-                    let off = |u: Units| (size * u.in_cm() / 25.0).ln().abs();
-                    off(*a).total_cmp(&off(*b))
-                })
-                .unwrap_or(Units::Centimetres);
+                .filter(|u| (15.0..=40.0).contains(&(size * u.in_cm())))
+                .collect();
+            fitting.sort_by(|a, b| off(*a).total_cmp(&off(*b)));
+            if fitting.is_empty() {
+                fitting.extend(
+                    Units::ALL
+                        .into_iter()
+                        .min_by(|a, b| off(*a).total_cmp(&off(*b))),
+                );
+            }
+            let words: Vec<&str> = fitting.iter().map(|u| u.word()).collect();
+            let lines: Vec<String> = fitting
+                .iter()
+                .map(|u| format!("units = \"{}\"", u.name()))
+                .collect();
             let given = match units {
                 Some(u) => format!("in {} as character.toml says", u.name()),
                 None => "in metres, glTF's unit".to_owned(),
@@ -111,10 +124,10 @@ impl Rig {
                 "units",
                 format!(
                     "the rig is {size} units across, which is {} {given}; a head is 15 to 40 cm. \
-                     It is probably in {}: add units = \"{}\" to character.toml",
+                     It is probably in {}: add {} to character.toml",
                     human_length(cm),
-                    likely.word(),
-                    likely.name()
+                    words.join(" or "),
+                    lines.join(" or ")
                 ),
             ));
         }
@@ -143,6 +156,27 @@ impl Rig {
         self.targets.iter().map(|(n, _)| n.as_str())
     }
 
+    /// What to add to "the rig has no shape NAME": that it has no morph
+    /// targets, that none of them is named (the loader calls them
+    /// `target0`, `target1`...), or the nearest name it has.
+    pub fn missing_shape_hint(&self, name: &str) -> String {
+        let unnamed = |n: &str| {
+            n.strip_prefix("target")
+                .is_some_and(|d| !d.is_empty() && d.bytes().all(|b| b.is_ascii_digit()))
+        };
+        if self.targets.is_empty() {
+            " (this mesh has no morph targets: only the neutral pose and head rotation are available)".to_owned()
+        } else if self.target_names().all(unnamed) {
+            format!(
+                " (its {} morph targets have no names: neither mesh.extras.targetNames nor their \
+                 accessors name them; export the rig with its shape names)",
+                self.targets.len()
+            )
+        } else {
+            suggest(name, self.target_names())
+        }
+    }
+
     /// Positions with `weights` of the morph targets added.
     pub fn morphed(
         &self,
@@ -154,11 +188,7 @@ impl Rig {
         let mut out = base.to_vec();
         for (name, w) in weights {
             let delta = self.target(name).ok_or_else(|| {
-                let hint = if self.targets.is_empty() {
-                    " (this mesh has no morph targets: only the neutral pose and head rotation are available)".to_owned()
-                } else {
-                    suggest(name, self.target_names())
-                };
+                let hint = self.missing_shape_hint(name);
                 SourceError::new(file, what, format!("the rig has no shape {name:?}{hint}"))
             })?;
             for (p, d) in out.iter_mut().zip(delta) {
@@ -177,11 +207,18 @@ impl Rig {
             return Err(SourceError::new(path, "mesh", "has no triangles"));
         }
         for (i, v) in self.vertices.iter().enumerate() {
-            if !v.position.is_finite() || !v.normal.is_finite() || !v.uv.is_finite() {
+            let bad = [
+                ("position", v.position.is_finite()),
+                ("normal", v.normal.is_finite()),
+                ("texture coordinate", v.uv.is_finite()),
+            ]
+            .into_iter()
+            .find(|(_, ok)| !ok);
+            if let Some((attribute, _)) = bad {
                 return Err(SourceError::new(
                     path,
-                    format!("vertex {i}"),
-                    "position, normal or UV is not a finite number",
+                    format!("vertex {i} ({:?})", v.surface),
+                    format!("its {attribute} is not a finite number"),
                 ));
             }
             if v.uv.min_element() < -1e-3 || v.uv.max_element() > 1.0 + 1e-3 {
@@ -359,5 +396,29 @@ mod tests {
             at(f32::MAX, Part::Skin),
         ];
         assert_eq!(weld(&far), vec![0, 0, 2]);
+    }
+
+    #[test]
+    fn a_head_that_fits_two_units_is_offered_both() {
+        // 15.3 units across: 15.3 cm or 38.9 cm in inches, both a head's
+        // size. The advice offered only inches.
+        let mut rig = Rig {
+            vertices: vec![at(0.0, Part::Skin), at(15.3, Part::Skin)],
+            triangles: Vec::new(),
+            targets: Vec::new(),
+            landmarks: Vec::new(),
+            dropped_degenerate: 0,
+            warnings: Vec::new(),
+        };
+        let e = rig
+            .scale_to_centimetres(Path::new("head.obj"), None)
+            .unwrap_err()
+            .to_string();
+        assert!(
+            ["centimetres", "inches", "units = \"cm\"", "units = \"in\""]
+                .iter()
+                .all(|w| e.contains(w)),
+            "{e}"
+        );
     }
 }

@@ -111,8 +111,9 @@ pub struct Variant {
     pub metres: bool,
     /// KHR_mesh_quantization as gltfpack writes it: positions as 16-bit
     /// integers with their scale and offset in the node, normals as
-    /// normalised bytes, texture coordinates as normalised 16-bit integers
-    /// (only with `Placement::Plain`).
+    /// normalised bytes, texture coordinates as normalised 16-bit integers,
+    /// morph deltas as plain 16-bit integers in the positions' units (only
+    /// with `Placement::Plain`).
     pub quantized: bool,
     /// Each material's base colour texture reads TEXCOORD_1 through a
     /// KHR_texture_transform (TEXCOORD_0 is all zeros), as an atlas does.
@@ -429,6 +430,21 @@ pub fn write(demo: &Demo, v: Variant, dir: &Path) -> PathBuf {
                 let name = json!({"name": format!("{}/{}", p.material, demo.targets[k])});
                 let a = if v.sparse {
                     bin.sparse_vec3(&d, name)
+                } else if v.quantized {
+                    // As gltfpack writes them: plain SHORT, in the units of
+                    // the quantised positions (KHR_mesh_quantization).
+                    let q: Vec<Vec<i64>> = d
+                        .iter()
+                        .map(|d| {
+                            d.to_array()
+                                .map(|c| {
+                                    assert!(c.abs() < 32767.0, "a delta of {c} units");
+                                    c.round() as i64
+                                })
+                                .to_vec()
+                        })
+                        .collect();
+                    bin.integers(&q, 5122, "VEC3", name)
                 } else {
                     bin.vec3(&d, name)
                 };
