@@ -673,3 +673,51 @@ fn the_demo_rigs_eyes_are_found_with_a_clear_cornea() {
         assert!(!eye.is_cornea(Surface::Iris, front));
     }
 }
+
+#[test]
+fn primitives_that_share_a_material_are_said_and_told_apart_by_index() {
+    // gltf-transform dedup gives the scalp and the whites of the eyes the
+    // face's material (they look alike): each was painted as face, and
+    // the build said nothing.
+    let dir = tempfile::tempdir().unwrap();
+    let src = edited_sources(dir.path(), Variant::REFERENCE, |doc, _| {
+        let face = doc["materials"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .position(|m| m["name"] == "Face")
+            .unwrap();
+        for p in doc["meshes"][0]["primitives"].as_array_mut().unwrap() {
+            let m = p["material"].as_u64().unwrap() as usize;
+            if [1, 4, 6].contains(&m) {
+                p["material"] = serde_json::json!(face);
+            }
+        }
+    });
+    let run = build_cli(&src, &dir.path().join("a.lpk"), 500);
+    let stderr = String::from_utf8_lossy(&run.stderr);
+    assert!(run.status.success(), "{stderr}");
+    assert!(
+        stderr.contains("share material \"Face\"")
+            // The writer's one mesh is "Head".
+            && ["\"Head#0\"", "\"Head#1\"", "\"Head#4\"", "\"Head#6\""]
+                .iter()
+                .all(|k| stderr.contains(k))
+            && stderr.contains("[parts]"),
+        "{stderr}"
+    );
+    // Named by primitive in character.toml, the parts are what they were.
+    let text = std::fs::read_to_string(dir.path().join("character.toml")).unwrap();
+    std::fs::write(
+        dir.path().join("character.toml"),
+        format!(
+            "{text}\n[parts]\n\"Head#1\" = \"head\"\n\"Head#4\" = \"sclera-left\"\n\"Head#6\" = \"sclera-right\"\n"
+        ),
+    )
+    .unwrap();
+    let with = build_with(&src, 4000, None).unwrap();
+    assert!(
+        with.bytes == reference().bytes,
+        "the parts named by primitive do not restore the pack"
+    );
+}

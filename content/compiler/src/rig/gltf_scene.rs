@@ -162,6 +162,9 @@ pub fn load(path: &Path, bytes: &[u8], opts: &LoadOptions) -> Result<Rig> {
     #[allow(clippy::type_complexity)]
     let mut unrecognised: Vec<(String, String, Vec<Vertex>, Vec<[u32; 3]>, Piece)> = Vec::new();
     let mut have_face = false;
+    // Per material: the primitives that took their role from its name.
+    let mut by_material: std::collections::BTreeMap<String, Vec<(String, Role)>> =
+        Default::default();
     for (node, mesh, place) in &instances {
         let mesh_name = mesh.name().unwrap_or("");
         let node_name = node.name().unwrap_or("");
@@ -184,13 +187,26 @@ pub fn load(path: &Path, bytes: &[u8], opts: &LoadOptions) -> Result<Rig> {
                 prim.index(),
                 material
             );
-            // The mesh's and node's names say what a primitive is only when
-            // it is the mesh's one primitive; among several, the material
-            // tells them apart.
-            let role = if mesh.primitives().len() == 1 {
-                opts.role(&[material, mesh_name, node_name])
+            // `[parts]` may name one primitive as MESH#INDEX. The mesh's
+            // and node's names say what a primitive is only when it is the
+            // mesh's one primitive; among several, the material tells them
+            // apart.
+            let key = format!("{mesh_name}#{}", prim.index());
+            let role = if let Some(&r) = opts.parts.get(&key) {
+                Some(r)
             } else {
-                opts.role(&[material])
+                let role = if mesh.primitives().len() == 1 {
+                    opts.role(&[material, mesh_name, node_name])
+                } else {
+                    opts.role(&[material])
+                };
+                if let Some(r) = role.filter(|_| !material.is_empty()) {
+                    by_material
+                        .entry(material.to_owned())
+                        .or_default()
+                        .push((key, r));
+                }
+                role
             };
             if role == Some(Role::Ignore) {
                 continue;
@@ -280,6 +296,24 @@ pub fn load(path: &Path, bytes: &[u8], opts: &LoadOptions) -> Result<Rig> {
              add [parts] {key:?} = \"head\" to character.toml (or one of {})",
             super::roles::ROLE_NAMES
         ));
+    }
+    // Tools that merge look-alike materials (gltf-transform dedup, join)
+    // give the scalp and the whites of the eyes the face's material: each
+    // is then painted as face. Said, with the keys that tell them apart.
+    for (material, prims) in &by_material {
+        if prims.len() > 1 && prims.iter().any(|(_, r)| *r != Role::Ignore) {
+            let keys: Vec<String> = prims.iter().map(|(k, _)| format!("{k:?}")).collect();
+            warnings.push(format!(
+                "primitives {} share material {material:?}, so each is taken as the same part \
+                 ({:?}); if they are different parts (tools that merge look-alike materials, \
+                 such as gltf-transform dedup or join, do this), name each in character.toml's \
+                 [parts], e.g. {} = \"head\" (one of {})",
+                keys.join(", "),
+                prims[0].1,
+                keys[prims.len() - 1],
+                super::roles::ROLE_NAMES
+            ));
+        }
     }
     if vertices.is_empty() {
         return Err(err(path, "glTF", "its scene holds no triangles"));
