@@ -198,10 +198,12 @@ fn read(path: &Path) -> Result<Vec<u8>> {
     std::fs::read(path).with_context(|| format!("cannot read {}", path.display()))
 }
 
-/// Runs the command `cli` names.
+/// Runs the command `cli` names. With `--json` a failure is JSON on
+/// stdout as well (`{"ok": false, "error": ...}`), so that a tool reading
+/// stdout never meets silence; the caller still reports it and fails.
 pub fn run(cli: Cli) -> Result<()> {
     let json = cli.json;
-    match cli.command {
+    let result = match cli.command {
         Command::Build(args) => args.run(json),
         Command::Inspect(args) => args.run(json),
         Command::Verify(args) => args.run(json),
@@ -209,7 +211,15 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Sign(args) => args.run(json),
         Command::Preview(args) => args.run(json),
         Command::ExportPly(args) => args.run(json),
+    };
+    if let (true, Err(e)) = (json, &result) {
+        let chain: Vec<String> = e.chain().map(|c| c.to_string()).collect();
+        println!(
+            "{}",
+            serde_json::json!({"ok": false, "error": format!("{e:#}"), "causes": chain})
+        );
     }
+    result
 }
 
 impl BuildArgs {

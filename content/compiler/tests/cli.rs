@@ -456,3 +456,26 @@ fn a_closed_pipe_ends_a_command_quietly() {
         );
     }
 }
+
+#[test]
+fn a_failed_command_with_json_says_so_in_json() {
+    // `--json build` printed nothing on stdout when it failed: a tool
+    // reading stdout met silence.
+    let d = tempfile::tempdir().unwrap();
+    for args in [
+        &["--json", "build", "nowhere", "-o", "p.lpk"][..],
+        &["--json", "inspect", "missing.lpk"],
+    ] {
+        let out = lianpu(args, d.path());
+        assert!(!out.status.success(), "{args:?} succeeded");
+        let v: serde_json::Value = serde_json::from_slice(&out.stdout)
+            .unwrap_or_else(|e| panic!("{args:?}: stdout is not JSON ({e}): {out:?}"));
+        assert_eq!(v["ok"], false, "{v}");
+        let error = v["error"].as_str().unwrap();
+        assert!(
+            error.contains("nowhere") || error.contains("missing.lpk"),
+            "{error}"
+        );
+        assert!(String::from_utf8_lossy(&out.stderr).contains(error));
+    }
+}

@@ -721,3 +721,77 @@ fn primitives_that_share_a_material_are_said_and_told_apart_by_index() {
         "the parts named by primitive do not restore the pack"
     );
 }
+
+#[test]
+fn landmarks_that_no_longer_sit_on_the_face_are_left_out_and_said() {
+    // gltf-transform reorder renumbers the vertices but keeps the
+    // landmark list as it was: each index then names another vertex, and
+    // the brows' motion went to wherever those are, without a word. The
+    // same list turned by 20 places does to the loader what that does.
+    let dir = tempfile::tempdir().unwrap();
+    let src = edited_sources(dir.path(), Variant::REFERENCE, |doc, _| {
+        let key = "multiPie68FacePrimitiveVertexIndices";
+        let mesh = doc["meshes"]
+            .as_array_mut()
+            .unwrap()
+            .iter_mut()
+            .find(|m| m["extras"].get(key).is_some())
+            .expect("the reference rig carries its landmarks");
+        let list = mesh["extras"][key].as_array_mut().unwrap();
+        list.rotate_left(20);
+    });
+    let run = build_cli(&src, &dir.path().join("a.lpk"), 500);
+    let stderr = String::from_utf8_lossy(&run.stderr);
+    assert!(run.status.success(), "{stderr}");
+    assert!(
+        stderr.contains("face landmarks") && stderr.contains("left out"),
+        "{stderr}"
+    );
+    // The reference's own landmarks pass.
+    let run = build_cli(
+        &sources(
+            dir.path(),
+            &gltf_writer::write(gltf_writer::demo(SHAPES), Variant::REFERENCE, dir.path()),
+            Some("cm"),
+        ),
+        &dir.path().join("b.lpk"),
+        500,
+    );
+    let stderr = String::from_utf8_lossy(&run.stderr);
+    assert!(run.status.success(), "{stderr}");
+    assert!(!stderr.contains("face landmarks"), "{stderr}");
+}
+
+#[test]
+fn a_face_whose_uvs_span_a_corner_of_its_painting_is_said() {
+    // gltfpack -vpf on a rig without textures: the face's UVs come out in
+    // 0-0.062 (their transform is dropped), and 4.5% of the samples lost
+    // their paint without a word.
+    let e = {
+        let dir = tempfile::tempdir().unwrap();
+        let src = edited_sources(dir.path(), Variant::REFERENCE, |doc, bin| {
+            let a = doc["meshes"][0]["primitives"][0]["attributes"]["TEXCOORD_0"]
+                .as_u64()
+                .unwrap() as usize;
+            let acc = &doc["accessors"][a];
+            assert_eq!(acc["componentType"], 5126);
+            let view = &doc["bufferViews"][acc["bufferView"].as_u64().unwrap() as usize];
+            let at = view["byteOffset"].as_u64().unwrap_or(0) as usize
+                + acc["byteOffset"].as_u64().unwrap_or(0) as usize;
+            let stride = view["byteStride"].as_u64().unwrap_or(8) as usize;
+            for k in 0..acc["count"].as_u64().unwrap() as usize {
+                for c in 0..2 {
+                    let o = at + k * stride + 4 * c;
+                    let v = f32::from_le_bytes(bin[o..o + 4].try_into().unwrap());
+                    bin[o..o + 4].copy_from_slice(&(v * 0.0625).to_le_bytes());
+                }
+            }
+        });
+        let run = build_cli(&src, &dir.path().join("a.lpk"), 500);
+        String::from_utf8_lossy(&run.stderr).into_owned()
+    };
+    assert!(
+        e.contains("the face's texture coordinates span only") && e.contains("-vtf"),
+        "{e}"
+    );
+}

@@ -77,6 +77,21 @@ impl Rig {
         };
         rig.scale_to_centimetres(path, opts.units)?;
         rig.check(path)?;
+        if let Some(w) = squeezed_face_uvs(&rig) {
+            rig.warnings.push(w);
+        }
+        if let Err(why) = landmarks_sit_on_a_face(&rig) {
+            // Indices recorded for another vertex order (a tool that
+            // reorders vertices keeps the list as it was): they would put
+            // the brows' motion on the mouth. Without them the regions'
+            // action units come from the face's shape, as for an OBJ.
+            rig.warnings.push(format!(
+                "its 68 face landmarks (multiPie68FacePrimitiveVertexIndices) are left out: \
+                 {why}, so they name other vertices than they were recorded for (tools that \
+                 reorder vertices, such as gltf-transform reorder, keep the list as it was)"
+            ));
+            rig.landmarks.clear();
+        }
         split_jaw(&mut rig);
         Ok(rig)
     }
@@ -362,6 +377,65 @@ pub fn weld(vertices: &[Vertex]) -> Vec<u32> {
         grid.entry((v.part, c)).or_default().push(i as u32);
     }
     keys
+}
+
+/// A face whose texture coordinates span a small corner of its tile: the
+/// painting would be drawn from that corner alone. gltfpack's quantised
+/// UVs keep the true range only in a texture transform, which it leaves
+/// out where the material has no texture (with `-vpf`: u and v in
+/// 0-0.062 for the demo rig; `-vtf` keeps them as floats).
+fn squeezed_face_uvs(rig: &Rig) -> Option<String> {
+    let (lo, hi) = rig
+        .vertices
+        .iter()
+        .filter(|v| v.surface == Surface::Face)
+        .fold(
+            (Vec2::splat(f32::INFINITY), Vec2::splat(f32::NEG_INFINITY)),
+            |(lo, hi), v| (lo.min(v.uv), hi.max(v.uv)),
+        );
+    let span = hi - lo;
+    (span.is_finite() && span.min_element() < 0.25).then(|| {
+        format!(
+            "the face's texture coordinates span only u {:.3}-{:.3}, v {:.3}-{:.3} of its \
+             painting, so the painting is drawn from that part alone; a tool that quantises \
+             UVs into a texture transform drops the transform where the material has no \
+             texture (gltfpack: add -vtf to keep them as floats)",
+            lo.x, hi.x, lo.y, hi.y
+        )
+    })
+}
+
+/// Whether the 68 Multi-PIE landmarks sit as a face's do (glTF's axes:
+/// +Y up, +Z forward): brows over eyes over the nose tip over the mouth
+/// over the chin, the eyes either side of the nose, the nose tip in front
+/// of the eyes. Err names the first that does not hold.
+fn landmarks_sit_on_a_face(rig: &Rig) -> std::result::Result<(), String> {
+    if rig.landmarks.is_empty() {
+        return Ok(());
+    }
+    if rig.landmarks.len() != 68 {
+        return Err(format!("there are {}, not 68", rig.landmarks.len()));
+    }
+    let l = |i: usize| rig.vertices[rig.landmarks[i] as usize].position;
+    let mean = |r: std::ops::Range<usize>| r.clone().map(l).sum::<Vec3>() / r.len() as f32;
+    let (brows, eyes, mouth) = (mean(17..27), mean(36..48), mean(48..68));
+    let (eye_a, eye_b) = (mean(36..42), mean(42..48));
+    let (nose, chin) = (l(30), l(8));
+    let order = [
+        ("the brows are not above the eyes", brows.y > eyes.y),
+        ("the eyes are not above the nose tip", eyes.y > nose.y),
+        ("the nose tip is not above the mouth", nose.y > mouth.y),
+        ("the mouth is not above the chin", mouth.y > chin.y),
+        (
+            "the eyes are not either side of the nose",
+            (eye_a.x - nose.x) * (eye_b.x - nose.x) < 0.0,
+        ),
+        ("the nose tip is not in front of the eyes", nose.z > eyes.z),
+    ];
+    match order.iter().find(|(_, ok)| !ok) {
+        Some((why, _)) => Err((*why).to_owned()),
+        None => Ok(()),
+    }
 }
 
 #[cfg(test)]
