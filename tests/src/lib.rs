@@ -162,12 +162,16 @@ fn run(
     use std::io::{Read, Write};
     let start = Instant::now();
     // A pseudo-terminal has no HID: the simulated panel does not claim it.
+    // An emulated panel: SimLines over the wire set its raw lines, as the
+    // harness's own calls do, through the same debounce and interference
+    // filter as wired buttons (PROTOCOL.md, SimLines).
     let mut core = PanelCore::with_capabilities(
         FIRMWARE,
         BUTTONS,
         DebounceConfig::default(),
         CAP_LEDS | CAP_BREATHE,
-    );
+    )
+    .accepting_sim_lines();
     let hello = |core: &PanelCore| match (core.hello(), protocol) {
         (
             Message::Hello {
@@ -228,7 +232,8 @@ fn run(
                             BUTTONS,
                             DebounceConfig::default(),
                             CAP_LEDS | CAP_BREATHE,
-                        );
+                        )
+                        .accepting_sim_lines();
                         seen.lock().unwrap().leds = [None; 16];
                         pty = open_pty(&link).ok();
                         if let Some(p) = pty.as_mut() {
@@ -271,6 +276,9 @@ fn run(
                 });
                 for r in replies {
                     let _ = p.master.write_all(&encode(&r));
+                }
+                if let Some(lines) = core.sim_lines.take() {
+                    raw = lines;
                 }
             }
             Err(e) if e.kind() == std::io::ErrorKind::WouldBlock => {}

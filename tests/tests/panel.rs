@@ -401,3 +401,68 @@ fn with_no_panel_it_says_keyboard_only_and_takes_one_plugged_in_later() {
     );
     assert!(got.is_some(), "a panel plugged in after start is not read");
 }
+
+#[test]
+fn sim_lines_from_a_host_go_through_the_debounce_and_interference_filter() {
+    // PROTOCOL.md: an emulated panel takes SimLines as its raw lines. The
+    // simulated panel ignored them, so a client could not exercise the
+    // interference filter: its counter stayed 0.
+    use lianpu_panel_protocol::frame::{self, Decoder, MAX_FRAME};
+    use std::io::{Read, Write};
+    let _one = one_at_a_time();
+    let link = link("sim-lines");
+    let _panel = SimPanel::start(&link).unwrap();
+    let mut port = std::fs::OpenOptions::new()
+        .read(true)
+        .write(true)
+        .open(&link)
+        .unwrap();
+    let mut reader = port.try_clone().unwrap();
+    let (tx, rx) = mpsc::channel::<Vec<u8>>();
+    std::thread::spawn(move || {
+        let mut b = [0u8; 256];
+        while let Ok(n) = reader.read(&mut b) {
+            if n == 0 || tx.send(b[..n].to_vec()).is_err() {
+                break;
+            }
+        }
+    });
+    let mut send = |m: Message| {
+        let mut f = [0u8; MAX_FRAME];
+        let n = frame::encode(&m, &mut f);
+        port.write_all(&f[..n]).unwrap();
+    };
+    send(Message::HostHello { major: 1, minor: 2 });
+    // Six lines closing in one scan: a static discharge, dropped and
+    // counted. Then two, which are a press.
+    send(Message::SimLines { raw: 0b11_1111 });
+    std::thread::sleep(Duration::from_millis(3));
+    send(Message::SimLines { raw: 0 });
+    std::thread::sleep(Duration::from_millis(50));
+    send(Message::SimLines { raw: 0b11 });
+    let (mut hello, mut two, mut glitches) = (false, false, 0u16);
+    let mut decoder = Decoder::default();
+    let deadline = Instant::now() + Duration::from_millis(5600);
+    while Instant::now() < deadline && !(hello && two && glitches > 0) {
+        let Ok(bytes) = rx.recv_timeout(Duration::from_millis(100)) else {
+            continue;
+        };
+        for b in bytes {
+            match decoder.push(b) {
+                Some(Ok(Message::Hello { .. })) => hello = true,
+                Some(Ok(Message::Buttons { bitmap, .. })) => {
+                    assert!(
+                        bitmap.count_ones() < 6,
+                        "a discharge of six lines became a press: {bitmap:016b}"
+                    );
+                    two |= bitmap == 0b11;
+                }
+                Some(Ok(Message::Stats { glitches: g, .. })) => glitches = g,
+                _ => {}
+            }
+        }
+    }
+    assert!(hello, "no Hello answered the HostHello");
+    assert!(two, "two lines closed by SimLines were not a press");
+    assert!(glitches > 0, "the discharge was not counted in Stats");
+}

@@ -74,7 +74,7 @@ fn the_client_in_protocol_md_works_against_the_panel() {
         }
         false
     };
-    let ok = wait_for("hello: protocol 1.1, 7 buttons", &mut seen)
+    let ok = wait_for("hello: protocol 1.2, 7 buttons", &mut seen)
         && wait_for("ack type 0x10 seq 1", &mut seen);
     // Garbage the receiver rules say a client survives: a 1-byte frame,
     // bad COBS, a bad CRC, a burst of noise.

@@ -12,6 +12,10 @@ const CRC: Crc<u16> = Crc::<u16>::new(&CRC_16_IBM_3740);
 /// Longest frame on the wire: COBS of message and CRC, and two delimiters.
 pub const MAX_FRAME: usize = cobs::max_encoding_length(MAX_MESSAGE + 2) + 2;
 
+/// Most bytes between a frame's two delimiters (PROTOCOL.md): a receiver
+/// counts anything longer as too long.
+pub const MAX_BETWEEN: usize = MAX_FRAME - 2;
+
 /// Encodes `msg` into `out`; returns how many bytes to send.
 pub fn encode(msg: &Message, out: &mut [u8; MAX_FRAME]) -> usize {
     let mut raw = [0u8; MAX_MESSAGE + 2];
@@ -72,7 +76,7 @@ impl Decoder {
     /// Feeds one byte; at a delimiter, returns what the frame held.
     pub fn push(&mut self, byte: u8) -> Option<Result<Message, FrameError>> {
         if byte != 0 {
-            if self.len < self.buf.len() {
+            if self.len < MAX_BETWEEN {
                 self.buf[self.len] = byte;
                 self.len += 1;
             } else {

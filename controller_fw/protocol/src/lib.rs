@@ -18,7 +18,7 @@ pub mod panel;
 /// version is refused politely; minor versions only add messages, which an
 /// older peer ignores.
 pub const PROTOCOL_MAJOR: u8 = 1;
-pub const PROTOCOL_MINOR: u8 = 1;
+pub const PROTOCOL_MINOR: u8 = 2;
 
 /// The panel's USB ids, for the firmware and for the hosts that look for
 /// it: pid.codes' open-hardware vendor id and its test product id

@@ -214,7 +214,7 @@ fn version_policy() {
     let e = check_peer(2, 0).unwrap_err();
     assert_eq!(
         e.to_string(),
-        "the panel speaks protocol 2.0, this side speaks 1.1: update the player side"
+        "the panel speaks protocol 2.0, this side speaks 1.2: update the player side"
     );
     // A newer panel's extra message type, in a frame with a good CRC, is
     // counted as unknown (not as damage), and the next frame still decodes.
@@ -530,6 +530,37 @@ mod panel_core {
     }
 
     #[test]
+    fn what_protocol_1_2_settles_holds() {
+        use lianpu_panel_protocol::message::{ERROR_LED_MODE, LEDS};
+        let mut p = PanelCore::new([1, 0, 0], 7, DebounceConfig::default());
+        // A 6-byte Leds with sequence 0 is the 5-byte one: Acked with 0.
+        let got = replies(&mut p, &frame_of(&[0x10, 1, 0, 1, 0, 0, 0]));
+        assert_eq!(got, [Message::Ack { kind: LEDS, seq: 0 }]);
+        // A bad mode and a bad mask: the mode's error wins.
+        let got = replies(&mut p, &frame_of(&[0x10, 0, 0x80, 9, 0, 0, 5]));
+        assert_eq!(
+            got,
+            [Message::Error {
+                kind: LEDS,
+                seq: 5,
+                code: ERROR_LED_MODE
+            }]
+        );
+        // Refused stays refused until a HostHello of its major, whatever
+        // else arrives (a reopen sends nothing the panel could see).
+        let _ = replies(&mut p, &frame_of(&[0x04, 2, 0]));
+        assert!(p.host_refused);
+        assert!(replies(&mut p, &frame_of(&[0x10, 1, 0, 1, 0, 0, 3])).is_empty());
+        let (out, _) = p.scan(0b1, 10_000);
+        assert!(out.is_empty(), "a refused host was sent {out:?}");
+        assert!(matches!(
+            replies(&mut p, &frame_of(&[0x04, 1, 2]))[..],
+            [Message::Hello { .. }]
+        ));
+        assert!(!p.host_refused);
+    }
+
+    #[test]
     fn acks_echo_the_command_sequence() {
         use lianpu_panel_protocol::message::LEDS;
         let mut p = PanelCore::new([1, 0, 0], 7, DebounceConfig::default());
@@ -554,7 +585,7 @@ mod panel_core {
                 got[..],
                 [Message::Hello {
                     major: 1,
-                    minor: 1,
+                    minor: 2,
                     ..
                 }]
             ),
@@ -608,7 +639,7 @@ mod panel_core {
             got,
             [Message::Refused {
                 panel_major: 1,
-                panel_minor: 1,
+                panel_minor: 2,
                 host_major: 2,
                 host_minor: 3
             }]
@@ -886,4 +917,42 @@ fn the_report_descriptor_declares_the_reports_we_send() {
         2,
         "exactly the two reports"
     );
+}
+
+#[test]
+fn more_than_sixteen_bytes_between_delimiters_is_too_long() {
+    // PROTOCOL.md's limit: 16 bytes between delimiters. The receiver's
+    // buffer held 18, so 17 and 18 were counted as bad COBS or CRC.
+    use lianpu_panel_protocol::frame::MAX_BETWEEN;
+    assert_eq!(MAX_BETWEEN, 16);
+    for n in [17usize, 18, 19, 40] {
+        let mut d = Decoder::default();
+        let mut result = None;
+        for b in std::iter::once(0)
+            .chain(std::iter::repeat_n(0x41, n))
+            .chain([0])
+        {
+            if let Some(r) = d.push(b) {
+                result = Some(r);
+            }
+        }
+        assert_eq!(result, Some(Err(FrameError::TooLong)), "{n} bytes");
+        assert_eq!(d.stats.too_long, 1, "{n} bytes");
+        assert_eq!(d.stats.cobs + d.stats.crc + d.stats.malformed, 0);
+    }
+    // The longest real frame, 16 bytes between its delimiters, still passes.
+    let stats = Message::Stats {
+        too_long: 0xFFFF,
+        cobs: 0xFFFF,
+        crc: 0xFFFF,
+        malformed: 0xFFFF,
+        unknown: 0xFFFF,
+        glitches: 0xFFFF,
+    };
+    let mut buf = [0u8; MAX_FRAME];
+    let n = frame::encode(&stats, &mut buf);
+    assert_eq!(n - 2, MAX_BETWEEN);
+    let mut d = Decoder::default();
+    let got: Vec<_> = buf[..n].iter().filter_map(|&b| d.push(b)).collect();
+    assert_eq!(got, vec![Ok(stats)]);
 }
