@@ -710,15 +710,7 @@ mod panel_core {
         use lianpu_panel_protocol::frame::{self, MAX_FRAME};
         assert_eq!(MAX_FRAME, 18);
         let mut buf = [0u8; MAX_FRAME];
-        let stats = Message::Stats {
-            too_long: 0xFFFF,
-            cobs: 0xFFFF,
-            crc: 0xFFFF,
-            malformed: 0xFFFF,
-            unknown: 0xFFFF,
-            glitches: 0xFFFF,
-        };
-        assert!(frame::encode(&stats, &mut buf) <= MAX_FRAME);
+        assert!(frame::encode(&super::the_longest_message(), &mut buf) <= MAX_FRAME);
     }
 
     #[test]
@@ -919,6 +911,18 @@ fn the_report_descriptor_declares_the_reports_we_send() {
     );
 }
 
+/// Stats with every count saturated: the longest message there is.
+fn the_longest_message() -> Message {
+    Message::Stats {
+        too_long: 0xFFFF,
+        cobs: 0xFFFF,
+        crc: 0xFFFF,
+        malformed: 0xFFFF,
+        unknown: 0xFFFF,
+        glitches: 0xFFFF,
+    }
+}
+
 #[test]
 fn more_than_sixteen_bytes_between_delimiters_is_too_long() {
     // PROTOCOL.md's limit: 16 bytes between delimiters. The receiver's
@@ -941,14 +945,7 @@ fn more_than_sixteen_bytes_between_delimiters_is_too_long() {
         assert_eq!(d.stats.cobs + d.stats.crc + d.stats.malformed, 0);
     }
     // The longest real frame, 16 bytes between its delimiters, still passes.
-    let stats = Message::Stats {
-        too_long: 0xFFFF,
-        cobs: 0xFFFF,
-        crc: 0xFFFF,
-        malformed: 0xFFFF,
-        unknown: 0xFFFF,
-        glitches: 0xFFFF,
-    };
+    let stats = the_longest_message();
     let mut buf = [0u8; MAX_FRAME];
     let n = frame::encode(&stats, &mut buf);
     assert_eq!(n - 2, MAX_BETWEEN);

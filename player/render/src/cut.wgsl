@@ -74,7 +74,7 @@ struct DrawArgs {
     // Small splats, from the end of the list (raster.wgsl draws them).
     small: atomic<u32>,
     // Samples drawn narrower than their spheres, for `leaf_reach`.
-    clamped: atomic<u32>,
+    narrowed: atomic<u32>,
     _pad2: u32,
 }
 
@@ -283,7 +283,7 @@ fn splat_px(n: Node) -> f32 {
 var<workgroup> wg_splats: atomic<u32>;
 var<workgroup> wg_small: atomic<u32>;
 var<workgroup> wg_children: atomic<u32>;
-var<workgroup> wg_clamped: atomic<u32>;
+var<workgroup> wg_narrowed: atomic<u32>;
 var<workgroup> wg_splat_base: u32;
 var<workgroup> wg_small_base: u32;
 var<workgroup> wg_child_base: u32;
@@ -305,7 +305,7 @@ fn visit(
         atomicStore(&wg_splats, 0u);
         atomicStore(&wg_small, 0u);
         atomicStore(&wg_children, 0u);
-        atomicStore(&wg_clamped, 0u);
+        atomicStore(&wg_narrowed, 0u);
     }
     workgroupBarrier();
     let k = gid.x + gid.y * groups.x * 64u;
@@ -331,7 +331,7 @@ fn visit(
         }
     }
     if (action == 1u && n.narrowed) {
-        atomicAdd(&wg_clamped, 1u);
+        atomicAdd(&wg_narrowed, 1u);
     }
     // 3: draw this node in compute.
     if (action == 1u && cut_uniforms.small_px > 0.0 && drawn_px(n) <= cut_uniforms.small_px) {
@@ -350,9 +350,9 @@ fn visit(
         wg_splat_base = atomicAdd(&draw_args.splats, atomicLoad(&wg_splats));
         wg_small_base = atomicAdd(&draw_args.small, atomicLoad(&wg_small));
         wg_child_base = atomicAdd(&cut_frontier.next_count, atomicLoad(&wg_children));
-        let clamped = atomicLoad(&wg_clamped);
-        if (clamped > 0u) {
-            atomicAdd(&draw_args.clamped, clamped);
+        let narrowed = atomicLoad(&wg_narrowed);
+        if (narrowed > 0u) {
+            atomicAdd(&draw_args.narrowed, narrowed);
         }
     }
     workgroupBarrier();

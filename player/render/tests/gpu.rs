@@ -264,10 +264,10 @@ fn gpu_cut_equals_cpu_cut() {
                     );
                 }
                 assert!(wide > 0, "view {v}: no sample was wider than its spacing");
-                let clamped = face.read_clamped(&gpu).unwrap() as usize;
+                let narrowed = face.read_narrowed(&gpu).unwrap() as usize;
                 assert!(
-                    clamped.abs_diff(wide) <= 1 + wide / 100,
-                    "view {v}, {threshold} px: the GPU narrowed {clamped} samples, {wide} were wider than their spacing"
+                    narrowed.abs_diff(wide) <= 1 + wide / 100,
+                    "view {v}, {threshold} px: the GPU narrowed {narrowed} samples, {wide} were wider than their spacing"
                 );
             }
         }

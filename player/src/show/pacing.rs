@@ -29,7 +29,7 @@ pub struct Pacing {
     /// What the GPU last said it drew.
     drawn: Option<Drawn>,
     /// Whether the show has been told that splats are drawn narrower.
-    said_largest: bool,
+    said_narrowing: bool,
     pub stats: FrameStats,
 }
 
@@ -46,7 +46,7 @@ impl Pacing {
             work: Arc::new(Mutex::new(None)),
             frames_seen: 0,
             drawn: None,
-            said_largest: false,
+            said_narrowing: false,
             stats: FrameStats::default(),
         }
     }
@@ -74,7 +74,7 @@ impl Pacing {
     pub fn narrowing(&self) -> Option<(f32, u32)> {
         self.lod
             .narrows()
-            .then(|| (self.lod.leaf_reach(), self.drawn.map_or(0, |d| d.clamped)))
+            .then(|| (self.lod.leaf_reach(), self.drawn.map_or(0, |d| d.narrowed)))
     }
 
     /// At a frame's start: feeds the controller the last frame the GPU
@@ -115,14 +115,14 @@ impl Pacing {
     /// says so, at info).
     pub fn end(&mut self, gpu: &Gpu, face: &mut Face, wide: bool) -> Option<String> {
         self.drawn = face.recent_counts(gpu).or(self.drawn);
-        let (reach, clamped) = self.narrowing()?;
-        if self.said_largest || clamped == 0 {
+        let (reach, narrowed) = self.narrowing()?;
+        if self.said_narrowing || narrowed == 0 {
             return None;
         }
-        self.said_largest = true;
+        self.said_narrowing = true;
         let line = format!(
             "frames were slow at the coarsest detail, so no sample is drawn wider than {reach:.1} \
-             times its spacing ({clamped} of {} splats were wider)",
+             times its spacing ({narrowed} of {} splats were wider)",
             self.splats().unwrap_or(0)
         );
         if !wide {

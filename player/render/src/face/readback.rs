@@ -8,11 +8,11 @@ use crate::error::RenderError;
 use crate::gpu::Gpu;
 
 /// What a frame drew: its splats, and how many of them were drawn
-/// narrower than their spheres (`View::largest_px`).
+/// narrower than their spheres (`View::leaf_reach`).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub struct Drawn {
     pub splats: u32,
-    pub clamped: u32,
+    pub narrowed: u32,
 }
 
 impl Face {
@@ -43,7 +43,7 @@ impl Face {
                     };
                     r.last = Some(Drawn {
                         splats: clamp_counts(capacity, word(0), word(1)).iter().sum(),
-                        clamped: word(2),
+                        narrowed: word(2),
                     });
                 }
                 r.staging.unmap();
@@ -56,8 +56,8 @@ impl Face {
     }
 
     /// How many splats the last frame drew narrower than their spheres,
-    /// for `View::largest_px` (a read-back, outside any frame).
-    pub fn read_clamped(&self, gpu: &Gpu) -> Result<u32, RenderError> {
+    /// for `View::leaf_reach` (a read-back, outside any frame).
+    pub fn read_narrowed(&self, gpu: &Gpu) -> Result<u32, RenderError> {
         let args = crate::gpu::read_buffer(gpu, &self.draw_args, 32)?;
         Ok(u32::from_le_bytes(args[24..28].try_into().expect("4")))
     }
