@@ -30,6 +30,11 @@ pub fn build<'a, B: UsbBus>(bus: &'a UsbBusAllocator<B>, serial_number: &'a str)
             .serial_number(serial_number)])
         .expect("one language")
         .composite_with_iads()
+        // 64 bytes on endpoint 0, as most full-speed devices: the whole
+        // 9-byte configuration header in one packet (hosts that read it in
+        // 8-byte packets, such as rp2040js's USB model, stalled on 8 + 1).
+        .max_packet_size_0(64)
+        .expect("64 is a full-speed control packet size")
         .build();
     Panel {
         serial,

@@ -147,6 +147,18 @@ fn the_panel_describes_itself_as_a_composite_with_iads() {
     eprintln!("device descriptor {device:02x?}\nconfiguration {config:02x?}");
     assert_eq!(device.len(), 18, "device descriptor: {device:02x?}");
     assert_eq!(device[1], 1);
+    // bMaxPacketSize0: the configuration header fits one control packet.
+    assert_eq!(
+        device[7], 64,
+        "endpoint 0 takes {} bytes a packet",
+        device[7]
+    );
+    assert!(
+        endpoints.iter().any(|&(addr, ty, size, _)| addr & 0x7F == 0
+            && ty == usb_device::endpoint::EndpointType::Control
+            && size == 64),
+        "endpoint 0 allocated as {endpoints:?}"
+    );
     assert_eq!(
         device[4..7],
         [0xEF, 0x02, 0x01],
