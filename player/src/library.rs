@@ -345,9 +345,7 @@ impl Character {
         let geometry = lianpu_format::reach::Geometry::of(&tree, &features)
             .map_err(|e| PackError::Inconsistent(format!("{id}: node {}: {}", e.node, e.reason)))?;
         let reach = lianpu_format::reach::check_with(&tree, &geometry).unwrap_or_default();
-        let spacing = (0..geometry.samples.len())
-            .map(|r| geometry.spacing(r))
-            .collect();
+        let spacing = geometry.spacings();
         let character = Character {
             entry,
             features,

@@ -605,13 +605,7 @@ fn demo_with_font(font: Option<&[u8]>) -> std::sync::Arc<lianpu_player::library:
         m.caption_font = None;
     }
     let bytes = lianpu_content::packing::assemble(&m, &files, None, 0).unwrap();
-    let pack = lianpu_player::library::LoadedPack::from_bytes(
-        std::sync::Arc::new(bytes.leak() as &[u8]),
-        "a pack with its font changed",
-        None,
-    )
-    .unwrap();
-    std::sync::Arc::new(pack)
+    loaded_pack(bytes, "a pack with its font changed")
 }
 
 #[test]
@@ -824,13 +818,7 @@ fn median(v: &[f64]) -> f64 {
 /// reader accepts), as the player loads it.
 fn widest_pack() -> std::sync::Arc<lianpu_player::library::LoadedPack> {
     let wide = lianpu_content::stress::widest_pack(demo_pack_bytes(), None).unwrap();
-    let pack = lianpu_player::library::LoadedPack::from_bytes(
-        std::sync::Arc::new(wide.leak() as &[u8]),
-        "the widest pack within the rules",
-        None,
-    )
-    .unwrap();
-    std::sync::Arc::new(pack)
+    loaded_pack(wide, "the widest pack within the rules")
 }
 
 #[test]

@@ -165,13 +165,16 @@ fn run(
     // An emulated panel: SimLines over the wire set its raw lines, as the
     // harness's own calls do, through the same debounce and interference
     // filter as wired buttons (PROTOCOL.md, SimLines).
-    let mut core = PanelCore::with_capabilities(
-        FIRMWARE,
-        BUTTONS,
-        DebounceConfig::default(),
-        CAP_LEDS | CAP_BREATHE,
-    )
-    .accepting_sim_lines();
+    let fresh = || {
+        PanelCore::with_capabilities(
+            FIRMWARE,
+            BUTTONS,
+            DebounceConfig::default(),
+            CAP_LEDS | CAP_BREATHE,
+        )
+        .accepting_sim_lines()
+    };
+    let mut core = fresh();
     let hello = |core: &PanelCore| match (core.hello(), protocol) {
         (
             Message::Hello {
@@ -227,13 +230,7 @@ fn run(
                     if pty.is_none() {
                         // A panel plugged back has been powered off: its
                         // LEDs are dark until the host sets them again.
-                        core = PanelCore::with_capabilities(
-                            FIRMWARE,
-                            BUTTONS,
-                            DebounceConfig::default(),
-                            CAP_LEDS | CAP_BREATHE,
-                        )
-                        .accepting_sim_lines();
+                        core = fresh();
                         seen.lock().unwrap().leds = [None; 16];
                         pty = open_pty(&link).ok();
                         if let Some(p) = pty.as_mut() {

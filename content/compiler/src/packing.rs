@@ -51,6 +51,30 @@ impl Layout {
 /// Where the captions' font lives in a pack.
 pub const CAPTION_FONT: &str = "fonts/captions.otf";
 
+/// `pack` written again after `edit` changes its manifest and files (its
+/// file list is recomputed from the files), signed by `key` or unsigned:
+/// what a tool that rewrites a pack, or a holder of the key, produces.
+pub fn repacked(
+    pack: &[u8],
+    key: Option<&SecretKey>,
+    edit: impl FnOnce(&mut Manifest, &mut Vec<(String, Vec<u8>)>) -> Result<(), String>,
+) -> Result<Vec<u8>, String> {
+    let pack = Pack::open(pack).map_err(|e| e.to_string())?;
+    let mut manifest = pack.manifest.clone();
+    let mut files = manifest
+        .files
+        .iter()
+        .map(|f| {
+            pack.file(&f.path)
+                .map(|b| (f.path.clone(), b.to_vec()))
+                .ok_or_else(|| format!("the pack lists {} but does not hold it", f.path))
+        })
+        .collect::<Result<Vec<_>, _>>()?;
+    edit(&mut manifest, &mut files)?;
+    manifest.files = file_entries(&files);
+    assemble(&manifest, &files, key, 0).map_err(|e| e.to_string())
+}
+
 pub fn assemble(
     manifest: &Manifest,
     files: &[(String, Vec<u8>)],

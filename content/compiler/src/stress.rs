@@ -70,27 +70,16 @@ pub fn widest_tree(bytes: &[u8], features: &FeatureTable) -> Result<Vec<u8>, Str
 /// `pack` with every character's tree made [`widest_tree`], signed by
 /// `key` (or unsigned).
 pub fn widest_pack(pack: &[u8], key: Option<&SecretKey>) -> Result<Vec<u8>, String> {
-    let pack = Pack::open(pack).map_err(|e| e.to_string())?;
-    let mut files: Vec<(String, Vec<u8>)> = pack
-        .manifest
-        .files
-        .iter()
-        .map(|f| {
-            (
-                f.path.clone(),
-                pack.file(&f.path).unwrap_or_default().to_vec(),
-            )
-        })
-        .collect();
-    for c in &pack.manifest.characters {
-        let parts = CharacterParts::parse(c, |p| pack.file(p)).map_err(|e| e.to_string())?;
-        let tree = pack.file(&c.tree).unwrap_or_default();
-        let wide = widest_tree(tree, &parts.features)?;
-        if let Some(f) = files.iter_mut().find(|f| f.0 == c.tree) {
-            f.1 = wide;
+    let opened = Pack::open(pack).map_err(|e| e.to_string())?;
+    crate::packing::repacked(pack, key, |manifest, files| {
+        for c in &manifest.characters {
+            let parts = CharacterParts::parse(c, |p| opened.file(p)).map_err(|e| e.to_string())?;
+            let tree = opened.file(&c.tree).unwrap_or_default();
+            let wide = widest_tree(tree, &parts.features)?;
+            if let Some(f) = files.iter_mut().find(|f| f.0 == c.tree) {
+                f.1 = wide;
+            }
         }
-    }
-    let mut manifest = pack.manifest.clone();
-    manifest.files = crate::packing::file_entries(&files);
-    crate::packing::assemble(&manifest, &files, key, 0).map_err(|e| e.to_string())
+        Ok(())
+    })
 }

@@ -415,16 +415,11 @@ fn resigned(
     key: &lianpu_content::signing::SecretKey,
     edit: impl FnOnce(&mut lianpu_format::pack::Manifest, &mut Vec<(String, Vec<u8>)>),
 ) -> Vec<u8> {
-    let pack = Pack::open(bytes).unwrap();
-    let mut manifest = pack.manifest.clone();
-    let mut files: Vec<(String, Vec<u8>)> = manifest
-        .files
-        .iter()
-        .map(|f| (f.path.clone(), pack.file(&f.path).unwrap().to_vec()))
-        .collect();
-    edit(&mut manifest, &mut files);
-    manifest.files = lianpu_content::packing::file_entries(&files);
-    lianpu_content::packing::assemble(&manifest, &files, Some(key), 0).unwrap()
+    lianpu_content::packing::repacked(bytes, Some(key), |m, files| {
+        edit(m, files);
+        Ok(())
+    })
+    .unwrap()
 }
 
 #[test]
@@ -674,20 +669,15 @@ fn recoded(tree: &[u8], code: impl Fn(usize, u8, f32) -> Option<u8>) -> Vec<u8> 
 
 /// The demo pack with its first character's tree replaced by `edit` of it.
 fn with_tree(pack: &[u8], edit: impl Fn(&[u8]) -> Vec<u8>) -> Vec<u8> {
-    let p = Pack::open(pack).unwrap();
-    let c = &p.manifest.characters[0];
-    let tree = p.file(&c.tree).unwrap().to_vec();
-    let path = c.tree.clone();
-    let mut files: Vec<(String, Vec<u8>)> = p
-        .manifest
-        .files
-        .iter()
-        .map(|f| (f.path.clone(), p.file(&f.path).unwrap().to_vec()))
-        .collect();
-    files.iter_mut().find(|f| f.0 == path).unwrap().1 = edit(&tree);
-    let mut m = p.manifest.clone();
-    m.files = lianpu_content::packing::file_entries(&files);
-    lianpu_content::packing::assemble(&m, &files, None, 0).unwrap()
+    lianpu_content::packing::repacked(pack, None, |m, files| {
+        let f = files
+            .iter_mut()
+            .find(|f| f.0 == m.characters[0].tree)
+            .unwrap();
+        f.1 = edit(&f.1);
+        Ok(())
+    })
+    .unwrap()
 }
 
 fn contents_error(bytes: &[u8]) -> Option<String> {

@@ -186,6 +186,11 @@ impl Geometry {
         self.extent[r] / (self.samples[r].max(1) as f32).sqrt()
     }
 
+    /// Every region's spacing, in region order.
+    pub fn spacings(&self) -> Vec<f32> {
+        (0..self.samples.len()).map(|r| self.spacing(r)).collect()
+    }
+
     /// The sphere about node `i`'s centre that holds its `children`
     /// children, each of the radius `radius` gives it.
     pub fn children_sphere(&self, i: usize, children: u8, radius: impl Fn(usize) -> f32) -> f32 {

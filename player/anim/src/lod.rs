@@ -49,6 +49,12 @@ pub struct LodConfig {
 }
 
 impl LodConfig {
+    /// The samples' reach while frames are on time (never below the
+    /// narrowest).
+    fn widest_reach(&self) -> f32 {
+        self.leaf_reach.max(self.min_leaf_reach)
+    }
+
     pub fn for_rate(frames_per_second: f32, splat_budget: u32) -> LodConfig {
         LodConfig {
             interval: 1.0 / frames_per_second,
@@ -127,7 +133,7 @@ impl LodController {
             last_coarsening: None,
             cap_px: config.max_px,
             scale: 1.0,
-            leaf_reach: config.leaf_reach.max(config.min_leaf_reach),
+            leaf_reach: config.widest_reach(),
             config,
         }
     }
@@ -155,7 +161,7 @@ impl LodController {
     /// Whether samples are narrowed below the configured reach: frames
     /// were slow at the coarsest threshold.
     pub fn narrows(&self) -> bool {
-        self.leaf_reach < self.config.leaf_reach.max(self.config.min_leaf_reach)
+        self.leaf_reach < self.config.widest_reach()
     }
 
     /// The coarsest threshold worth using, as learned so far.
@@ -217,8 +223,7 @@ impl LodController {
             }
         } else if load < c.refine_below {
             if self.narrows() {
-                self.leaf_reach =
-                    (self.leaf_reach * REACH_UP).min(c.leaf_reach.max(c.min_leaf_reach));
+                self.leaf_reach = (self.leaf_reach * REACH_UP).min(c.widest_reach());
             } else if self.threshold_px > c.min_px * c.refine_step || self.scale >= 1.0 {
                 self.threshold_px /= c.refine_step;
             } else {

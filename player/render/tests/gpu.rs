@@ -88,9 +88,7 @@ fn gpu_cut_equals_cpu_cut() {
     let renderer = Renderer::new(&gpu, OFFSCREEN_FORMAT);
     let ch = character("guan-yu");
     let geometry = lianpu_format::reach::Geometry::of(&ch.tree, &ch.features).unwrap();
-    let spacing: Vec<f32> = (0..geometry.samples.len())
-        .map(|r| geometry.spacing(r))
-        .collect();
+    let spacing = geometry.spacings();
     let plan = lianpu_render::FacePlan::new(&ch.tree).with_spacing(spacing.clone());
     let mut face = Face::with_plan(
         &gpu,

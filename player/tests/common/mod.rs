@@ -20,6 +20,11 @@ pub fn demo_pack() -> Arc<LoadedPack> {
     Arc::new(LoadedPack::from_bytes(Arc::new(demo_pack_bytes()), "demo pack", None).unwrap())
 }
 
+/// `bytes` loaded as the player loads a pack (unsigned), named `what`.
+pub fn loaded_pack(bytes: Vec<u8>, what: &str) -> Arc<LoadedPack> {
+    Arc::new(LoadedPack::from_bytes(Arc::new(bytes.leak() as &[u8]), what, None).unwrap())
+}
+
 /// Writes `path`.png for a person to look at when LIANPU_TEST_PICTURES names a folder.
 pub fn keep_picture(name: &str, width: u32, height: u32, rgba: &[u8]) {
     if let Ok(dir) = std::env::var("LIANPU_TEST_PICTURES") {

@@ -585,15 +585,9 @@ impl Face {
             .map(|(r, f)| RegionGpu {
                 a: f.a.extend(def.stretch[r]).to_array(),
                 b: f.b.extend(def.residual_reach[r]).to_array(),
+                // Without a spacing (a plan that has none): never narrowed.
                 c: f.c
-                    .extend(
-                        // Unknown or degenerate: never narrowed.
-                        self.spacing
-                            .get(r)
-                            .copied()
-                            .filter(|s| *s > 0.0 && s.is_finite())
-                            .unwrap_or(f32::INFINITY),
-                    )
+                    .extend(self.spacing.get(r).copied().unwrap_or(f32::INFINITY))
                     .to_array(),
                 n: f.n.extend(0.0).to_array(),
             })

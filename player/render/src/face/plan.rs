@@ -48,6 +48,17 @@ impl FacePlan {
     /// `lianpu_format::reach::Geometry::spacing` measures it), so that a
     /// view's `leaf_reach` can narrow its samples.
     pub fn with_spacing(self, spacing: Vec<f32>) -> FacePlan {
+        // A region of unknown or degenerate spacing is never narrowed.
+        let spacing = spacing
+            .into_iter()
+            .map(|s| {
+                if s > 0.0 && s.is_finite() {
+                    s
+                } else {
+                    f32::INFINITY
+                }
+            })
+            .collect();
         FacePlan { spacing, ..self }
     }
 
