@@ -208,7 +208,9 @@ impl<'a> Bench<'a> {
         id: &str,
     ) -> Result<Bench<'a>> {
         let scheme = &pack.entry(id)?.schemes[0].id;
-        let OnGpu { character, face } = loader::on_gpu(gpu, renderer, pack, id, scheme)?;
+        let OnGpu {
+            character, face, ..
+        } = loader::on_gpu(gpu, renderer, pack, id, scheme)?;
         let tree = pack.tree(&character.entry)?;
         let colours = character.colours(pack, scheme)?;
         Ok(Bench {

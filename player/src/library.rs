@@ -386,6 +386,15 @@ impl Character {
 
     /// The colour column of `scheme`, or of a split made at run time when
     /// `scheme` is `LEFT/RIGHT` (two scheme ids).
+    /// The id of the tree its columns and frames are made for.
+    pub fn tree_id(&self) -> u64 {
+        self.tree_id
+    }
+
+    pub fn node_count(&self) -> usize {
+        self.node_count
+    }
+
     pub fn colours(&self, pack: &LoadedPack, scheme: &str) -> Result<Vec<u8>, LoadError> {
         if let Some((l, r)) = scheme.split_once('/') {
             let (l, r) = (self.colours(pack, l)?, self.colours(pack, r)?);

@@ -508,7 +508,7 @@ pub fn compile(
         neutral: &neutral,
         eyes: &eyes,
     };
-    let schemes = schemes.paint(&face, &samples, &tree, &layout, &mut files);
+    let (schemes, paint_frames) = schemes.paint(&face, &samples, &tree, &layout, &mut files);
 
     let mut clip_entries = Vec::new();
     let mut tracks = Vec::new();
@@ -555,6 +555,7 @@ pub fn compile(
         levels: h.level_starts.len() as u32,
         schemes,
         clips: clip_entries,
+        paint_frames,
     };
     let report = CharacterReport {
         id: src.id.clone(),

@@ -39,6 +39,14 @@ impl Layout {
         format!("{}/schemes/{id}.lpcs", self.dir)
     }
 
+    pub fn paint(&self, scheme: &str) -> String {
+        format!("{}/paint/{scheme}.lptx", self.dir)
+    }
+
+    pub fn paint_frames(&self) -> String {
+        format!("{}/paint-frames.lpuv", self.dir)
+    }
+
     pub fn clip(&self, id: &str) -> String {
         format!("{}/clips/{id}.lptk", self.dir)
     }

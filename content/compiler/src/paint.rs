@@ -4,7 +4,8 @@
 use std::collections::{BTreeSet, HashMap};
 use std::path::Path;
 
-use glam::{Vec2, Vec3};
+use glam::{DMat3, DVec2, DVec3, Vec2, Vec3};
+use lianpu_format::paint_frames::PaintFrame;
 use lianpu_format::pack::{Names, SchemeEntry};
 use resvg::tiny_skia::{Color, Pixmap, Transform};
 
@@ -16,7 +17,9 @@ use crate::rig::{Rig, Surface};
 use crate::samples::{self, Sample};
 use crate::sources::{check_id, CharacterSrc, SchemeSrc, Text};
 
-const RASTER: u32 = 1024;
+/// The side of a painting as rasterised, and of its paint texture: about
+/// a pixel of paint per screen pixel for a face at 1080p.
+pub const RASTER: u32 = 2048;
 
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Rgb(pub [u8; 3]);
@@ -66,6 +69,23 @@ pub struct Painter {
 }
 
 impl Painter {
+    /// The face's painting as 8-bit sRGB RGB rows, where it is a picture
+    /// (a plain colour needs no texture).
+    pub fn face_picture(&self) -> Option<Vec<u8>> {
+        let Source::Image(p) = &self.face else {
+            return None;
+        };
+        Some(
+            p.pixels()
+                .iter()
+                .flat_map(|c| {
+                    let c = c.demultiply();
+                    [c.red(), c.green(), c.blue()]
+                })
+                .collect(),
+        )
+    }
+
     pub fn colour(&self, surface: Surface, uv: Vec2) -> [u8; 3] {
         match surface {
             Surface::Face => self.face.at(uv),
@@ -310,10 +330,11 @@ impl Schemes {
         tree: &BuiltTree,
         layout: &Layout,
         files: &mut Vec<(String, Vec<u8>)>,
-    ) -> Vec<SchemeEntry> {
+    ) -> (Vec<SchemeEntry>, Option<String>) {
         let FaceGeometry { rig, neutral, eyes } = *face;
         let mut base: HashMap<&str, Vec<[u8; 3]>> = HashMap::new();
         let mut entries = Vec::new();
+        let mut textured = false;
         for (order, id, name, plan) in &self.plans {
             let colours: Vec<[u8; 3]> = match plan {
                 Plan::Base(painter) => samples
@@ -342,6 +363,18 @@ impl Schemes {
                 }
             };
             let column = node_colours(tree, &colours);
+            let paint = match plan {
+                Plan::Base(painter) => painter.face_picture().map(|rgb| {
+                    let path = layout.paint(id);
+                    files.push((
+                        path.clone(),
+                        lianpu_format::texture::encode(&rgb, RASTER, RASTER),
+                    ));
+                    textured = true;
+                    path
+                }),
+                Plan::Split(_) => None,
+            };
             let file = layout.scheme(id);
             files.push((
                 file.clone(),
@@ -357,12 +390,22 @@ impl Schemes {
                         Plan::Split(h) => Some(h.clone()),
                         Plan::Base(_) => None,
                     },
+                    paint,
                 },
             ));
             base.insert(id, colours);
         }
         entries.sort_by_key(|e| e.0);
-        entries.into_iter().map(|e| e.1).collect()
+        let frames = textured.then(|| {
+            let path = layout.paint_frames();
+            let frames = paint_frames(face, samples, tree);
+            files.push((
+                path.clone(),
+                lianpu_format::paint_frames::encode(tree.data.tree_id, &frames),
+            ));
+            path
+        });
+        (entries.into_iter().map(|e| e.1).collect(), frames)
     }
 }
 
@@ -393,4 +436,154 @@ fn node_colours(tree: &BuiltTree, sample_colours: &[[u8; 3]]) -> Vec<[u8; 4]> {
             ]
         })
         .collect()
+}
+
+/// A node's leaves, summed for the least-squares frame of an inner node.
+#[derive(Clone, Copy, Default)]
+struct Moments {
+    n: f64,
+    /// Leaves off the painted face: the node is not textured.
+    unpainted: bool,
+    p: DVec3,
+    pp: DMat3,
+    uv: DVec2,
+    uu: f64,
+    up: [DVec3; 2],
+    grad: [DVec3; 2],
+}
+
+impl Moments {
+    fn leaf(p: Vec3, uv: Vec2, grad: [Vec3; 2]) -> Moments {
+        let p = p.as_dvec3();
+        let uv = uv.as_dvec2();
+        Moments {
+            n: 1.0,
+            unpainted: false,
+            p,
+            pp: outer(p, p),
+            uv,
+            uu: uv.length_squared(),
+            up: [p * uv.x, p * uv.y],
+            grad: grad.map(|g| g.as_dvec3()),
+        }
+    }
+
+    fn add(&mut self, o: &Moments) {
+        self.n += o.n;
+        self.unpainted |= o.unpainted;
+        self.p += o.p;
+        self.pp += o.pp;
+        self.uv += o.uv;
+        self.uu += o.uu;
+        for k in 0..2 {
+            self.up[k] += o.up[k];
+            self.grad[k] += o.grad[k];
+        }
+    }
+
+    /// The frame at `centre`: the leaves' mean gradients, through their
+    /// mean. None where that plane misses the leaves' own UVs by more than
+    /// a tenth of their spread and a texel (a node across a UV seam, whose
+    /// halves lie far apart in the painting).
+    fn frame(&self, centre: Vec3) -> Option<PaintFrame> {
+        if self.unpainted || self.n == 0.0 {
+            return None;
+        }
+        let n = self.n;
+        let (m, uv) = (self.p / n, self.uv / n);
+        let grad = self.grad.map(|g| g / n);
+        let cov = self.pp - outer(m, m) * n;
+        let spread = self.uu - uv.length_squared() * n;
+        let mut miss = 0.0;
+        for k in 0..2 {
+            let cross = self.up[k] - m * (uv[k] * n);
+            let g = grad[k];
+            miss += -2.0 * g.dot(cross) + g.dot(cov * g);
+        }
+        let miss = ((spread + miss).max(0.0) / n).sqrt();
+        let spread = (spread.max(0.0) / n).sqrt();
+        if miss > 0.1 * spread + 1.0 / RASTER as f64 {
+            return None;
+        }
+        let at = uv + DVec2::new(
+            grad[0].dot(centre.as_dvec3() - m),
+            grad[1].dot(centre.as_dvec3() - m),
+        );
+        Some(PaintFrame {
+            uv: [at.x as f32, at.y as f32],
+            du: grad[0].as_vec3().to_array(),
+            dv: grad[1].as_vec3().to_array(),
+        })
+    }
+}
+
+fn outer(a: DVec3, b: DVec3) -> DMat3 {
+    DMat3::from_cols(a * b.x, a * b.y, a * b.z)
+}
+
+/// The UV gradients across a sample's rig triangle at the neutral pose: G
+/// with G·e1 = Δuv1, G·e2 = Δuv2 along its edges and G·n = 0. None off the
+/// painted face (eyes, teeth, the head) or on a triangle with no area in
+/// space.
+fn sample_gradients(face: &FaceGeometry, s: &Sample) -> Option<[Vec3; 2]> {
+    let FaceGeometry { rig, neutral, eyes } = *face;
+    let t = rig.triangles[s.triangle as usize];
+    let v = rig.vertices[t[0] as usize];
+    if v.surface != Surface::Face || eyes::of(eyes, v.part).is_some() {
+        return None;
+    }
+    let [p0, p1, p2] = t.map(|i| neutral[i as usize]);
+    let [t0, t1, t2] = t.map(|i| rig.vertices[i as usize].uv);
+    let (e1, e2) = (p1 - p0, p2 - p0);
+    let (d1, d2) = (t1 - t0, t2 - t0);
+    let (a, b, c) = (e1.dot(e1), e1.dot(e2), e2.dot(e2));
+    let det = a * c - b * b;
+    if !(det > 1e-6 * a * c) {
+        return None;
+    }
+    // The dual basis of the edges in their plane: f_i · e_j = δ_ij.
+    let f1 = (e1 * c - e2 * b) / det;
+    let f2 = (e2 * a - e1 * b) / det;
+    let g = [f1 * d1.x + f2 * d2.x, f1 * d1.y + f2 * d2.y];
+    g.iter().all(|g| g.is_finite()).then_some(g)
+}
+
+/// Every node's place in the painting (FORMAT.md section 9): a sample's
+/// own UV and its triangle's gradients; an inner node the least-squares
+/// frame of its leaves, where one plane holds them.
+pub fn paint_frames(
+    face: &FaceGeometry,
+    samples: &[Sample],
+    tree: &BuiltTree,
+) -> Vec<Option<PaintFrame>> {
+    let n = tree.parent.len();
+    let mut moments = vec![Moments::default(); n];
+    let mut frames = vec![None; n];
+    for i in (0..n).rev() {
+        if let Some(s) = tree.sample_of_node[i] {
+            let s = &samples[s as usize];
+            let centre = tree.spheres[i].0;
+            match sample_gradients(face, s) {
+                Some(g) => {
+                    let uv = s.uv + Vec2::new(g[0].dot(centre - s.position), g[1].dot(centre - s.position));
+                    frames[i] = Some(PaintFrame {
+                        uv: uv.to_array(),
+                        du: g[0].to_array(),
+                        dv: g[1].to_array(),
+                    });
+                    moments[i] = Moments::leaf(s.position, s.uv, g);
+                }
+                None => {
+                    moments[i].unpainted = true;
+                }
+            }
+        } else {
+            frames[i] = moments[i].frame(tree.spheres[i].0);
+        }
+        if i > 0 {
+            let m = moments[i];
+            moments[tree.parent[i] as usize].add(&m);
+        }
+    }
+    frames
 }

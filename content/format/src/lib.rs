@@ -10,9 +10,11 @@ pub mod bytes;
 pub mod colours;
 pub mod features;
 pub mod pack;
+pub mod paint_frames;
 pub mod poses;
 pub mod quant;
 pub mod reach;
+pub mod texture;
 pub mod track;
 pub mod tree;
 

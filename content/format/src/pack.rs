@@ -12,7 +12,9 @@ use sha2::{Digest, Sha256};
 
 use crate::colours::ColourColumn;
 use crate::features::FeatureTable;
+use crate::paint_frames::PaintFrames;
 use crate::poses::PoseLibrary;
+use crate::texture::PaintTexture;
 use crate::track::Track;
 use crate::tree::SplatTree;
 use crate::FormatError;
@@ -98,6 +100,10 @@ pub struct CharacterEntry {
     pub levels: u32,
     pub schemes: Vec<SchemeEntry>,
     pub clips: Vec<ClipEntry>,
+    /// The tree's paint frames (FORMAT.md section 9), where a scheme has a
+    /// paint texture.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub paint_frames: Option<String>,
 }
 
 #[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
@@ -109,6 +115,10 @@ pub struct SchemeEntry {
     /// For a split face: the schemes of the subject's left and right halves.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub split: Option<[String; 2]>,
+    /// The scheme's paint texture (FORMAT.md section 10); absent: the
+    /// colour column alone. A split names none: its halves' are drawn.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub paint: Option<String>,
 }
 
 #[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
@@ -427,9 +437,28 @@ impl<'a> Pack<'a> {
             if c.schemes.is_empty() {
                 return inconsistent("no colour scheme".into());
             }
+            if let Some(path) = &c.paint_frames {
+                PaintFrames::parse(get(path)?, h.tree_id, tree.node_count()).map_err(fmt(path))?;
+            }
             for s in &c.schemes {
                 ColourColumn::parse(get(&s.file)?, h.tree_id, tree.node_count())
                     .map_err(fmt(&s.file))?;
+                if let Some(path) = &s.paint {
+                    if s.split.is_some() || c.paint_frames.is_none() {
+                        return inconsistent(format!(
+                            "scheme {} has a paint texture, but {}",
+                            s.id,
+                            if s.split.is_some() {
+                                "a split face draws its halves' textures"
+                            } else {
+                                "the character has no paint frames"
+                            }
+                        ));
+                    }
+                    PaintTexture::parse(get(path)?)
+                        .and_then(|t| t.decode_all())
+                        .map_err(fmt(path))?;
+                }
                 if let Some(halves) = &s.split {
                     if let Some(h) = halves
                         .iter()

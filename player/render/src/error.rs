@@ -10,6 +10,8 @@ pub enum RenderError {
     Device(String),
     #[error("reading back from the GPU failed: {0}")]
     Readback(String),
+    #[error("a paint texture: {0}")]
+    Paint(String),
     #[error("streaming a tree: {0}")]
     Stream(String),
     #[error(

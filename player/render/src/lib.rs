@@ -20,7 +20,9 @@ mod upscale;
 
 pub use dissolve::Dissolve;
 pub use error::RenderError;
-pub use face::{splat_for, Drawn, Face, FaceLayouts, FaceMemory, FacePlan, Source, Splat};
+pub use face::{
+    splat_for, Drawn, Face, FaceLayouts, FaceMemory, FacePlan, Paint, PaintTexture, Source, Splat,
+};
 pub use formats::OFFSCREEN_FORMAT;
 pub use gpu::{instance_descriptor, Gpu};
 pub use overlay::Overlay;
@@ -105,12 +107,12 @@ mod layout_tests {
             ("raster_gauss", &modules::RASTER_GAUSS, &IN_RASTER_GAUSS),
         ] {
             let found = bindings(&parts.concat());
-            let face = if module == "splat" {
-                &IN_DRAW[..2]
-            } else {
-                &IN_DRAW[..]
-            };
-            for &(group, binding, name) in face.iter().chain(own) {
+            // The raster draw does not read the cut's counts.
+            let face: Vec<_> = IN_DRAW
+                .iter()
+                .filter(|b| module != "splat" || b.2 != "draw_args")
+                .collect();
+            for &(group, binding, name) in face.iter().copied().chain(own) {
                 assert_eq!(found.get(name), Some(&(group, binding)), "{module}: {name}");
             }
             assert_eq!(

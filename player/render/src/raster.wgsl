@@ -30,10 +30,13 @@ fn raster_small(gid: vec3<u32>, groups: vec3<u32>, colour_pass: bool) {
     }
     let sphere = draw_uniforms.shape == SPHERE;
     var paint = vec3<f32>(0.0);
-    var whole = vec2<u32>(0u);
+    var light = 0.0;
+    var pp: PixelPaint;
+    pp.map.on = false;
     if (colour_pass) {
         paint = splat_paint(s);
-        whole = shade(paint * lambert(splat_normal(s)));
+        light = lambert(splat_normal(s));
+        pp = pixel_paint(s, f);
     }
     let half = highlight_half();
     for (var y = f.lo.y; y <= f.hi.y; y++) {
@@ -44,12 +47,18 @@ fn raster_small(gid: vec3<u32>, groups: vec3<u32>, colour_pass: bool) {
             }
             let i = pixel_index(x, y);
             var key = f.key;
-            var colour = whole;
+            var colour = vec2<u32>(0u);
+            var normal = vec3<f32>(0.0);
             if (sphere) {
                 let surface = sphere_surface(f, s, p);
                 key = surface.key;
-                if (colour_pass) {
-                    colour = shade(sphere_lit(paint, surface.normal, half));
+                normal = surface.normal;
+            }
+            if (colour_pass) {
+                let here = paint_at_pixel(pp, f, p, paint);
+                colour = shade(here * light);
+                if (sphere) {
+                    colour = shade(sphere_lit(here, normal, half));
                 }
             }
             if (!colour_pass) {

@@ -19,7 +19,8 @@ fn raster_packed_pass(
     }
     let sphere = draw_uniforms.shape == SPHERE;
     let paint = splat_paint(s);
-    let whole = u64(f.key) << 32u | u64(pack_colour(paint * lambert(splat_normal(s))));
+    let light = lambert(splat_normal(s));
+    let pp = pixel_paint(s, f);
     let half = highlight_half();
     for (var y = f.lo.y; y <= f.hi.y; y++) {
         for (var x = f.lo.x; x <= f.hi.x; x++) {
@@ -27,10 +28,11 @@ fn raster_packed_pass(
             if (!covers(f, p)) {
                 continue;
             }
-            var word = whole;
+            let here = paint_at_pixel(pp, f, p, paint);
+            var word = u64(f.key) << 32u | u64(pack_colour(here * light));
             if (sphere) {
                 let surface = sphere_surface(f, s, p);
-                word = u64(surface.key) << 32u | u64(pack_colour(sphere_lit(paint, surface.normal, half)));
+                word = u64(surface.key) << 32u | u64(pack_colour(sphere_lit(here, surface.normal, half)));
             }
             atomicMax(&raster_colour[pixel_index(x, y)], word);
         }

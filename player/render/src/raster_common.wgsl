@@ -39,6 +39,8 @@ struct Footprint {
     lo: vec2<i32>,
     hi: vec2<i32>,
     key: u32,
+    // Model units per pixel at the splat's depth.
+    per_px: f32,
 }
 
 fn small_count() -> u32 {
@@ -61,6 +63,7 @@ fn footprint(s: Splat) -> Footprint {
     let size = draw_uniforms.viewport.xy;
     f.centre = vec2<f32>((ndc.x * 0.5 + 0.5) * size.x, (0.5 - ndc.y * 0.5) * size.y);
     f.radius = s.sphere.w * draw_uniforms.viewport.z / clip.w;
+    f.per_px = clip.w / draw_uniforms.viewport.z;
     let bounds = reach_box(f, 1.0);
     f.lo = bounds[0];
     f.hi = bounds[1];
@@ -87,6 +90,34 @@ fn covers(f: Footprint, p: vec2<i32>) -> bool {
         return max(abs(d.x), abs(d.y)) <= f.radius;
     }
     return dot(d, d) <= f.radius * f.radius;
+}
+
+// A small splat's paint across its pixels: the painting's coordinates at
+// the footprint's centre and their steps per pixel (as the raster draw's
+// interpolated paint_coords and their derivatives).
+struct PixelPaint {
+    map: PaintMap,
+    at: vec3<f32>,
+    gx: vec3<f32>,
+    gy: vec3<f32>,
+}
+
+fn pixel_paint(s: Splat, f: Footprint) -> PixelPaint {
+    var out: PixelPaint;
+    out.map = paint_map(s);
+    if (out.map.on) {
+        out.at = paint_coords(out.map, vec3<f32>(0.0));
+        out.gx = paint_coords(out.map, draw_uniforms.right.xyz * f.per_px) - out.at;
+        out.gy = paint_coords(out.map, -draw_uniforms.up.xyz * f.per_px) - out.at;
+    }
+    return out;
+}
+
+// The paint at pixel `p` of footprint `f`, in linear light.
+fn paint_at_pixel(pp: PixelPaint, f: Footprint, p: vec2<i32>, fallback: vec3<f32>) -> vec3<f32> {
+    let d = vec2<f32>(p) + vec2<f32>(0.5) - f.centre;
+    let c = pp.at + pp.gx * d.x + pp.gy * d.y;
+    return paint_sample(pp.map.on, c, pp.gx.xy, pp.gy.xy, fallback);
 }
 
 // This thread's small splat and its footprint (`inside` false: none).

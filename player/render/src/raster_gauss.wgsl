@@ -50,7 +50,9 @@ fn gauss_small_accum(
         return;
     }
     let depth = 1.0 - bitcast<f32>(f.key);
-    let lit = splat_paint(s) * lambert(splat_normal(s));
+    let paint = splat_paint(s);
+    let light = lambert(splat_normal(s));
+    let pp = pixel_paint(s, f);
     let bounds = reach_box(f, GAUSS_REACH);
     for (var y = bounds[0].y; y <= bounds[1].y; y++) {
         for (var x = bounds[0].x; x <= bounds[1].x; x++) {
@@ -65,6 +67,7 @@ fn gauss_small_accum(
                 continue;
             }
             let i = 4u * (pixel_index(x, y));
+            let lit = paint_at_pixel(pp, f, vec2<i32>(x, y), paint) * light;
             let add = vec4<u32>(vec4<f32>(lit * w, w) * GAUSS_FIXED);
             atomicAdd(&raster_colour[i], add.x);
             atomicAdd(&raster_colour[i + 1u], add.y);

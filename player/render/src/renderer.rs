@@ -491,7 +491,7 @@ impl Renderer {
             shape: shape.code(),
             splat_capacity: 0,
             ambient: light.ambient,
-            _pad: 0,
+            paint: 0,
             viewport: [
                 attachments.width as f32,
                 attachments.height as f32,

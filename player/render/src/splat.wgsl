@@ -49,7 +49,20 @@ fn splat_vertex(vertex: u32, scale: f32, push_back: f32) -> VsOut {
     out.colour = splat_paint(s);
     out.shade = lambert(normal);
     out.centre = s.sphere;
+    out.paint = vec3<f32>(-2.0, 0.0, 0.0);
+    let m = paint_map(s);
+    if (m.on) {
+        out.paint = paint_coords(m, world - s.sphere.xyz);
+    }
     return out;
+}
+
+// The fragment's paint, in linear light: the texture where the splat has
+// a frame, else its colour. Derivatives first, in uniform control flow.
+fn fragment_paint(in: VsOut) -> vec3<f32> {
+    let gx = dpdx(in.paint.xy);
+    let gy = dpdy(in.paint.xy);
+    return paint_sample(in.paint.x >= -1.0, in.paint, gx, gy, in.colour);
 }
 
 @vertex
@@ -59,6 +72,7 @@ fn vs(@builtin(vertex_index) v: u32) -> VsOut {
 
 @fragment
 fn fs(in: VsOut) -> @location(0) vec4<f32> {
+    let paint = fragment_paint(in);
     if (draw_uniforms.shape == ROUND && dot(in.corner, in.corner) > 1.0) {
         discard;
     }
@@ -69,7 +83,7 @@ fn fs(in: VsOut) -> @location(0) vec4<f32> {
             discard;
         }
     }
-    return vec4<f32>(in.colour * in.shade, 1.0);
+    return vec4<f32>(paint * in.shade, 1.0);
 }
 
 struct SphereOut {
@@ -82,6 +96,7 @@ struct SphereOut {
 // neighbouring spheres intersect as solids do.
 @fragment
 fn fs_sphere(in: VsOut) -> SphereOut {
+    let paint = fragment_paint(in);
     let d2 = dot(in.corner, in.corner);
     if (d2 > 1.0) {
         discard;
@@ -91,7 +106,7 @@ fn fs_sphere(in: VsOut) -> SphereOut {
     let world = in.centre.xyz + n * in.centre.w;
     let clip = draw_uniforms.view_proj * vec4<f32>(world, 1.0);
     var out: SphereOut;
-    out.colour = vec4<f32>(sphere_lit(in.colour, n, highlight_half()), 1.0);
+    out.colour = vec4<f32>(sphere_lit(paint, n, highlight_half()), 1.0);
     out.depth = clip.z / clip.w;
     return out;
 }
@@ -118,11 +133,12 @@ fn vs_gauss(@builtin(vertex_index) v: u32) -> VsOut {
 
 @fragment
 fn fs_gauss(in: VsOut) -> @location(0) vec4<f32> {
+    let paint = fragment_paint(in);
     let w = exp(-GAUSS_K * dot(in.corner, in.corner));
     if (w < 0.02) {
         discard;
     }
-    return vec4<f32>(in.colour * in.shade * w, w);
+    return vec4<f32>(paint * in.shade * w, w);
 }
 
 // Gaussian pass 3: divide by the summed weight, fading to the background

@@ -8,6 +8,7 @@ use lianpu_anim::clip;
 use lianpu_render::{Attachments, Cut, Face, Gpu, Lighting, Renderer, Shape, View};
 
 use super::loader::Prepared;
+use super::paints::Paints;
 use crate::library::{Character, LoadedPack};
 use crate::scene;
 
@@ -32,6 +33,7 @@ pub struct Current {
     pub character: Arc<Character>,
     pub face: Face,
     pub scheme: usize,
+    paints: Paints,
 }
 
 impl Current {
@@ -50,6 +52,7 @@ impl Current {
             character: on.character,
             face: on.face,
             scheme,
+            paints: on.paints,
         })
     }
 
@@ -70,6 +73,9 @@ impl Current {
             .colours(pack, id)
             .map_err(|e| format!("cannot switch to {id}: {e}"))?;
         self.face.set_colours(gpu, &colours);
+        self.paints.upload_for(gpu, &self.character, id);
+        self.face
+            .set_paint(gpu, self.paints.paint_for(&self.character, id));
         self.scheme = scheme;
         Ok(())
     }
@@ -78,6 +84,10 @@ impl Current {
     pub fn stream(&mut self, gpu: &Gpu) {
         if !self.face.is_complete() {
             self.face.stream(gpu, NODES_PER_FRAME);
+        } else if self.paints.upload_next(gpu) {
+            let id = &self.character.entry.schemes[self.scheme].id;
+            self.face
+                .set_paint(gpu, self.paints.paint_for(&self.character, id));
         }
     }
 

@@ -11,6 +11,7 @@ use anyhow::Result;
 use lianpu_format::tree::SplatTree;
 use lianpu_render::{Face, FacePlan, Gpu, Renderer};
 
+use super::paints::Paints;
 use crate::library::{Character, LoadedPack};
 
 /// `first_nodes` for a face uploaded whole at once (pictures, the bench).
@@ -22,12 +23,16 @@ pub struct Prepared {
     pub character: Arc<Character>,
     plan: FacePlan,
     colours: Vec<u8>,
+    scheme: String,
+    paints: Paints,
 }
 
-/// A character whose face is on the GPU (or streaming onto it).
+/// A character whose face is on the GPU (or streaming onto it), with its
+/// paint textures (those of the scheme it shows on the GPU already).
 pub struct OnGpu {
     pub character: Arc<Character>,
     pub face: Face,
+    pub paints: Paints,
 }
 
 impl Prepared {
@@ -60,10 +65,13 @@ impl Prepared {
         let colours = character.colours(pack, scheme)?;
         let plan = FacePlan::in_source(tree, (*pack.bytes).as_ref())?
             .with_spacing(character.spacing.clone());
+        let paints = Paints::decode(&character, pack)?;
         Ok(Prepared {
             character: Arc::new(character),
             plan,
             colours,
+            scheme: scheme.to_string(),
+            paints,
         })
     }
 
@@ -77,7 +85,7 @@ impl Prepared {
         pack: &LoadedPack,
         first_nodes: usize,
     ) -> Result<OnGpu> {
-        let face = Face::streaming(
+        let mut face = Face::streaming(
             gpu,
             renderer,
             self.plan,
@@ -85,9 +93,17 @@ impl Prepared {
             pack.bytes.clone(),
             first_nodes,
         )?;
+        let mut paints = self.paints;
+        paints.frames_onto(gpu, &mut face)?;
+        paints.upload_for(gpu, &self.character, &self.scheme);
+        if first_nodes == WHOLE {
+            while paints.upload_next(gpu) {}
+        }
+        face.set_paint(gpu, paints.paint_for(&self.character, &self.scheme));
         Ok(OnGpu {
             character: self.character,
             face,
+            paints,
         })
     }
 }

@@ -16,6 +16,7 @@ pub mod incoming;
 pub mod layers;
 pub mod loader;
 pub mod pacing;
+pub mod paints;
 pub mod staff;
 
 use std::sync::Arc;

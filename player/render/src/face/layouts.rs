@@ -32,6 +32,10 @@ pub(crate) mod binding {
     pub const DRAW_UNIFORMS: u32 = 0;
     pub const DRAW_SPLATS: u32 = 1;
     pub const DRAW_ARGS_IN_DRAW: u32 = 2;
+    pub const DRAW_PAINT_FRAMES: u32 = 3;
+    pub const DRAW_PAINT_LEFT: u32 = 4;
+    pub const DRAW_PAINT_RIGHT: u32 = 5;
+    pub const DRAW_PAINT_SAMPLER: u32 = 6;
 
     /// (group, binding, WGSL variable) in cut.wgsl.
     #[cfg(test)]
@@ -56,10 +60,14 @@ pub(crate) mod binding {
     /// (group, binding, WGSL variable) of the face's own buffers in
     /// splat_common.wgsl with raster.wgsl.
     #[cfg(test)]
-    pub const IN_DRAW: [(u32, u32, &str); 3] = [
+    pub const IN_DRAW: [(u32, u32, &str); 7] = [
         (0, DRAW_UNIFORMS, "draw_uniforms"),
         (0, DRAW_SPLATS, "splats"),
         (0, DRAW_ARGS_IN_DRAW, "draw_args"),
+        (0, DRAW_PAINT_FRAMES, "paint_frames"),
+        (0, DRAW_PAINT_LEFT, "paint_left"),
+        (0, DRAW_PAINT_RIGHT, "paint_right"),
+        (0, DRAW_PAINT_SAMPLER, "paint_sampler"),
     ];
 }
 
@@ -81,6 +89,19 @@ pub(crate) fn storage_entry(
     }
 }
 
+fn texture_entry(binding: u32, visibility: wgpu::ShaderStages) -> wgpu::BindGroupLayoutEntry {
+    wgpu::BindGroupLayoutEntry {
+        binding,
+        visibility,
+        ty: wgpu::BindingType::Texture {
+            sample_type: wgpu::TextureSampleType::Float { filterable: true },
+            view_dimension: wgpu::TextureViewDimension::D2,
+            multisampled: false,
+        },
+        count: None,
+    }
+}
+
 pub struct FaceLayouts {
     /// cut.wgsl's group 0: the uniforms, the tree, the pose, the splat
     /// list, the draw arguments, the frontier state, the residuals.
@@ -90,8 +111,11 @@ pub struct FaceLayouts {
     /// cut.wgsl's `advance` group 1: the next dispatch's size.
     pub(crate) advance: wgpu::BindGroupLayout,
     /// splat_common.wgsl's group 0: the uniforms, the splat list and its
-    /// counts, for the draw and the compute rasteriser alike.
+    /// counts, the paint frames and textures, for the draw and the compute
+    /// rasteriser alike.
     pub(crate) draw: wgpu::BindGroupLayout,
+    /// The texture a face without paint binds, and the paint sampler.
+    pub(crate) paint: super::paint::PaintDefaults,
 }
 
 impl FaceLayouts {
@@ -110,6 +134,7 @@ impl FaceLayouts {
         let e = storage_entry;
         let vf = wgpu::ShaderStages::VERTEX_FRAGMENT;
         let v = wgpu::ShaderStages::VERTEX;
+        let f = wgpu::ShaderStages::FRAGMENT;
         FaceLayouts {
             cut: layout(
                 "cut",
@@ -137,8 +162,18 @@ impl FaceLayouts {
                     e(DRAW_UNIFORMS, vf | c, ro),
                     e(DRAW_SPLATS, v | c, ro),
                     e(DRAW_ARGS_IN_DRAW, c, ro),
+                    e(DRAW_PAINT_FRAMES, v | c, ro),
+                    texture_entry(DRAW_PAINT_LEFT, f | c),
+                    texture_entry(DRAW_PAINT_RIGHT, f | c),
+                    wgpu::BindGroupLayoutEntry {
+                        binding: DRAW_PAINT_SAMPLER,
+                        visibility: f | c,
+                        ty: wgpu::BindingType::Sampler(wgpu::SamplerBindingType::Filtering),
+                        count: None,
+                    },
                 ],
             ),
+            paint: super::paint::PaintDefaults::new(device),
         }
     }
 }

@@ -6,6 +6,7 @@
 
 mod count_reader;
 mod layouts;
+mod paint;
 mod plan;
 mod readback;
 pub(crate) mod records;
@@ -23,6 +24,7 @@ pub(crate) use layouts::binding as binding_names;
 use layouts::binding;
 pub(crate) use layouts::storage_entry;
 pub use layouts::FaceLayouts;
+pub use paint::{Paint, PaintTexture};
 use plan::Pending;
 pub use plan::{FacePlan, Source};
 pub use readback::Drawn;
@@ -84,6 +86,60 @@ pub struct Face {
     residual_capacity: usize,
     residual_count: u32,
     pub(crate) draw_bind: wgpu::BindGroup,
+    /// What the draw binds besides its paint, to bind another paint.
+    draw_parts: DrawParts,
+    /// Each node's paint frame (16 bytes; 16 in all until frames come).
+    paint_frames: wgpu::Buffer,
+    paint_mode: u32,
+}
+
+/// The draw's bind group but for its paint.
+struct DrawParts {
+    layout: wgpu::BindGroupLayout,
+    uniforms: wgpu::Buffer,
+    splats: wgpu::Buffer,
+    draw_args: wgpu::Buffer,
+    none: wgpu::TextureView,
+    sampler: wgpu::Sampler,
+}
+
+impl DrawParts {
+    fn bind(
+        &self,
+        device: &wgpu::Device,
+        frames: &wgpu::Buffer,
+        [left, right]: [&wgpu::TextureView; 2],
+    ) -> wgpu::BindGroup {
+        use binding::*;
+        fn buffer(binding: u32, b: &wgpu::Buffer) -> wgpu::BindGroupEntry<'_> {
+            wgpu::BindGroupEntry {
+                binding,
+                resource: b.as_entire_binding(),
+            }
+        }
+        device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some("draw"),
+            layout: &self.layout,
+            entries: &[
+                buffer(DRAW_UNIFORMS, &self.uniforms),
+                buffer(DRAW_SPLATS, &self.splats),
+                buffer(DRAW_ARGS_IN_DRAW, &self.draw_args),
+                buffer(DRAW_PAINT_FRAMES, frames),
+                wgpu::BindGroupEntry {
+                    binding: DRAW_PAINT_LEFT,
+                    resource: wgpu::BindingResource::TextureView(left),
+                },
+                wgpu::BindGroupEntry {
+                    binding: DRAW_PAINT_RIGHT,
+                    resource: wgpu::BindingResource::TextureView(right),
+                },
+                wgpu::BindGroupEntry {
+                    binding: DRAW_PAINT_SAMPLER,
+                    resource: wgpu::BindingResource::Sampler(&self.sampler),
+                },
+            ],
+        })
+    }
 }
 
 fn buffer(
@@ -418,15 +474,16 @@ impl Face {
             "advance",
             &[(VISIT_GROUPS, &visit_groups)],
         );
-        let draw_bind = bind(
-            &layouts.draw,
-            "draw",
-            &[
-                (DRAW_UNIFORMS, &draw_uniforms),
-                (DRAW_SPLATS, &splats),
-                (DRAW_ARGS_IN_DRAW, &draw_args),
-            ],
-        );
+        let draw_parts = DrawParts {
+            layout: layouts.draw.clone(),
+            uniforms: draw_uniforms.clone(),
+            splats: splats.clone(),
+            draw_args: draw_args.clone(),
+            none: layouts.paint.none.clone(),
+            sampler: layouts.paint.sampler.clone(),
+        };
+        let paint_frames = buffer(device, "paint_frames", 16, storage);
+        let draw_bind = draw_parts.bind(device, &paint_frames, [&draw_parts.none; 2]);
         let count_reader = CountReader::new(device);
         let bytes = |buffers: &[&wgpu::Buffer]| buffers.iter().map(|b| b.size()).sum::<u64>();
         let memory = FaceMemory {
@@ -482,6 +539,9 @@ impl Face {
             residual_capacity,
             residual_count: 0,
             draw_bind,
+            draw_parts,
+            paint_frames,
+            paint_mode: 0,
         };
         face.set_colours(gpu, colours);
         Ok(face)
@@ -539,6 +599,7 @@ impl Face {
         gpu.queue
             .write_buffer(&self.cut_uniforms, 0, bytemuck::bytes_of(&cut));
         draw.splat_capacity = self.splat_capacity;
+        draw.paint = self.paint_mode;
         gpu.queue
             .write_buffer(&self.draw_uniforms, 0, bytemuck::bytes_of(&draw));
         if !run_cut {
@@ -573,6 +634,59 @@ impl Face {
     pub fn set_colours(&self, gpu: &Gpu, colours: &[u8]) {
         let n = (self.node_count as usize * 4).min(colours.len());
         gpu.queue.write_buffer(&self.cut_colours, 0, &colours[..n]);
+    }
+
+    /// Uploads the tree's paint frames (16 bytes a node, FORMAT.md section
+    /// 9, as `lianpu_format::paint_frames::PaintFrames::bytes` gives them),
+    /// so that `set_paint` can bind a texture. A face streams its tree, not
+    /// these: they come whole, before any texture.
+    pub fn set_paint_frames(&mut self, gpu: &Gpu, frames: &[u8]) -> Result<(), RenderError> {
+        let needed = 16 * self.node_count as u64;
+        let limit = gpu.device.limits().max_storage_buffer_binding_size;
+        if frames.len() as u64 != needed {
+            return Err(RenderError::Paint(format!(
+                "{} bytes of paint frames for {} nodes",
+                frames.len(),
+                self.node_count
+            )));
+        }
+        if needed > limit {
+            return Err(RenderError::TooLarge {
+                what: "paint frames",
+                needed,
+                limit,
+                adapter: gpu.adapter_info.name.clone(),
+            });
+        }
+        let buffer = buffer(
+            &gpu.device,
+            "paint_frames",
+            needed,
+            wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST,
+        );
+        gpu.queue.write_buffer(&buffer, 0, frames);
+        self.memory.tree += buffer.size() - self.paint_frames.size();
+        self.paint_frames = buffer;
+        self.set_paint(gpu, Paint::Colours);
+        Ok(())
+    }
+
+    /// Where the paint comes from from the next frame on: a scheme switch
+    /// binds another texture. A texture needs the paint frames
+    /// (`set_paint_frames`); without them the face keeps its colours.
+    pub fn set_paint(&mut self, gpu: &Gpu, paint: Paint) {
+        let framed = self.paint_frames.size() >= 16 * self.node_count as u64;
+        let paint = if framed { paint } else { Paint::Colours };
+        let none = &self.draw_parts.none;
+        let views = match paint {
+            Paint::Colours => [none, none],
+            Paint::Texture(t) => [&t.view, &t.view],
+            Paint::Split(l, r) => [&l.view, &r.view],
+        };
+        self.draw_bind = self
+            .draw_parts
+            .bind(&gpu.device, &self.paint_frames, views);
+        self.paint_mode = paint::mode(&paint);
     }
 
     /// Uploads this frame's feature level: region frames with stretch and

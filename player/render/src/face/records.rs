@@ -145,7 +145,8 @@ pub(crate) struct DrawUniforms {
     /// Filled in by the face (`Face::begin_frame`).
     pub splat_capacity: u32,
     pub ambient: f32,
-    pub _pad: u32,
+    /// Filled in by the face: where its paint comes from (paint::mode).
+    pub paint: u32,
     /// Width, height, focal length (pixels), largest compute-drawn splat.
     pub viewport: [f32; 4],
 }
