@@ -146,6 +146,10 @@ pub struct RenderArgs {
     /// The paint as it is, without the portrait lights.
     #[arg(long)]
     unlit: bool,
+    /// Each splat in its one colour, not the scheme's paint texture (as a
+    /// pack without textures draws).
+    #[arg(long)]
+    colours: bool,
     #[arg(short, long)]
     output: PathBuf,
 }
@@ -169,6 +173,9 @@ impl RenderArgs {
         };
         let (gpu, renderer) = offscreen_gpu()?;
         let mut on = prepared.onto_gpu(&gpu, &renderer, &loaded, crate::show::loader::WHOLE)?;
+        if self.colours {
+            on.face.set_paint(&gpu, lianpu_render::Paint::Colours);
+        }
         let target = Target::new(&gpu, &renderer, w, h);
         let shot = Shot {
             weights,

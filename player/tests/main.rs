@@ -12,6 +12,7 @@ mod framing;
 mod library;
 mod metrics;
 mod packs;
+mod paint;
 mod pictures;
 mod screen;
 mod sheet;

@@ -143,6 +143,8 @@ pub struct Internals {
     pub bindings: Vec<Binding>,
     pub tree: BuiltTree,
     pub units_per_mm: f32,
+    /// The rig's triangles painted and posed as the samples are.
+    pub reference: crate::reference::ReferenceMesh,
 }
 
 /// Area-weighted vertex normals, shared across vertices welded together so
@@ -508,7 +510,11 @@ pub fn compile(
         neutral: &neutral,
         eyes: &eyes,
     };
-    let (schemes, paint_frames) = schemes.paint(&face, &samples, &tree, &layout, &mut files);
+    let (entries, paint_frames) = schemes.paint(&face, &samples, &tree, &layout, &mut files);
+    let pose_names: Vec<String> = pose_defs.iter().map(|p| p.name.clone()).collect();
+    let reference =
+        crate::reference::build(&rig, &neutral, &eyes, &schemes, &posed, &pose_names);
+    let schemes = entries;
 
     let mut clip_entries = Vec::new();
     let mut tracks = Vec::new();
@@ -580,6 +586,7 @@ pub fn compile(
             bindings,
             tree,
             units_per_mm: crate::rig::UNITS_PER_MM,
+            reference,
         },
     })
 }

@@ -21,6 +21,7 @@ pub mod posed;
 pub mod poses;
 pub mod preview;
 pub mod progress;
+pub mod reference;
 pub mod regions;
 pub mod report;
 pub mod rig;

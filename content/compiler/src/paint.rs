@@ -321,6 +321,29 @@ impl Schemes {
         Ok(Schemes { plans })
     }
 
+    /// Each base scheme's colour at every rig vertex, as a sample there
+    /// gets it (the mesh reference's paint where there is no texture).
+    pub fn vertex_colours(&self, face: &FaceGeometry) -> Vec<(String, Vec<[u8; 3]>)> {
+        let FaceGeometry { rig, neutral, eyes } = *face;
+        self.plans
+            .iter()
+            .filter_map(|(_, id, _, plan)| match plan {
+                Plan::Base(painter) => Some((
+                    id.clone(),
+                    rig.vertices
+                        .iter()
+                        .zip(neutral)
+                        .map(|(v, &p)| match eyes::of(eyes, v.part) {
+                            Some(eye) => painter.eye_colour(eye.zone(v.surface, p)),
+                            None => painter.colour(v.surface, v.uv),
+                        })
+                        .collect(),
+                )),
+                Plan::Split(_) => None,
+            })
+            .collect()
+    }
+
     /// Bakes each scheme to a colour per tree node; returns the manifest
     /// entries in the author's order.
     pub fn paint(

@@ -12,6 +12,7 @@ mod formats;
 mod gpu;
 mod over;
 mod overlay;
+mod reference;
 mod renderer;
 mod shape;
 mod target;
@@ -26,6 +27,7 @@ pub use face::{
 pub use formats::OFFSCREEN_FORMAT;
 pub use gpu::{instance_descriptor, Gpu};
 pub use overlay::Overlay;
+pub use reference::{mesh_vertices, MeshReference, MeshVertex};
 pub use renderer::{Cut, Lighting, Renderer, SmallRaster, View, BACKGROUND};
 pub use shape::Shape;
 pub use target::{Attachments, Target, TargetLayouts};

@@ -142,6 +142,43 @@ pub struct Renderer {
     normalise: wgpu::RenderPipeline,
 }
 
+/// The draw's parameters for a frame of `camera` and `light` (the splat
+/// draw's and the mesh reference's alike); the face fills in its own.
+pub(crate) fn draw_uniforms(
+    camera: &Camera,
+    light: &Lighting,
+    shape: Shape,
+    attachments: &Attachments,
+    small_px: f32,
+) -> DrawUniforms {
+    let inv: Mat4 = camera.view.inverse();
+    let right = inv.transform_vector3(Vec3::X).normalize();
+    let up = inv.transform_vector3(Vec3::Y).normalize();
+    let toward = inv.transform_vector3(Vec3::Z).normalize();
+    let key = inv.transform_vector3(light.key_direction).normalize();
+    let fill = inv.transform_vector3(light.fill_direction()).normalize();
+    let bg = BACKGROUND.map(|c| c as f32);
+    DrawUniforms {
+        view_proj: camera.view_proj.to_cols_array_2d(),
+        right: right.extend(0.0).to_array(),
+        up: up.extend(0.0).to_array(),
+        toward: toward.extend(0.0).to_array(),
+        key: key.extend(light.key).to_array(),
+        fill: fill.extend(light.fill).to_array(),
+        background: [bg[0], bg[1], bg[2], 1.0],
+        shape: shape.code(),
+        splat_capacity: 0,
+        ambient: light.ambient,
+        paint: 0,
+        viewport: [
+            attachments.width as f32,
+            attachments.height as f32,
+            camera.focal_px,
+            small_px,
+        ],
+    }
+}
+
 fn depth(write: bool, compare: wgpu::CompareFunction) -> Option<wgpu::DepthStencilState> {
     Some(wgpu::DepthStencilState {
         format: DEPTH_FORMAT,
@@ -473,32 +510,7 @@ impl Renderer {
             small_px,
             leaf_reach,
         };
-        let inv: Mat4 = camera.view.inverse();
-        let right = inv.transform_vector3(Vec3::X).normalize();
-        let up = inv.transform_vector3(Vec3::Y).normalize();
-        let toward = inv.transform_vector3(Vec3::Z).normalize();
-        let key = inv.transform_vector3(light.key_direction).normalize();
-        let fill = inv.transform_vector3(light.fill_direction()).normalize();
-        let bg = BACKGROUND.map(|c| c as f32);
-        let draw = DrawUniforms {
-            view_proj: camera.view_proj.to_cols_array_2d(),
-            right: right.extend(0.0).to_array(),
-            up: up.extend(0.0).to_array(),
-            toward: toward.extend(0.0).to_array(),
-            key: key.extend(light.key).to_array(),
-            fill: fill.extend(light.fill).to_array(),
-            background: [bg[0], bg[1], bg[2], 1.0],
-            shape: shape.code(),
-            splat_capacity: 0,
-            ambient: light.ambient,
-            paint: 0,
-            viewport: [
-                attachments.width as f32,
-                attachments.height as f32,
-                camera.focal_px,
-                small_px,
-            ],
-        };
+        let draw = draw_uniforms(camera, &light, shape, attachments, small_px);
         face.begin_frame(gpu, &cut_view, draw, cut != Cut::Uploaded);
         let mut enc = gpu
             .device
@@ -680,6 +692,10 @@ impl Renderer {
             pass.pop_debug_group();
         }
         gpu.queue.submit([enc.finish()]);
+    }
+
+    pub(crate) fn face_layouts(&self) -> &FaceLayouts {
+        &self.face_layouts
     }
 
     /// `render` into an offscreen target.

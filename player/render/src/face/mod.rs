@@ -21,7 +21,7 @@ use wgpu::util::DeviceExt;
 use count_reader::CountReader;
 #[cfg(test)]
 pub(crate) use layouts::binding as binding_names;
-use layouts::binding;
+pub(crate) use layouts::binding;
 pub(crate) use layouts::storage_entry;
 pub use layouts::FaceLayouts;
 pub use paint::{Paint, PaintTexture};
