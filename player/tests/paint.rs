@@ -83,9 +83,16 @@ impl Pictures {
             light: Lighting::default(),
         };
         let ch = self.on.character.clone();
-        offscreen::render(&self.rig.gpu, &self.rig.renderer, &mut self.on.face, &ch, &shot, &target)
-            .unwrap()
-            .0
+        offscreen::render(
+            &self.rig.gpu,
+            &self.rig.renderer,
+            &mut self.on.face,
+            &ch,
+            &shot,
+            &target,
+        )
+        .unwrap()
+        .0
     }
 
     /// The rig's triangles at `pose` (None: neutral) in `scheme`.
@@ -108,7 +115,13 @@ impl Pictures {
             colours,
             &mesh.painted,
         );
-        let entry = self.character().entry.schemes.iter().find(|s| s.id == scheme).unwrap();
+        let entry = self
+            .character()
+            .entry
+            .schemes
+            .iter()
+            .find(|s| s.id == scheme)
+            .unwrap();
         let file = lianpu_format::texture::PaintTexture::parse(
             self.rig.pack.file(entry.paint.as_deref().unwrap()).unwrap(),
         )
@@ -133,7 +146,9 @@ fn rgb(rgba: &[u8]) -> RgbImage {
     RgbImage::from_raw(
         SIZE,
         SIZE,
-        rgba.chunks_exact(4).flat_map(|p| [p[0], p[1], p[2]]).collect(),
+        rgba.chunks_exact(4)
+            .flat_map(|p| [p[0], p[1], p[2]])
+            .collect(),
     )
     .unwrap()
 }
@@ -182,8 +197,14 @@ fn textured_splats_come_closer_to_the_mesh_than_one_colour_a_splat() {
         if std::env::var("LIANPU_PAINT_FIGURES").is_ok() {
             continue;
         }
-        assert!(t > TEXTURED_FLOOR, "{name}: textured splats reach SSIM {t:.4}");
-        assert!(c < TEXTURED_FLOOR, "{name}: one colour a splat reaches SSIM {c:.4}");
+        assert!(
+            t > TEXTURED_FLOOR,
+            "{name}: textured splats reach SSIM {t:.4}"
+        );
+        assert!(
+            c < TEXTURED_FLOOR,
+            "{name}: one colour a splat reaches SSIM {c:.4}"
+        );
     }
 }
 // At 20,000 samples in a 320 px picture (splats 2 to 4 px across), the
@@ -240,7 +261,10 @@ fn a_split_face_takes_each_half_from_its_scheme_pixel_by_pixel() {
     }
     keep_picture("paint-split", SIZE, SIZE, &split);
     for side in 0..2 {
-        println!("subject's {}: {} of {} pixels unlike", side, unlike[side], checked[side]);
+        println!(
+            "subject's {}: {} of {} pixels unlike",
+            side, unlike[side], checked[side]
+        );
         assert!(checked[side] > 300, "{checked:?} pixels of face checked");
         assert!(
             unlike[side] * 100 < checked[side],

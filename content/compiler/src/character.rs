@@ -512,8 +512,7 @@ pub fn compile(
     };
     let (entries, paint_frames) = schemes.paint(&face, &samples, &tree, &layout, &mut files);
     let pose_names: Vec<String> = pose_defs.iter().map(|p| p.name.clone()).collect();
-    let reference =
-        crate::reference::build(&rig, &neutral, &eyes, &schemes, &posed, &pose_names);
+    let reference = crate::reference::build(&rig, &neutral, &eyes, &schemes, &posed, &pose_names);
     let schemes = entries;
 
     let mut clip_entries = Vec::new();

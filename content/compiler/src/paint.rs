@@ -5,8 +5,8 @@ use std::collections::{BTreeSet, HashMap};
 use std::path::Path;
 
 use glam::{DMat3, DVec2, DVec3, Vec2, Vec3};
-use lianpu_format::paint_frames::PaintFrame;
 use lianpu_format::pack::{Names, SchemeEntry};
+use lianpu_format::paint_frames::PaintFrame;
 use resvg::tiny_skia::{Color, Pixmap, Transform};
 
 use crate::error::{Result, SourceError};
@@ -528,10 +528,11 @@ impl Moments {
         if miss > 0.1 * spread + 1.0 / RASTER as f64 {
             return None;
         }
-        let at = uv + DVec2::new(
-            grad[0].dot(centre.as_dvec3() - m),
-            grad[1].dot(centre.as_dvec3() - m),
-        );
+        let at = uv
+            + DVec2::new(
+                grad[0].dot(centre.as_dvec3() - m),
+                grad[1].dot(centre.as_dvec3() - m),
+            );
         Some(PaintFrame {
             uv: [at.x as f32, at.y as f32],
             du: grad[0].as_vec3().to_array(),
@@ -588,7 +589,8 @@ pub fn paint_frames(
             let centre = tree.spheres[i].0;
             match sample_gradients(face, s) {
                 Some(g) => {
-                    let uv = s.uv + Vec2::new(g[0].dot(centre - s.position), g[1].dot(centre - s.position));
+                    let uv = s.uv
+                        + Vec2::new(g[0].dot(centre - s.position), g[1].dot(centre - s.position));
                     frames[i] = Some(PaintFrame {
                         uv: uv.to_array(),
                         du: g[0].to_array(),

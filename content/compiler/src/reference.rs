@@ -33,11 +33,7 @@ pub fn build(
     posed: &[PosedShape],
     pose_names: &[String],
 ) -> ReferenceMesh {
-    let face = FaceGeometry {
-        rig,
-        neutral,
-        eyes,
-    };
+    let face = FaceGeometry { rig, neutral, eyes };
     let triangles: Vec<[u32; 3]> = rig
         .triangles
         .iter()

@@ -780,3 +780,61 @@ fn splats_larger_than_their_samples_spacing_are_refused() {
     let err = contents_error(&one_leaf).expect("a sample its region's size was accepted");
     assert!(err.contains("times its region's spacing"), "{err}");
 }
+
+#[test]
+fn paint_textures_and_frames_are_checked_with_the_pack() {
+    let demo = build::demo_pack_for_tests();
+    let manifest = Pack::open(demo).unwrap().manifest;
+    let first = &manifest.characters[0];
+    let painted = first.schemes.iter().find(|s| s.paint.is_some()).unwrap();
+    let texture = painted.paint.clone().unwrap();
+    assert!(first.paint_frames.is_some());
+    let edited =
+        |edit: &dyn Fn(&mut lianpu_format::pack::Manifest, &mut Vec<(String, Vec<u8>)>)| {
+            lianpu_content::packing::repacked(demo, None, |m, files| {
+                edit(m, files);
+                Ok(())
+            })
+            .unwrap()
+        };
+    let file = |files: &mut Vec<(String, Vec<u8>)>, path: &str| -> usize {
+        files.iter().position(|f| f.0 == path).unwrap()
+    };
+    // A byte of level 0's image data changed: its PNG checksum fails.
+    let damaged = edited(&|_, files| {
+        let i = file(files, &texture);
+        let at = files[i].1.len() / 3;
+        files[i].1[at] ^= 0x40;
+    });
+    let err = contents_error(&damaged).unwrap();
+    assert!(
+        err.contains(&texture) && err.contains("texture level"),
+        "{err}"
+    );
+    // Frames for another tree.
+    let frames = first.paint_frames.clone().unwrap();
+    let other = edited(&|_, files| {
+        let i = file(files, &frames);
+        files[i].1[16] ^= 1;
+    });
+    let err = contents_error(&other).unwrap();
+    assert!(
+        err.contains(&frames) && err.contains("frames are for tree"),
+        "{err}"
+    );
+    // A texture without frames, and a texture on a split.
+    let unframed = edited(&|m, _| m.characters[0].paint_frames = None);
+    let err = contents_error(&unframed).unwrap();
+    assert!(err.contains("has no paint frames"), "{err}");
+    let split = first
+        .schemes
+        .iter()
+        .position(|s| s.split.is_some())
+        .unwrap();
+    let on_split = edited(&|m, _| m.characters[0].schemes[split].paint = Some(texture.clone()));
+    let err = contents_error(&on_split).unwrap();
+    assert!(
+        err.contains("a split face draws its halves' textures"),
+        "{err}"
+    );
+}

@@ -157,7 +157,9 @@ impl<'a> PaintTexture<'a> {
                 return Err(FormatError::invalid(
                     "texture level offset",
                     HEADER_LEN + 8 * i as usize,
-                    format!("level {i} starts at {offset}, not at {expected} where the one before ends"),
+                    format!(
+                        "level {i} starts at {offset}, not at {expected} where the one before ends"
+                    ),
                 ));
             }
             out.push((

@@ -43,8 +43,12 @@ impl Paints {
                 slots: entry.schemes.iter().map(|_| Slot::None).collect(),
             });
         };
-        let frames = PaintFrames::parse(pack.file(path)?, character.tree_id(), character.node_count())
-            .map_err(format(path))?;
+        let frames = PaintFrames::parse(
+            pack.file(path)?,
+            character.tree_id(),
+            character.node_count(),
+        )
+        .map_err(format(path))?;
         let slots = entry
             .schemes
             .iter()
@@ -67,7 +71,11 @@ impl Paints {
     }
 
     /// Uploads the paint frames to `face` (once, with the face).
-    pub fn frames_onto(&mut self, gpu: &Gpu, face: &mut Face) -> Result<(), lianpu_render::RenderError> {
+    pub fn frames_onto(
+        &mut self,
+        gpu: &Gpu,
+        face: &mut Face,
+    ) -> Result<(), lianpu_render::RenderError> {
         match self.frames.take() {
             Some(frames) => face.set_paint_frames(gpu, &frames),
             None => Ok(()),

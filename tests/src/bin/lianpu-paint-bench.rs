@@ -40,8 +40,14 @@ struct Args {
 }
 
 fn rgb(w: u32, h: u32, rgba: &[u8]) -> RgbImage {
-    RgbImage::from_raw(w, h, rgba.chunks_exact(4).flat_map(|p| [p[0], p[1], p[2]]).collect())
-        .expect("a whole picture")
+    RgbImage::from_raw(
+        w,
+        h,
+        rgba.chunks_exact(4)
+            .flat_map(|p| [p[0], p[1], p[2]])
+            .collect(),
+    )
+    .expect("a whole picture")
 }
 
 fn luma(p: &RgbImage) -> GrayImage {
@@ -58,7 +64,10 @@ fn face_box(reference: &RgbImage) -> (u32, u32, u32, u32) {
         }
     }
     let (x0, y0) = (x0.saturating_sub(8), y0.saturating_sub(8));
-    let (x1, y1) = ((x1 + 8).min(reference.width() - 1), (y1 + 8).min(reference.height() - 1));
+    let (x1, y1) = (
+        (x1 + 8).min(reference.width() - 1),
+        (y1 + 8).min(reference.height() - 1),
+    );
     (x0, y0, x1 - x0 + 1, y1 - y0 + 1)
 }
 
@@ -140,7 +149,9 @@ fn ink_edges(reference: &GrayImage, painted: &GrayImage) -> Vec<(u32, u32)> {
 fn edge_width(picture: &GrayImage, reference: &GrayImage, (y, x): (u32, u32)) -> Option<f32> {
     let at = |p: &GrayImage, dx: i32| p.get_pixel((x as i32 + dx) as u32, y)[0] as f32;
     let (lo, hi) = (at(reference, -4), at(reference, 5));
-    let profile: Vec<f32> = (-4..=5).map(|d| (at(picture, d) - lo) / (hi - lo)).collect();
+    let profile: Vec<f32> = (-4..=5)
+        .map(|d| (at(picture, d) - lo) / (hi - lo))
+        .collect();
     let crossing = |level: f32| {
         profile.windows(2).enumerate().find_map(|(i, w)| {
             (w[0] < level && w[1] >= level).then(|| i as f32 + (level - w[0]) / (w[1] - w[0]))
@@ -175,7 +186,11 @@ fn main() -> Result<()> {
         &lianpu_content::Progress::hidden(),
     )
     .map_err(|e| anyhow::anyhow!("{e}"))?;
-    eprintln!("built {} samples a face in {:.1} s", args.samples, started.elapsed().as_secs_f64());
+    eprintln!(
+        "built {} samples a face in {:.1} s",
+        args.samples,
+        started.elapsed().as_secs_f64()
+    );
     let pack = std::sync::Arc::new(lianpu_player::library::LoadedPack::from_bytes(
         std::sync::Arc::new(built.bytes.leak() as &[u8]),
         "bench pack",
@@ -189,10 +204,17 @@ fn main() -> Result<()> {
         args.samples, gpu.adapter_info.name
     );
     println!("character pose shape threshold paint SSIM SSIM_paint edge_px(measured/edges) frame_ms splats");
-    for (entry, internals) in pack.manifest.characters.clone().iter().zip(&built.internals) {
+    for (entry, internals) in pack
+        .manifest
+        .characters
+        .clone()
+        .iter()
+        .zip(&built.internals)
+    {
         let mesh = &internals.reference;
         let scheme = &entry.schemes[0];
-        let mut on = Prepared::new(&pack, &entry.id, &scheme.id)?.onto_gpu(&gpu, &renderer, &pack, WHOLE)?;
+        let mut on =
+            Prepared::new(&pack, &entry.id, &scheme.id)?.onto_gpu(&gpu, &renderer, &pack, WHOLE)?;
         let ch = on.character.clone();
         let texture = match &scheme.paint {
             Some(p) => Some(PaintTexture::new(
@@ -201,19 +223,44 @@ fn main() -> Result<()> {
             )?),
             None => None,
         };
-        let colours = &mesh.colours.iter().find(|(id, _)| *id == scheme.id).context("scheme colours")?.1;
+        let colours = &mesh
+            .colours
+            .iter()
+            .find(|(id, _)| *id == scheme.id)
+            .context("scheme colours")?
+            .1;
         let uvs: Vec<[f32; 2]> = mesh.uvs.iter().map(|u| u.to_array()).collect();
         for pose in &args.poses {
             let (weights, positions, normals) = if pose == "neutral" {
                 (vec![], &mesh.neutral.0, &mesh.neutral.1)
             } else {
-                let Some(i) = ch.poses.find(pose) else { continue };
-                let (_, p, n) = mesh.poses.iter().find(|(name, ..)| name == pose).context("pose")?;
+                let Some(i) = ch.poses.find(pose) else {
+                    continue;
+                };
+                let (_, p, n) = mesh
+                    .poses
+                    .iter()
+                    .find(|(name, ..)| name == pose)
+                    .context("pose")?;
                 (vec![(i as u16, 1.0)], p, n)
             };
             let camera = lianpu_player::scene::framing(ch.head, [0.0; 3], 1.0, w, h);
-            let vertices = mesh_vertices(&mesh.triangles, positions, normals, &uvs, colours, &mesh.painted);
-            reference.render(&gpu, &vertices, texture.as_ref(), &camera, Lighting::default(), &target);
+            let vertices = mesh_vertices(
+                &mesh.triangles,
+                positions,
+                normals,
+                &uvs,
+                colours,
+                &mesh.painted,
+            );
+            reference.render(
+                &gpu,
+                &vertices,
+                texture.as_ref(),
+                &camera,
+                Lighting::default(),
+                &target,
+            );
             let mesh_picture = rgb(w, h, &target.read_rgba(&gpu)?);
             let mesh_luma = luma(&mesh_picture);
             // Where the mesh is painted from the texture: white, unlit.
@@ -256,7 +303,14 @@ fn main() -> Result<()> {
                         let mut last = None;
                         for _ in 0..3 {
                             let t = Instant::now();
-                            let out = offscreen::render(&gpu, &renderer, &mut on.face, &ch, &shot, &target)?;
+                            let out = offscreen::render(
+                                &gpu,
+                                &renderer,
+                                &mut on.face,
+                                &ch,
+                                &shot,
+                                &target,
+                            )?;
                             times.push(t.elapsed().as_secs_f32() * 1000.0);
                             last = Some(out);
                         }
@@ -281,7 +335,10 @@ fn main() -> Result<()> {
                             edges.len(),
                             median(times),
                         );
-                        if pose == "neutral" && shape == Shape::Round && threshold == args.thresholds[0] {
+                        if pose == "neutral"
+                            && shape == Shape::Round
+                            && threshold == args.thresholds[0]
+                        {
                             if let Some(dir) = &args.pictures {
                                 let paint = if textured { "textured" } else { "colours" };
                                 picture.save(dir.join(format!("{name}-{paint}.png")))?;

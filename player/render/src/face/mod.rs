@@ -683,9 +683,7 @@ impl Face {
             Paint::Texture(t) => [&t.view, &t.view],
             Paint::Split(l, r) => [&l.view, &r.view],
         };
-        self.draw_bind = self
-            .draw_parts
-            .bind(&gpu.device, &self.paint_frames, views);
+        self.draw_bind = self.draw_parts.bind(&gpu.device, &self.paint_frames, views);
         self.paint_mode = paint::mode(&paint);
     }
 

@@ -20,7 +20,12 @@ impl PaintTexture {
         let levels = file
             .decode_all()
             .map_err(|e| RenderError::Paint(e.to_string()))?;
-        Ok(PaintTexture::from_levels(gpu, file.width, file.height, &levels))
+        Ok(PaintTexture::from_levels(
+            gpu,
+            file.width,
+            file.height,
+            &levels,
+        ))
     }
 
     /// Uploads `levels` (8-bit sRGB RGBA, level 0 `width` x `height`, each
