@@ -113,7 +113,7 @@ pub fn contact_sheet(
         let OnGpu {
             character,
             mut face,
-            paints,
+            mut paints,
         } = loader::on_gpu(gpu, renderer, pack, &entry.id, &entry.schemes[0].id)?;
         canvas.text(
             &mut fonts,
@@ -129,7 +129,8 @@ pub fn contact_sheet(
         y += label_h;
         for scheme in &entry.schemes {
             face.set_colours(gpu, &character.colours(pack, &scheme.id)?);
-            face.set_paint(gpu, paints.paint_for(&character, &scheme.id));
+            paints.accept(crate::show::paints::decode_for(&character, pack, &scheme.id)?);
+            face.set_paint(gpu, paints.show(gpu, &character, &scheme.id));
             for (col, pose) in SHEET_POSES.iter().enumerate() {
                 let weights = if *pose == "neutral" {
                     Vec::new()

@@ -7,7 +7,7 @@ use anyhow::Result;
 use lianpu_anim::clip;
 use lianpu_render::{Attachments, Cut, Face, Gpu, Lighting, Renderer, Shape, View};
 
-use super::loader::Prepared;
+use super::loader::{PaintReady, Prepared};
 use super::paints::Paints;
 use crate::library::{Character, LoadedPack};
 use crate::scene;
@@ -73,21 +73,41 @@ impl Current {
             .colours(pack, id)
             .map_err(|e| format!("cannot switch to {id}: {e}"))?;
         self.face.set_colours(gpu, &colours);
-        self.paints.upload_for(gpu, &self.character, id);
-        self.face
-            .set_paint(gpu, self.paints.paint_for(&self.character, id));
+        let paint = self.paints.show(gpu, &self.character, id);
+        self.face.set_paint(gpu, paint);
         self.scheme = scheme;
         Ok(())
+    }
+
+    /// The scheme on show, where its textures are still to be decoded.
+    pub fn paint_wanted(&self) -> Option<&str> {
+        let id = &self.character.entry.schemes[self.scheme].id;
+        self.paints.missing(&self.character, id).then_some(id.as_str())
+    }
+
+    /// Textures the loader decoded: shown if they are this character's and
+    /// the scheme's on show.
+    pub fn paint_arrived(&mut self, gpu: &Gpu, (character, scheme, decoded): PaintReady) {
+        let id = &self.character.entry.schemes[self.scheme].id;
+        if !Arc::ptr_eq(&character, &self.character) || *id != scheme {
+            return;
+        }
+        match decoded {
+            Ok(d) => self.paints.accept(d),
+            Err(e) => {
+                tracing::warn!("{}: {scheme} drawn in its colours: {e:#}", character.entry.id);
+                self.paints.give_up(&self.character, &scheme);
+                return;
+            }
+        }
+        let paint = self.paints.show(gpu, &self.character, &scheme);
+        self.face.set_paint(gpu, paint);
     }
 
     /// Uploads a frame's worth more of a face still streaming in.
     pub fn stream(&mut self, gpu: &Gpu) {
         if !self.face.is_complete() {
             self.face.stream(gpu, NODES_PER_FRAME);
-        } else if self.paints.upload_next(gpu) {
-            let id = &self.character.entry.schemes[self.scheme].id;
-            self.face
-                .set_paint(gpu, self.paints.paint_for(&self.character, id));
         }
     }
 

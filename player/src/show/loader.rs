@@ -11,7 +11,7 @@ use anyhow::Result;
 use lianpu_format::tree::SplatTree;
 use lianpu_render::{Face, FacePlan, Gpu, Renderer};
 
-use super::paints::Paints;
+use super::paints::{decode_for, Decoded, Paints};
 use crate::library::{Character, LoadedPack};
 
 /// `first_nodes` for a face uploaded whole at once (pictures, the bench).
@@ -65,7 +65,7 @@ impl Prepared {
         let colours = character.colours(pack, scheme)?;
         let plan = FacePlan::in_source(tree, (*pack.bytes).as_ref())?
             .with_spacing(character.spacing.clone());
-        let paints = Paints::decode(&character, pack)?;
+        let paints = Paints::decode(&character, pack, scheme)?;
         Ok(Prepared {
             character: Arc::new(character),
             plan,
@@ -94,12 +94,8 @@ impl Prepared {
             first_nodes,
         )?;
         let mut paints = self.paints;
-        paints.frames_onto(gpu, &mut face)?;
-        paints.upload_for(gpu, &self.character, &self.scheme);
-        if first_nodes == WHOLE {
-            while paints.upload_next(gpu) {}
-        }
-        face.set_paint(gpu, paints.paint_for(&self.character, &self.scheme));
+        paints.frames_onto(gpu, &mut face, &self.character);
+        face.set_paint(gpu, paints.show(gpu, &self.character, &self.scheme));
         Ok(OnGpu {
             character: self.character,
             face,
@@ -123,32 +119,66 @@ pub fn on_gpu(
 /// with the scheme index it took.
 type Ready = (usize, Result<(Prepared, usize)>);
 
+/// A scheme's textures decoded: for which character and scheme.
+pub type PaintReady = (Arc<Character>, String, Result<Vec<Decoded>>);
+
+enum Job {
+    Character(usize, String, usize),
+    Paint(Arc<Character>, String),
+}
+
+enum Done {
+    Character(Ready),
+    Paint(PaintReady),
+}
+
 /// One long-lived thread that prepares characters, newest request first:
 /// a visitor pressing through every character starts no thread per press
 /// (each thread's allocations stayed in its own malloc arena), and requests
 /// overtaken by a newer one are skipped, never prepared.
 pub struct Loader {
-    requests: mpsc::Sender<(usize, String, usize)>,
-    results: Receiver<Ready>,
+    requests: mpsc::Sender<Job>,
+    results: Receiver<Done>,
     /// The character asked for last, until its result arrives.
     pending: Option<usize>,
+    /// The scheme whose textures were asked for last (character, scheme).
+    pending_paint: Option<(String, String)>,
+    paint_results: Vec<PaintReady>,
+    character_results: Vec<Ready>,
 }
 
 impl Loader {
     pub fn new(pack: Arc<LoadedPack>) -> Loader {
-        let (requests, inbox) = mpsc::channel::<(usize, String, usize)>();
+        let (requests, inbox) = mpsc::channel::<Job>();
         let (outbox, results) = mpsc::channel();
         std::thread::Builder::new()
             .name("lianpu-loader".into())
             .spawn(move || {
-                while let Ok(mut request) = inbox.recv() {
-                    while let Ok(newer) = inbox.try_recv() {
-                        request = newer;
+                while let Ok(first) = inbox.recv() {
+                    // The newest of each kind: a character first (a switch
+                    // waits on it), then a scheme's textures.
+                    let (mut character, mut paint) = (None, None);
+                    for job in std::iter::once(first).chain(inbox.try_iter()) {
+                        match job {
+                            Job::Character(..) => character = Some(job),
+                            Job::Paint(..) => paint = Some(job),
+                        }
                     }
-                    let (index, id, scheme) = request;
-                    let prepared = Prepared::with_scheme_index(&pack, &id, scheme);
-                    if outbox.send((index, prepared)).is_err() {
-                        return;
+                    for job in [character, paint].into_iter().flatten() {
+                        let done = match job {
+                            Job::Character(index, id, scheme) => Done::Character((
+                                index,
+                                Prepared::with_scheme_index(&pack, &id, scheme),
+                            )),
+                            Job::Paint(character, scheme) => {
+                                let decoded = decode_for(&character, &pack, &scheme)
+                                    .map_err(anyhow::Error::from);
+                                Done::Paint((character, scheme, decoded))
+                            }
+                        };
+                        if outbox.send(done).is_err() {
+                            return;
+                        }
                     }
                 }
             })
@@ -157,26 +187,71 @@ impl Loader {
             requests,
             results,
             pending: None,
+            pending_paint: None,
+            paint_results: Vec::new(),
+            character_results: Vec::new(),
         }
+    }
+
+    fn collect(&mut self) {
+        while let Ok(done) = self.results.try_recv() {
+            match done {
+                Done::Character(r) => self.character_results.push(r),
+                Done::Paint(r) => self.paint_results.push(r),
+            }
+        }
+    }
+
+    /// Asks for the textures `character`'s `scheme` draws, unless they are
+    /// already on their way.
+    pub fn want_paint(&mut self, character: &Arc<Character>, scheme: &str) {
+        let key = (character.entry.id.clone(), scheme.to_string());
+        if self.pending_paint.as_ref() != Some(&key) {
+            let _ = self
+                .requests
+                .send(Job::Paint(character.clone(), scheme.to_string()));
+            self.pending_paint = Some(key);
+        }
+    }
+
+    /// The textures asked for last, once decoded; older ones are dropped.
+    pub fn paint_ready(&mut self) -> Option<PaintReady> {
+        self.collect();
+        let mut found = None;
+        for r in self.paint_results.drain(..) {
+            if self.pending_paint.as_ref() == Some(&(r.0.entry.id.clone(), r.1.clone())) {
+                found = Some(r);
+            }
+        }
+        if found.is_some() {
+            self.pending_paint = None;
+        }
+        found
     }
 
     /// Asks for character `index` (`id`) in its scheme `scheme`, unless it
     /// is already on its way.
     pub fn want(&mut self, index: usize, id: &str, scheme: usize) {
         if self.pending != Some(index) {
-            let _ = self.requests.send((index, id.to_owned(), scheme));
+            let _ = self
+                .requests
+                .send(Job::Character(index, id.to_owned(), scheme));
             self.pending = Some(index);
         }
     }
 
     /// The character last asked for, once prepared; older results are dropped.
     pub fn ready(&mut self) -> Option<Result<(Prepared, usize)>> {
-        while let Ok((index, result)) = self.results.try_recv() {
-            if Some(index) == self.pending {
-                self.pending = None;
-                return Some(result);
+        self.collect();
+        let mut found = None;
+        for (index, result) in self.character_results.drain(..) {
+            if found.is_none() && Some(index) == self.pending {
+                found = Some(result);
             }
         }
-        None
+        if found.is_some() {
+            self.pending = None;
+        }
+        found
     }
 }

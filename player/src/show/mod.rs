@@ -480,6 +480,13 @@ impl Show {
                 self.message(now_ms, why);
             }
         }
+        if let Some(scheme) = self.current.paint_wanted() {
+            let scheme = scheme.to_string();
+            self.loader.want_paint(&self.current.character, &scheme);
+        }
+        if let Some(ready) = self.loader.paint_ready() {
+            self.current.paint_arrived(gpu, ready);
+        }
         self.current.stream(gpu);
     }
 

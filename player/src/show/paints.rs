@@ -1,8 +1,9 @@
-//! A character's paint textures (FORMAT.md sections 9 and 10): decoded off
-//! the frame loop with the rest of the character, then put on the GPU one
-//! a frame, the scheme on show first, so that neither a character switch
-//! nor a scheme switch stalls a frame. Until a scheme's texture is there
-//! its face draws the colour column, as a pack without textures does.
+//! A character's paint textures (FORMAT.md sections 9 and 10) on the GPU:
+//! only those the scheme on show draws (one, or a split face's two), so a
+//! kiosk's memory does not grow with the schemes a pack offers. A texture
+//! is decoded off the frame loop (the loader thread: with its character,
+//! or on a scheme switch) and uploaded when it arrives; until then the
+//! face draws its colour column, as a pack without textures does.
 
 use lianpu_format::paint_frames::PaintFrames;
 use lianpu_format::texture::PaintTexture as TextureFile;
@@ -10,32 +11,92 @@ use lianpu_render::{Face, Gpu, Paint, PaintTexture};
 
 use crate::library::{Character, LoadError, LoadedPack};
 
+/// A texture decoded off the frame loop, for scheme slot `slot`.
+pub struct Decoded {
+    slot: usize,
+    width: u32,
+    height: u32,
+    levels: Vec<Vec<u8>>,
+}
+
 enum Slot {
     /// A split face, or a scheme of plain colours.
     None,
-    Decoded {
-        width: u32,
-        height: u32,
-        levels: Vec<Vec<u8>>,
-    },
+    /// It has a texture, not decoded or not wanted now.
+    Absent,
+    Decoded(Decoded),
     OnGpu(PaintTexture),
 }
 
 /// One character's textures, a slot per scheme in the manifest's order,
-/// and its paint frames.
+/// and its paint frames until they go to the face.
 pub struct Paints {
     frames: Option<Vec<u8>>,
     slots: Vec<Slot>,
 }
 
+fn format_error(file: &str) -> impl FnOnce(lianpu_format::FormatError) -> LoadError {
+    let file = file.to_string();
+    move |error| LoadError::Format { file, error }
+}
+
+/// The scheme slots whose textures `scheme` draws: itself, or a split's
+/// halves (the subject's left, model x >= 0, first).
+fn needs(character: &Character, scheme: &str) -> Option<[usize; 2]> {
+    let index = |id: &str| character.entry.schemes.iter().position(|s| s.id == id);
+    // A split made at run time, LEFT/RIGHT on the viewer's: the viewer's
+    // left is the subject's right.
+    if let Some((viewer_left, viewer_right)) = scheme.split_once('/') {
+        return Some([index(viewer_right)?, index(viewer_left)?]);
+    }
+    let i = index(scheme)?;
+    match &character.entry.schemes[i].split {
+        Some([l, r]) => Some([index(l)?, index(r)?]),
+        None => Some([i, i]),
+    }
+}
+
+/// Decodes the textures `scheme` draws (the loader thread's part of a
+/// scheme switch).
+pub fn decode_for(
+    character: &Character,
+    pack: &LoadedPack,
+    scheme: &str,
+) -> Result<Vec<Decoded>, LoadError> {
+    let mut out: Vec<Decoded> = Vec::new();
+    for slot in needs(character, scheme).into_iter().flatten() {
+        let Some(path) = &character.entry.schemes[slot].paint else {
+            continue;
+        };
+        if out.iter().any(|d| d.slot == slot) {
+            continue;
+        }
+        let file = TextureFile::parse(pack.file(path)?).map_err(format_error(path))?;
+        out.push(Decoded {
+            slot,
+            width: file.width,
+            height: file.height,
+            levels: file.decode_all().map_err(format_error(path))?,
+        });
+    }
+    Ok(out)
+}
+
 impl Paints {
-    /// Reads the paint frames and decodes every scheme's texture (the
-    /// loader thread's part).
-    pub fn decode(character: &Character, pack: &LoadedPack) -> Result<Paints, LoadError> {
+    /// Reads the paint frames and decodes the textures `scheme` draws
+    /// (the loader thread's part of a character switch).
+    pub fn decode(
+        character: &Character,
+        pack: &LoadedPack,
+        scheme: &str,
+    ) -> Result<Paints, LoadError> {
         let entry = &character.entry;
-        let format = |file: &str| {
-            let file = file.to_string();
-            move |error| LoadError::Format { file, error }
+        let absent = |s: &lianpu_format::pack::SchemeEntry| {
+            if s.paint.is_some() {
+                Slot::Absent
+            } else {
+                Slot::None
+            }
         };
         let Some(path) = &entry.paint_frames else {
             return Ok(Paints {
@@ -43,93 +104,77 @@ impl Paints {
                 slots: entry.schemes.iter().map(|_| Slot::None).collect(),
             });
         };
-        let frames = PaintFrames::parse(
-            pack.file(path)?,
-            character.tree_id(),
-            character.node_count(),
-        )
-        .map_err(format(path))?;
-        let slots = entry
-            .schemes
-            .iter()
-            .map(|s| {
-                let Some(path) = &s.paint else {
-                    return Ok(Slot::None);
-                };
-                let file = TextureFile::parse(pack.file(path)?).map_err(format(path))?;
-                Ok(Slot::Decoded {
-                    width: file.width,
-                    height: file.height,
-                    levels: file.decode_all().map_err(format(path))?,
-                })
-            })
-            .collect::<Result<Vec<_>, LoadError>>()?;
-        Ok(Paints {
+        let frames =
+            PaintFrames::parse(pack.file(path)?, character.tree_id(), character.node_count())
+                .map_err(format_error(path))?;
+        let mut paints = Paints {
             frames: Some(frames.bytes().to_vec()),
-            slots,
-        })
-    }
-
-    /// Uploads the paint frames to `face` (once, with the face).
-    pub fn frames_onto(
-        &mut self,
-        gpu: &Gpu,
-        face: &mut Face,
-    ) -> Result<(), lianpu_render::RenderError> {
-        match self.frames.take() {
-            Some(frames) => face.set_paint_frames(gpu, &frames),
-            None => Ok(()),
-        }
-    }
-
-    /// The schemes whose textures `scheme` draws: itself, or a split's
-    /// halves (the subject's left, model x >= 0, first).
-    fn needs(character: &Character, scheme: &str) -> Option<[usize; 2]> {
-        let index = |id: &str| character.entry.schemes.iter().position(|s| s.id == id);
-        // A split made at run time, LEFT/RIGHT on the viewer's: the
-        // viewer's left is the subject's right.
-        if let Some((viewer_left, viewer_right)) = scheme.split_once('/') {
-            return Some([index(viewer_right)?, index(viewer_left)?]);
-        }
-        let s = &character.entry.schemes[index(scheme)?];
-        match &s.split {
-            Some([l, r]) => Some([index(l)?, index(r)?]),
-            None => index(scheme).map(|i| [i, i]),
-        }
-    }
-
-    /// Puts the textures `scheme` draws on the GPU now.
-    pub fn upload_for(&mut self, gpu: &Gpu, character: &Character, scheme: &str) {
-        for i in Self::needs(character, scheme).into_iter().flatten() {
-            self.upload(gpu, i);
-        }
-    }
-
-    /// Puts one more decoded texture on the GPU; false when none is left.
-    pub fn upload_next(&mut self, gpu: &Gpu) -> bool {
-        match self
-            .slots
-            .iter()
-            .position(|s| matches!(s, Slot::Decoded { .. }))
-        {
-            Some(i) => {
-                self.upload(gpu, i);
-                true
-            }
-            None => false,
-        }
-    }
-
-    fn upload(&mut self, gpu: &Gpu, i: usize) {
-        let slot = std::mem::replace(&mut self.slots[i], Slot::None);
-        self.slots[i] = match slot {
-            Slot::Decoded {
-                width,
-                height,
-                levels,
-            } => Slot::OnGpu(PaintTexture::from_levels(gpu, width, height, &levels)),
-            other => other,
+            slots: entry.schemes.iter().map(absent).collect(),
         };
+        paints.accept(decode_for(character, pack, scheme)?);
+        Ok(paints)
+    }
+
+    /// Uploads the paint frames to `face` (once, with the face). A GPU too
+    /// small for them leaves the face in its colours, said in the log.
+    pub fn frames_onto(&mut self, gpu: &Gpu, face: &mut Face, character: &Character) {
+        if let Some(frames) = self.frames.take() {
+            if let Err(e) = face.set_paint_frames(gpu, &frames) {
+                tracing::warn!(
+                    "{}: drawn in its colours, without paint textures: {e}",
+                    character.entry.id
+                );
+                self.slots = self.slots.iter().map(|_| Slot::None).collect();
+            }
+        }
+    }
+
+    /// Takes textures decoded for this character.
+    pub fn accept(&mut self, decoded: Vec<Decoded>) {
+        for d in decoded {
+            if let Some(slot) = self.slots.get_mut(d.slot) {
+                if matches!(slot, Slot::Absent) {
+                    *slot = Slot::Decoded(d);
+                }
+            }
+        }
+    }
+
+    /// Whether `scheme` draws a texture that is neither on the GPU nor
+    /// decoded: the loader should decode it.
+    pub fn missing(&self, character: &Character, scheme: &str) -> bool {
+        needs(character, scheme)
+            .into_iter()
+            .flatten()
+            .any(|i| matches!(self.slots[i], Slot::Absent))
+    }
+
+    /// A texture `scheme` draws could not be read: it is drawn in its
+    /// colours from now on, not asked for again.
+    pub fn give_up(&mut self, character: &Character, scheme: &str) {
+        for i in needs(character, scheme).into_iter().flatten() {
+            if matches!(self.slots[i], Slot::Absent) {
+                self.slots[i] = Slot::None;
+            }
+        }
+    }
+
+    /// Puts the textures `scheme` draws on the GPU, and lets go of every
+    /// other; returns where its paint comes from now.
+    pub fn show(&mut self, gpu: &Gpu, character: &Character, scheme: &str) -> Paint<'_> {
+        let wanted = needs(character, scheme).unwrap_or([usize::MAX; 2]);
+        for (i, slot) in self.slots.iter_mut().enumerate() {
+            let taken = std::mem::replace(slot, Slot::None);
+            *slot = match taken {
+                Slot::None => Slot::None,
+                _ if !wanted.contains(&i) => Slot::Absent,
+                Slot::Decoded(d) => Slot::OnGpu(PaintTexture::from_levels(
+                    gpu, d.width, d.height, &d.levels,
+                )),
+                other => other,
+            };
+        }
+        self.paint_for(character, scheme)
     }
 
     /// Where `scheme`'s paint comes from now: its textures where they are
@@ -139,9 +184,9 @@ impl Paints {
             Slot::OnGpu(t) => Some(t),
             _ => None,
         };
-        match Self::needs(character, scheme) {
+        match needs(character, scheme) {
             Some([l, r]) => match (texture(l), texture(r)) {
-                (Some(l), Some(r)) if std::ptr::eq(l, r) => Paint::Texture(l),
+                (Some(t), Some(_)) if l == r => Paint::Texture(t),
                 (Some(l), Some(r)) => Paint::Split(l, r),
                 _ => Paint::Colours,
             },
