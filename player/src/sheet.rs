@@ -129,7 +129,9 @@ pub fn contact_sheet(
         y += label_h;
         for scheme in &entry.schemes {
             face.set_colours(gpu, &character.colours(pack, &scheme.id)?);
-            paints.accept(crate::show::paints::decode_for(&character, pack, &scheme.id)?);
+            paints.accept(crate::show::paints::decode_for(
+                &character, pack, &scheme.id,
+            )?);
             face.set_paint(gpu, paints.show(gpu, &character, &scheme.id));
             for (col, pose) in SHEET_POSES.iter().enumerate() {
                 let weights = if *pose == "neutral" {

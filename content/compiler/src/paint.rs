@@ -562,7 +562,8 @@ fn sample_gradients(face: &FaceGeometry, s: &Sample) -> Option<[Vec3; 2]> {
     let (d1, d2) = (t1 - t0, t2 - t0);
     let (a, b, c) = (e1.dot(e1), e1.dot(e2), e2.dot(e2));
     let det = a * c - b * b;
-    if !(det > 1e-6 * a * c) {
+    // Also false for NaN: a triangle with a non-finite corner.
+    if det.partial_cmp(&(1e-6 * a * c)) != Some(std::cmp::Ordering::Greater) {
         return None;
     }
     // The dual basis of the edges in their plane: f_i · e_j = δ_ij.

@@ -789,15 +789,15 @@ fn paint_textures_and_frames_are_checked_with_the_pack() {
     let painted = first.schemes.iter().find(|s| s.paint.is_some()).unwrap();
     let texture = painted.paint.clone().unwrap();
     assert!(first.paint_frames.is_some());
-    let edited =
-        |edit: &dyn Fn(&mut lianpu_format::pack::Manifest, &mut Vec<(String, Vec<u8>)>)| {
-            lianpu_content::packing::repacked(demo, None, |m, files| {
-                edit(m, files);
-                Ok(())
-            })
-            .unwrap()
-        };
-    let file = |files: &mut Vec<(String, Vec<u8>)>, path: &str| -> usize {
+    type Files = Vec<(String, Vec<u8>)>;
+    let edited = |edit: &dyn Fn(&mut lianpu_format::pack::Manifest, &mut Files)| {
+        lianpu_content::packing::repacked(demo, None, |m, files| {
+            edit(m, files);
+            Ok(())
+        })
+        .unwrap()
+    };
+    let file = |files: &mut Files, path: &str| -> usize {
         files.iter().position(|f| f.0 == path).unwrap()
     };
     // A byte of level 0's image data changed: its PNG checksum fails.

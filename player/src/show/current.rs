@@ -82,7 +82,9 @@ impl Current {
     /// The scheme on show, where its textures are still to be decoded.
     pub fn paint_wanted(&self) -> Option<&str> {
         let id = &self.character.entry.schemes[self.scheme].id;
-        self.paints.missing(&self.character, id).then_some(id.as_str())
+        self.paints
+            .missing(&self.character, id)
+            .then_some(id.as_str())
     }
 
     /// Textures the loader decoded: shown if they are this character's and
@@ -95,7 +97,10 @@ impl Current {
         match decoded {
             Ok(d) => self.paints.accept(d),
             Err(e) => {
-                tracing::warn!("{}: {scheme} drawn in its colours: {e:#}", character.entry.id);
+                tracing::warn!(
+                    "{}: {scheme} drawn in its colours: {e:#}",
+                    character.entry.id
+                );
                 self.paints.give_up(&self.character, &scheme);
                 return;
             }

@@ -128,7 +128,7 @@ enum Job {
 }
 
 enum Done {
-    Character(Ready),
+    Character(Box<Ready>),
     Paint(PaintReady),
 }
 
@@ -166,10 +166,10 @@ impl Loader {
                     }
                     for job in [character, paint].into_iter().flatten() {
                         let done = match job {
-                            Job::Character(index, id, scheme) => Done::Character((
+                            Job::Character(index, id, scheme) => Done::Character(Box::new((
                                 index,
                                 Prepared::with_scheme_index(&pack, &id, scheme),
-                            )),
+                            ))),
                             Job::Paint(character, scheme) => {
                                 let decoded = decode_for(&character, &pack, &scheme)
                                     .map_err(anyhow::Error::from);
@@ -196,7 +196,7 @@ impl Loader {
     fn collect(&mut self) {
         while let Ok(done) = self.results.try_recv() {
             match done {
-                Done::Character(r) => self.character_results.push(r),
+                Done::Character(r) => self.character_results.push(*r),
                 Done::Paint(r) => self.paint_results.push(r),
             }
         }

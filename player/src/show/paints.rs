@@ -104,9 +104,12 @@ impl Paints {
                 slots: entry.schemes.iter().map(|_| Slot::None).collect(),
             });
         };
-        let frames =
-            PaintFrames::parse(pack.file(path)?, character.tree_id(), character.node_count())
-                .map_err(format_error(path))?;
+        let frames = PaintFrames::parse(
+            pack.file(path)?,
+            character.tree_id(),
+            character.node_count(),
+        )
+        .map_err(format_error(path))?;
         let mut paints = Paints {
             frames: Some(frames.bytes().to_vec()),
             slots: entry.schemes.iter().map(absent).collect(),
@@ -168,9 +171,9 @@ impl Paints {
             *slot = match taken {
                 Slot::None => Slot::None,
                 _ if !wanted.contains(&i) => Slot::Absent,
-                Slot::Decoded(d) => Slot::OnGpu(PaintTexture::from_levels(
-                    gpu, d.width, d.height, &d.levels,
-                )),
+                Slot::Decoded(d) => {
+                    Slot::OnGpu(PaintTexture::from_levels(gpu, d.width, d.height, &d.levels))
+                }
                 other => other,
             };
         }

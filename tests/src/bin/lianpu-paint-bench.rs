@@ -117,7 +117,7 @@ fn ssim(reference: &RgbImage, other: &RgbImage) -> f64 {
     .unwrap_or(f64::NAN)
 }
 
-/// The ink edges: steps along rows in the reference where the luma changes
+/// The ink edges: steps along rows in the unlit reference where the luma changes
 /// by at least 30 within one pixel and is flat (within 12) for 4 pixels on
 /// each side, away from the background. Returns (row, x of the step).
 fn ink_edges(reference: &GrayImage, painted: &GrayImage) -> Vec<(u32, u32)> {
@@ -144,11 +144,17 @@ fn ink_edges(reference: &GrayImage, painted: &GrayImage) -> Vec<(u32, u32)> {
     out
 }
 
-/// 10%-90% width (px) of the step at (row, x) in `picture`, between the
-/// levels the reference has either side of it.
+/// 10%-90% width (px) of the step at (row, x) in `picture`, between its
+/// own levels 4 px either side (its shading is not the mesh's). None where
+/// the step there is less than half the reference's: the edge is lost or
+/// smeared past the window.
 fn edge_width(picture: &GrayImage, reference: &GrayImage, (y, x): (u32, u32)) -> Option<f32> {
     let at = |p: &GrayImage, dx: i32| p.get_pixel((x as i32 + dx) as u32, y)[0] as f32;
-    let (lo, hi) = (at(reference, -4), at(reference, 5));
+    let (lo, hi) = (at(picture, -4), at(picture, 5));
+    let step = at(reference, 5) - at(reference, -4);
+    if (hi - lo) * step.signum() < 0.5 * step.abs() {
+        return None;
+    }
     let profile: Vec<f32> = (-4..=5)
         .map(|d| (at(picture, d) - lo) / (hi - lo))
         .collect();
@@ -157,9 +163,6 @@ fn edge_width(picture: &GrayImage, reference: &GrayImage, (y, x): (u32, u32)) ->
             (w[0] < level && w[1] >= level).then(|| i as f32 + (level - w[0]) / (w[1] - w[0]))
         })
     };
-    if profile[0] > 0.1 || profile[profile.len() - 1] < 0.9 {
-        return None;
-    }
     Some(crossing(0.9)? - crossing(0.1)?)
 }
 
@@ -273,7 +276,18 @@ fn main() -> Result<()> {
                 .collect();
             reference.render(&gpu, &mask, None, &camera, Lighting::UNLIT, &target);
             let painted = luma(&rgb(w, h, &target.read_rgba(&gpu)?));
-            let edges = ink_edges(&mesh_luma, &painted);
+            // The ink edges are the painting's: found on the mesh unlit,
+            // so that no edge of light and shade counts as one.
+            reference.render(
+                &gpu,
+                &vertices,
+                texture.as_ref(),
+                &camera,
+                Lighting::UNLIT,
+                &target,
+            );
+            let unlit = luma(&rgb(w, h, &target.read_rgba(&gpu)?));
+            let edges = ink_edges(&unlit, &painted);
             let name = format!("{}-{pose}", entry.id);
             if pose == "neutral" {
                 if let Some(dir) = &args.pictures {
