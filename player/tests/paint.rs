@@ -10,7 +10,7 @@ use lianpu_content::reference::ReferenceMesh;
 use lianpu_player::library::Character;
 use lianpu_player::offscreen::{self, Shot};
 use lianpu_player::show::loader::{OnGpu, Prepared, WHOLE};
-use lianpu_render::{mesh_vertices, Lighting, MeshReference, Paint, PaintTexture, Shape, Target};
+use lianpu_render::{mesh_vertices, Lighting, MeshReference, Paint, PaintTexture, Target};
 
 use crate::common::{self, *};
 
@@ -75,12 +75,7 @@ impl Pictures {
         let target = Target::new(&self.rig.gpu, &self.rig.renderer, SIZE, SIZE);
         let shot = Shot {
             weights: weights.to_vec(),
-            rotation: [0.0; 3],
-            zoom: 1.0,
-            shape: Shape::Round,
-            threshold_px: 1.0,
-            small_px: 0.0,
-            light: Lighting::default(),
+            ..Shot::default()
         };
         let ch = self.on.character.clone();
         offscreen::render(
@@ -98,20 +93,13 @@ impl Pictures {
     /// The rig's triangles at `pose` (None: neutral) in `scheme`.
     fn mesh(&self, scheme: &str, pose: Option<&str>) -> Vec<u8> {
         let (_, mesh) = built();
-        let (positions, normals) = match pose {
-            None => (&mesh.neutral.0, &mesh.neutral.1),
-            Some(p) => {
-                let (_, pos, n) = mesh.poses.iter().find(|(name, ..)| name == p).unwrap();
-                (pos, n)
-            }
-        };
-        let colours = &mesh.colours.iter().find(|(id, _)| id == scheme).unwrap().1;
-        let uvs: Vec<[f32; 2]> = mesh.uvs.iter().map(|u| u.to_array()).collect();
+        let (positions, normals) = mesh.posed(pose).unwrap();
+        let colours = mesh.colours_of(scheme).unwrap();
         let vertices = mesh_vertices(
             &mesh.triangles,
             positions,
             normals,
-            &uvs,
+            &mesh.uvs,
             colours,
             &mesh.painted,
         );

@@ -897,3 +897,37 @@ fn the_widest_pack_within_the_rules_holds_the_rate_and_says_so() {
     );
     assert_eq!(rig.gpu.error_count(), 0);
 }
+
+#[test]
+fn a_scheme_switch_brings_its_texture_within_a_few_frames() {
+    let rig = rig();
+    let target = Target::new(&rig.gpu, &rig.renderer, 96, 72);
+    let mut show = show_with(&rig, KioskConfig::default());
+    let mut t = 0;
+    let (first, _) = draw(&rig, &mut show, &target, t);
+    assert!(first.textured, "the first face is drawn from its texture");
+    let before = show.kiosk.showing().scheme;
+    show.act(&Action::NextScheme, t);
+    assert_ne!(show.kiosk.showing().scheme, before);
+    // The loader decodes the new scheme's texture while the colour column
+    // stands in; it arrives within a few frames.
+    let mut arrived = None;
+    for n in 0..100 {
+        t += 16;
+        let (info, rgba) = draw(&rig, &mut show, &target, t);
+        assert!(
+            coverage(&rgba) > 0.05,
+            "frame {n} after the switch shows no face"
+        );
+        if info.textured
+            && info.showing.as_ref().map(|s| s.scheme) == Some(show.kiosk.showing().scheme)
+        {
+            arrived = Some(n);
+            break;
+        }
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+    let n = arrived.expect("the new scheme's texture arrived");
+    println!("the texture arrived {n} frames after the switch");
+    assert_eq!(rig.gpu.error_count(), 0);
+}

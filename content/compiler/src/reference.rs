@@ -25,6 +25,29 @@ pub struct ReferenceMesh {
     pub poses: Vec<(String, Vec<Vec3>, Vec<Vec3>)>,
 }
 
+impl ReferenceMesh {
+    /// Positions and normals at `pose` (None: the neutral face), where the
+    /// build has that pose.
+    pub fn posed(&self, pose: Option<&str>) -> Option<(&[Vec3], &[Vec3])> {
+        match pose {
+            None => Some((&self.neutral.0, &self.neutral.1)),
+            Some(p) => self
+                .poses
+                .iter()
+                .find(|(name, ..)| name == p)
+                .map(|(_, pos, n)| (pos.as_slice(), n.as_slice())),
+        }
+    }
+
+    /// Each vertex's colour in base scheme `scheme`.
+    pub fn colours_of(&self, scheme: &str) -> Option<&[[u8; 3]]> {
+        self.colours
+            .iter()
+            .find(|(id, _)| id == scheme)
+            .map(|(_, c)| c.as_slice())
+    }
+}
+
 pub fn build(
     rig: &Rig,
     neutral: &[Vec3],

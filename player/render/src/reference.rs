@@ -207,7 +207,7 @@ pub fn mesh_vertices(
     triangles: &[[u32; 3]],
     positions: &[Vec3],
     normals: &[Vec3],
-    uvs: &[[f32; 2]],
+    uvs: &[glam::Vec2],
     colours: &[[u8; 3]],
     painted: &[bool],
 ) -> Vec<MeshVertex> {
@@ -221,7 +221,7 @@ pub fn mesh_vertices(
                 MeshVertex {
                     position: positions[i].to_array(),
                     normal: normals[i].to_array(),
-                    uv: uvs[i],
+                    uv: uvs[i].to_array(),
                     colour: [c[0], c[1], c[2], if p { 255 } else { 0 }],
                 }
             })

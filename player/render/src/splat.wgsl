@@ -57,12 +57,16 @@ fn splat_vertex(vertex: u32, scale: f32, push_back: f32) -> VsOut {
     return out;
 }
 
+// The paint's footprint of a pixel: taken first, in uniform control flow,
+// so that the texture is sampled only for the pixels a splat keeps.
+fn paint_footprint(in: VsOut) -> mat2x2<f32> {
+    return mat2x2<f32>(dpdx(in.paint.xy), dpdy(in.paint.xy));
+}
+
 // The fragment's paint, in linear light: the texture where the splat has
-// a frame, else its colour. Derivatives first, in uniform control flow.
-fn fragment_paint(in: VsOut) -> vec3<f32> {
-    let gx = dpdx(in.paint.xy);
-    let gy = dpdy(in.paint.xy);
-    return paint_sample(in.paint.x >= -1.0, in.paint, gx, gy, in.colour);
+// a frame, else its colour.
+fn fragment_paint(in: VsOut, g: mat2x2<f32>) -> vec3<f32> {
+    return paint_sample(in.paint.x >= -1.0, in.paint, g[0], g[1], in.colour);
 }
 
 @vertex
@@ -72,7 +76,7 @@ fn vs(@builtin(vertex_index) v: u32) -> VsOut {
 
 @fragment
 fn fs(in: VsOut) -> @location(0) vec4<f32> {
-    let paint = fragment_paint(in);
+    let g = paint_footprint(in);
     if (draw_uniforms.shape == ROUND && dot(in.corner, in.corner) > 1.0) {
         discard;
     }
@@ -83,7 +87,7 @@ fn fs(in: VsOut) -> @location(0) vec4<f32> {
             discard;
         }
     }
-    return vec4<f32>(paint * in.shade, 1.0);
+    return vec4<f32>(fragment_paint(in, g) * in.shade, 1.0);
 }
 
 struct SphereOut {
@@ -96,11 +100,12 @@ struct SphereOut {
 // neighbouring spheres intersect as solids do.
 @fragment
 fn fs_sphere(in: VsOut) -> SphereOut {
-    let paint = fragment_paint(in);
+    let g = paint_footprint(in);
     let d2 = dot(in.corner, in.corner);
     if (d2 > 1.0) {
         discard;
     }
+    let paint = fragment_paint(in, g);
     let z = sqrt(1.0 - d2);
     let n = in.corner.x * draw_uniforms.right.xyz + in.corner.y * draw_uniforms.up.xyz + z * draw_uniforms.toward.xyz;
     let world = in.centre.xyz + n * in.centre.w;
@@ -133,12 +138,12 @@ fn vs_gauss(@builtin(vertex_index) v: u32) -> VsOut {
 
 @fragment
 fn fs_gauss(in: VsOut) -> @location(0) vec4<f32> {
-    let paint = fragment_paint(in);
+    let g = paint_footprint(in);
     let w = exp(-GAUSS_K * dot(in.corner, in.corner));
     if (w < 0.02) {
         discard;
     }
-    return vec4<f32>(paint * in.shade * w, w);
+    return vec4<f32>(fragment_paint(in, g) * in.shade * w, w);
 }
 
 // Gaussian pass 3: divide by the summed weight, fading to the background

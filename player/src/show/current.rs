@@ -34,6 +34,10 @@ pub struct Current {
     pub face: Face,
     pub scheme: usize,
     paints: Paints,
+    /// Frames are slow even with the samples at their narrowest: the
+    /// paint comes from the colour column, which costs no texture
+    /// lookups, until they widen again.
+    strained: bool,
 }
 
 impl Current {
@@ -53,6 +57,7 @@ impl Current {
             face: on.face,
             scheme,
             paints: on.paints,
+            strained: false,
         })
     }
 
@@ -73,10 +78,31 @@ impl Current {
             .colours(pack, id)
             .map_err(|e| format!("cannot switch to {id}: {e}"))?;
         self.face.set_colours(gpu, &colours);
-        let paint = self.paints.show(gpu, &self.character, id);
-        self.face.set_paint(gpu, paint);
         self.scheme = scheme;
+        self.bind_paint(gpu);
         Ok(())
+    }
+
+    /// Binds the paint the scheme on show draws now (its colours while
+    /// strained).
+    fn bind_paint(&mut self, gpu: &Gpu) {
+        let id = self.character.entry.schemes[self.scheme].id.clone();
+        let paint = self.paints.show(gpu, &self.character, &id);
+        let paint = if self.strained {
+            lianpu_render::Paint::Colours
+        } else {
+            paint
+        };
+        self.face.set_paint(gpu, paint);
+    }
+
+    /// Whether frames are slow with the samples at their narrowest (the
+    /// last step of grace on a slow GPU: textures off).
+    pub fn set_strained(&mut self, gpu: &Gpu, strained: bool) {
+        if strained != self.strained {
+            self.strained = strained;
+            self.bind_paint(gpu);
+        }
     }
 
     /// The scheme on show, where its textures are still to be decoded.
@@ -105,8 +131,7 @@ impl Current {
                 return;
             }
         }
-        let paint = self.paints.show(gpu, &self.character, &scheme);
-        self.face.set_paint(gpu, paint);
+        self.bind_paint(gpu);
     }
 
     /// Uploads a frame's worth more of a face still streaming in.

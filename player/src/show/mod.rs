@@ -86,6 +86,10 @@ pub struct FrameInfo {
     pub loaded: (u32, u32),
     /// The character drawn (the previous one while the next loads).
     pub drawn_character: usize,
+    /// Its paint came from its scheme's texture (false: its colour
+    /// column, while a texture is on its way, where there is none, or at
+    /// the narrowest samples of a slow GPU).
+    pub textured: bool,
     /// The caption shown: Chinese, English.
     pub caption: Option<(String, String)>,
 }
@@ -538,6 +542,10 @@ impl Show {
         let colour = &view;
         self.pacing.begin(&self.current.face);
         let (showing, clip_ms) = self.advance(gpu, renderer, now_ms);
+        // The last step of grace on a slow GPU: at the narrowest samples,
+        // the colour column instead of the textures' lookups.
+        let narrowest = self.pacing.leaf_reach() <= lianpu_anim::lod::MIN_LEAF_REACH * 1.001;
+        self.current.set_strained(gpu, narrowest);
         let caption = if self.opening.is_open() {
             let settings = current::DrawSettings {
                 threshold_px: self.pacing.threshold_px(),
@@ -602,6 +610,7 @@ impl Show {
             splat_room: self.current.face.splat_room(),
             loaded: self.current.face.loaded(),
             drawn_character: self.current.index,
+            textured: self.current.face.is_textured(),
             caption,
         }
     }

@@ -226,33 +226,23 @@ fn main() -> Result<()> {
             )?),
             None => None,
         };
-        let colours = &mesh
-            .colours
-            .iter()
-            .find(|(id, _)| *id == scheme.id)
-            .context("scheme colours")?
-            .1;
-        let uvs: Vec<[f32; 2]> = mesh.uvs.iter().map(|u| u.to_array()).collect();
+        let colours = mesh.colours_of(&scheme.id).context("scheme colours")?;
         for pose in &args.poses {
-            let (weights, positions, normals) = if pose == "neutral" {
-                (vec![], &mesh.neutral.0, &mesh.neutral.1)
+            let (weights, name) = if pose == "neutral" {
+                (vec![], None)
             } else {
                 let Some(i) = ch.poses.find(pose) else {
                     continue;
                 };
-                let (_, p, n) = mesh
-                    .poses
-                    .iter()
-                    .find(|(name, ..)| name == pose)
-                    .context("pose")?;
-                (vec![(i as u16, 1.0)], p, n)
+                (vec![(i as u16, 1.0)], Some(pose.as_str()))
             };
+            let (positions, normals) = mesh.posed(name).context("pose")?;
             let camera = lianpu_player::scene::framing(ch.head, [0.0; 3], 1.0, w, h);
             let vertices = mesh_vertices(
                 &mesh.triangles,
                 positions,
                 normals,
-                &uvs,
+                &mesh.uvs,
                 colours,
                 &mesh.painted,
             );

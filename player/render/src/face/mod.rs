@@ -687,6 +687,11 @@ impl Face {
         self.paint_mode = paint::mode(&paint);
     }
 
+    /// Whether its paint comes from a texture (`set_paint`).
+    pub fn is_textured(&self) -> bool {
+        self.paint_mode != 0
+    }
+
     /// Uploads this frame's feature level: region frames with stretch and
     /// residual reach, and the upper spheres.
     pub fn set_pose(&mut self, gpu: &Gpu, def: &Deformed, neutral: &[Frame]) {
