@@ -97,6 +97,21 @@ impl Painter {
         }
     }
 
+    /// The colour at `position` (neutral) and `uv` of a triangle whose first
+    /// vertex is `v`: a sample's, or a rig vertex's for the mesh reference.
+    pub fn colour_on(
+        &self,
+        eyes: &[Eye],
+        v: &crate::rig::Vertex,
+        position: Vec3,
+        uv: Vec2,
+    ) -> [u8; 3] {
+        match eyes::of(eyes, v.part) {
+            Some(eye) => self.eye_colour(eye.zone(v.surface, position)),
+            None => self.colour(v.surface, uv),
+        }
+    }
+
     /// The colour of a sample on an eye, by its zone there.
     pub fn eye_colour(&self, zone: Zone) -> [u8; 3] {
         match zone {
@@ -333,10 +348,7 @@ impl Schemes {
                     rig.vertices
                         .iter()
                         .zip(neutral)
-                        .map(|(v, &p)| match eyes::of(eyes, v.part) {
-                            Some(eye) => painter.eye_colour(eye.zone(v.surface, p)),
-                            None => painter.colour(v.surface, v.uv),
-                        })
+                        .map(|(v, &p)| painter.colour_on(eyes, v, p, v.uv))
                         .collect(),
                 )),
                 Plan::Split(_) => None,
@@ -364,10 +376,7 @@ impl Schemes {
                     .iter()
                     .map(|s| {
                         let v = rig.vertices[rig.triangles[s.triangle as usize][0] as usize];
-                        match eyes::of(eyes, v.part) {
-                            Some(eye) => painter.eye_colour(eye.zone(v.surface, s.position)),
-                            None => painter.colour(v.surface, s.uv),
-                        }
+                        painter.colour_on(eyes, &v, s.position, s.uv)
                     })
                     .collect(),
                 Plan::Split([l, r]) => {

@@ -8,7 +8,7 @@ use glam::Vec3;
 use lianpu_anim::cut::Camera;
 use wgpu::util::DeviceExt;
 
-use crate::face::{binding, PaintTexture};
+use crate::face::{DrawParts, PaintTexture};
 use crate::gpu::Gpu;
 use crate::renderer::{draw_uniforms, Lighting, Renderer, BACKGROUND};
 use crate::shape::Shape;
@@ -30,11 +30,10 @@ pub struct MeshVertex {
 pub struct MeshReference {
     pipeline: wgpu::RenderPipeline,
     uniforms: wgpu::Buffer,
-    /// Stand-ins for the splat draw's buffers the mesh does not read.
+    /// A stand-in for the splat draw's buffers the mesh does not read.
     unused: wgpu::Buffer,
-    layout: wgpu::BindGroupLayout,
-    none: wgpu::TextureView,
-    sampler: wgpu::Sampler,
+    /// The splat draw's bind group, over the uniforms and the stand-in.
+    parts: DrawParts,
 }
 
 impl MeshReference {
@@ -98,16 +97,17 @@ impl MeshReference {
                 mapped_at_creation: false,
             })
         };
+        let uniforms = storage(
+            "reference_uniforms",
+            std::mem::size_of::<crate::face::DrawUniforms>() as u64,
+        );
+        let unused = storage("reference_unused", 64);
+        let parts = DrawParts::new(layouts, &uniforms, &unused, &unused);
         MeshReference {
             pipeline,
-            uniforms: storage(
-                "reference_uniforms",
-                std::mem::size_of::<crate::face::DrawUniforms>() as u64,
-            ),
-            unused: storage("reference_unused", 64),
-            layout: layouts.draw.clone(),
-            none: layouts.paint.none.clone(),
-            sampler: layouts.paint.sampler.clone(),
+            uniforms,
+            unused,
+            parts,
         }
     }
 
@@ -133,36 +133,8 @@ impl MeshReference {
             contents: bytemuck::cast_slice(triangles),
             usage: wgpu::BufferUsages::VERTEX,
         });
-        let view = paint.map_or(&self.none, |p| &p.view);
-        use binding::*;
-        fn buffer(binding: u32, b: &wgpu::Buffer) -> wgpu::BindGroupEntry<'_> {
-            wgpu::BindGroupEntry {
-                binding,
-                resource: b.as_entire_binding(),
-            }
-        }
-        let bind = device.create_bind_group(&wgpu::BindGroupDescriptor {
-            label: Some("reference"),
-            layout: &self.layout,
-            entries: &[
-                buffer(DRAW_UNIFORMS, &self.uniforms),
-                buffer(DRAW_SPLATS, &self.unused),
-                buffer(DRAW_ARGS_IN_DRAW, &self.unused),
-                buffer(DRAW_PAINT_FRAMES, &self.unused),
-                wgpu::BindGroupEntry {
-                    binding: DRAW_PAINT_LEFT,
-                    resource: wgpu::BindingResource::TextureView(view),
-                },
-                wgpu::BindGroupEntry {
-                    binding: DRAW_PAINT_RIGHT,
-                    resource: wgpu::BindingResource::TextureView(view),
-                },
-                wgpu::BindGroupEntry {
-                    binding: DRAW_PAINT_SAMPLER,
-                    resource: wgpu::BindingResource::Sampler(&self.sampler),
-                },
-            ],
-        });
+        let view = paint.map_or(self.parts.none(), |p| &p.view);
+        let bind = self.parts.bind(device, &self.unused, [view, view]);
         let mut enc = device.create_command_encoder(&Default::default());
         {
             let mut pass = enc.begin_render_pass(&wgpu::RenderPassDescriptor {

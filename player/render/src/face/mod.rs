@@ -93,8 +93,9 @@ pub struct Face {
     paint_mode: u32,
 }
 
-/// The draw's bind group but for its paint.
-struct DrawParts {
+/// The draw's bind group but for its paint (a face's, and the mesh
+/// reference's, whose splat buffers stand unused).
+pub(crate) struct DrawParts {
     layout: wgpu::BindGroupLayout,
     uniforms: wgpu::Buffer,
     splats: wgpu::Buffer,
@@ -104,7 +105,28 @@ struct DrawParts {
 }
 
 impl DrawParts {
-    fn bind(
+    pub(crate) fn new(
+        layouts: &FaceLayouts,
+        uniforms: &wgpu::Buffer,
+        splats: &wgpu::Buffer,
+        draw_args: &wgpu::Buffer,
+    ) -> DrawParts {
+        DrawParts {
+            layout: layouts.draw.clone(),
+            uniforms: uniforms.clone(),
+            splats: splats.clone(),
+            draw_args: draw_args.clone(),
+            none: layouts.paint.none.clone(),
+            sampler: layouts.paint.sampler.clone(),
+        }
+    }
+
+    /// The texture bound where there is no paint.
+    pub(crate) fn none(&self) -> &wgpu::TextureView {
+        &self.none
+    }
+
+    pub(crate) fn bind(
         &self,
         device: &wgpu::Device,
         frames: &wgpu::Buffer,
@@ -474,14 +496,7 @@ impl Face {
             "advance",
             &[(VISIT_GROUPS, &visit_groups)],
         );
-        let draw_parts = DrawParts {
-            layout: layouts.draw.clone(),
-            uniforms: draw_uniforms.clone(),
-            splats: splats.clone(),
-            draw_args: draw_args.clone(),
-            none: layouts.paint.none.clone(),
-            sampler: layouts.paint.sampler.clone(),
-        };
+        let draw_parts = DrawParts::new(layouts, &draw_uniforms, &splats, &draw_args);
         let paint_frames = buffer(device, "paint_frames", 16, storage);
         let draw_bind = draw_parts.bind(device, &paint_frames, [&draw_parts.none; 2]);
         let count_reader = CountReader::new(device);
