@@ -196,15 +196,4 @@ impl Paints {
             None => Paint::Colours,
         }
     }
-
-    /// Bytes of texture on the GPU.
-    pub fn gpu_bytes(&self) -> u64 {
-        self.slots
-            .iter()
-            .map(|s| match s {
-                Slot::OnGpu(t) => t.gpu_bytes(),
-                _ => 0,
-            })
-            .sum()
-    }
 }
