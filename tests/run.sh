@@ -59,6 +59,15 @@ echo "== the panel firmware (RP2040): ELF, UF2 and size"
 (unset CARGO_TARGET_DIR; bash controller_fw/firmware/build.sh)
 echo "== the panel's USB device read back on the host (its own workspace)"
 (unset CARGO_TARGET_DIR; cd controller_fw/usb && cargo test -q)
+echo "== rp2040js for the firmware on an emulated RP2040 (npm ci: the version and checksum in package-lock.json)"
+if ! command -v node >/dev/null || ! command -v npm >/dev/null; then
+    echo "installing nodejs npm"
+    sudo=""
+    [ "$(id -u)" -eq 0 ] || sudo=sudo
+    $sudo apt-get update -qq
+    $sudo env DEBIAN_FRONTEND=noninteractive apt-get install -y -qq nodejs npm
+fi
+(cd controller_fw/rp2040-emu && npm ci --no-audit --no-fund --loglevel=error)
 echo "== the panel logic for the emulated micro:bit (qemu test)"
 (unset CARGO_TARGET_DIR; bash controller_fw/qemu-microbit/build.sh)
 
@@ -69,6 +78,7 @@ cargo clippy --workspace --all-targets -q -- -D warnings
 for fw in controller_fw/firmware controller_fw/qemu-microbit controller_fw/usb; do
     (cd "$fw" && cargo fmt --check && cargo clippy --release -q -- -D warnings)
 done
+(cd controller_fw/firmware && cargo clippy --release -q --features stall-test -- -D warnings)
 
 echo "== deploy/check.sh (scripts, systemd units)"
 bash deploy/check.sh

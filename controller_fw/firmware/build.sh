@@ -5,8 +5,13 @@
 set -euo pipefail
 cd "$(dirname "$0")"
 rustup target list --installed 2>/dev/null | grep -q thumbv6m-none-eabi || rustup target add thumbv6m-none-eabi
-cargo build --release -q
 elf=target/thumbv6m-none-eabi/release/lianpu-panel-firmware
+# The test build first (the emulator's watchdog test: its loop stalls while
+# GPIO 9 is low), kept under its own name; then the panel's own, last, so
+# that the ELF at $elf is the one to flash.
+cargo build --release -q --features stall-test
+python3 elf2uf2.py "$elf" target/lianpu-panel-firmware-stall-test.uf2
+cargo build --release -q
 python3 elf2uf2.py "$elf" target/lianpu-panel-firmware.uf2
 # What the boot ROM needs, checked without a Pico.
 python3 check-image.py "$elf" target/lianpu-panel-firmware.uf2

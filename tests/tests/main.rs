@@ -5,3 +5,4 @@ mod hid;
 mod panel;
 mod python_client;
 mod qemu;
+mod rp2040_emu;

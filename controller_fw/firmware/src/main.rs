@@ -62,7 +62,12 @@ fn main() -> ! {
         &mut pac.RESETS,
     );
     let pwm = hal::pwm::Slices::new(pac.PWM, &mut pac.RESETS);
-    let (mut buttons, mut leds) = pins::take(gpio, pwm);
+    let pins::Wired {
+        mut buttons,
+        mut leds,
+        #[cfg(feature = "stall-test")]
+        mut stall,
+    } = pins::take(gpio, pwm);
     let timer = hal::Timer::new(pac.TIMER, &mut pac.RESETS, &clocks);
     let _ = clocks.system_clock.freq();
 
@@ -132,6 +137,12 @@ fn main() -> ! {
             continue;
         }
         last_ms = now_ms;
+        #[cfg(feature = "stall-test")]
+        if stall.is_low().unwrap_or(false) {
+            // What a hung loop does: nothing, and no feeding.
+            #[allow(clippy::empty_loop)]
+            loop {}
+        }
         watchdog.feed();
         let mut raw = 0u16;
         for (i, b) in buttons.iter_mut().enumerate() {

@@ -60,7 +60,18 @@ impl Leds {
     }
 }
 
-pub fn take(pins: Pins, mut pwm: Slices) -> ([Button; BUTTONS], Leds) {
+/// The test build's stall line (`stall-test`): GPIO 9, unused on a panel.
+#[cfg(feature = "stall-test")]
+pub type StallLine = Pin<rp2040_hal::gpio::bank0::Gpio9, FunctionSioInput, PullUp>;
+
+pub struct Wired {
+    pub buttons: [Button; BUTTONS],
+    pub leds: Leds,
+    #[cfg(feature = "stall-test")]
+    pub stall: StallLine,
+}
+
+pub fn take(pins: Pins, mut pwm: Slices) -> Wired {
     let buttons = [
         pins.gpio2.into_pull_up_input().into_dyn_pin(),
         pins.gpio3.into_pull_up_input().into_dyn_pin(),
@@ -87,5 +98,10 @@ pub fn take(pins: Pins, mut pwm: Slices) -> ([Button; BUTTONS], Leds) {
         s7: pwm.pwm7,
         s0: pwm.pwm0,
     };
-    (buttons, leds)
+    Wired {
+        buttons,
+        leds,
+        #[cfg(feature = "stall-test")]
+        stall: pins.gpio9.into_pull_up_input(),
+    }
 }
