@@ -13,6 +13,7 @@
 //   {"op":"gpio","pin":N,"high":bool}       drive an input line
 //   {"op":"pwm","pin":N}                    what drives the pin and its duty
 //   {"op":"cpu"}                            this process's CPU time
+//   {"op":"state"}                          the core's PC, and whether it waits (WFI)
 // A reply carries the emulated time ("us") and the "events" seen since the last one: IN packets on
 // endpoints 1 to 15 ({"ep","hex","us"}), bus resets and watchdog resets.
 // Times ("us") are emulated microseconds since the first power-on.
