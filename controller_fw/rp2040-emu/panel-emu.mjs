@@ -5,7 +5,7 @@
 // does, and leaves what to ask (enumeration, the protocol) to its caller.
 //
 // It speaks JSON lines on stdin and stdout, one reply per command:
-//   {"op":"boot"}                           power on (boot ROM, then boot2 from flash)
+//   {"op":"boot"}                           power on again (into boot2; the boot ROM mapped)
 //   {"op":"run","ms":N}                     run N ms of emulated time
 //   {"op":"control","setup":"hex16","data":"hex"?,"ms":N?}
 //                                           one control transfer; IN data back
