@@ -23,7 +23,7 @@ import { readFileSync } from 'node:fs';
 import { createInterface } from 'node:readline';
 import { dirname, join } from 'node:path';
 import { fileURLToPath } from 'node:url';
-import { BasePeripheral, RP2040, ConsoleLogger, LogLevel } from 'rp2040js';
+import { RP2040, ConsoleLogger, LogLevel } from 'rp2040js';
 
 const here = dirname(fileURLToPath(import.meta.url));
 // bootrom-b1.bin: see NOTICE.md (pico-bootrom B1, as rp2040js's demo carries it).
@@ -32,48 +32,6 @@ const FLASH_BASE = 0x10000000;
 const WATCHDOG_BASE = 0x40058;
 const NS_PER_CYCLE = 8; // 125 MHz, what the firmware's PLL sets
 const FUNCSEL_PWM = 4;
-const VREG_AND_CHIP_RESET_BASE = 0x40064;
-
-// rp2040js leaves VREG_AND_CHIP_RESET unimplemented, and an unimplemented
-// register reads as all ones: the boot ROM's reset handler then sees
-// CHIP_RESET.PSM_RESTART_FLAG (a debugger's restart) and waits for the
-// debugger for ever. These are the registers' values after power-on
-// (RP2040 datasheet, 2.10.6).
-class VregAndChipReset extends BasePeripheral {
-  constructor(rp2040) {
-    super(rp2040, 'VREG_AND_CHIP_RESET');
-    this.vreg = 0xb1;
-    this.bod = 0x91;
-    this.chipReset = 1 << 8; // HAD_POR
-  }
-  readUint32(offset) {
-    switch (offset) {
-      case 0x0:
-        return this.vreg;
-      case 0x4:
-        return this.bod;
-      case 0x8:
-        return this.chipReset;
-    }
-    return super.readUint32(offset);
-  }
-  writeUint32(offset, value) {
-    switch (offset) {
-      case 0x0:
-        this.vreg = value & 0xf3;
-        return;
-      case 0x4:
-        this.bod = value & 0xf1;
-        return;
-      case 0x8:
-        // PSM_RESTART_FLAG is cleared by writing it; the rest reads only.
-        this.chipReset &= ~(this.rawWriteValue & (1 << 24));
-        return;
-    }
-    super.writeUint32(offset, value);
-  }
-}
-
 function fail(message) {
   process.stderr.write(`panel-emu: ${message}\n`);
   process.exit(2);
@@ -151,19 +109,12 @@ class Panel {
     if (this.mcu) this.baseNs += this.mcu.clock.nanos;
     const mcu = new RP2040();
     mcu.logger = new ConsoleLogger(LogLevel.Error);
-    mcu.peripherals[VREG_AND_CHIP_RESET_BASE] = new VregAndChipReset(mcu);
     mcu.loadBootrom(this.bootrom);
     for (const { addr, data } of this.flash) mcu.flash.set(data, addr);
     // Unwired lines float; the panel's buttons have pull-ups to 3.3 V.
     for (let pin = 0; pin < 30; pin++) {
       mcu.gpio[pin].setInputValue(this.lines.get(pin) ?? true);
     }
-    // The flash's chip select idles high through its pull-up: low is the
-    // BOOTSEL button, and the boot ROM would start its USB drive instead.
-    // Its pad's reset value (0x5a: input enabled, pull-up) is the silicon's;
-    // rp2040js starts every pad with its input disabled.
-    mcu.qspi[1].padValue = 0x5a;
-    mcu.qspi[1].setInputValue(true);
     this.mcu = mcu;
     this.resetPending = false;
     this.control = null;
@@ -183,9 +134,11 @@ class Panel {
       this.resetPending = true;
     };
     // Into boot2 as the boot ROM leaves it, with the boot ROM mapped for
-    // the functions the firmware looks up in its table. The boot ROM's own
-    // flash boot cannot run here: it reads boot2 through the SSI's FIFO,
-    // which rp2040js does not model (check-image.py checks boot2's CRC).
+    // the flash functions the firmware looks up in its table (the unique
+    // id). The boot ROM's own reset handler cannot boot here: rp2040js
+    // reads the unmodelled CHIP_RESET as all ones (a debugger's restart:
+    // the ROM waits for it), and its SSI gives no data for the reads that
+    // load boot2 (check-image.py checks boot2's CRC instead).
     mcu.core.SP = 0x20041f00;
     mcu.core.PC = FLASH_BASE;
   }
