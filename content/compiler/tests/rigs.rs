@@ -105,6 +105,14 @@ fn reference() -> &'static Built {
 /// thresholds or at the clear cornea's edge). Matched by place, not by
 /// index: a sample more or less early on must not shift the rest.
 fn assert_same_samples(name: &str, got: &Built) {
+    assert_samples_within(name, got, 1e-3, 1.0, 1e-4);
+}
+
+/// Each of the demo rig's samples has one in `got` within `distance`
+/// (model units: cm) with its normal within `degrees` and its texture
+/// coordinates within `uv`, for 99% of them.
+fn assert_samples_within(name: &str, got: &Built, distance: f32, degrees: f32, uv: f32) {
+    let cos = degrees.to_radians().cos();
     let want = reference();
     let (a, b) = (&want.internals[0].samples, &got.internals[0].samples);
     assert!(
@@ -113,8 +121,7 @@ fn assert_same_samples(name: &str, got: &Built) {
         b.len(),
         a.len()
     );
-    const CELL: f32 = 1e-3;
-    let cell = |p: glam::Vec3| (p / CELL).floor().as_ivec3();
+    let cell = |p: glam::Vec3| (p / distance).floor().as_ivec3();
     let mut grid: std::collections::HashMap<glam::IVec3, Vec<usize>> = Default::default();
     for (i, y) in b.iter().enumerate() {
         grid.entry(cell(y.position)).or_default().push(i);
@@ -131,9 +138,9 @@ fn assert_same_samples(name: &str, got: &Built) {
                             .flatten()
                             .any(|&j| {
                                 let y = &b[j];
-                                x.position.distance(y.position) < 1e-3
-                                    && x.normal.dot(y.normal) > 0.9998
-                                    && x.uv.distance(y.uv) < 1e-4
+                                x.position.distance(y.position) < distance
+                                    && x.normal.dot(y.normal) > cos
+                                    && x.uv.distance(y.uv) < uv
                             })
                     })
                 })
@@ -153,6 +160,12 @@ fn assert_same_samples(name: &str, got: &Built) {
 /// under a transformed node since the cornea's samples left the eyes).
 fn assert_same_face(name: &str, got: &Built) {
     assert_same_samples(name, got);
+    assert_same_pose_errors(name, got, 0.1);
+}
+
+/// The pose errors the build reports: the largest within `max_mm` of the
+/// demo rig's, the rms within 0.05 mm.
+fn assert_same_pose_errors(name: &str, got: &Built, max_mm: f32) {
     let (pa, pb) = (
         &reference().report.characters[0].poses,
         &got.report.characters[0].poses,
@@ -161,7 +174,7 @@ fn assert_same_face(name: &str, got: &Built) {
     for (x, y) in pa.iter().zip(pb) {
         assert_eq!(x.name, y.name);
         assert!(
-            (x.max_error_mm - y.max_error_mm).abs() < 0.1
+            (x.max_error_mm - y.max_error_mm).abs() < max_mm
                 && (x.rms_error_mm - y.rms_error_mm).abs() < 0.05,
             "{name}: pose {}: error {} mm (rms {}), the demo rig gives {} (rms {})",
             x.name,
@@ -794,4 +807,95 @@ fn a_face_whose_uvs_span_a_corner_of_its_painting_is_said() {
         e.contains("the face's texture coordinates span only") && e.contains("-vtf"),
         "{e}"
     );
+}
+
+/// Runs npm's gltfpack (installed by tests/run.sh) on `input`.
+fn gltfpack(input: &Path, output: &Path, flags: &[&str]) {
+    let cli =
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/tools/node_modules/gltfpack/cli.js");
+    assert!(
+        cli.exists(),
+        "gltfpack is missing: (cd content/compiler/tests/tools && npm ci) (tests/run.sh does)"
+    );
+    let run = std::process::Command::new("node")
+        .arg(&cli)
+        .args(flags)
+        .arg("-i")
+        .arg(input)
+        .arg("-o")
+        .arg(output)
+        .output()
+        .expect("node is missing: apt-get install nodejs npm (tests/run.sh does)");
+    assert!(
+        run.status.success(),
+        "gltfpack {flags:?}: {}",
+        String::from_utf8_lossy(&run.stderr)
+    );
+}
+
+/// The demo rig as the real gltfpack 1.3 rewrites it, with a painted
+/// scheme. Its default output (no UVs where no texture needs them) is
+/// refused naming `-kv`; with `-kv` alone the UVs are quantised into a
+/// transform it drops, which is said naming `-vtf`; without `-km` the parts
+/// are merged into one primitive, refused naming `-km`; with the materials,
+/// float UVs and the extras (the target names) kept, it builds the demo
+/// face: samples within 0.1 mm of the demo rig's (14-bit positions),
+/// normals within 3° (8-bit), paint coordinates within two texels.
+#[test]
+fn rigs_the_real_gltfpack_wrote_build_the_demo_face_or_name_its_flag() {
+    let dir = tempfile::tempdir().unwrap();
+    let rig = gltf_writer::write(gltf_writer::demo(SHAPES), Variant::REFERENCE, dir.path());
+    let prepare = |flags: &[&str]| {
+        let d = dir.path().join(format!("gltfpack{}", flags.join("")));
+        std::fs::create_dir_all(&d).unwrap();
+        let out = d.join("rig.glb");
+        gltfpack(&rig, &out, flags);
+        let src = sources(&d, &out, Some("cm"));
+        write(
+            &d,
+            "face.svg",
+            r##"<svg xmlns="http://www.w3.org/2000/svg" width="64" height="64"><rect width="64" height="64" fill="#b3171d"/><rect width="32" height="64" fill="#121214"/></svg>"##,
+        );
+        let toml = std::fs::read_to_string(d.join("character.toml")).unwrap();
+        let toml = toml.replacen("palette = {", "face = \"face.svg\"\npalette = {", 1);
+        std::fs::write(d.join("character.toml"), toml).unwrap();
+        (d, src)
+    };
+    let (_, src) = prepare(&[]);
+    let e = build_with(&src, 4000, None)
+        .err()
+        .expect("a painted scheme on gltfpack's default output (no UVs) is refused")
+        .to_string();
+    assert!(e.contains("no UVs") && e.contains("-kv"), "{e}");
+
+    let (d, src) = prepare(&["-kv"]);
+    let run = build_cli(&src, &d.join("a.lpk"), 500);
+    let stderr = String::from_utf8_lossy(&run.stderr);
+    assert!(
+        stderr.contains("texture coordinates span only") && stderr.contains("-vtf"),
+        "gltfpack -kv: {stderr}"
+    );
+
+    // Without -km it merges the face, the back of the head and the eyes
+    // into one primitive, whose UVs span two tiles.
+    let (_, src) = prepare(&["-kv", "-vtf"]);
+    let e = build_with(&src, 4000, None)
+        .err()
+        .expect("parts merged into one primitive are refused")
+        .to_string();
+    assert!(
+        e.contains("outside its texture tile") && e.contains("-km"),
+        "{e}"
+    );
+
+    let flags = ["-km", "-kv", "-vtf", "-ke"];
+    let (_, src) = prepare(&flags);
+    let kept = build_with(&src, 4000, None).unwrap_or_else(|e| panic!("gltfpack {flags:?}: {e}"));
+    // Paint coordinates within 1e-3 (two texels of 2,048): a sample's
+    // place moves with the quantised positions, and its UV with it.
+    let name = format!("gltfpack {flags:?}");
+    assert_samples_within(&name, &kept, 1e-2, 3.0, 1e-3);
+    // The largest pose error within 0.25 mm: the eyes' turn ("look") moves
+    // a quantised eyeball's worst sample by 0.11 mm.
+    assert_same_pose_errors(&name, &kept, 0.25);
 }

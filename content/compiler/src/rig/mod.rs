@@ -240,7 +240,12 @@ impl Rig {
                 return Err(SourceError::new(
                     path,
                     format!("vertex {i} ({:?})", v.surface),
-                    format!("UV {:?} lies outside its texture tile", v.uv.to_array()),
+                    format!(
+                        "UV {:?} lies outside its texture tile (each part's UVs lie in one UDIM \
+                         tile; a tool that merges primitives with their materials puts several \
+                         parts in one: gltfpack keeps them apart with -km)",
+                        v.uv.to_array()
+                    ),
                 ));
             }
         }
