@@ -17,7 +17,7 @@ use lianpu_anim::lod::{FrameStats, LodConfig, LodController};
 use lianpu_anim::pose::{self, Deformed};
 use lianpu_format::tree::SplatTree;
 use lianpu_render::{
-    splat_for, Cut, Face, Gpu, Lighting, Renderer, Shape, SmallRaster, Target, View,
+    splat_for, Cut, Face, Gpu, Lighting, PassTimer, Renderer, Shape, SmallRaster, Target, View,
 };
 use serde::Serialize;
 
@@ -128,6 +128,130 @@ pub struct PathFigures {
     pub median_ms: f32,
     pub p99_ms: f32,
     pub splats: u32,
+    /// Where the frames' time went (medians over the timed frames).
+    pub breakdown: Breakdown,
+}
+
+/// A path's frame in parts, each the median over the timed frames, ms.
+/// The CPU's parts follow one another and make the frame; the GPU's passes
+/// run inside `wait`.
+#[derive(Debug, Default, Serialize)]
+pub struct Breakdown {
+    /// The clip sampled and the regions' frames posed (the deformation).
+    pub pose_ms: f32,
+    /// The upper tree's bounding spheres (GPU cut paths).
+    pub upper_spheres_ms: f32,
+    /// Region records and residuals packed and queued (GPU cut paths), or
+    /// the splats uploaded (the CPU reference path).
+    pub uploads_ms: f32,
+    /// The CPU reference path's cut and its splats (QSplat's recursion).
+    pub cpu_cut_ms: f32,
+    /// The frame's commands encoded and submitted.
+    pub encode_ms: f32,
+    /// Waiting for the GPU to finish the frame.
+    pub wait_ms: f32,
+    /// Each pass's GPU time, in the frame's order (timestamp queries;
+    /// empty where the device has none).
+    pub passes: Vec<PassMs>,
+    /// From the first pass's start to the last pass's end: the passes and
+    /// the clears and copies between them.
+    pub gpu_span_ms: f32,
+}
+
+#[derive(Debug, Serialize)]
+pub struct PassMs {
+    pub pass: String,
+    pub ms: f32,
+}
+
+impl Breakdown {
+    /// The CPU's parts together: the frame, measured piece by piece.
+    pub fn cpu_sum_ms(&self) -> f32 {
+        self.pose_ms
+            + self.upper_spheres_ms
+            + self.uploads_ms
+            + self.cpu_cut_ms
+            + self.encode_ms
+            + self.wait_ms
+    }
+
+    /// One line: "pose 1.2, upper 0.3, ... = 66.0 ms; GPU cut 40.0, draw 20.0 (span 61.0)".
+    pub fn line(&self) -> String {
+        let mut cpu = vec![format!("pose {:.1}", self.pose_ms)];
+        for (name, ms) in [
+            ("upper spheres", self.upper_spheres_ms),
+            ("CPU cut", self.cpu_cut_ms),
+            ("uploads", self.uploads_ms),
+        ] {
+            if ms > 0.0 {
+                cpu.push(format!("{name} {ms:.1}"));
+            }
+        }
+        cpu.push(format!("encode {:.1}", self.encode_ms));
+        cpu.push(format!("wait {:.1}", self.wait_ms));
+        let gpu = if self.passes.is_empty() {
+            "no GPU timestamps".to_string()
+        } else {
+            let passes: Vec<String> = self
+                .passes
+                .iter()
+                .map(|p| format!("{} {:.1}", p.pass, p.ms))
+                .collect();
+            format!("GPU {} (span {:.1})", passes.join(", "), self.gpu_span_ms)
+        };
+        format!("{} = {:.1} ms; {gpu}", cpu.join(", "), self.cpu_sum_ms())
+    }
+}
+
+/// Per-frame parts, gathered for their medians.
+#[derive(Default)]
+struct Parts {
+    pose: Vec<f32>,
+    upper_spheres: Vec<f32>,
+    uploads: Vec<f32>,
+    cpu_cut: Vec<f32>,
+    encode: Vec<f32>,
+    wait: Vec<f32>,
+    passes: Vec<(&'static str, Vec<f32>)>,
+    span: Vec<f32>,
+}
+
+fn median(v: &[f32]) -> f32 {
+    if v.is_empty() {
+        return 0.0;
+    }
+    let mut v = v.to_vec();
+    v.sort_by(f32::total_cmp);
+    v[v.len() / 2]
+}
+
+impl Parts {
+    fn pass(&mut self, pass: &'static str, ms: f32) {
+        match self.passes.iter_mut().find(|(p, _)| *p == pass) {
+            Some((_, v)) => v.push(ms),
+            None => self.passes.push((pass, vec![ms])),
+        }
+    }
+
+    fn breakdown(&self) -> Breakdown {
+        Breakdown {
+            pose_ms: median(&self.pose),
+            upper_spheres_ms: median(&self.upper_spheres),
+            uploads_ms: median(&self.uploads),
+            cpu_cut_ms: median(&self.cpu_cut),
+            encode_ms: median(&self.encode),
+            wait_ms: median(&self.wait),
+            passes: self
+                .passes
+                .iter()
+                .map(|(p, v)| PassMs {
+                    pass: p.to_string(),
+                    ms: median(v),
+                })
+                .collect(),
+            gpu_span_ms: median(&self.span),
+        }
+    }
 }
 
 #[derive(Debug, Serialize)]
@@ -191,6 +315,8 @@ pub struct ControllerFigures {
 struct Bench<'a> {
     gpu: &'a Gpu,
     renderer: &'a Renderer,
+    /// Per-pass GPU times, where the device has timestamps.
+    timer: Option<PassTimer>,
     character: Arc<Character>,
     /// Parsed once: the CPU reference path walks it every frame.
     tree: SplatTree<'a>,
@@ -216,6 +342,7 @@ impl<'a> Bench<'a> {
         Ok(Bench {
             gpu,
             renderer,
+            timer: PassTimer::new(gpu),
             character,
             face,
             first_children: tree.first_children(),
@@ -248,16 +375,20 @@ impl<'a> Bench<'a> {
         let mut stats = FrameStats::default();
         let started = Instant::now();
         let mut last_splats = 0;
+        let mut parts = Parts::default();
+        let ms = |t: Instant| t.elapsed().as_secs_f32() * 1000.0;
         for frame in 0..settings.frames + 2 {
             let t0 = Instant::now();
             let (def, rotation) = self.pose(frame);
+            let pose_ms = ms(t0);
             let head = if scene.portrait {
                 self.character.head
             } else {
                 scene::whole_sphere(self.character.bounds)
             };
             let camera = scene::framing(head, rotation, scene.zoom, scene.width, scene.height);
-            let cut_kind = match path {
+            let t1 = Instant::now();
+            let (cut_kind, cpu_cut_ms, upper_ms, uploads_ms) = match path {
                 Cut::Uploaded => {
                     let spheres = pose::spheres(tree, &def, &self.character.neutral);
                     let drawn = pose::drawn_radii(tree, &def, &spheres);
@@ -278,12 +409,20 @@ impl<'a> Bench<'a> {
                         })
                         .collect();
                     last_splats = splats.len() as u32;
+                    let cpu_cut_ms = ms(t1);
+                    let t2 = Instant::now();
                     self.face.upload_splats(self.gpu, &splats);
-                    Cut::Uploaded
+                    (Cut::Uploaded, cpu_cut_ms, 0.0, ms(t2))
                 }
                 other => {
                     self.face.set_pose(self.gpu, &def, &self.character.neutral);
-                    other
+                    let t = self.face.pose_times();
+                    (
+                        other,
+                        0.0,
+                        t.upper_spheres.as_secs_f32() * 1000.0,
+                        t.uploads.as_secs_f32() * 1000.0,
+                    )
                 }
             };
             let view = View {
@@ -293,11 +432,34 @@ impl<'a> Bench<'a> {
                 shape: settings.shape,
                 light: Lighting::default(),
             };
-            self.renderer.render_to(self.gpu, &self.face, &view, target);
+            let t3 = Instant::now();
+            self.renderer
+                .render_to_timed(self.gpu, &self.face, &view, target, self.timer.as_ref());
+            let encode_ms = ms(t3);
+            let t4 = Instant::now();
             self.gpu.wait()?;
+            let wait_ms = ms(t4);
+            let took = t0.elapsed().as_secs_f32();
+            // Read after the frame's time is taken.
+            let passes = match &self.timer {
+                Some(t) => Some(t.read(self.gpu)?),
+                None => None,
+            };
             // Two warm-up frames (pipeline compilation, first uploads).
             if frame >= 2 {
-                stats.record(t0.elapsed().as_secs_f32(), 0, f32::INFINITY);
+                stats.record(took, 0, f32::INFINITY);
+                parts.pose.push(pose_ms);
+                parts.upper_spheres.push(upper_ms);
+                parts.uploads.push(uploads_ms);
+                parts.cpu_cut.push(cpu_cut_ms);
+                parts.encode.push(encode_ms);
+                parts.wait.push(wait_ms);
+                if let Some((times, span)) = passes {
+                    for p in times {
+                        parts.pass(p.pass, p.ms as f32);
+                    }
+                    parts.span.push(span as f32);
+                }
             }
             if frame >= 4 && started.elapsed().as_secs_f32() > settings.max_seconds {
                 break;
@@ -312,6 +474,7 @@ impl<'a> Bench<'a> {
             median_ms: stats.frame_quantile(0.5).unwrap_or(0.0) * 1000.0,
             p99_ms: stats.frame_quantile(0.99).unwrap_or(0.0) * 1000.0,
             splats: last_splats,
+            breakdown: parts.breakdown(),
         })
     }
 }
@@ -531,6 +694,74 @@ pub fn table_row(f: &SceneFigures) -> String {
     )
 }
 
+/// Each path's breakdown under its scene's row.
+pub fn breakdown_lines(f: &SceneFigures) -> Vec<String> {
+    let mut paths = vec![("GPU path", &f.gpu), ("hybrid", &f.hybrid)];
+    if let Some(p) = &f.hybrid_two_pass {
+        paths.push(("hybrid 2-pass", p));
+    }
+    paths.push(("CPU reference", &f.cpu));
+    paths.push(("draw everything", &f.everything));
+    paths
+        .into_iter()
+        .map(|(name, p)| format!("  {name:<16} {}", p.breakdown.line()))
+        .collect()
+}
+
+/// What the figures were measured on: two tables compare only beside it.
+#[derive(Debug, Serialize)]
+pub struct Machine {
+    /// /proc/cpuinfo's model name.
+    pub cpu: String,
+    pub cpu_threads: usize,
+    /// The adapter's name (llvmpipe's says its LLVM and vector width),
+    /// driver and driver info.
+    pub adapter: String,
+    pub driver: String,
+    pub backend: String,
+    /// LP_NUM_THREADS where set (llvmpipe's rasteriser threads; it uses
+    /// one per CPU thread otherwise).
+    pub llvmpipe_threads: Option<String>,
+    pub timestamps: bool,
+}
+
+impl Machine {
+    pub fn here(gpu: &Gpu) -> Machine {
+        let cpu = std::fs::read_to_string("/proc/cpuinfo")
+            .ok()
+            .and_then(|t| {
+                t.lines()
+                    .find(|l| l.starts_with("model name"))
+                    .and_then(|l| l.split_once(':'))
+                    .map(|(_, v)| v.trim().to_string())
+            })
+            .unwrap_or_else(|| "unknown".into());
+        let i = &gpu.adapter_info;
+        Machine {
+            cpu,
+            cpu_threads: std::thread::available_parallelism().map_or(1, |n| n.get()),
+            adapter: i.name.clone(),
+            driver: format!("{} {}", i.driver, i.driver_info).trim().to_string(),
+            backend: format!("{:?}", i.backend),
+            llvmpipe_threads: std::env::var("LP_NUM_THREADS").ok(),
+            timestamps: gpu.has_timestamps(),
+        }
+    }
+
+    pub fn line(&self) -> String {
+        format!(
+            "{} ({} threads); {} ({}, {}); llvmpipe threads {}; GPU timestamps {}",
+            self.cpu,
+            self.cpu_threads,
+            self.adapter,
+            self.driver,
+            self.backend,
+            self.llvmpipe_threads.as_deref().unwrap_or("default"),
+            if self.timestamps { "yes" } else { "no" }
+        )
+    }
+}
+
 /// `bench`: frame-time figures of the GPU, CPU-reference and
 /// draw-everything paths.
 #[derive(clap::Args, Debug)]
@@ -614,12 +845,8 @@ pub fn run_command(
     json: Option<&std::path::Path>,
 ) -> anyhow::Result<()> {
     use anyhow::Context;
-    println!(
-        "lianpu-player bench on {} ({:?}), {} CPU threads",
-        gpu.adapter_info.name,
-        gpu.adapter_info.backend,
-        std::thread::available_parallelism().map_or(1, |n| n.get())
-    );
+    let machine = Machine::here(gpu);
+    println!("lianpu-player bench on {}", machine.line());
     let chosen: Vec<Scene> = SCENES
         .iter()
         .filter(|s| filter.is_none_or(|f| s.name.contains(f)))
@@ -637,7 +864,12 @@ pub fn run_command(
             &id,
             &chosen,
             settings,
-            |f| println!("{}", table_row(f)),
+            |f| {
+                println!("{}", table_row(f));
+                for line in breakdown_lines(f) {
+                    println!("{line}");
+                }
+            },
         )?);
         if let (0, Some((fps, size))) = (i, controller) {
             held = Some(run_controller(
@@ -668,6 +900,7 @@ pub fn run_command(
     }
     if let Some(json) = json {
         let doc = serde_json::json!({
+            "machine": machine,
             "adapter": gpu.adapter_info.name,
             "backend": format!("{:?}", gpu.adapter_info.backend),
             "scenes": all,
@@ -689,6 +922,7 @@ mod tests {
             median_ms: p99_ms / 2.0,
             p99_ms,
             splats: 1,
+            breakdown: Breakdown::default(),
         }
     }
 

@@ -88,7 +88,8 @@ impl Gpu {
         }
         let (device, queue) = pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor {
             label: Some("lianpu"),
-            required_features: adapter.features() & ATOMICS_64,
+            // Timestamps for the bench's per-pass times, where the adapter has them.
+            required_features: adapter.features() & (ATOMICS_64 | wgpu::Features::TIMESTAMP_QUERY),
             required_limits: limits(adapter.limits()),
             ..Default::default()
         }))
@@ -117,6 +118,13 @@ impl Gpu {
     /// The device can keep depth and colour in one 64-bit atomic.
     pub fn has_atomics_64(&self) -> bool {
         self.device.features().contains(ATOMICS_64)
+    }
+
+    /// The device can time passes (`PassTimer`).
+    pub fn has_timestamps(&self) -> bool {
+        self.device
+            .features()
+            .contains(wgpu::Features::TIMESTAMP_QUERY)
     }
 
     /// The device is gone (driver reset, GPU removed): rebuild everything

@@ -17,12 +17,14 @@ mod renderer;
 mod shape;
 mod target;
 mod text;
+mod timing;
 mod upscale;
 
 pub use dissolve::Dissolve;
 pub use error::RenderError;
 pub use face::{
-    splat_for, Drawn, Face, FaceLayouts, FaceMemory, FacePlan, Paint, PaintTexture, Source, Splat,
+    splat_for, Drawn, Face, FaceLayouts, FaceMemory, FacePlan, Paint, PaintTexture, PoseTimes,
+    Source, Splat,
 };
 pub use formats::OFFSCREEN_FORMAT;
 pub use gpu::{instance_descriptor, Gpu};
@@ -32,6 +34,7 @@ pub use renderer::{Cut, Lighting, Renderer, SmallRaster, View, BACKGROUND};
 pub use shape::Shape;
 pub use target::{Attachments, Target, TargetLayouts};
 pub use text::{CpuText, TextBlock, TextLayer};
+pub use timing::{PassTime, PassTimer};
 pub use upscale::Upscale;
 
 #[cfg(test)]

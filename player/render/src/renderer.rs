@@ -9,6 +9,7 @@ use crate::formats::{ACCUM_FORMAT, DEPTH_FORMAT};
 use crate::gpu::Gpu;
 use crate::shape::Shape;
 use crate::target::{Attachments, TargetLayouts};
+use crate::timing::PassTimer;
 
 /// Which splats a frame draws.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -476,6 +477,22 @@ impl Renderer {
         colour: &wgpu::TextureView,
         attachments: &Attachments,
     ) {
+        self.render_timed(gpu, face, view, colour, attachments, None);
+    }
+
+    /// `render`, each pass timed by `timer` where one is given (read it
+    /// with `PassTimer::read` after the frame).
+    pub fn render_timed(
+        &self,
+        gpu: &Gpu,
+        face: &Face,
+        view: &View,
+        colour: &wgpu::TextureView,
+        attachments: &Attachments,
+        timer: Option<&PassTimer>,
+    ) {
+        let compute_times = |pass| timer.and_then(|t| t.compute(pass));
+        let render_times = |pass| timer.and_then(|t| t.render(pass));
         let View {
             camera,
             cut,
@@ -520,7 +537,7 @@ impl Renderer {
         if cut != Cut::Uploaded {
             let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
                 label: Some("cut"),
-                timestamp_writes: None,
+                timestamp_writes: compute_times("cut"),
             });
             pass.push_debug_group("cut");
             pass.set_bind_group(0, &face.cut_bind, &[]);
@@ -552,7 +569,7 @@ impl Renderer {
             };
             let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
                 label: Some("raster"),
-                timestamp_writes: None,
+                timestamp_writes: compute_times("raster"),
             });
             pass.push_debug_group("raster small splats");
             pass.set_bind_group(0, &face.draw_bind, &[]);
@@ -597,6 +614,7 @@ impl Renderer {
                         wgpu::LoadOp::Clear(1.0),
                         wgpu::StoreOp::Store,
                     ),
+                    timestamp_writes: render_times("gauss_depth"),
                     ..Default::default()
                 });
                 if hybrid {
@@ -616,7 +634,7 @@ impl Renderer {
             if hybrid {
                 let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
                     label: Some("gauss_small_accum"),
-                    timestamp_writes: None,
+                    timestamp_writes: compute_times("gauss_small_accum"),
                 });
                 pass.push_debug_group("accumulate small splats");
                 pass.set_pipeline(&self.gauss_small_accum);
@@ -637,6 +655,7 @@ impl Renderer {
                         wgpu::LoadOp::Load,
                         wgpu::StoreOp::Discard,
                     ),
+                    timestamp_writes: render_times("gauss_accum"),
                     ..Default::default()
                 });
                 pass.push_debug_group("accumulate large splats");
@@ -648,6 +667,7 @@ impl Renderer {
             let mut pass = enc.begin_render_pass(&wgpu::RenderPassDescriptor {
                 label: Some("normalise"),
                 color_attachments: &[colour_attachment(colour, wgpu::LoadOp::Clear(clear))],
+                timestamp_writes: render_times("normalise"),
                 ..Default::default()
             });
             pass.push_debug_group("normalise");
@@ -671,6 +691,7 @@ impl Renderer {
                     wgpu::LoadOp::Clear(1.0),
                     wgpu::StoreOp::Discard,
                 ),
+                timestamp_writes: render_times("draw"),
                 ..Default::default()
             });
             if hybrid {
@@ -691,6 +712,9 @@ impl Renderer {
             pass.draw_indirect(&face.draw_args, 0);
             pass.pop_debug_group();
         }
+        if let Some(t) = timer {
+            t.resolve(&mut enc);
+        }
         gpu.queue.submit([enc.finish()]);
     }
 
@@ -700,7 +724,26 @@ impl Renderer {
 
     /// `render` into an offscreen target.
     pub fn render_to(&self, gpu: &Gpu, face: &Face, view: &View, target: &crate::target::Target) {
-        self.render(gpu, face, view, &target.colour_view, &target.attachments);
+        self.render_to_timed(gpu, face, view, target, None);
+    }
+
+    /// `render_to`, each pass timed by `timer`.
+    pub fn render_to_timed(
+        &self,
+        gpu: &Gpu,
+        face: &Face,
+        view: &View,
+        target: &crate::target::Target,
+        timer: Option<&PassTimer>,
+    ) {
+        self.render_timed(
+            gpu,
+            face,
+            view,
+            &target.colour_view,
+            &target.attachments,
+            timer,
+        );
     }
 }
 

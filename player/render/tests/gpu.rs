@@ -448,3 +448,66 @@ fn the_key_light_brightens_the_side_it_comes_from() {
     let paint = unlit[0] / unlit[1];
     assert!((0.8..1.25).contains(&paint), "unlit halves {unlit:?}");
 }
+
+/// The bench's per-pass times: each pass the frame encodes is named in
+/// order and timed, and the passes fit inside their span. Shapes and paths
+/// encode different passes, so a pass left untimed or misnamed shows.
+#[test]
+fn each_pass_of_a_frame_is_timed_by_name() {
+    let gpu = gpu();
+    let Some(timer) = lianpu_render::PassTimer::new(&gpu) else {
+        panic!("{} has no timestamp queries", gpu.adapter_info.name);
+    };
+    let ch = character("guan-yu");
+    let camera = front_camera(160);
+    let renderer = Renderer::new(&gpu, OFFSCREEN_FORMAT);
+    let target = Target::new(&gpu, &renderer, 160, 160);
+    let mut face = Face::new(&gpu, &renderer, &ch.tree, ch.colours("classic").bytes()).unwrap();
+    face.set_pose(&gpu, &ch.deformed(&[]), &ch.neutral);
+    let hybrid = Cut::Hybrid {
+        threshold_px: 1.0,
+        small_px: 3.0,
+    };
+    let cases: [(Shape, Cut, &[&str]); 4] = [
+        (Shape::Round, Cut::Lod(1.0), &["cut", "draw"]),
+        (Shape::Round, hybrid, &["cut", "raster", "draw"]),
+        (
+            Shape::Gaussian,
+            Cut::Lod(1.0),
+            &["cut", "gauss_depth", "gauss_accum", "normalise"],
+        ),
+        (
+            Shape::Gaussian,
+            hybrid,
+            &[
+                "cut",
+                "raster",
+                "gauss_depth",
+                "gauss_small_accum",
+                "gauss_accum",
+                "normalise",
+            ],
+        ),
+    ];
+    for (shape, cut, want) in cases {
+        let view = View {
+            camera: &camera,
+            leaf_reach: f32::INFINITY,
+            cut,
+            shape,
+            light: Lighting::default(),
+        };
+        renderer.render_to_timed(&gpu, &face, &view, &target, Some(&timer));
+        let (passes, span) = timer.read(&gpu).unwrap();
+        let names: Vec<&str> = passes.iter().map(|p| p.pass).collect();
+        assert_eq!(names, want, "{shape:?} {cut:?}");
+        let sum: f64 = passes.iter().map(|p| p.ms).sum();
+        assert!(
+            passes.iter().all(|p| p.ms > 0.0) && sum <= span * 1.001 + 1e-3 && span > 0.0,
+            "{shape:?} {cut:?}: {passes:?} in a span of {span} ms"
+        );
+        eprintln!("{shape:?} {cut:?}: {passes:?}, span {span:.2} ms");
+    }
+    // Read without a frame between: nothing, not the last frame again.
+    assert_eq!(timer.read(&gpu).unwrap(), (Vec::new(), 0.0));
+}

@@ -44,6 +44,8 @@ pub(crate) const NODE_CHUNKS: usize = 4;
 
 pub struct Face {
     count_reader: CountReader,
+    /// What the last `set_pose` spent on the CPU (the bench's breakdown).
+    pose_times: PoseTimes,
     /// The buffers this face holds on the GPU, by what sizes them.
     memory: FaceMemory,
     node_count: u32,
@@ -213,6 +215,15 @@ fn cut_bind_group(
         "cut",
         fixed.chain([(binding::CUT_RESIDUALS, residuals)]),
     )
+}
+
+/// The CPU's share of `Face::set_pose`.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct PoseTimes {
+    /// The upper tree's bounding spheres, from the posed regions.
+    pub upper_spheres: std::time::Duration,
+    /// The region records and residuals packed, and every write queued.
+    pub uploads: std::time::Duration,
 }
 
 /// A face's GPU buffers by what sizes them.
@@ -518,6 +529,7 @@ impl Face {
         };
         let face = Face {
             count_reader,
+            pose_times: PoseTimes::default(),
             memory,
             node_count: n as u32,
             d_scale: plan.header.d_scale,
@@ -710,6 +722,9 @@ impl Face {
     /// Uploads this frame's feature level: region frames with stretch and
     /// residual reach, and the upper spheres.
     pub fn set_pose(&mut self, gpu: &Gpu, def: &Deformed, neutral: &[Frame]) {
+        let started = std::time::Instant::now();
+        let spheres = lianpu_anim::pose::upper_spheres(&self.upper_tree, def, neutral);
+        let upper_spheres = started.elapsed();
         let regions: Vec<RegionGpu> = def
             .frames
             .iter()
@@ -724,7 +739,7 @@ impl Face {
                 n: f.n.extend(0.0).to_array(),
             })
             .collect();
-        let upper: Vec<UpperGpu> = lianpu_anim::pose::upper_spheres(&self.upper_tree, def, neutral)
+        let upper: Vec<UpperGpu> = spheres
             .iter()
             .zip(&self.upper_normals)
             .map(|(&(c, r), n)| UpperGpu {
@@ -765,6 +780,15 @@ impl Face {
                 .write_buffer(&self.cut_residuals, 0, bytemuck::cast_slice(&list));
         }
         self.residual_count = list.len() as u32;
+        self.pose_times = PoseTimes {
+            upper_spheres,
+            uploads: started.elapsed() - upper_spheres,
+        };
+    }
+
+    /// What the last `set_pose` spent on the CPU.
+    pub fn pose_times(&self) -> PoseTimes {
+        self.pose_times
     }
 
     /// The CPU reference path's splats, drawn by the next
