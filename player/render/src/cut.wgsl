@@ -61,9 +61,8 @@ struct Splat {
     _pad: u32,
 }
 
-// One non-instanced draw of six vertices per splat (software rasterisers
-// run instanced draws an instance at a time); `advance` keeps the vertex
-// count in step with the splat count.
+// The splat counts; the draw itself is `draw_chunks`'s, which `advance`
+// keeps in step with them. (The vertex count is no longer drawn from.)
 struct DrawArgs {
     vertex_count: u32,
     instance_count: u32,
@@ -380,6 +379,22 @@ fn visit(
     }
 }
 
+// One indexed draw of up to SPLATS_PER_CHUNK quads: four vertices and six
+// 16-bit indices a splat, so a vertex shader runs four times a splat where
+// a non-indexed list ran it six (software rasterisers run instanced draws
+// an instance at a time, so no instancing either).
+struct DrawChunk {
+    index_count: u32,
+    instance_count: u32,
+    first_index: u32,
+    base_vertex: u32,
+    first_instance: u32,
+}
+
+const SPLATS_PER_CHUNK: u32 = 16384u;
+
+@group(1) @binding(3) var<storage, read_write> draw_chunks: array<DrawChunk>;
+
 // One thread: the next frontier becomes the one to visit.
 @compute @workgroup_size(1)
 fn advance() {
@@ -391,8 +406,13 @@ fn advance() {
     visit_groups[1] = (groups + 65534u) / 65535u;
     visit_groups[2] = 1u;
     let large = min(atomicLoad(&draw_args.splats), cut_uniforms.splat_capacity);
-    draw_args.vertex_count = 6u * large;
+    draw_args.vertex_count = 4u * large;
     draw_args.instance_count = 1u;
+    for (var k = 0u; k < arrayLength(&draw_chunks); k++) {
+        let first = k * SPLATS_PER_CHUNK;
+        let n = min(large - min(large, first), SPLATS_PER_CHUNK);
+        draw_chunks[k] = DrawChunk(6u * n, 1u, 0u, 4u * first, 0u);
+    }
     let small = min(atomicLoad(&draw_args.small), cut_uniforms.splat_capacity - large);
     let raster = (small + 63u) / 64u;
     visit_groups[3] = min(raster, 65535u);

@@ -122,6 +122,8 @@ enum SmallPasses {
 
 pub struct Renderer {
     pub colour_format: wgpu::TextureFormat,
+    /// Every face's quads, one chunk's worth (`Face::draw_splats`).
+    quad_indices: wgpu::Buffer,
     /// What every face's bind groups are made for.
     face_layouts: FaceLayouts,
     /// What every target's bind groups are made for.
@@ -419,8 +421,17 @@ impl Renderer {
             None,
             &layout(&[Some(draw_layout), Some(accum_layout), Some(resolve_layout)]),
         );
+        let quad_indices = {
+            use wgpu::util::DeviceExt;
+            device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+                label: Some("quad_indices"),
+                contents: bytemuck::cast_slice(&crate::face::records::quad_indices()),
+                usage: wgpu::BufferUsages::INDEX,
+            })
+        };
         Renderer {
             colour_format,
+            quad_indices,
             face_layouts,
             target_layouts: targets,
             small,
@@ -628,7 +639,7 @@ impl Renderer {
                 pass.push_debug_group("large splats' depth");
                 pass.set_pipeline(&self.gauss_depth);
                 pass.set_bind_group(0, &face.draw_bind, &[]);
-                pass.draw_indirect(&face.draw_args, 0);
+                face.draw_splats(&mut pass, &self.quad_indices);
                 pass.pop_debug_group();
             }
             if hybrid {
@@ -661,7 +672,7 @@ impl Renderer {
                 pass.push_debug_group("accumulate large splats");
                 pass.set_pipeline(&self.gauss_accum);
                 pass.set_bind_group(0, &face.draw_bind, &[]);
-                pass.draw_indirect(&face.draw_args, 0);
+                face.draw_splats(&mut pass, &self.quad_indices);
                 pass.pop_debug_group();
             }
             let mut pass = enc.begin_render_pass(&wgpu::RenderPassDescriptor {
@@ -709,7 +720,7 @@ impl Renderer {
                 &self.opaque
             });
             pass.set_bind_group(0, &face.draw_bind, &[]);
-            pass.draw_indirect(&face.draw_args, 0);
+            face.draw_splats(&mut pass, &self.quad_indices);
             pass.pop_debug_group();
         }
         if let Some(t) = timer {

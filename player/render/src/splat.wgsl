@@ -9,9 +9,10 @@
 // splat_common.wgsl, prepended.
 
 fn splat_vertex(vertex: u32, scale: f32, push_back: f32) -> VsOut {
-    let inst = vertex / 6u;
-    // Two triangles, (0 1 2) (2 1 3), in the corner numbering below.
-    let v = (0x312210u >> ((vertex % 6u) * 4u)) & 0xfu;
+    // Four vertices a splat, indexed as two triangles (0 1 2) (2 1 3) in
+    // the corner numbering below (face/records.rs's quad_indices).
+    let inst = vertex / 4u;
+    let v = vertex % 4u;
     var out: VsOut;
     if (inst >= draw_uniforms.splat_capacity) {
         out.position = vec4<f32>(0.0, 0.0, -1.0, 1.0);

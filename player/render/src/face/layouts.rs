@@ -27,6 +27,7 @@ pub(crate) mod binding {
     pub const FRONTIER_IN: u32 = 0;
     pub const FRONTIER_OUT: u32 = 1;
     pub const VISIT_GROUPS: u32 = 2;
+    pub const DRAW_CHUNKS: u32 = 3;
     // splat_common.wgsl and raster.wgsl, group 0: the same splat list and
     // counts the cut wrote, read by the draw and the compute rasteriser.
     pub const DRAW_UNIFORMS: u32 = 0;
@@ -39,7 +40,7 @@ pub(crate) mod binding {
 
     /// (group, binding, WGSL variable) in cut.wgsl.
     #[cfg(test)]
-    pub const IN_CUT: [(u32, u32, &str); 16] = [
+    pub const IN_CUT: [(u32, u32, &str); 17] = [
         (0, CUT_UNIFORMS, "cut_uniforms"),
         (0, CUT_NODES, "cut_nodes"),
         (0, CUT_FIRST_CHILD, "cut_first_child"),
@@ -56,6 +57,7 @@ pub(crate) mod binding {
         (1, FRONTIER_IN, "frontier_in"),
         (1, FRONTIER_OUT, "frontier_out"),
         (1, VISIT_GROUPS, "visit_groups"),
+        (1, DRAW_CHUNKS, "draw_chunks"),
     ];
     /// (group, binding, WGSL variable) of the face's own buffers in
     /// splat_common.wgsl with raster.wgsl.
@@ -108,7 +110,8 @@ pub struct FaceLayouts {
     pub(crate) cut: wgpu::BindGroupLayout,
     /// cut.wgsl's `visit` group 1: the frontier read and the one written.
     pub(crate) frontier: wgpu::BindGroupLayout,
-    /// cut.wgsl's `advance` group 1: the next dispatch's size.
+    /// cut.wgsl's `advance` group 1: the next dispatch's size and the
+    /// draw's chunks.
     pub(crate) advance: wgpu::BindGroupLayout,
     /// splat_common.wgsl's group 0: the uniforms, the splat list and its
     /// counts, the paint frames and textures, for the draw and the compute
@@ -155,7 +158,7 @@ impl FaceLayouts {
                 ],
             ),
             frontier: layout("frontier", &[e(FRONTIER_IN, c, ro), e(FRONTIER_OUT, c, rw)]),
-            advance: layout("advance", &[e(VISIT_GROUPS, c, rw)]),
+            advance: layout("advance", &[e(VISIT_GROUPS, c, rw), e(DRAW_CHUNKS, c, rw)]),
             draw: layout(
                 "draw",
                 &[

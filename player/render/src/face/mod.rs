@@ -74,6 +74,9 @@ pub struct Face {
     pub(crate) frontier_binds: [wgpu::BindGroup; 2],
     pub(crate) visit_groups: wgpu::Buffer,
     pub(crate) advance_bind: wgpu::BindGroup,
+    /// The draw's chunks (`records::chunk_args`), written by `advance`.
+    draw_chunks: wgpu::Buffer,
+    chunks: u32,
     cut_uniforms: wgpu::Buffer,
     draw_uniforms: wgpu::Buffer,
     cut_regions: wgpu::Buffer,
@@ -502,10 +505,18 @@ impl Face {
                 &[(FRONTIER_IN, &frontier_b), (FRONTIER_OUT, &frontier_a)],
             ),
         ];
+        let chunks = splat_capacity.div_ceil(records::SPLATS_PER_CHUNK).max(1);
+        let draw_chunks = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+            label: Some("draw_chunks"),
+            contents: bytemuck::cast_slice(&records::chunk_args(0, chunks)),
+            usage: wgpu::BufferUsages::STORAGE
+                | wgpu::BufferUsages::INDIRECT
+                | wgpu::BufferUsages::COPY_DST,
+        });
         let advance_bind = bind(
             &layouts.advance,
             "advance",
-            &[(VISIT_GROUPS, &visit_groups)],
+            &[(VISIT_GROUPS, &visit_groups), (DRAW_CHUNKS, &draw_chunks)],
         );
         let draw_parts = DrawParts::new(layouts, &draw_uniforms, &splats, &draw_args);
         let paint_frames = buffer(device, "paint_frames", 16, storage);
@@ -523,6 +534,7 @@ impl Face {
                 &cut_uniforms,
                 &draw_uniforms,
                 &draw_args,
+                &draw_chunks,
                 &residuals,
                 &count_reader.staging,
             ]),
@@ -553,6 +565,8 @@ impl Face {
             frontier_binds,
             visit_groups,
             advance_bind,
+            draw_chunks,
+            chunks,
             cut_uniforms,
             draw_uniforms,
             cut_regions: regions,
@@ -802,5 +816,19 @@ impl Face {
             0,
             bytemuck::cast_slice(&[VERTICES_PER_SPLAT * n as u32, 1, 0, 0, n as u32, 0, 0, 0]),
         );
+        gpu.queue.write_buffer(
+            &self.draw_chunks,
+            0,
+            bytemuck::cast_slice(&records::chunk_args(n as u32, self.chunks)),
+        );
+    }
+
+    /// Draws the splat list's large splats in `pass` (its pipeline and
+    /// groups set), chunk by chunk, with the renderer's quad indices.
+    pub(crate) fn draw_splats(&self, pass: &mut wgpu::RenderPass<'_>, quad_indices: &wgpu::Buffer) {
+        pass.set_index_buffer(quad_indices.slice(..), wgpu::IndexFormat::Uint16);
+        for k in 0..self.chunks as u64 {
+            pass.draw_indexed_indirect(&self.draw_chunks, k * records::CHUNK_ARGS_BYTES);
+        }
     }
 }

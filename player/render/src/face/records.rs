@@ -73,7 +73,37 @@ pub(crate) const SPLAT_BYTES: u64 = std::mem::size_of::<Splat>() as u64;
 /// Draw arguments (vertex count, instance count, first vertex, first
 /// instance) then the cut's splat count, as cut.wgsl's `DrawArgs`.
 pub(crate) const DRAW_ARGS: [u32; 8] = [0, 1, 0, 0, 0, 0, 0, 0];
-pub(crate) const VERTICES_PER_SPLAT: u32 = 6;
+/// A splat's quad: four vertices, two triangles of six indices.
+pub(crate) const VERTICES_PER_SPLAT: u32 = 4;
+pub(crate) const INDICES_PER_SPLAT: u32 = 6;
+/// Splats per indexed draw: their vertices fit 16-bit indices, and one
+/// small index buffer serves every chunk through its base vertex.
+pub(crate) const SPLATS_PER_CHUNK: u32 = 16_384;
+/// One chunk's `draw_indexed_indirect` arguments (index count, instance
+/// count, first index, base vertex, first instance), as cut.wgsl's
+/// `DrawChunk`.
+pub(crate) const CHUNK_ARGS_BYTES: u64 = 20;
+
+/// The chunks' draw arguments for `large` splats out of `chunks` chunks.
+pub(crate) fn chunk_args(large: u32, chunks: u32) -> Vec<[u32; 5]> {
+    (0..chunks)
+        .map(|k| {
+            let first = k * SPLATS_PER_CHUNK;
+            let n = large.saturating_sub(first).min(SPLATS_PER_CHUNK);
+            [INDICES_PER_SPLAT * n, 1, 0, VERTICES_PER_SPLAT * first, 0]
+        })
+        .collect()
+}
+
+/// The index buffer's contents: each chunk's quads as (0 1 2) (2 1 3).
+pub(crate) fn quad_indices() -> Vec<u16> {
+    (0..SPLATS_PER_CHUNK)
+        .flat_map(|q| {
+            let b = (4 * q) as u16;
+            [b, b + 1, b + 2, b + 2, b + 1, b + 3]
+        })
+        .collect()
+}
 
 /// The face-independent part of a frame's cut parameters (the face adds
 /// its own: scales, node counts, capacities).
@@ -175,5 +205,30 @@ pub fn splat_for(tree: &SplatTree, i: u32, sphere: (glam::Vec3, f32), colours: &
         colour: u32::from_le_bytes(colours[c..c + 4].try_into().expect("4 bytes")),
         node: i,
         _pad: 0,
+    }
+}
+
+#[cfg(test)]
+mod chunk_tests {
+    use super::*;
+
+    #[test]
+    fn chunks_cover_the_splats_once_each_with_their_own_vertices() {
+        let n = 2 * SPLATS_PER_CHUNK + 7;
+        let args = chunk_args(n, 4);
+        assert_eq!(
+            args,
+            [
+                [6 * SPLATS_PER_CHUNK, 1, 0, 0, 0],
+                [6 * SPLATS_PER_CHUNK, 1, 0, 4 * SPLATS_PER_CHUNK, 0],
+                [6 * 7, 1, 0, 8 * SPLATS_PER_CHUNK, 0],
+                [0, 1, 0, 12 * SPLATS_PER_CHUNK, 0],
+            ]
+        );
+        let idx = quad_indices();
+        assert_eq!(idx.len() as u32, INDICES_PER_SPLAT * SPLATS_PER_CHUNK);
+        assert_eq!(&idx[6..12], &[4, 5, 6, 6, 5, 7]);
+        // The last quad's last vertex is the largest 16-bit index.
+        assert_eq!(*idx.last().unwrap(), u16::MAX);
     }
 }
