@@ -117,24 +117,10 @@ impl PassTimer {
             return Ok((Vec::new(), 0.0));
         }
         let n = 2 * passes.len();
-        let slice = self.staging.slice(..8 * n as u64);
-        let (tx, rx) = std::sync::mpsc::channel();
-        slice.map_async(wgpu::MapMode::Read, move |r| {
-            let _ = tx.send(r);
-        });
-        gpu.wait()?;
-        rx.recv()
-            .map_err(|e| RenderError::Readback(e.to_string()))?
-            .map_err(|e| RenderError::Readback(e.to_string()))?;
-        let ticks: Vec<u64> = {
-            let view = slice
-                .get_mapped_range()
-                .map_err(|e| RenderError::Readback(e.to_string()))?;
-            view.chunks_exact(8)
-                .map(|c| u64::from_le_bytes(c.try_into().expect("8 bytes")))
-                .collect()
-        };
-        self.staging.unmap();
+        let ticks: Vec<u64> = crate::gpu::map_read(gpu, &self.staging)?
+            .chunks_exact(8)
+            .map(|c| u64::from_le_bytes(c.try_into().expect("8 bytes")))
+            .collect();
         let ms = |a: u64, b: u64| b.saturating_sub(a) as f64 * self.ns_per_tick / 1e6;
         let times = passes
             .iter()
