@@ -88,7 +88,14 @@ echo "== deploy/check.sh (scripts, systemd units)"
 bash deploy/check.sh
 
 echo "== cargo test"
-cargo test --workspace
+# One test times the show against the demo pack measured just before it:
+# beside the suite's other thread the two see different loads (it failed
+# at 1.26 times its interval there, and holds it at 0.9 alone), so it runs
+# alone after the rest.
+alone=show::the_widest_pack_within_the_rules_holds_the_rate_and_says_so
+cargo test --workspace -- --skip "$alone"
+echo "== $alone (alone)"
+cargo test -p lianpu-player --test player -- --exact "$alone"
 
 echo "== the Debian package: built (cargo-deb, dev profile, a throwaway key), unpacked into a scratch root and checked against deploy/README.md"
 target=${CARGO_TARGET_DIR:-$PWD/target}
