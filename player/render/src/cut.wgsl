@@ -61,13 +61,15 @@ struct Splat {
     _pad: u32,
 }
 
-// The splat counts; the draw itself is `draw_chunks`'s, which `advance`
-// keeps in step with them. (The vertex count is no longer drawn from.)
+// The cut's counts. The draw is `draw_chunks`'s, which `advance` keeps in
+// step with them; the first four words held a non-indexed draw's
+// arguments before and are left free, so that the counts keep their
+// offsets (face/readback.rs, raster_common.wgsl).
 struct DrawArgs {
-    vertex_count: u32,
-    instance_count: u32,
-    first_vertex: u32,
-    first_instance: u32,
+    _free0: u32,
+    _free1: u32,
+    _free2: u32,
+    _free3: u32,
     // Large splats, from the start of the list.
     splats: atomic<u32>,
     // Small splats, from the end of the list (raster.wgsl draws them).
@@ -406,8 +408,6 @@ fn advance() {
     visit_groups[1] = (groups + 65534u) / 65535u;
     visit_groups[2] = 1u;
     let large = min(atomicLoad(&draw_args.splats), cut_uniforms.splat_capacity);
-    draw_args.vertex_count = 4u * large;
-    draw_args.instance_count = 1u;
     for (var k = 0u; k < arrayLength(&draw_chunks); k++) {
         let first = k * SPLATS_PER_CHUNK;
         let n = min(large - min(large, first), SPLATS_PER_CHUNK);

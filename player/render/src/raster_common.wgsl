@@ -15,10 +15,10 @@
 
 // As cut.wgsl's DrawArgs (read here, written by the cut).
 struct DrawArgs {
-    vertex_count: u32,
-    instance_count: u32,
-    first_vertex: u32,
-    first_instance: u32,
+    _free0: u32,
+    _free1: u32,
+    _free2: u32,
+    _free3: u32,
     // Large splats, from the start of the list.
     splats: u32,
     // Small splats, from the end of the list.

@@ -30,7 +30,7 @@ pub use plan::{FacePlan, Source};
 pub use readback::Drawn;
 pub use records::{splat_for, Splat};
 pub(crate) use records::{CutFlags, CutView, DrawUniforms};
-use records::{CutUniforms, FaceScales, FrontierState, RegionGpu, UpperGpu, VERTICES_PER_SPLAT};
+use records::{CutUniforms, FaceScales, FrontierState, RegionGpu, UpperGpu};
 pub(crate) use records::{DRAW_ARGS, SPLAT_BYTES};
 
 use crate::error::RenderError;
@@ -446,7 +446,6 @@ impl Face {
             label: Some("draw_args"),
             contents: bytemuck::cast_slice(&DRAW_ARGS),
             usage: wgpu::BufferUsages::STORAGE
-                | wgpu::BufferUsages::INDIRECT
                 | wgpu::BufferUsages::COPY_DST
                 | wgpu::BufferUsages::COPY_SRC,
         });
@@ -814,7 +813,7 @@ impl Face {
         gpu.queue.write_buffer(
             &self.draw_args,
             0,
-            bytemuck::cast_slice(&[VERTICES_PER_SPLAT * n as u32, 1, 0, 0, n as u32, 0, 0, 0]),
+            bytemuck::cast_slice(&[0, 0, 0, 0, n as u32, 0, 0, 0]),
         );
         gpu.queue.write_buffer(
             &self.draw_chunks,

@@ -70,9 +70,9 @@ pub struct Splat {
 }
 
 pub(crate) const SPLAT_BYTES: u64 = std::mem::size_of::<Splat>() as u64;
-/// Draw arguments (vertex count, instance count, first vertex, first
-/// instance) then the cut's splat count, as cut.wgsl's `DrawArgs`.
-pub(crate) const DRAW_ARGS: [u32; 8] = [0, 1, 0, 0, 0, 0, 0, 0];
+/// The cut's counts at the start of a frame, as cut.wgsl's `DrawArgs`
+/// (four free words, then the large and small splats and the narrowed).
+pub(crate) const DRAW_ARGS: [u32; 8] = [0; 8];
 /// A splat's quad: four vertices, two triangles of six indices.
 pub(crate) const VERTICES_PER_SPLAT: u32 = 4;
 pub(crate) const INDICES_PER_SPLAT: u32 = 6;
