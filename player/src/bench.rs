@@ -216,13 +216,9 @@ struct Parts {
     span: Vec<f32>,
 }
 
+/// The median as the frame's own (`FrameStats::frame_quantile`) takes it.
 fn median(v: &[f32]) -> f32 {
-    if v.is_empty() {
-        return 0.0;
-    }
-    let mut v = v.to_vec();
-    v.sort_by(f32::total_cmp);
-    v[v.len() / 2]
+    lianpu_anim::lod::quantile(v, 0.5).unwrap_or(0.0)
 }
 
 impl Parts {

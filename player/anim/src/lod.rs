@@ -318,7 +318,8 @@ impl FrameStats {
     }
 }
 
-fn quantile(v: &[f32], q: f64) -> Option<f32> {
+/// The `q` quantile of `v` (the nearest rank), None when it is empty.
+pub fn quantile(v: &[f32], q: f64) -> Option<f32> {
     if v.is_empty() {
         return None;
     }
