@@ -232,7 +232,6 @@ fn enumerate(emu: &mut Emu) -> Device {
         ..Default::default()
     };
     let mut class = 0;
-    let mut interface = 0u16;
     let mut i = 0;
     while i + 2 <= config.len() {
         let (len, kind) = (config[i] as usize, config[i + 1]);
@@ -240,7 +239,7 @@ fn enumerate(emu: &mut Emu) -> Device {
         let b = &config[i..i + len];
         match kind {
             4 => {
-                interface = b[2] as u16;
+                let interface = b[2] as u16;
                 class = b[5];
                 match class {
                     2 => d.cdc_comm = interface,
@@ -262,7 +261,6 @@ fn enumerate(emu: &mut Emu) -> Device {
         }
         i += len;
     }
-    let _ = interface;
     assert!(
         d.bulk_in != 0 && d.bulk_out != 0,
         "CDC data endpoints in {config:02x?}"
@@ -336,6 +334,23 @@ fn wait_for(
 ) -> Message {
     emu.run_until(limit, what, |e| messages(e, dev, from).iter().any(&want));
     messages(emu, dev, from).into_iter().find(want).unwrap()
+}
+
+/// Drives GPIO `pin` to `high` and returns the bitmap of the Buttons that
+/// follows within 50 ms.
+fn buttons_after_line(emu: &mut Emu, dev: &Device, pin: u8, high: bool) -> u16 {
+    let mark = emu.packets.len();
+    emu.gpio(pin, high);
+    let what = format!(
+        "Buttons after GPIO {pin} went {}",
+        if high { "high" } else { "low" }
+    );
+    match wait_for(emu, dev, mark, 50, &what, |m| {
+        matches!(m, Message::Buttons { .. })
+    }) {
+        Message::Buttons { bitmap, .. } => bitmap,
+        _ => unreachable!(),
+    }
 }
 
 fn is_hello(m: &Message) -> bool {
@@ -447,26 +462,15 @@ fn the_firmware_boots_enumerates_and_speaks_the_protocol_in_rp2040js() {
 
     // Button 0 (GPIO 2) closed to ground: Buttons and an HID report.
     let mark = emu.packets.len();
-    emu.gpio(2, false);
-    let buttons = wait_for(&mut emu, &dev, mark, 50, "Buttons for GPIO 2 low", |m| {
-        matches!(m, Message::Buttons { .. })
-    });
-    assert!(
-        matches!(buttons, Message::Buttons { bitmap: 1, .. }),
-        "{buttons:?}"
-    );
+    assert_eq!(buttons_after_line(&mut emu, &dev, 2, false), 1, "the press");
     emu.run_until(20, "the HID report of the press", |e| {
         !hid_reports(e, &dev, mark).is_empty()
     });
     assert_eq!(hid_reports(&emu, &dev, mark)[0].buttons, 1);
-    let mark = emu.packets.len();
-    emu.gpio(2, true);
-    let released = wait_for(&mut emu, &dev, mark, 50, "Buttons for the release", |m| {
-        matches!(m, Message::Buttons { .. })
-    });
-    assert!(
-        matches!(released, Message::Buttons { bitmap: 0, .. }),
-        "{released:?}"
+    assert_eq!(
+        buttons_after_line(&mut emu, &dev, 2, true),
+        0,
+        "the release"
     );
 
     // Leds: button 2's LED (GPIO 12, slice 6 A) full on, the others off.
