@@ -808,12 +808,6 @@ fn frame_seconds(
     (times, last.expect("at least one frame"))
 }
 
-fn median(v: &[f64]) -> f64 {
-    let mut v = v.to_vec();
-    v.sort_by(f64::total_cmp);
-    v[v.len() / 2]
-}
-
 /// The widest pack within the format's rules (every splat as large as a
 /// reader accepts), as the player loads it.
 fn widest_pack() -> std::sync::Arc<lianpu_player::library::LoadedPack> {
@@ -822,35 +816,45 @@ fn widest_pack() -> std::sync::Arc<lianpu_player::library::LoadedPack> {
 }
 
 #[test]
-fn the_widest_pack_within_the_rules_holds_the_rate_and_says_so() {
+fn the_widest_pack_within_the_rules_is_narrowed_on_a_slow_device_and_says_so() {
     // A pack whose every splat is as large as the format allows (what a
     // careless exporter could sign): the threshold cannot shrink a sample,
     // so at the coarsest detail the controller narrows the widest splat.
+    // That the narrowing then holds a rate is the controller's to show
+    // against a cost model (lod's
+    // samples_wider_than_the_coarsest_threshold_are_narrowed_until_the_rate_holds),
+    // and the grace bench's to measure on a device (player/grace-bench.sh,
+    // its widest-pack runs): a wall-clock rate asserted here failed by a
+    // tenth under CI's load.
     let rig = rig();
     let (w, h) = (960u32, 540u32);
     let target = Target::new(&rig.gpu, &rig.renderer, w, h);
-    let config = |fps: f32| KioskConfig {
-        frames_per_second: fps,
+    let config = KioskConfig {
+        // No frame is in time at 240 a second on any device this runs on.
+        frames_per_second: 240.0,
         crossfade_ms: 0,
         ..KioskConfig::default()
     };
-    let show_of = |pack, fps| {
-        Show::new(
-            &rig.gpu,
-            &rig.renderer,
-            pack,
-            config(fps),
-            ShowOptions::default(),
-            0,
-        )
-        .unwrap()
-    };
-    // No frame is in time at 240 a second: the samples come down to three
-    // times their spacing, counted by the GPU as it narrows them, and the
-    // face is still there.
-    let mut slow = show_of(widest_pack(), 240.0);
+    let mut slow = Show::new(
+        &rig.gpu,
+        &rig.renderer,
+        widest_pack(),
+        config,
+        ShowOptions::default(),
+        0,
+    )
+    .unwrap();
+    let (first, _) = frame_seconds(&rig, &mut slow, &target, 0.0, 1);
     let (_, info) = frame_seconds(&rig, &mut slow, &target, 0.0, 30);
     let rgba = target.read_rgba(&rig.gpu).unwrap();
+    eprintln!(
+        "first frame {:.0} ms; after 31 frames samples at most {:.1} times their spacing, scale {}",
+        first[0] * 1e3,
+        info.leaf_reach,
+        info.scale
+    );
+    // The samples come down to three times their spacing, counted by the
+    // GPU as it narrows them, and the face is still there.
     assert!(
         info.leaf_reach <= lianpu_anim::lod::MIN_LEAF_REACH + 1e-3,
         "the samples are drawn up to {:.1} times their spacing",
@@ -863,38 +867,21 @@ fn the_widest_pack_within_the_rules_holds_the_rate_and_says_so() {
         .find(|m| m.contains("no sample is drawn wider than"))
         .unwrap_or_else(|| panic!("the show did not say what it did: {said:?}"));
     eprintln!("said: {news}");
+    // The GPU's count of the splats it narrowed: most of this pack's.
+    let counted = news
+        .split('(')
+        .nth(1)
+        .and_then(|c| c.split(" splats were wider").next())
+        .and_then(|c| c.split_once(" of "))
+        .and_then(|(n, of)| Some((n.parse::<u32>().ok()?, of.parse::<u32>().ok()?)))
+        .unwrap_or_else(|| panic!("no count of narrowed splats in {news:?}"));
+    assert!(
+        counted.1 > 0 && counted.0 * 2 > counted.1,
+        "only {} of {} splats were narrowed in a pack of the widest splats",
+        counted.0,
+        counted.1
+    );
     keep_picture("widest-pack-slow-device", w, h, &rgba);
-    drop(slow);
-    // A rate the demo pack holds here with half again to spare: the
-    // widest pack, twice as costly at its first frames, holds it within
-    // 10 s (a tenth over for noise; without narrowing it settled at 1.26
-    // times the interval on this machine).
-    let mut demo = show_of(rig.pack.clone(), 240.0);
-    let (demo_times, _) = frame_seconds(&rig, &mut demo, &target, 3.0, 10);
-    let interval = 1.5 * median(&demo_times);
-    drop(demo);
-    let mut show = show_of(widest_pack(), 1.0 / interval as f32);
-    let (first, _) = frame_seconds(&rig, &mut show, &target, 0.0, 4);
-    let (settled, info) = frame_seconds(&rig, &mut show, &target, 10.0, 10);
-    eprintln!(
-        "interval {:.0} ms (the demo's {:.0} ms at the coarsest); the widest pack's first frames {:.0} ms at most, after 10 s a median of {:.0} ms; samples at most {:.1} times their spacing, scale {}",
-        interval * 1e3,
-        median(&demo_times) * 1e3,
-        first.iter().cloned().fold(0.0, f64::max) * 1e3,
-        median(&settled) * 1e3,
-        info.leaf_reach,
-        info.scale
-    );
-    assert!(
-        first.iter().any(|&s| s > interval),
-        "the widest pack was never slow: the test shows nothing"
-    );
-    assert!(
-        median(&settled) <= 1.1 * interval,
-        "after 10 s the widest pack takes {:.0} ms a frame, over the interval of {:.0} ms",
-        median(&settled) * 1e3,
-        interval * 1e3
-    );
     assert_eq!(rig.gpu.error_count(), 0);
 }
 
