@@ -9,6 +9,8 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 
 quick=0
+# Each section says how far into the run it starts: where CI's time goes.
+section() { echo "== $* (at ${SECONDS} s)"; }
 [ "${1:-}" = "--quick" ] && quick=1
 
 # minisign: signature interop tests; Mesa's lavapipe: the GPU tests' software
@@ -23,8 +25,9 @@ quick=0
 # a display hidden, shown again and changed in mode, and its screenshot;
 # strace: the library tests' kill at every syscall that changes the disk;
 # fusefat, exfat-fuse, dosfstools, exfatprogs: vfat and exFAT sticks
-# through FUSE (this kernel has no driver for either).
-apt_packages=(minisign tar mesa-vulkan-drivers libvulkan1 xvfb xauth x11-apps qemu-system-arm llvm python3 python3-serial libasound2-dev pkg-config fonts-noto-cjk e2fsprogs shellcheck systemd dpkg-dev binutils cage xwayland sway grim strace fusefat exfat-fuse dosfstools exfatprogs)
+# through FUSE (this kernel has no driver for either); espeak-ng: the
+# speech clips' voices (the compiler loads libespeak-ng.so.1).
+apt_packages=(minisign tar mesa-vulkan-drivers libvulkan1 xvfb xauth x11-apps qemu-system-arm llvm python3 python3-serial libasound2-dev pkg-config fonts-noto-cjk e2fsprogs shellcheck systemd dpkg-dev binutils cage xwayland sway grim strace fusefat exfat-fuse dosfstools exfatprogs espeak-ng)
 missing=()
 for p in "${apt_packages[@]}"; do
     dpkg -s "$p" >/dev/null 2>&1 || missing+=("$p")
@@ -50,18 +53,18 @@ if [ -z "${XDG_RUNTIME_DIR:-}" ]; then
     chmod 700 "$XDG_RUNTIME_DIR"
 fi
 
-echo "== the panel protocol on the firmware's target (thumbv6m-none-eabi, no_std)"
+section "the panel protocol on the firmware's target (thumbv6m-none-eabi, no_std)"
 rustup target list --installed 2>/dev/null | grep -q thumbv6m-none-eabi || rustup target add thumbv6m-none-eabi
 cargo build -q -p lianpu-panel-protocol --target thumbv6m-none-eabi
 # The firmware workspaces keep their builds in their own target folders
 # (the qemu test reads its image there), whatever CARGO_TARGET_DIR says.
-echo "== the panel firmware (RP2040): ELF, UF2 and size"
+section "the panel firmware (RP2040): ELF, UF2 and size"
 (unset CARGO_TARGET_DIR; bash controller_fw/firmware/build.sh)
-echo "== the panel's USB device read back on the host (its own workspace)"
+section "the panel's USB device read back on the host (its own workspace)"
 (unset CARGO_TARGET_DIR; cd controller_fw/usb && cargo test -q)
 # Node and npm: rp2040js (the firmware on an emulated RP2040) and gltfpack
 # (rigs as others' tools rewrite them), each pinned by its package-lock.json.
-echo "== rp2040js for the firmware on an emulated RP2040 (npm ci: the version and checksum in package-lock.json)"
+section "rp2040js for the firmware on an emulated RP2040 (npm ci: the version and checksum in package-lock.json)"
 if ! command -v node >/dev/null || ! command -v npm >/dev/null; then
     echo "installing nodejs npm"
     sudo=""
@@ -70,34 +73,27 @@ if ! command -v node >/dev/null || ! command -v npm >/dev/null; then
     $sudo env DEBIAN_FRONTEND=noninteractive apt-get install -y -qq nodejs npm
 fi
 (cd controller_fw/rp2040-emu && npm ci --no-audit --no-fund --loglevel=error)
-echo "== gltfpack for the rig tests (npm ci, pinned the same way)"
+section "gltfpack for the rig tests (npm ci, pinned the same way)"
 (cd content/compiler/tests/tools && npm ci --no-audit --no-fund --loglevel=error)
-echo "== the panel logic for the emulated micro:bit (qemu test)"
+section "the panel logic for the emulated micro:bit (qemu test)"
 (unset CARGO_TARGET_DIR; bash controller_fw/qemu-microbit/build.sh)
 
-echo "== cargo fmt --check"
+section "cargo fmt --check"
 cargo fmt --all --check
-echo "== cargo clippy"
+section "cargo clippy"
 cargo clippy --workspace --all-targets -q -- -D warnings
 for fw in controller_fw/firmware controller_fw/qemu-microbit controller_fw/usb; do
     (cd "$fw" && cargo fmt --check && cargo clippy --release -q -- -D warnings)
 done
 (cd controller_fw/firmware && cargo clippy --release -q --features stall-test -- -D warnings)
 
-echo "== deploy/check.sh (scripts, systemd units)"
+section "deploy/check.sh (scripts, systemd units)"
 bash deploy/check.sh
 
-echo "== cargo test"
-# One test times the show against the demo pack measured just before it:
-# beside the suite's other thread the two see different loads (it failed
-# at 1.26 times its interval there, and holds it at 0.9 alone), so it runs
-# alone after the rest.
-alone=show::the_widest_pack_within_the_rules_holds_the_rate_and_says_so
-cargo test --workspace -- --skip "$alone"
-echo "== $alone (alone)"
-cargo test -p lianpu-player --test player -- --exact "$alone"
+section "cargo test"
+cargo test --workspace
 
-echo "== the Debian package: built (cargo-deb, dev profile, a throwaway key), unpacked into a scratch root and checked against deploy/README.md"
+section "the Debian package: built (cargo-deb, dev profile, a throwaway key), unpacked into a scratch root and checked against deploy/README.md"
 target=${CARGO_TARGET_DIR:-$PWD/target}
 keys=$(mktemp -d)
 "$target/debug/lianpu-content" keygen --public "$keys/museum.pub" --secret "$keys/museum.key" >/dev/null
@@ -107,8 +103,8 @@ rm -rf "$keys"
 bash deploy/check-deb.sh "$(ls "$target"/debian/lianpu_*.deb)"
 
 if [ $quick -eq 0 ]; then
-    echo "== fuzz smoke (${FUZZ_SECONDS:-15}s per reader)"
+    section "fuzz smoke (${FUZZ_SECONDS:-15}s per reader)"
     # The compiler the tests built makes the seed pack: no release build.
     FUZZ_SECONDS=${FUZZ_SECONDS:-15} bash content/fuzz/run-smoke.sh "$target/debug/lianpu-content"
 fi
-echo "== every test passed"
+section "every test passed"
