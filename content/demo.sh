@@ -15,10 +15,10 @@ if ! command -v cargo >/dev/null; then
     exit 1
 fi
 # What the build needs (ALSA's headers for the player's sound, the CJK font
-# the pack's captions are cut from) and, on a machine without a GPU driver,
-# Mesa's software Vulkan.
+# the pack's captions are cut from, espeak-ng for the narrated clips) and,
+# on a machine without a GPU driver, Mesa's software Vulkan.
 need=()
-for p in python3 pkg-config libasound2-dev fonts-noto-cjk mesa-vulkan-drivers libvulkan1; do
+for p in python3 pkg-config libasound2-dev fonts-noto-cjk espeak-ng mesa-vulkan-drivers libvulkan1; do
     dpkg -s "$p" >/dev/null 2>&1 || need+=("$p")
 done
 if [ ${#need[@]} -gt 0 ] && command -v apt-get >/dev/null; then

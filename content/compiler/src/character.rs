@@ -125,6 +125,8 @@ pub struct CharacterReport {
     pub blends: crate::blends::BlendReport,
     /// Performance-capture takes among the clips.
     pub takes: Vec<capture::TakeReport>,
+    /// Speech clips among them.
+    pub speech: Vec<crate::speech::SpeechReport>,
     pub seconds: f64,
     pub bind_seconds: f64,
 }
@@ -178,6 +180,7 @@ pub struct Prepared {
     schemes: Schemes,
     clips: Vec<PreparedClip>,
     takes: Vec<capture::TakeReport>,
+    speech: Vec<crate::speech::SpeechReport>,
     started: Instant,
 }
 
@@ -274,12 +277,13 @@ pub fn prepare(path: &Path, cache: &mut RigCache) -> Result<Prepared> {
         let script = Text::read(&text.resolve(&c.script))?;
         let clip: ClipSrc = script.parse()?;
         let take = capture::from_clip(&script, &clip)?;
-        scripts.push((c.id.clone(), script, clip, take));
+        let speech = crate::speech::check(&script, &clip)?;
+        scripts.push((c.id.clone(), script, clip, (take, speech)));
     }
     let mapping = capture::map_to_rig(&rig);
     let mut pose_defs = pose_defs;
     let mut shape_poses: Vec<String> = Vec::new();
-    for (.., take) in &scripts {
+    for (.., (take, _)) in &scripts {
         let Some((take, _)) = take else { continue };
         for (k, shapes) in &mapping.driven {
             if take.coefficients.iter().any(|w| w[*k].abs() >= 1e-4) {
@@ -313,11 +317,30 @@ pub fn prepare(path: &Path, cache: &mut RigCache) -> Result<Prepared> {
     let pose_names: Vec<String> = pose_defs.iter().map(|p| p.name.clone()).collect();
     let mut clips = Vec::new();
     let mut takes = Vec::new();
-    for ((id, script, clip, take), c) in scripts.into_iter().zip(&src.clips) {
+    let mut speech_reports = Vec::new();
+    for ((id, script, clip, (take, speech)), c) in scripts.into_iter().zip(&src.clips) {
         let audio_in_pack = layout.audio(&id);
-        let compiled = match take {
-            None => clips::compile(&script, &clip, &pose_names, &unavailable, &audio_in_pack)?,
-            Some((take, opts)) => {
+        let compiled = match (take, speech) {
+            (_, Some(speech)) => {
+                let poses = crate::speech::viseme_poses(&script, &speech, &pose_names)?;
+                let spoken = crate::speech::compile(
+                    &id,
+                    &script,
+                    &speech,
+                    &poses,
+                    pose_names.len() as u32,
+                    &audio_in_pack,
+                )?;
+                speech_reports.push(spoken.report);
+                clips::CompiledClip {
+                    track: spoken.track,
+                    audio: Some(spoken.audio),
+                }
+            }
+            (None, None) => {
+                clips::compile(&script, &clip, &pose_names, &unavailable, &audio_in_pack)?
+            }
+            (Some((take, opts)), None) => {
                 let audio = clips::read_audio(&script, &clip)?;
                 let captions: Vec<capture::TimedCaption> = clip
                     .captions
@@ -380,6 +403,7 @@ pub fn prepare(path: &Path, cache: &mut RigCache) -> Result<Prepared> {
         schemes,
         clips,
         takes,
+        speech: speech_reports,
         started,
     })
 }
@@ -401,6 +425,7 @@ pub fn compile(
         schemes,
         clips: prepared_clips,
         takes,
+        speech,
         started,
     } = prepared;
     let path = path.as_path();
@@ -573,6 +598,7 @@ pub fn compile(
         poses: pose_reports,
         blends,
         takes,
+        speech,
         seconds: started.elapsed().as_secs_f64(),
         bind_seconds,
     };

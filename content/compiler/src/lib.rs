@@ -28,6 +28,7 @@ pub mod rig;
 pub mod samples;
 pub mod signing;
 pub mod sources;
+pub mod speech;
 pub mod stress;
 
 pub use progress::Progress;

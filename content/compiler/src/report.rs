@@ -48,6 +48,27 @@ impl BuildReport {
                     t.max_position_error_mm
                 ));
             }
+            for t in &c.speech {
+                line(format!(
+                    "    speech {}: {:.1} s in {} (espeak-ng {}), {} phonemes -> {} keys; visemes arrive {:+.1} frames after their phoneme (median, worst {:+.1}) at 60 fps; {} of {} closures (p b m) closed{}; {:.2} s to compile",
+                    t.clip,
+                    t.seconds,
+                    t.voice,
+                    t.espeak,
+                    t.phonemes,
+                    t.keys,
+                    t.arrival_median_frames,
+                    t.arrival_worst_frames,
+                    t.closures_reached,
+                    t.closures,
+                    if t.unknown_phonemes.is_empty() {
+                        String::new()
+                    } else {
+                        format!("; phonemes drawn as t/d: {}", t.unknown_phonemes.join(" "))
+                    },
+                    t.compile_seconds
+                ));
+            }
         }
         if let Some(f) = &self.caption_font {
             line(format!(

@@ -192,6 +192,31 @@ pub struct ClipSrc {
     /// A take's captions, each shown from `at` seconds on.
     #[serde(rename = "caption", default)]
     pub captions: Vec<Spanned<TakeCaptionSrc>>,
+    /// Speech: lines synthesised and lip-synced, instead of actions.
+    pub speech: Option<Spanned<SpeechSrc>>,
+}
+
+#[derive(Deserialize, Debug, Clone)]
+#[serde(deny_unknown_fields)]
+pub struct SpeechSrc {
+    /// `cmn` (Mandarin: speaks each line's `zh`) or `en` (English: its
+    /// `en`), with an optional espeak-ng variant: `cmn+m3`.
+    pub voice: Spanned<String>,
+    /// Words a minute (80-450; espeak-ng's default 175).
+    pub rate: Option<Spanned<i64>>,
+    /// 0-99 (espeak-ng's default 50).
+    pub pitch: Option<Spanned<i64>>,
+    /// Seconds of silence after each line (default 0.25).
+    pub pause: Option<Spanned<f64>>,
+    #[serde(rename = "line", default)]
+    pub lines: Vec<Spanned<SpeechLineSrc>>,
+}
+
+#[derive(Deserialize, Debug, Clone)]
+#[serde(deny_unknown_fields)]
+pub struct SpeechLineSrc {
+    pub zh: String,
+    pub en: String,
 }
 
 #[derive(Deserialize, Debug, Clone)]

@@ -8,3 +8,4 @@ mod common;
 mod font;
 mod pack;
 mod rigs;
+mod speech;

@@ -1,0 +1,554 @@
+//! Speech: a clip written as lines, spoken by espeak-ng, its mouth moved
+//! by the visemes of the phonemes espeak-ng says it spoke, where it spoke
+//! them, and its captions shown line by line as each is spoken.
+//!
+//! A speech clip's track holds only the viseme poses of the character's
+//! pose library ([`visemes::POSES`]); the audio is made at build time,
+//! 16-bit mono at espeak-ng's rate, and goes into the pack as any clip's
+//! WAV does.
+
+pub mod coarticulation;
+pub mod espeak;
+pub mod visemes;
+
+use std::path::PathBuf;
+
+use lianpu_format::track::{Easing, Key, Track};
+use serde::Serialize;
+
+use crate::error::{Result, SourceError};
+use crate::sources::{ClipSrc, SpeechSrc, Text};
+use coarticulation::Segment;
+use visemes::POSES;
+
+/// The track's sampling before simplification: 10 ms.
+const STEP_S: f64 = 0.01;
+/// Largest weight error the simplified track may have.
+const TOLERANCE: f32 = 0.02;
+/// The rate the report's timings are counted at (the kiosk's).
+const REPORT_FPS: f64 = 60.0;
+
+/// Which line of a speech clip a voice speaks.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+pub enum Language {
+    Mandarin,
+    English,
+}
+
+/// A speech block's settings, checked.
+#[derive(Clone, Debug)]
+pub struct Speech {
+    pub language: Language,
+    /// espeak-ng's voice name.
+    pub espeak_voice: String,
+    pub rate: u32,
+    pub pitch: u32,
+    pub pause_s: f64,
+    /// (Chinese, English) of each line.
+    pub lines: Vec<(String, String)>,
+    /// Where the block starts in its file, for errors found later.
+    pub at: usize,
+}
+
+/// What a speech clip's build measured.
+#[derive(Serialize, Clone, Debug, Default)]
+pub struct SpeechReport {
+    pub clip: String,
+    pub voice: String,
+    pub espeak: String,
+    pub seconds: f64,
+    pub phonemes: usize,
+    pub keys: usize,
+    /// espeak-ng mnemonics the viseme table does not know (drawn as t/d).
+    pub unknown_phonemes: Vec<String>,
+    /// From each phoneme's start to the first frame at 60 fps where its
+    /// viseme's pose reaches 90% of its peak in the phoneme: median and
+    /// worst, in frames (negative: early; vowels lead their sound by a
+    /// frame, [`visemes::Viseme::lead_s`]). A phoneme drawn with the pose before
+    /// it is not counted.
+    pub arrival_median_frames: f64,
+    pub arrival_worst_frames: f64,
+    /// p, b and m phonemes, and those whose frames reach the closed pose
+    /// (its weight at least 0.95).
+    pub closures: usize,
+    pub closures_reached: usize,
+    /// Each line's start and end in the audio, seconds.
+    pub lines: Vec<(f64, f64)>,
+    /// Wall time of the synthesis and track, seconds.
+    pub compile_seconds: f64,
+}
+
+/// A speech clip, compiled.
+pub struct SpokenClip {
+    pub track: Track,
+    pub audio: (PathBuf, Vec<u8>, u32),
+    pub report: SpeechReport,
+    /// The phonemes spoken: (start s, end s, espeak-ng mnemonic).
+    pub phonemes: Vec<(f64, f64, String)>,
+    /// The words espeak-ng spoke (a syllable each in Mandarin): start and
+    /// end, seconds.
+    pub words: Vec<(f64, f64)>,
+}
+
+/// The speech block of a clip, checked (none where the clip has none).
+pub fn check(script: &Text, clip: &ClipSrc) -> Result<Option<Speech>> {
+    let Some(s) = &clip.speech else {
+        return Ok(None);
+    };
+    let at = s.span();
+    let src: &SpeechSrc = s.get_ref();
+    if !clip.actions.is_empty() || clip.take.is_some() || clip.audio.is_some() {
+        return script.err(
+            at,
+            "speech",
+            "a speech clip makes its own audio and mouth: it has no [[action]]s, take or audio \
+             (recorded speech aligned to its transcript is not built yet)",
+        );
+    }
+    let voice = src.voice.get_ref().trim();
+    let (base, variant) = match voice.split_once('+') {
+        Some((b, v)) => (b, Some(v)),
+        None => (voice, None),
+    };
+    // Debian's espeak-ng 1.51 `cmn` reads Chinese characters as the
+    // English spelling of their pinyin; `cmn-latn-pinyin` speaks them.
+    let (language, espeak_base) = match base {
+        "cmn" | "zh" | "cmn-latn-pinyin" => (Language::Mandarin, "cmn-latn-pinyin"),
+        "en" | "en-gb" | "en-us" => (Language::English, base),
+        other => {
+            return script.err(
+                src.voice.span(),
+                "speech, key voice",
+                format!(
+                    "unknown voice {other:?}: speech speaks Mandarin (cmn) or English (en, en-gb, en-us), \
+                     with an espeak-ng variant after a + (cmn+m3)"
+                ),
+            )
+        }
+    };
+    let espeak_voice = match variant {
+        Some(v) if !v.is_empty() && v.chars().all(|c| c.is_ascii_alphanumeric()) => {
+            format!("{espeak_base}+{v}")
+        }
+        Some(v) => {
+            return script.err(
+                src.voice.span(),
+                "speech, key voice",
+                format!("{v:?} is not an espeak-ng variant (letters and digits: m3, f2)"),
+            )
+        }
+        None => espeak_base.to_owned(),
+    };
+    let int = |v: &Option<toml::Spanned<i64>>, key: &str, lo: i64, hi: i64, default: i64| match v {
+        None => Ok(default as u32),
+        Some(x) if (lo..=hi).contains(x.get_ref()) => Ok(*x.get_ref() as u32),
+        Some(x) => script.err(
+            x.span(),
+            format!("speech, key {key}"),
+            format!("{} is not between {lo} and {hi}", x.get_ref()),
+        ),
+    };
+    let rate = int(&src.rate, "rate", 80, 450, 175)?;
+    let pitch = int(&src.pitch, "pitch", 0, 99, 50)?;
+    let pause_s = match &src.pause {
+        None => 0.25,
+        Some(p) if p.get_ref().is_finite() && (0.0..=5.0).contains(p.get_ref()) => *p.get_ref(),
+        Some(p) => {
+            return script.err(
+                p.span(),
+                "speech, key pause",
+                format!("{} s is not between 0 and 5 seconds", p.get_ref()),
+            )
+        }
+    };
+    if src.lines.is_empty() {
+        return script.err(
+            at,
+            "speech",
+            "a speech clip needs at least one [[speech.line]]",
+        );
+    }
+    let mut lines = Vec::new();
+    for (i, l) in src.lines.iter().enumerate() {
+        let (zh, en) = (l.get_ref().zh.trim(), l.get_ref().en.trim());
+        let spoken = match language {
+            Language::Mandarin => zh,
+            Language::English => en,
+        };
+        if spoken.chars().all(|c| !c.is_alphanumeric()) {
+            return script.err(
+                l.span(),
+                format!("speech, line {}", i + 1),
+                format!(
+                    "the line has no words to speak in its {} text",
+                    match language {
+                        Language::Mandarin => "zh",
+                        Language::English => "en",
+                    }
+                ),
+            );
+        }
+        if zh.is_empty() || en.is_empty() {
+            return script.err(
+                l.span(),
+                format!("speech, line {}", i + 1),
+                "each line needs both zh and en, for the captions",
+            );
+        }
+        lines.push((zh.to_owned(), en.to_owned()));
+    }
+    Ok(Some(Speech {
+        language,
+        espeak_voice,
+        rate,
+        pitch,
+        pause_s,
+        lines,
+        at: at.start,
+    }))
+}
+
+/// Pose indices of the visemes' poses in the character's library.
+pub fn viseme_poses(
+    script: &Text,
+    speech: &Speech,
+    pose_names: &[String],
+) -> Result<[u16; POSES.len()]> {
+    let mut out = [0u16; POSES.len()];
+    for (o, name) in out.iter_mut().zip(POSES) {
+        *o = pose_names.iter().position(|p| p == name).ok_or_else(|| {
+            SourceError::at(
+                &script.path,
+                &script.text,
+                speech.at,
+                "speech",
+                format!(
+                    "the character's pose library has no pose {name:?}: speech draws its \
+                         visemes with the poses {}",
+                    POSES.join(", ")
+                ),
+            )
+        })? as u16;
+    }
+    Ok(out)
+}
+
+/// Speaks the lines and builds the clip: audio, viseme track, captions.
+pub fn compile(
+    clip: &str,
+    script: &Text,
+    speech: &Speech,
+    pose_of: &[u16; POSES.len()],
+    pose_count: u32,
+    audio_in_pack: &str,
+) -> Result<SpokenClip> {
+    let started = std::time::Instant::now();
+    let fail = |m: String| SourceError::at(&script.path, &script.text, speech.at, "speech", m);
+    let espeak = espeak::Espeak::open().map_err(|e| fail(e.to_string()))?;
+    if !espeak
+        .has_voice(&speech.espeak_voice)
+        .map_err(|e| fail(e.to_string()))?
+    {
+        return Err(fail(format!(
+            "espeak-ng has no voice {:?} (espeak-ng --voices lists them; on Debian the \
+             voices come with espeak-ng-data)",
+            speech.espeak_voice
+        )));
+    }
+    let mut samples: Vec<i16> = Vec::new();
+    let mut rate = 0;
+    let mut phonemes: Vec<(usize, String)> = Vec::new();
+    let mut line_spans = Vec::new();
+    let mut words: Vec<(usize, usize)> = Vec::new();
+    for (zh, en) in &speech.lines {
+        let text = match speech.language {
+            Language::Mandarin => zh,
+            Language::English => en,
+        };
+        let spoken = espeak
+            .speak(text, &speech.espeak_voice, speech.rate, speech.pitch)
+            .map_err(|e| fail(format!("line {text:?}: {e}")))?;
+        rate = spoken.sample_rate;
+        let offset = samples.len();
+        let first_sound = spoken
+            .marks
+            .iter()
+            .find_map(|(at, m)| match m {
+                espeak::Mark::Phoneme(p)
+                    if visemes::of_phoneme(p) != Some(vec![visemes::SILENCE]) =>
+                {
+                    Some(*at)
+                }
+                _ => None,
+            })
+            .unwrap_or(0);
+        let line_words = words.len();
+        // Before its first sound a line is silent.
+        phonemes.push((offset, "_".into()));
+        for (at, m) in &spoken.marks {
+            let at = offset + (*at).min(spoken.samples.len());
+            match m {
+                espeak::Mark::Phoneme(p) => phonemes.push((at, p.clone())),
+                espeak::Mark::Word { .. } => {
+                    if let Some(last) = words[line_words..].last_mut() {
+                        last.1 = at;
+                    }
+                    words.push((at, at));
+                }
+            }
+        }
+        // A line's last word ends where its last sound does.
+        if let Some(last) = words[line_words..].last_mut() {
+            last.1 = phonemes
+                .iter()
+                .rev()
+                .find(|(_, p)| visemes::of_phoneme(p) != Some(vec![visemes::SILENCE]))
+                .and_then(|(at, _)| phonemes.iter().find(|(b, _)| b > at).map(|(b, _)| *b))
+                .unwrap_or(offset + spoken.samples.len())
+                .max(last.0);
+        }
+        samples.extend_from_slice(&spoken.samples);
+        line_spans.push((offset + first_sound, samples.len()));
+        let gap = (speech.pause_s * rate as f64).round() as usize;
+        phonemes.push((samples.len(), "_".into()));
+        samples.resize(samples.len() + gap, 0);
+    }
+    if samples.is_empty() || rate == 0 {
+        return Err(fail("espeak-ng spoke nothing".into()));
+    }
+    let seconds = |s: usize| s as f64 / rate as f64;
+    let total = seconds(samples.len());
+
+    // Each phoneme lasts until the next starts.
+    let mut segments = Vec::new();
+    let mut spoken_phonemes = Vec::new();
+    let mut unknown = Vec::new();
+    for (i, (at, p)) in phonemes.iter().enumerate() {
+        let end = phonemes.get(i + 1).map_or(samples.len(), |n| n.0);
+        if end <= *at {
+            continue;
+        }
+        let (start, end) = (seconds(*at), seconds(end));
+        let vs = visemes::of_phoneme(p).unwrap_or_else(|| {
+            if !unknown.contains(p) {
+                unknown.push(p.clone());
+            }
+            vec![visemes::TD]
+        });
+        if vs != [visemes::SILENCE] {
+            spoken_phonemes.push((start, end, p.clone()));
+        }
+        let part = (end - start) / vs.len() as f64;
+        for (k, v) in vs.into_iter().enumerate() {
+            segments.push(Segment {
+                start: start + part * k as f64,
+                end: start + part * (k + 1) as f64,
+                viseme: v,
+            });
+        }
+    }
+    let steps = (total / STEP_S).ceil() as usize + 1;
+    let times: Vec<f64> = (0..steps).map(|i| (i as f64 * STEP_S).min(total)).collect();
+    let curves = coarticulation::curves(&segments, &times);
+    let channels: Vec<Vec<f32>> = (0..POSES.len())
+        .map(|p| curves.iter().map(|w| w[p] / TOLERANCE).collect())
+        .collect();
+    let mut kept = crate::capture::simplify(&times, &channels);
+    // A caption changes at a key's start: each line's start is one.
+    for &(start, _) in &line_spans {
+        let i = ((seconds(start) / STEP_S).round() as usize).min(steps - 1);
+        if let Err(at) = kept.binary_search(&i) {
+            kept.insert(at, i);
+        }
+    }
+    let captions: Vec<(u32, &(String, String))> = line_spans
+        .iter()
+        .zip(&speech.lines)
+        .map(|(&(start, _), l)| (ms(seconds(start)), l))
+        .collect();
+    let caption_at = |t: u32| {
+        captions
+            .iter()
+            .rev()
+            .find(|(at, _)| *at <= t)
+            .map_or((String::new(), String::new()), |(_, l)| (*l).clone())
+    };
+    let weights_at = |i: usize| -> Vec<(u16, f32)> {
+        let mut w: Vec<(u16, f32)> = Vec::new();
+        for (p, &v) in curves[i].iter().enumerate() {
+            if v < 1e-3 {
+                continue;
+            }
+            match w.iter_mut().find(|(q, _)| *q == pose_of[p]) {
+                Some(e) => e.1 += v,
+                None => w.push((pose_of[p], v)),
+            }
+        }
+        w.sort_by_key(|&(p, _)| p);
+        w
+    };
+    let mut keys = Vec::with_capacity(kept.len());
+    let (zh, en) = caption_at(0);
+    keys.push(Key {
+        start_ms: 0,
+        duration_ms: 0,
+        rotation: [0.0; 3],
+        still: true,
+        easing: Easing::Linear,
+        weights: weights_at(0),
+        caption_zh: zh,
+        caption_en: en,
+    });
+    for pair in kept.windows(2) {
+        let (a, b) = (pair[0], pair[1]);
+        let start = ms(times[a]);
+        let (zh, en) = caption_at(start);
+        keys.push(Key {
+            start_ms: start,
+            duration_ms: ms(times[b]) - start,
+            rotation: [0.0; 3],
+            still: false,
+            easing: Easing::Linear,
+            weights: weights_at(b),
+            caption_zh: zh,
+            caption_en: en,
+        });
+    }
+    let track = Track {
+        pose_count,
+        audio: audio_in_pack.to_owned(),
+        keys,
+    };
+
+    let mut wav = std::io::Cursor::new(Vec::new());
+    {
+        let spec = hound::WavSpec {
+            channels: 1,
+            sample_rate: rate,
+            bits_per_sample: 16,
+            sample_format: hound::SampleFormat::Int,
+        };
+        let mut w = hound::WavWriter::new(&mut wav, spec).map_err(|e| fail(e.to_string()))?;
+        for s in &samples {
+            w.write_sample(*s).map_err(|e| fail(e.to_string()))?;
+        }
+        w.finalize().map_err(|e| fail(e.to_string()))?;
+    }
+    let audio = (
+        script.path.with_extension("wav"),
+        wav.into_inner(),
+        ms(total),
+    );
+
+    let measured = measure(&track, &spoken_phonemes, pose_of);
+    let report = SpeechReport {
+        clip: clip.to_owned(),
+        voice: speech.espeak_voice.clone(),
+        espeak: espeak.version(),
+        seconds: total,
+        phonemes: spoken_phonemes.len(),
+        keys: track.keys.len(),
+        unknown_phonemes: unknown,
+        arrival_median_frames: measured.0,
+        arrival_worst_frames: measured.1,
+        closures: measured.2,
+        closures_reached: measured.3,
+        lines: line_spans
+            .iter()
+            .map(|&(a, b)| (seconds(a), seconds(b)))
+            .collect(),
+        compile_seconds: started.elapsed().as_secs_f64(),
+    };
+    if !report.unknown_phonemes.is_empty() {
+        tracing::warn!(
+            "{}: the viseme table does not know espeak-ng's phonemes {}; they are drawn as t/d",
+            script.path.display(),
+            report.unknown_phonemes.join(" ")
+        );
+    }
+    Ok(SpokenClip {
+        track,
+        audio,
+        report,
+        phonemes: spoken_phonemes,
+        words: words
+            .iter()
+            .map(|&(a, b)| (seconds(a), seconds(b)))
+            .collect(),
+    })
+}
+
+fn ms(s: f64) -> u32 {
+    (s * 1000.0).round() as u32
+}
+
+/// The weight of `pose` in the track at `t` seconds, as the player samples it.
+pub fn pose_weight(track: &Track, pose: u16, t: f64) -> f32 {
+    lianpu_model::clip::sample(track, t * 1000.0)
+        .state
+        .weights
+        .iter()
+        .filter(|(p, _)| *p == pose)
+        .map(|(_, w)| w)
+        .sum()
+}
+
+/// Arrival median and worst (frames at 60 fps), closures and closures
+/// reached, sampling the track as the player does.
+fn measure(
+    track: &Track,
+    phonemes: &[(f64, f64, String)],
+    pose_of: &[u16; POSES.len()],
+) -> (f64, f64, usize, usize) {
+    let frame = 1.0 / REPORT_FPS;
+    let mut arrivals = Vec::new();
+    let (mut closures, mut reached) = (0, 0);
+    let mut previous: Option<&'static str> = None;
+    for (i, (start, end, p)) in phonemes.iter().enumerate() {
+        let vs = visemes::of_phoneme(p).unwrap_or_default();
+        let Some(&v) = vs.first() else { continue };
+        // A viseme that follows its own pose (t then s) has no arrival to
+        // see; one after a pause does.
+        let follows = i > 0 && (phonemes[i - 1].1 - start).abs() < 1e-6;
+        let same = follows && previous == v.pose;
+        previous = vs.last().and_then(|l| l.pose);
+        let Some(name) = v.pose else { continue };
+        let pose = pose_of[POSES.iter().position(|q| *q == name).expect("listed")];
+        // Frames from two before the phoneme to its end.
+        let first = ((start / frame).floor() as i64 - 2).max(0);
+        let last = (end / frame).ceil() as i64;
+        let samples: Vec<(f64, f32)> = (first..=last)
+            .map(|f| {
+                let t = f as f64 * frame;
+                (t, pose_weight(track, pose, t))
+            })
+            .collect();
+        let peak = samples
+            .iter()
+            .filter(|(t, _)| *t >= *start - frame && *t <= *end)
+            .map(|s| s.1)
+            .fold(0.0f32, f32::max);
+        if v == visemes::PBM {
+            closures += 1;
+            if peak >= 0.95 {
+                reached += 1;
+            }
+        }
+        if peak < 0.05 || same {
+            continue;
+        }
+        if let Some((t, _)) = samples.iter().find(|(_, w)| *w >= 0.9 * peak) {
+            arrivals.push((t - start) / frame);
+        }
+    }
+    if arrivals.is_empty() {
+        return (0.0, 0.0, closures, reached);
+    }
+    arrivals.sort_by(f64::total_cmp);
+    let median = arrivals[arrivals.len() / 2];
+    let worst = arrivals
+        .iter()
+        .copied()
+        .fold(0.0f64, |a, b| if b.abs() > a.abs() { b } else { a });
+    (median, worst, closures, reached)
+}

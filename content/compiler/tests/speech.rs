@@ -1,0 +1,290 @@
+//! Speech clips: lines spoken by espeak-ng, lips that close where it said
+//! p, b and m, every syllable seen, captions that follow the lines, and bad
+//! speech blocks refused with file:line.
+
+use crate::common;
+
+use std::path::Path;
+
+use common::*;
+use lianpu_content::sources::{ClipSrc, Text};
+use lianpu_content::speech::{self, visemes, SpokenClip};
+
+/// Distinct pose indices for the visemes' poses, as a library gives them.
+fn poses() -> [u16; visemes::POSES.len()] {
+    std::array::from_fn(|i| i as u16 + 3)
+}
+
+fn pose(name: &str) -> u16 {
+    poses()[visemes::POSES.iter().position(|p| *p == name).unwrap()]
+}
+
+fn script(dir: &Path, text: &str) -> Text {
+    let path = write(dir, "clip.toml", text);
+    Text::read(&path).unwrap()
+}
+
+fn spoken(text: &str) -> SpokenClip {
+    let dir = tempfile::tempdir().unwrap();
+    let script = script(dir.path(), text);
+    let clip: ClipSrc = script.parse().unwrap();
+    let checked = speech::check(&script, &clip)
+        .unwrap()
+        .expect("a speech clip");
+    speech::compile("test", &script, &checked, &poses(), 20, "audio/test.wav").unwrap()
+}
+
+const FRAME: f64 = 1.0 / 60.0;
+
+/// What espeak-ng itself says it spoke, asked directly: (start, end,
+/// phoneme) in seconds, for a single line (which starts the audio).
+fn said(text: &str, voice: &str, rate: u32) -> Vec<(f64, f64, String)> {
+    let e = speech::espeak::Espeak::open().unwrap();
+    let spoken = e.speak(text, voice, rate, 50).unwrap();
+    let sr = spoken.sample_rate as f64;
+    let marks: Vec<(usize, String)> = spoken
+        .marks
+        .iter()
+        .filter_map(|(at, m)| match m {
+            speech::espeak::Mark::Phoneme(p) => Some((*at, p.clone())),
+            _ => None,
+        })
+        .collect();
+    marks
+        .iter()
+        .enumerate()
+        .map(|(i, (at, p))| {
+            let end = marks.get(i + 1).map_or(spoken.samples.len(), |n| n.0);
+            (*at as f64 / sr, end as f64 / sr, p.clone())
+        })
+        .filter(|(s, e, p)| e > s && visemes::of_phoneme(p) != Some(vec![visemes::SILENCE]))
+        .collect()
+}
+
+/// At the frame a bilabial starts (within one frame after), the lips are
+/// closed; three frames before, after a vowel, they were not.
+fn check_closures(clip: &SpokenClip, said: &[(f64, f64, String)], want: usize) {
+    assert_eq!(
+        said.len(),
+        clip.phonemes.len(),
+        "{said:?} against {:?}",
+        clip.phonemes
+    );
+    let closed = pose("b_m_p");
+    let (mut seen, mut checked_open) = (0, 0);
+    for (start, end, p) in said {
+        if visemes::of_phoneme(p) != Some(vec![visemes::PBM]) {
+            continue;
+        }
+        seen += 1;
+        // The frames within one frame of its start.
+        let frames =
+            ((start - FRAME) / FRAME).ceil() as i64..=((start + FRAME) / FRAME).floor() as i64;
+        let w = frames
+            .clone()
+            .map(|f| speech::pose_weight(&clip.track, closed, f as f64 * FRAME))
+            .fold(0.0f32, f32::max);
+        assert!(
+            w >= 0.95,
+            "{p} at {start:.3}-{end:.3} s: the lips are at most {w:.2} closed in frames {frames:?}, within a frame of its start"
+        );
+        // Four frames into a vowel before it, the lips were open.
+        let vowel_before = said.iter().find(|(s, e, q)| {
+            (e - start).abs() < 1e-6
+                && e - s >= 5.0 * FRAME
+                && visemes::of_phoneme(q).is_some_and(|v| v[0].mpeg4 >= 10)
+        });
+        if vowel_before.is_some() {
+            let before = speech::pose_weight(&clip.track, closed, start - 4.0 * FRAME);
+            assert!(
+                before < 0.5,
+                "{p} at {start:.3} s: the lips were already {before:.2} closed four frames before it"
+            );
+            checked_open += 1;
+        }
+    }
+    assert!(
+        checked_open > 0,
+        "no bilabial after a long vowel in {said:?}"
+    );
+    assert_eq!(seen, want, "bilabials among {said:?}");
+    assert_eq!(clip.report.closures, want);
+    assert_eq!(clip.report.closures_reached, want);
+}
+
+#[test]
+fn mandarin_bilabials_close_the_lips_at_their_frame() {
+    let clip = spoken(
+        "[speech]\nvoice = \"cmn\"\n[[speech.line]]\nzh = \"爸爸妈妈\"\nen = \"Father, mother\"\n",
+    );
+    eprintln!("{:?}", clip.report);
+    check_closures(&clip, &said("爸爸妈妈", "cmn-latn-pinyin", 175), 4);
+    // A vowel after a closure arrives a frame or two after the burst, as a
+    // jaw opening does; the bench prints these figures against the
+    // target of one frame. Here they guard against a shift.
+    assert!(
+        clip.report.arrival_median_frames.abs() <= 1.5
+            && clip.report.arrival_worst_frames.abs() <= 3.0,
+        "{:?}",
+        clip.report
+    );
+}
+
+#[test]
+fn english_bilabials_close_the_lips_at_their_frame() {
+    let clip = spoken(
+        "[speech]\nvoice = \"en\"\nrate = 220\n[[speech.line]]\nzh = \"我妈妈\"\nen = \"Bob made a map\"\n",
+    );
+    eprintln!("{:?}", clip.report);
+    check_closures(&clip, &said("Bob made a map", "en", 220), 5);
+}
+
+/// Each word espeak-ng spoke moves the mouth somewhere in its time: no
+/// silent stretch over voiced audio.
+fn every_word_moves_the_mouth(clip: &SpokenClip, words: usize) {
+    assert_eq!(clip.words.len(), words, "{:?}", clip.words);
+    for &(s, e) in &clip.words {
+        let moved = (0..)
+            .map(|f| s + f as f64 * FRAME)
+            .take_while(|t| *t <= e)
+            .map(|t| {
+                visemes::POSES
+                    .iter()
+                    .map(|p| speech::pose_weight(&clip.track, pose(p), t))
+                    .sum::<f32>()
+            })
+            .fold(0.0f32, f32::max);
+        assert!(
+            moved > 0.5,
+            "nothing moves the mouth over the word at {s:.3}-{e:.3} s"
+        );
+    }
+}
+
+#[test]
+fn a_mandarin_line_and_an_english_line_move_the_mouth_over_every_syllable() {
+    let zh = spoken(
+        "[speech]\nvoice = \"cmn\"\n[[speech.line]]\nzh = \"铁面无私，明镜高悬\"\nen = \"Iron-faced, impartial\"\n",
+    );
+    // Eight syllables, each its own word to espeak-ng's Mandarin.
+    every_word_moves_the_mouth(&zh, 8);
+    let en = spoken(
+        "[speech]\nvoice = \"en\"\n[[speech.line]]\nzh = \"铁面无私\"\nen = \"Iron faced and impartial, the judge sits.\"\n",
+    );
+    every_word_moves_the_mouth(&en, 7);
+    assert!(zh.report.unknown_phonemes.is_empty(), "{:?}", zh.report);
+    assert!(en.report.unknown_phonemes.is_empty(), "{:?}", en.report);
+}
+
+#[test]
+fn captions_follow_the_lines_as_they_are_spoken() {
+    let clip = spoken(
+        "[speech]\nvoice = \"cmn\"\npause = 0.5\n[[speech.line]]\nzh = \"铁面无私\"\nen = \"Iron-faced\"\n[[speech.line]]\nzh = \"明镜高悬\"\nen = \"The mirror hangs high\"\n",
+    );
+    let lines = &clip.report.lines;
+    assert_eq!(lines.len(), 2);
+    assert!(lines[1].0 > lines[0].1 + 0.4, "{lines:?}");
+    let caption = |t: f64| {
+        lianpu_model::clip::sample(&clip.track, t * 1000.0)
+            .caption
+            .map(|(zh, en)| (zh.to_owned(), en.to_owned()))
+    };
+    let first = caption(lines[0].0 + 0.05).expect("a caption while line 1 is spoken");
+    assert_eq!(first.0, "铁面无私");
+    assert_eq!(
+        caption(lines[1].0 - 0.05).unwrap().1,
+        "Iron-faced",
+        "line 2's caption shows before it is spoken"
+    );
+    assert_eq!(caption(lines[1].0 + 0.02).unwrap().0, "明镜高悬");
+    // The audio is the lines spoken, as long as the track.
+    let (_, wav, ms) = &clip.audio;
+    let r = hound::WavReader::new(std::io::Cursor::new(wav)).unwrap();
+    assert_eq!(r.spec().channels, 1);
+    assert!((*ms as f64 / 1000.0 - clip.report.seconds).abs() < 0.01);
+    assert!(clip.track.duration_ms().abs_diff(*ms) <= 20);
+}
+
+#[test]
+fn bad_speech_blocks_are_refused_with_their_line() {
+    let dir = tempfile::tempdir().unwrap();
+    for (text, line, says) in [
+        (
+            "# a clip\n[speech]\nvoice = \"klingon\"\n[[speech.line]]\nzh = \"你好\"\nen = \"Hello\"\n",
+            3,
+            "unknown voice \"klingon\"",
+        ),
+        (
+            "[speech]\nvoice = \"cmn\"\n[[speech.line]]\nzh = \"\"\nen = \"Hello\"\n",
+            3,
+            "no words to speak in its zh text",
+        ),
+        (
+            "[speech]\nvoice = \"en\"\n[[speech.line]]\nzh = \"你好\"\nen = \"\"\n",
+            3,
+            "no words to speak in its en text",
+        ),
+        (
+            "[speech]\nvoice = \"en\"\nrate = 9000\n[[speech.line]]\nzh = \"你好\"\nen = \"Hi\"\n",
+            3,
+            "9000 is not between 80 and 450",
+        ),
+        ("[speech]\nvoice = \"en\"\n", 1, "at least one [[speech.line]]"),
+        (
+            "audio = \"x.wav\"\n[speech]\nvoice = \"en\"\n[[speech.line]]\nzh = \"你好\"\nen = \"Hi\"\n",
+            2,
+            "no [[action]]s, take or audio",
+        ),
+        (
+            "[speech]\nvoice = \"en+???\"\n[[speech.line]]\nzh = \"你好\"\nen = \"Hi\"\n",
+            2,
+            "not an espeak-ng variant",
+        ),
+    ] {
+        let script = script(dir.path(), text);
+        let clip: ClipSrc = script.parse().unwrap();
+        let e = speech::check(&script, &clip).err().unwrap_or_else(|| panic!("{text:?} was accepted")).to_string();
+        assert!(e.contains(&format!("clip.toml:{line}:")) && e.contains(says), "{text:?}: {e}");
+    }
+    // A variant espeak-ng lacks is found when it speaks, at the block.
+    let script = script(
+        dir.path(),
+        "[speech]\nvoice = \"en+nosuchvariant9\"\n[[speech.line]]\nzh = \"你好\"\nen = \"Hi\"\n",
+    );
+    let clip: ClipSrc = script.parse().unwrap();
+    let checked = speech::check(&script, &clip).unwrap().unwrap();
+    let e = speech::compile("x", &script, &checked, &poses(), 20, "a.wav")
+        .err()
+        .expect("refused")
+        .to_string();
+    assert!(
+        e.contains("clip.toml:1:") && e.contains("has no voice"),
+        "{e}"
+    );
+}
+
+#[test]
+fn a_pack_whose_poses_lack_a_viseme_is_refused_and_not_written() {
+    let dir = tempfile::tempdir().unwrap();
+    let src = tiny_sources(dir.path(), &dome_obj(6));
+    write(
+        dir.path(),
+        "still.toml",
+        "[speech]\nvoice = \"en\"\n[[speech.line]]\nzh = \"你好\"\nen = \"Hello\"\n",
+    );
+    let out = dir.path().join("out.lpk");
+    let status = std::process::Command::new(env!("CARGO_BIN_EXE_lianpu-content"))
+        .arg("build")
+        .arg(&src)
+        .arg("-o")
+        .arg(&out)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&status.stderr);
+    assert!(!status.status.success(), "{err}");
+    assert!(
+        err.contains("still.toml:1") && err.contains("no pose \"b_m_p\""),
+        "{err}"
+    );
+    assert!(!out.exists());
+}
