@@ -39,8 +39,7 @@ const FRAME: f64 = 1.0 / 60.0;
 /// What espeak-ng itself says it spoke, asked directly: (start, end,
 /// phoneme) in seconds, for a single line (which starts the audio).
 fn said(text: &str, voice: &str, rate: u32) -> Vec<(f64, f64, String)> {
-    let e = speech::espeak::Espeak::open().unwrap();
-    let spoken = e.speak(text, voice, rate, 50).unwrap();
+    let spoken = speech::espeak::speak(text, voice, rate, 50).unwrap();
     let sr = spoken.sample_rate as f64;
     let marks: Vec<(usize, String)> = spoken
         .marks
@@ -174,6 +173,22 @@ fn a_mandarin_line_and_an_english_line_move_the_mouth_over_every_syllable() {
     every_word_moves_the_mouth(&en, 7);
     assert!(zh.report.unknown_phonemes.is_empty(), "{:?}", zh.report);
     assert!(en.report.unknown_phonemes.is_empty(), "{:?}", en.report);
+}
+
+#[test]
+fn a_line_is_spoken_the_same_whatever_was_spoken_before() {
+    // espeak-ng keeps state between utterances in one process; a build
+    // must not depend on the order its clips were spoken in.
+    let line = "铁面无私，明镜高悬";
+    let first = speech::espeak::speak(line, "cmn-latn-pinyin", 175, 50).unwrap();
+    speech::espeak::speak("Bob made a map", "en", 220, 50).unwrap();
+    let again = speech::espeak::speak(line, "cmn-latn-pinyin", 175, 50).unwrap();
+    assert_eq!(first.samples.len(), again.samples.len());
+    assert!(
+        first.samples == again.samples,
+        "the same line came out differently"
+    );
+    assert_eq!(first.marks, again.marks);
 }
 
 #[test]

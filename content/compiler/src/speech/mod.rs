@@ -244,17 +244,7 @@ pub fn compile(
 ) -> Result<SpokenClip> {
     let started = std::time::Instant::now();
     let fail = |m: String| SourceError::at(&script.path, &script.text, speech.at, "speech", m);
-    let espeak = espeak::Espeak::open().map_err(|e| fail(e.to_string()))?;
-    if !espeak
-        .has_voice(&speech.espeak_voice)
-        .map_err(|e| fail(e.to_string()))?
-    {
-        return Err(fail(format!(
-            "espeak-ng has no voice {:?} (espeak-ng --voices lists them; on Debian the \
-             voices come with espeak-ng-data)",
-            speech.espeak_voice
-        )));
-    }
+    let mut version = String::new();
     let mut samples: Vec<i16> = Vec::new();
     let mut rate = 0;
     let mut phonemes: Vec<(usize, String)> = Vec::new();
@@ -265,9 +255,9 @@ pub fn compile(
             Language::Mandarin => zh,
             Language::English => en,
         };
-        let spoken = espeak
-            .speak(text, &speech.espeak_voice, speech.rate, speech.pitch)
+        let spoken = espeak::speak(text, &speech.espeak_voice, speech.rate, speech.pitch)
             .map_err(|e| fail(format!("line {text:?}: {e}")))?;
+        version.clone_from(&spoken.version);
         rate = spoken.sample_rate;
         let offset = samples.len();
         let first_sound = spoken
@@ -444,7 +434,7 @@ pub fn compile(
     let report = SpeechReport {
         clip: clip.to_owned(),
         voice: speech.espeak_voice.clone(),
-        espeak: espeak.version(),
+        espeak: version,
         seconds: total,
         phonemes: spoken_phonemes.len(),
         keys: track.keys.len(),
@@ -473,6 +463,7 @@ pub fn compile(
         phonemes: spoken_phonemes,
         words: words
             .iter()
+            .filter(|(a, b)| b > a)
             .map(|&(a, b)| (seconds(a), seconds(b)))
             .collect(),
     })
