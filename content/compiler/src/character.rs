@@ -314,6 +314,31 @@ pub fn prepare(path: &Path, cache: &mut RigCache) -> Result<Prepared> {
             eyes: None,
         });
     }
+    // Speech owns the mouth: a speech clip's own keys play their poses'
+    // other shapes, as poses of their own.
+    for (.., clip, (_, speech)) in &scripts {
+        if speech.is_none() {
+            continue;
+        }
+        for a in &clip.actions {
+            let names: Vec<String> = match a.get_ref().pose.as_ref().map(|p| p.get_ref()) {
+                None => Vec::new(),
+                Some(crate::sources::PoseRef::One(n)) => vec![n.clone()],
+                Some(crate::sources::PoseRef::Blend(m)) => m.keys().cloned().collect(),
+            };
+            for n in names {
+                if let Some(above) = pose_defs
+                    .iter()
+                    .find(|p| p.name == n)
+                    .and_then(crate::speech::above_mouth)
+                {
+                    if !pose_defs.iter().any(|p| p.name == above.name) {
+                        pose_defs.push(above);
+                    }
+                }
+            }
+        }
+    }
     let pose_names: Vec<String> = pose_defs.iter().map(|p| p.name.clone()).collect();
     let mut clips = Vec::new();
     let mut takes = Vec::new();
@@ -323,11 +348,19 @@ pub fn prepare(path: &Path, cache: &mut RigCache) -> Result<Prepared> {
         let compiled = match (take, speech) {
             (_, Some(speech)) => {
                 let poses = crate::speech::viseme_poses(&script, &speech, &pose_names)?;
+                let keys = if clip.actions.is_empty() {
+                    None
+                } else {
+                    let track =
+                        clips::compile(&script, &clip, &pose_names, &unavailable, "")?.track;
+                    Some(crate::speech::Expression::of(track, &pose_defs))
+                };
                 let spoken = crate::speech::compile(
                     &id,
                     &script,
                     &speech,
                     &poses,
+                    keys.as_ref(),
                     pose_names.len() as u32,
                     &audio_in_pack,
                 )?;

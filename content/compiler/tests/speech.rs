@@ -31,7 +31,16 @@ fn spoken(text: &str) -> SpokenClip {
     let checked = speech::check(&script, &clip)
         .unwrap()
         .expect("a speech clip");
-    speech::compile("test", &script, &checked, &poses(), 20, "audio/test.wav").unwrap()
+    speech::compile(
+        "test",
+        &script,
+        &checked,
+        &poses(),
+        None,
+        20,
+        "audio/test.wav",
+    )
+    .unwrap()
 }
 
 const FRAME: f64 = 1.0 / 60.0;
@@ -248,7 +257,12 @@ fn bad_speech_blocks_are_refused_with_their_line() {
         (
             "audio = \"x.wav\"\n[speech]\nvoice = \"en\"\n[[speech.line]]\nzh = \"你好\"\nen = \"Hi\"\n",
             2,
-            "no [[action]]s, take or audio",
+            "no take or audio",
+        ),
+        (
+            "[speech]\nvoice = \"en\"\n[[speech.line]]\nzh = \"你好\"\nen = \"Hi\"\n\n[[action]]\ntime = 1.0\ncaption = { zh = \"看\", en = \"Look\" }\n",
+            7,
+            "captions are its lines",
         ),
         (
             "[speech]\nvoice = \"en+???\"\n[[speech.line]]\nzh = \"你好\"\nen = \"Hi\"\n",
@@ -268,7 +282,7 @@ fn bad_speech_blocks_are_refused_with_their_line() {
     );
     let clip: ClipSrc = script.parse().unwrap();
     let checked = speech::check(&script, &clip).unwrap().unwrap();
-    let e = speech::compile("x", &script, &checked, &poses(), 20, "a.wav")
+    let e = speech::compile("x", &script, &checked, &poses(), None, 20, "a.wav")
         .err()
         .expect("refused")
         .to_string();
@@ -302,4 +316,87 @@ fn a_pack_whose_poses_lack_a_viseme_is_refused_and_not_written() {
         "{err}"
     );
     assert!(!out.exists());
+}
+
+#[test]
+fn a_speech_clip_s_own_keys_move_the_face_above_the_mouth() {
+    // Anger frowns and presses the lips as it lowers the brows: in a
+    // speech clip its keys play only the brows, cheeks, eyes and nose,
+    // and the head turns as they say, while the lips still close on m.
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let poses = demo_sources().join("poses/ict-face-light.toml");
+    write(
+        d,
+        "character.toml",
+        &format!(
+            r##"id = "talk"
+name = {{ zh = "说", en = "Talk" }}
+role = "test"
+rig = {:?}
+units = "cm"
+poses = {:?}
+samples = 3000
+regions = 1500
+
+[[scheme]]
+id = "plain"
+name = {{ zh = "素", en = "Plain" }}
+palette = {{ skin = "#b3171d" }}
+
+[[clip]]
+id = "talk"
+name = {{ zh = "说", en = "Talk" }}
+script = "talk.toml"
+"##,
+            rig_path().to_str().unwrap(),
+            poses.to_str().unwrap()
+        ),
+    );
+    write(
+        d,
+        "talk.toml",
+        "[speech]\nvoice = \"cmn\"\n[[speech.line]]\nzh = \"妈妈\"\nen = \"Mother\"\n\n[[action]]\npose = \"anger\"\nrotate = [0.0, 12.0, 0.0]\ntime = 0.4\n\n[[action]]\npose = \"anger\"\nrotate = [0.0, 12.0, 0.0]\ntime = 2.0\n",
+    );
+    let src = one_character_pack(d, "talk");
+    let built = build_with(&src, 3000, None).unwrap();
+    let pack = lianpu_format::pack::Pack::open(&built.bytes).unwrap();
+    let c = &pack.manifest.characters[0];
+    let lib = lianpu_format::poses::PoseLibrary::parse(pack.file(&c.poses).unwrap()).unwrap();
+    let track = lianpu_format::track::Track::parse(pack.file(&c.clips[0].track).unwrap()).unwrap();
+    let index = |name: &str| {
+        lib.poses
+            .iter()
+            .position(|p| p.name == name)
+            .unwrap_or_else(|| panic!("no pose {name}")) as u16
+    };
+    let (anger, above, closed) = (index("anger"), index("anger_above_mouth"), index("b_m_p"));
+    assert!(
+        track
+            .keys
+            .iter()
+            .all(|k| k.weights.iter().all(|(p, _)| *p != anger)),
+        "the whole anger pose plays in a speech clip"
+    );
+    let at = |t: f64| lianpu_model::clip::sample(&track, t * 1000.0).state;
+    let mid = at(1.0);
+    let w = |s: &lianpu_model::clip::PoseState, p: u16| {
+        s.weights
+            .iter()
+            .filter(|(q, _)| *q == p)
+            .map(|(_, v)| v)
+            .sum::<f32>()
+    };
+    assert!((w(&mid, above) - 1.0).abs() < 0.03, "{:?}", mid.weights);
+    assert!((mid.rotation[1] - 12.0).abs() < 0.6, "{:?}", mid.rotation);
+    // The lips still close on each m.
+    let said = said("妈妈", "cmn-latn-pinyin", 175);
+    for (start, _, p) in said.iter().filter(|(_, _, p)| p == "m") {
+        let best = (-1..=1)
+            .map(|f| w(&at(((start / FRAME).round() + f as f64) * FRAME), closed))
+            .fold(0.0f32, f32::max);
+        assert!(best >= 0.95, "{p} at {start:.3}: lips {best:.2} closed");
+    }
+    // The keys outlast the speech: the clip lasts as long as they do.
+    assert!(track.duration_ms() >= 2390, "{}", track.duration_ms());
 }

@@ -25,6 +25,8 @@ use visemes::POSES;
 const STEP_S: f64 = 0.01;
 /// Largest weight error the simplified track may have.
 const TOLERANCE: f32 = 0.02;
+/// Largest head-angle error, degrees (as takes).
+const HEAD_TOLERANCE_DEG: f32 = 0.5;
 /// The rate the report's timings are counted at (the kiosk's).
 const REPORT_FPS: f64 = 60.0;
 
@@ -97,12 +99,24 @@ pub fn check(script: &Text, clip: &ClipSrc) -> Result<Option<Speech>> {
     };
     let at = s.span();
     let src: &SpeechSrc = s.get_ref();
-    if !clip.actions.is_empty() || clip.take.is_some() || clip.audio.is_some() {
+    if clip.take.is_some() || clip.audio.is_some() {
         return script.err(
             at,
             "speech",
-            "a speech clip makes its own audio and mouth: it has no [[action]]s, take or audio \
+            "a speech clip makes its own audio and mouth: it has no take or audio \
              (recorded speech aligned to its transcript is not built yet)",
+        );
+    }
+    if let Some((i, a)) = clip
+        .actions
+        .iter()
+        .enumerate()
+        .find(|(_, a)| a.get_ref().caption.is_some())
+    {
+        return script.err(
+            a.span(),
+            format!("action {}, key caption", i + 1),
+            "a speech clip's captions are its lines; its actions move the face only",
         );
     }
     let voice = src.voice.get_ref().trim();
@@ -208,6 +222,89 @@ pub fn check(script: &Text, clip: &ClipSrc) -> Result<Option<Speech>> {
     }))
 }
 
+/// Whether a rig shape is speech's: the mouth's, the jaw's, the lips' and
+/// the tongue's (ARKit's names, which the compiler's rigs follow).
+pub fn speaks_with(shape: &str) -> bool {
+    let s = shape.to_ascii_lowercase();
+    ["mouth", "jaw", "lip", "tongue"]
+        .iter()
+        .any(|p| s.starts_with(p))
+}
+
+/// What a speech clip's keys play of a pose that moves the mouth: its
+/// other shapes, as a pose of their own (`anger_above_mouth`). `None`
+/// where the pose moves no mouth (it plays as it is) or only the mouth
+/// (it does not play).
+pub fn above_mouth(pose: &crate::fap::PoseDef) -> Option<crate::fap::PoseDef> {
+    let (mouth, rest): (Vec<_>, Vec<_>) = pose.shapes.iter().partition(|(s, _)| speaks_with(s));
+    if mouth.is_empty() || rest.is_empty() {
+        return None;
+    }
+    Some(crate::fap::PoseDef {
+        name: format!("{}{ABOVE_MOUTH}", pose.name),
+        category: pose.category,
+        shapes: rest.into_iter().cloned().collect(),
+        eyes: pose.eyes,
+    })
+}
+
+const ABOVE_MOUTH: &str = "_above_mouth";
+
+/// A speech clip's keys at a moment: weights (poses as they play) and the
+/// head's rotation.
+type Moment = (Vec<(u16, f32)>, [f32; 3]);
+
+/// A speech clip's own keys (brows, blinks, head), with each pose that
+/// moves the mouth played by its part above the mouth.
+pub struct Expression {
+    track: Track,
+    /// For each pose of the library: the pose its keys play (None: not at
+    /// all, as it moves only the mouth).
+    plays: Vec<Option<u16>>,
+}
+
+impl Expression {
+    pub fn of(track: Track, poses: &[crate::fap::PoseDef]) -> Expression {
+        let plays = poses
+            .iter()
+            .map(|p| {
+                let above = format!("{}{ABOVE_MOUTH}", p.name);
+                if let Some(i) = poses.iter().position(|q| q.name == above) {
+                    Some(i as u16)
+                } else if p.shapes.iter().all(|(s, _)| speaks_with(s)) && !p.shapes.is_empty() {
+                    None
+                } else {
+                    poses
+                        .iter()
+                        .position(|q| q.name == p.name)
+                        .map(|i| i as u16)
+                }
+            })
+            .collect();
+        Expression { track, plays }
+    }
+
+    /// Its weights (poses as they play) and head rotation at `t` seconds.
+    fn at(&self, t: f64) -> Moment {
+        let s = lianpu_model::clip::sample(&self.track, t * 1000.0).state;
+        let mut w: Vec<(u16, f32)> = Vec::new();
+        for (p, v) in s.weights {
+            let Some(Some(q)) = self.plays.get(p as usize) else {
+                continue;
+            };
+            match w.iter_mut().find(|(r, _)| r == q) {
+                Some(e) => e.1 += v,
+                None => w.push((*q, v)),
+            }
+        }
+        (w, s.rotation)
+    }
+
+    fn seconds(&self) -> f64 {
+        self.track.duration_ms() as f64 / 1000.0
+    }
+}
+
 /// Pose indices of the visemes' poses in the character's library.
 pub fn viseme_poses(
     script: &Text,
@@ -239,6 +336,7 @@ pub fn compile(
     script: &Text,
     speech: &Speech,
     pose_of: &[u16; POSES.len()],
+    keys: Option<&Expression>,
     pose_count: u32,
     audio_in_pack: &str,
 ) -> Result<SpokenClip> {
@@ -307,6 +405,13 @@ pub fn compile(
         return Err(fail("espeak-ng spoke nothing".into()));
     }
     let seconds = |s: usize| s as f64 / rate as f64;
+    // The clip lasts while it speaks and while its keys play.
+    if let Some(k) = keys {
+        let until = (k.seconds() * rate as f64).ceil() as usize;
+        if until > samples.len() {
+            samples.resize(until, 0);
+        }
+    }
     let total = seconds(samples.len());
 
     // Each phoneme lasts until the next starts.
@@ -340,9 +445,41 @@ pub fn compile(
     let steps = (total / STEP_S).ceil() as usize + 1;
     let times: Vec<f64> = (0..steps).map(|i| (i as f64 * STEP_S).min(total)).collect();
     let curves = coarticulation::curves(&segments, &times);
-    let channels: Vec<Vec<f32>> = (0..POSES.len())
+    let expression: Vec<Moment> = match keys {
+        Some(k) => times.iter().map(|&t| k.at(t)).collect(),
+        None => vec![(Vec::new(), [0.0; 3]); times.len()],
+    };
+    let mut channels: Vec<Vec<f32>> = (0..POSES.len())
         .map(|p| curves.iter().map(|w| w[p] / TOLERANCE).collect())
         .collect();
+    let mut expression_poses: Vec<u16> = expression
+        .iter()
+        .flat_map(|(w, _)| w.iter().map(|(p, _)| *p))
+        .collect();
+    expression_poses.sort_unstable();
+    expression_poses.dedup();
+    for p in &expression_poses {
+        channels.push(
+            expression
+                .iter()
+                .map(|(w, _)| {
+                    w.iter()
+                        .filter(|(q, _)| q == p)
+                        .map(|(_, v)| v)
+                        .sum::<f32>()
+                        / TOLERANCE
+                })
+                .collect(),
+        );
+    }
+    for axis in 0..3 {
+        channels.push(
+            expression
+                .iter()
+                .map(|(_, r)| r[axis] / HEAD_TOLERANCE_DEG)
+                .collect(),
+        );
+    }
     let mut kept = crate::capture::simplify(&times, &channels);
     // A caption changes at a key's start: each line's start is one.
     for &(start, _) in &line_spans {
@@ -365,24 +502,25 @@ pub fn compile(
     };
     let weights_at = |i: usize| -> Vec<(u16, f32)> {
         let mut w: Vec<(u16, f32)> = Vec::new();
-        for (p, &v) in curves[i].iter().enumerate() {
-            if v < 1e-3 {
+        let spoken = curves[i].iter().enumerate().map(|(p, &v)| (pose_of[p], v));
+        for (p, v) in spoken.chain(expression[i].0.iter().copied()) {
+            if v.abs() < 1e-3 {
                 continue;
             }
-            match w.iter_mut().find(|(q, _)| *q == pose_of[p]) {
+            match w.iter_mut().find(|(q, _)| *q == p) {
                 Some(e) => e.1 += v,
-                None => w.push((pose_of[p], v)),
+                None => w.push((p, v)),
             }
         }
         w.sort_by_key(|&(p, _)| p);
         w
     };
-    let mut keys = Vec::with_capacity(kept.len());
     let (zh, en) = caption_at(0);
-    keys.push(Key {
+    let mut out = Vec::with_capacity(kept.len());
+    out.push(Key {
         start_ms: 0,
         duration_ms: 0,
-        rotation: [0.0; 3],
+        rotation: expression[0].1,
         still: true,
         easing: Easing::Linear,
         weights: weights_at(0),
@@ -393,10 +531,10 @@ pub fn compile(
         let (a, b) = (pair[0], pair[1]);
         let start = ms(times[a]);
         let (zh, en) = caption_at(start);
-        keys.push(Key {
+        out.push(Key {
             start_ms: start,
             duration_ms: ms(times[b]) - start,
-            rotation: [0.0; 3],
+            rotation: expression[b].1,
             still: false,
             easing: Easing::Linear,
             weights: weights_at(b),
@@ -407,7 +545,7 @@ pub fn compile(
     let track = Track {
         pose_count,
         audio: audio_in_pack.to_owned(),
-        keys,
+        keys: out,
     };
 
     let mut wav = std::io::Cursor::new(Vec::new());
