@@ -329,8 +329,8 @@ pub fn prepare(path: &Path, cache: &mut RigCache) -> Result<Prepared> {
             for n in names {
                 if let Some(above) = pose_defs
                     .iter()
-                    .find(|p| p.name == n)
-                    .and_then(crate::speech::above_mouth)
+                    .position(|p| p.name == n)
+                    .and_then(|i| crate::speech::above_mouth(&pose_defs[i], i))
                 {
                     if !pose_defs.iter().any(|p| p.name == above.name) {
                         pose_defs.push(above);

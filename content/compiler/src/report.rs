@@ -50,10 +50,13 @@ impl BuildReport {
             }
             for t in &c.speech {
                 line(format!(
-                    "    speech {}: {:.1} s in {} (espeak-ng {}), {} phonemes -> {} keys; visemes arrive {:+.1} frames after their phoneme (median, worst {:+.1}) at 60 fps; {} of {} closures (p b m) closed{}; {:.2} s to compile",
+                    "    speech {}: {:.1} s {} (espeak-ng {}), {} phonemes -> {} keys; visemes arrive {:+.1} frames after their phoneme (median, worst {:+.1}) at 60 fps; {} of {} closures (p b m) closed{}; {:.2} s to compile",
                     t.clip,
                     t.seconds,
-                    t.voice,
+                    match t.recording_fit {
+                        Some(fit) => format!("recorded, aligned to a reading in {} (fit {fit:.2})", t.voice),
+                        None => format!("in {}", t.voice),
+                    },
                     t.espeak,
                     t.phonemes,
                     t.keys,

@@ -208,6 +208,9 @@ pub struct SpeechSrc {
     pub pitch: Option<Spanned<i64>>,
     /// Seconds of silence after each line (default 0.25).
     pub pause: Option<Spanned<f64>>,
+    /// A recording of the lines (a WAV): the lines are its transcript,
+    /// aligned to it, and it is the clip's sound.
+    pub recording: Option<Spanned<String>>,
     #[serde(rename = "line", default)]
     pub lines: Vec<Spanned<SpeechLineSrc>>,
 }

@@ -370,7 +370,7 @@ script = "talk.toml"
             .position(|p| p.name == name)
             .unwrap_or_else(|| panic!("no pose {name}")) as u16
     };
-    let (anger, above, closed) = (index("anger"), index("anger_above_mouth"), index("b_m_p"));
+    let (anger, above, closed) = (index("anger"), index("anger_upper"), index("b_m_p"));
     assert!(
         track
             .keys
@@ -399,4 +399,123 @@ script = "talk.toml"
     }
     // The keys outlast the speech: the clip lasts as long as they do.
     assert!(track.duration_ms() >= 2390, "{}", track.duration_ms());
+}
+
+/// A "recording" of `line`: espeak-ng in another voice, rate and pitch,
+/// with noise at 20 dB, written as a WAV; and its true phoneme starts.
+fn recording(dir: &Path, line: &str) -> (std::path::PathBuf, Vec<(f64, String)>) {
+    let heard = speech::espeak::speak(line, "cmn-latn-pinyin+m3", 140, 35).unwrap();
+    let power = heard
+        .samples
+        .iter()
+        .map(|&v| (v as f64).powi(2))
+        .sum::<f64>()
+        / heard.samples.len() as f64;
+    let sd = (power / 100.0).sqrt();
+    let mut state = 12345u32;
+    let mut noise = move || {
+        // The sum of four uniforms: near enough Gaussian.
+        (0..4)
+            .map(|_| {
+                state = state.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
+                (state >> 8) as f64 / (1u32 << 24) as f64 - 0.5
+            })
+            .sum::<f64>()
+            * (3.0f64).sqrt()
+    };
+    let path = dir.join("rec.wav");
+    let spec = hound::WavSpec {
+        channels: 1,
+        sample_rate: heard.sample_rate,
+        bits_per_sample: 16,
+        sample_format: hound::SampleFormat::Int,
+    };
+    let mut w = hound::WavWriter::create(&path, spec).unwrap();
+    for &v in &heard.samples {
+        w.write_sample((v as f64 + sd * noise()).clamp(-32768.0, 32767.0) as i16)
+            .unwrap();
+    }
+    w.finalize().unwrap();
+    let truth = heard
+        .marks
+        .iter()
+        .filter_map(|(at, m)| match m {
+            speech::espeak::Mark::Phoneme(p)
+                if visemes::of_phoneme(p) != Some(vec![visemes::SILENCE]) =>
+            {
+                Some((*at as f64 / heard.sample_rate as f64, p.clone()))
+            }
+            _ => None,
+        })
+        .collect();
+    (path, truth)
+}
+
+#[test]
+fn a_recording_is_aligned_to_its_transcript_and_a_wrong_one_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let line = "我乃开封府包拯，铁面无私";
+    let (_, truth) = recording(dir.path(), line);
+    let clip = |zh: &str| {
+        let script = script(
+            dir.path(),
+            &format!("[speech]\nvoice = \"cmn\"\nrecording = \"rec.wav\"\n[[speech.line]]\nzh = \"{zh}\"\nen = \"Words\"\n"),
+        );
+        let src: ClipSrc = script.parse().unwrap();
+        let checked = speech::check(&script, &src).unwrap().unwrap();
+        speech::compile("rec", &script, &checked, &poses(), None, 20, "a.wav")
+    };
+    let aligned = clip(line).unwrap();
+    assert_eq!(
+        aligned.phonemes.len(),
+        truth.len(),
+        "{:?}",
+        aligned.phonemes
+    );
+    let mut errors: Vec<f64> = aligned
+        .phonemes
+        .iter()
+        .zip(&truth)
+        .map(|((s, _, p), (t, q))| {
+            assert_eq!(p, q);
+            (s - t).abs() * 1000.0
+        })
+        .collect();
+    errors.sort_by(f64::total_cmp);
+    let (median, p95) = (
+        errors[errors.len() / 2],
+        errors[(errors.len() * 95 / 100).min(errors.len() - 1)],
+    );
+    eprintln!(
+        "{} boundaries: median {median:.0} ms, p95 {p95:.0} ms; fit {:?}",
+        errors.len(),
+        aligned.report.recording_fit
+    );
+    assert!(
+        median <= 40.0 && p95 <= 100.0,
+        "median {median:.0} ms, p95 {p95:.0} ms"
+    );
+    // The clip's sound is the recording, as long as it is.
+    let heard = hound::WavReader::open(dir.path().join("rec.wav")).unwrap();
+    let heard_ms = heard.duration() as f64 * 1000.0 / heard.spec().sample_rate as f64;
+    assert!((aligned.audio.2 as f64 - heard_ms).abs() < 2.0);
+    // Another clip's transcript, and one with a line the recording does
+    // not say, are refused at the recording's line.
+    for wrong in [
+        "明镜高悬，秉公执法，不畏权贵",
+        "我乃开封府包拯，铁面无私，明镜高悬，秉公执法",
+    ] {
+        let e = clip(wrong)
+            .err()
+            .unwrap_or_else(|| panic!("{wrong} was aligned"))
+            .to_string();
+        assert!(
+            e.contains("clip.toml:3:") && e.contains("do not fit the recording"),
+            "{e}"
+        );
+    }
+    // A recording that is not there.
+    std::fs::remove_file(dir.path().join("rec.wav")).unwrap();
+    let e = clip(line).err().expect("no recording").to_string();
+    assert!(e.contains("clip.toml:3:") && e.contains("rec.wav"), "{e}");
 }

@@ -16,8 +16,11 @@ CHARACTERS = HERE.parent / "characters"
 
 for clip in sorted(CHARACTERS.glob("*/clips/*.toml")):
     src = tomllib.loads(clip.read_text())
-    if "take" in src:
-        # A performance-capture take: content/sources/takes/make-take.py.
+    if "take" in src or "speech" in src:
+        # A performance-capture take: content/sources/takes/make-take.py; a
+        # speech clip's audio is spoken at build time, or its recording was
+        # made by `cargo run -p lianpu-content --example speech_bench --
+        # --write-recording`.
         continue
     audio = (clip.parent / src["audio"]).resolve()
     seconds = sum(a["time"] for a in src["action"])

@@ -7,6 +7,7 @@
 //! 16-bit mono at espeak-ng's rate, and goes into the pack as any clip's
 //! WAV does.
 
+pub mod align;
 pub mod coarticulation;
 pub mod espeak;
 pub mod visemes;
@@ -48,6 +49,8 @@ pub struct Speech {
     pub pause_s: f64,
     /// (Chinese, English) of each line.
     pub lines: Vec<(String, String)>,
+    /// The recording the lines are aligned to, and where its key is.
+    pub recording: Option<(PathBuf, usize)>,
     /// Where the block starts in its file, for errors found later.
     pub at: usize,
 }
@@ -78,6 +81,27 @@ pub struct SpeechReport {
     pub lines: Vec<(f64, f64)>,
     /// Wall time of the synthesis and track, seconds.
     pub compile_seconds: f64,
+    /// For a recording: how well the lines fit it, the path's cost
+    /// against the reading's own reversed (1: no better than chance;
+    /// refused over [`MAX_FIT`]).
+    pub recording_fit: Option<f64>,
+}
+
+/// A recording whose transcript aligns no better than this (its path's
+/// cost over that of the transcript's reading reversed) is refused: on
+/// the bench's recordings right transcripts gave at most 0.88 and another
+/// line's at least 0.91 (`cargo run --release -p lianpu-content --example
+/// speech_bench`).
+pub const MAX_FIT: f64 = 0.9;
+/// Nor may any second of the reading align worse than this against
+/// unrelated frames (the path's cost over theirs): a transcript with a
+/// line the recording does not say gave at least 0.78 there on the bench,
+/// right ones at most 0.74.
+pub const MAX_WORST_SECOND: f64 = 0.76;
+
+/// Whether an alignment fits well enough to use.
+pub fn fits(fit: f64, worst_second: f64) -> bool {
+    fit <= MAX_FIT && worst_second <= MAX_WORST_SECOND
 }
 
 /// A speech clip, compiled.
@@ -104,7 +128,7 @@ pub fn check(script: &Text, clip: &ClipSrc) -> Result<Option<Speech>> {
             at,
             "speech",
             "a speech clip makes its own audio and mouth: it has no take or audio \
-             (recorded speech aligned to its transcript is not built yet)",
+             (a recording of its lines is its speech block's `recording`)",
         );
     }
     if let Some((i, a)) = clip
@@ -218,6 +242,10 @@ pub fn check(script: &Text, clip: &ClipSrc) -> Result<Option<Speech>> {
         pitch,
         pause_s,
         lines,
+        recording: src
+            .recording
+            .as_ref()
+            .map(|r| (script.resolve(r.get_ref()), r.span().start)),
         at: at.start,
     }))
 }
@@ -231,24 +259,33 @@ pub fn speaks_with(shape: &str) -> bool {
         .any(|p| s.starts_with(p))
 }
 
-/// What a speech clip's keys play of a pose that moves the mouth: its
-/// other shapes, as a pose of their own (`anger_above_mouth`). `None`
-/// where the pose moves no mouth (it plays as it is) or only the mouth
-/// (it does not play).
-pub fn above_mouth(pose: &crate::fap::PoseDef) -> Option<crate::fap::PoseDef> {
+/// The name of the upper face of the library's pose `index`, `pose`:
+/// `anger_upper`, or `upper7` where that is longer than a pose name may be.
+pub fn upper_name(pose: &str, index: usize) -> String {
+    let n = format!("{pose}_upper");
+    if n.len() < lianpu_format::poses::NAME_LEN {
+        n
+    } else {
+        format!("upper{index}")
+    }
+}
+
+/// What a speech clip's keys play of the library's pose `index` where it
+/// moves the mouth: its other shapes, as a pose of their own, its upper
+/// face ([`upper_name`]). `None` where the pose moves no mouth (it plays
+/// as it is) or only the mouth (it does not play).
+pub fn above_mouth(pose: &crate::fap::PoseDef, index: usize) -> Option<crate::fap::PoseDef> {
     let (mouth, rest): (Vec<_>, Vec<_>) = pose.shapes.iter().partition(|(s, _)| speaks_with(s));
     if mouth.is_empty() || rest.is_empty() {
         return None;
     }
     Some(crate::fap::PoseDef {
-        name: format!("{}{ABOVE_MOUTH}", pose.name),
+        name: upper_name(&pose.name, index),
         category: pose.category,
         shapes: rest.into_iter().cloned().collect(),
         eyes: pose.eyes,
     })
 }
-
-const ABOVE_MOUTH: &str = "_above_mouth";
 
 /// A speech clip's keys at a moment: weights (poses as they play) and the
 /// head's rotation.
@@ -267,8 +304,9 @@ impl Expression {
     pub fn of(track: Track, poses: &[crate::fap::PoseDef]) -> Expression {
         let plays = poses
             .iter()
-            .map(|p| {
-                let above = format!("{}{ABOVE_MOUTH}", p.name);
+            .enumerate()
+            .map(|(i, p)| {
+                let above = upper_name(&p.name, i);
                 if let Some(i) = poses.iter().position(|q| q.name == above) {
                     Some(i as u16)
                 } else if p.shapes.iter().all(|(s, _)| speaks_with(s)) && !p.shapes.is_empty() {
@@ -403,6 +441,48 @@ pub fn compile(
     }
     if samples.is_empty() || rate == 0 {
         return Err(fail("espeak-ng spoke nothing".into()));
+    }
+    let mut recording_fit = None;
+    if let Some((path, key)) = &speech.recording {
+        let fail_at = |m: String| {
+            SourceError::at(&script.path, &script.text, *key, "speech, key recording", m)
+        };
+        let (heard, heard_rate) = read_mono(path).map_err(&fail_at)?;
+        let to_f32 = |v: &[i16]| v.iter().map(|&x| x as f32 / 32768.0).collect::<Vec<f32>>();
+        let reading = align::mfcc(&to_f32(&samples), rate);
+        let heard_f = align::mfcc(&heard, heard_rate);
+        let (a, fit) = align::fit(&reading, &heard_f);
+        if !fits(fit, a.worst_second) {
+            return Err(fail_at(format!(
+                "{}: the lines do not fit the recording (alignment {fit:.2} of chance, at most \
+                 {MAX_FIT} fits; its worst second {:.2}, at most {MAX_WORST_SECOND}): a wrong \
+                 file, or a line it does not say?",
+                path.display(),
+                a.worst_second
+            )));
+        }
+        recording_fit = Some(fit);
+        // Every time the reading has, where the recording says it.
+        let onto = |at: usize| -> usize {
+            let t = a.time(at as f64 / rate as f64);
+            ((t * heard_rate as f64).round().max(0.0) as usize).min(heard.len())
+        };
+        for p in phonemes.iter_mut() {
+            p.0 = onto(p.0);
+        }
+        for w in words.iter_mut() {
+            *w = (onto(w.0), onto(w.1));
+        }
+        for l in line_spans.iter_mut() {
+            *l = (onto(l.0), onto(l.1));
+        }
+        // A recording that goes on past its last line keeps its pause.
+        phonemes.push((onto(samples.len()), "_".into()));
+        samples = heard
+            .iter()
+            .map(|&v| (v * 32768.0).round().clamp(-32768.0, 32767.0) as i16)
+            .collect();
+        rate = heard_rate;
     }
     let seconds = |s: usize| s as f64 / rate as f64;
     // The clip lasts while it speaks and while its keys play.
@@ -586,6 +666,7 @@ pub fn compile(
             .map(|&(a, b)| (seconds(a), seconds(b)))
             .collect(),
         compile_seconds: started.elapsed().as_secs_f64(),
+        recording_fit,
     };
     if !report.unknown_phonemes.is_empty() {
         tracing::warn!(
@@ -605,6 +686,33 @@ pub fn compile(
             .map(|&(a, b)| (seconds(a), seconds(b)))
             .collect(),
     })
+}
+
+/// A WAV as mono samples in [-1, 1] and its rate.
+fn read_mono(path: &std::path::Path) -> std::result::Result<(Vec<f32>, u32), String> {
+    let mut r = hound::WavReader::open(path)
+        .map_err(|e| format!("{}: not a readable WAV file: {e}", path.display()))?;
+    let spec = r.spec();
+    let bad = |e: hound::Error| format!("{}: {e}", path.display());
+    let all: Vec<f32> = match spec.sample_format {
+        hound::SampleFormat::Float => r.samples::<f32>().collect::<Result<_, _>>().map_err(bad)?,
+        hound::SampleFormat::Int => {
+            let scale = (1i64 << (spec.bits_per_sample.max(1) - 1)) as f32;
+            r.samples::<i32>()
+                .map(|s| s.map(|v| v as f32 / scale))
+                .collect::<Result<_, _>>()
+                .map_err(bad)?
+        }
+    };
+    let ch = spec.channels.max(1) as usize;
+    let mono: Vec<f32> = all
+        .chunks(ch)
+        .map(|c| c.iter().sum::<f32>() / ch as f32)
+        .collect();
+    if mono.is_empty() || spec.sample_rate == 0 {
+        return Err(format!("{}: holds no sound", path.display()));
+    }
+    Ok((mono, spec.sample_rate))
 }
 
 fn ms(s: f64) -> u32 {
