@@ -355,13 +355,18 @@ pub fn prepare(path: &Path, cache: &mut RigCache) -> Result<Prepared> {
                         clips::compile(&script, &clip, &pose_names, &unavailable, "")?.track;
                     Some(crate::speech::Expression::of(track, &pose_defs))
                 };
+                let gap = lip_gap(&rig, &identity, &pose_defs);
+                let library = crate::speech::Library {
+                    visemes: poses,
+                    count: pose_names.len() as u32,
+                    lip_gap_mm: gap.as_ref().map(|g| g as &crate::speech::LipGap<'_>),
+                };
                 let spoken = crate::speech::compile(
                     &id,
                     &script,
                     &speech,
-                    &poses,
+                    &library,
                     keys.as_ref(),
-                    pose_names.len() as u32,
                     &audio_in_pack,
                 )?;
                 speech_reports.push(spoken.report);
@@ -438,6 +443,46 @@ pub fn prepare(path: &Path, cache: &mut RigCache) -> Result<Prepared> {
         takes,
         speech: speech_reports,
         started,
+    })
+}
+
+/// The gap between the lips (mm) of a pose state: how far the 68
+/// landmarks' upper inner lip middle (62) is above the lower (66), 0
+/// where they meet or press; where the rig has the landmarks (Y up).
+fn lip_gap<'a>(
+    rig: &'a Rig,
+    identity: &'a [(String, f32)],
+    poses: &'a [PoseDef],
+) -> Option<impl Fn(&[(u16, f32)]) -> f32 + 'a> {
+    if rig.landmarks.len() != 68 {
+        return None;
+    }
+    let (upper, lower) = (rig.landmarks[62] as usize, rig.landmarks[66] as usize);
+    let moved = |v: usize, shapes: &mut dyn Iterator<Item = (&str, f32)>| {
+        let mut p = rig.vertices[v].position;
+        for (shape, w) in shapes {
+            if let Some(d) = rig.target(shape) {
+                p += d[v] * w;
+            }
+        }
+        p
+    };
+    Some(move |weights: &[(u16, f32)]| {
+        let at = |v: usize| {
+            let mut shapes =
+                identity
+                    .iter()
+                    .map(|(s, w)| (s.as_str(), *w))
+                    .chain(weights.iter().flat_map(|(p, w)| {
+                        poses.get(*p as usize).into_iter().flat_map(move |d| {
+                            d.shapes.iter().map(move |(s, sw)| (s.as_str(), sw * w))
+                        })
+                    }));
+            moved(v, &mut shapes)
+        };
+        // Vertical, not the distance: closing lips press past each other
+        // and roll inwards, which moves these vertices apart in depth.
+        (at(upper).y - at(lower).y).max(0.0) / crate::rig::UNITS_PER_MM
     })
 }
 

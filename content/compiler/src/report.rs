@@ -50,7 +50,7 @@ impl BuildReport {
             }
             for t in &c.speech {
                 line(format!(
-                    "    speech {}: {:.1} s {} (espeak-ng {}), {} phonemes -> {} keys; visemes arrive {:+.1} frames after their phoneme (median, worst {:+.1}) at 60 fps; {} of {} closures (p b m) closed{}; {:.2} s to compile",
+                    "    speech {}: {:.1} s {} (espeak-ng {}), {} phonemes -> {} keys; visemes arrive {:+.1} frames after their phoneme (median, worst {:+.1}) at 60 fps; {} of {} closures (p b m) closed{}{}; {:.2} s to compile",
                     t.clip,
                     t.seconds,
                     match t.recording_fit {
@@ -64,6 +64,13 @@ impl BuildReport {
                     t.arrival_worst_frames,
                     t.closures_reached,
                     t.closures,
+                    match (t.closures_shut, t.lip_gap_neutral_mm, t.lip_gap_closed_mm) {
+                        (Some(n), Some(neutral), Some(closed)) => format!(
+                            ", {n} with the lips within {} mm (lip gap {neutral:.1} mm neutral, {closed:.1} mm closed)",
+                            crate::speech::CLOSED_MM
+                        ),
+                        _ => String::new(),
+                    },
                     if t.unknown_phonemes.is_empty() {
                         String::new()
                     } else {

@@ -32,15 +32,31 @@ fn demo_pack_holds_what_the_exhibit_needs() {
         assert!(c.clips.len() >= 3, "{} has {} clips", c.id, c.clips.len());
         let poses = PoseLibrary::parse(pack.file(&c.poses).unwrap()).unwrap();
         // The 37 key poses, then the rig shapes a performance-capture take
-        // drives.
+        // drives, then the upper faces a narration's keys play.
         let key_poses = poses
             .poses
             .iter()
-            .take_while(|p| !p.name.starts_with("shape_"))
+            .take_while(|p| !p.name.starts_with("shape_") && !p.name.ends_with("_upper"))
             .count();
         assert_eq!(key_poses, 37, "{}", c.id);
         let takes = c.clips.iter().filter(|k| k.id == "speech").count();
-        assert_eq!(poses.poses.len() > 37, takes > 0, "{}", c.id);
+        let shapes = poses
+            .poses
+            .iter()
+            .filter(|p| p.name.starts_with("shape_"))
+            .count();
+        assert_eq!(shapes > 0, takes > 0, "{}", c.id);
+        assert!(
+            poses.poses[37..]
+                .iter()
+                .all(|p| p.name.starts_with("shape_") || p.name.ends_with("_upper")),
+            "{}: {:?}",
+            c.id,
+            poses.poses[37..]
+                .iter()
+                .map(|p| &p.name)
+                .collect::<Vec<_>>()
+        );
         for clip in &c.clips {
             assert!(
                 pack.file(&clip.audio).is_some(),

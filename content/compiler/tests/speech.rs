@@ -15,6 +15,14 @@ fn poses() -> [u16; visemes::POSES.len()] {
     std::array::from_fn(|i| i as u16 + 3)
 }
 
+fn library() -> speech::Library<'static> {
+    speech::Library {
+        visemes: poses(),
+        count: 20,
+        lip_gap_mm: None,
+    }
+}
+
 fn pose(name: &str) -> u16 {
     poses()[visemes::POSES.iter().position(|p| *p == name).unwrap()]
 }
@@ -35,9 +43,8 @@ fn spoken(text: &str) -> SpokenClip {
         "test",
         &script,
         &checked,
-        &poses(),
+        &library(),
         None,
-        20,
         "audio/test.wav",
     )
     .unwrap()
@@ -151,7 +158,7 @@ fn english_bilabials_close_the_lips_at_their_frame() {
 /// silent stretch over voiced audio.
 fn every_word_moves_the_mouth(clip: &SpokenClip, words: usize) {
     assert_eq!(clip.words.len(), words, "{:?}", clip.words);
-    for &(s, e) in &clip.words {
+    for &(s, e, _) in &clip.words {
         let moved = (0..)
             .map(|f| s + f as f64 * FRAME)
             .take_while(|t| *t <= e)
@@ -182,6 +189,46 @@ fn a_mandarin_line_and_an_english_line_move_the_mouth_over_every_syllable() {
     every_word_moves_the_mouth(&en, 7);
     assert!(zh.report.unknown_phonemes.is_empty(), "{:?}", zh.report);
     assert!(en.report.unknown_phonemes.is_empty(), "{:?}", en.report);
+}
+
+#[test]
+fn a_long_line_is_captioned_phrase_by_phrase_as_it_is_spoken() {
+    let clip = spoken(
+        "[speech]\nvoice = \"cmn\"\n[[speech.line]]\nzh = \"我乃开封府包拯，铁面无私，为民申冤\"\nen = \"I am Bao Zheng of Kaifeng, iron-faced and impartial, I right wrongs\"\n",
+    );
+    let want = [
+        ("我乃开封府包拯，", "I am Bao Zheng of Kaifeng,", 0),
+        ("铁面无私，", "iron-faced and impartial,", 8),
+        ("为民申冤", "I right wrongs", 13),
+    ];
+    assert_eq!(clip.captions.len(), 3, "{:?}", clip.captions);
+    for ((at, zh, en), (wz, we, from)) in clip.captions.iter().zip(want) {
+        assert_eq!((zh.as_str(), en.as_str()), (wz, we));
+        // Shown from its first word's start, within a frame, and no sooner.
+        let first = clip
+            .words
+            .iter()
+            .find(|w| w.2 >= from)
+            .unwrap_or_else(|| panic!("no word at character {from}: {:?}", clip.words));
+        assert!(
+            (at - first.0).abs() <= FRAME,
+            "{zh} shown at {at:.3} s, its first word at {:.3} s",
+            first.0
+        );
+        let shown = |t: f64| {
+            lianpu_model::clip::sample(&clip.track, t * 1000.0)
+                .caption
+                .map(|(z, _)| z.to_owned())
+        };
+        assert_eq!(shown(at + 0.03).as_deref(), Some(wz), "at {at:.3} s");
+        if from > 0 {
+            assert_ne!(
+                shown(first.0 - 0.05).as_deref(),
+                Some(wz),
+                "{wz} shown before it is spoken"
+            );
+        }
+    }
 }
 
 #[test]
@@ -282,7 +329,7 @@ fn bad_speech_blocks_are_refused_with_their_line() {
     );
     let clip: ClipSrc = script.parse().unwrap();
     let checked = speech::check(&script, &clip).unwrap().unwrap();
-    let e = speech::compile("x", &script, &checked, &poses(), None, 20, "a.wav")
+    let e = speech::compile("x", &script, &checked, &library(), None, "a.wav")
         .err()
         .expect("refused")
         .to_string();
@@ -360,6 +407,16 @@ script = "talk.toml"
     );
     let src = one_character_pack(d, "talk");
     let built = build_with(&src, 3000, None).unwrap();
+    // On the rig's own lips (its landmarks): each m shuts them within 1 mm
+    // within a frame, and the closed pose shuts them tighter than rest.
+    let report = &built.report.characters[0].speech[0];
+    eprintln!("{report:?}");
+    assert_eq!(report.closures, 2);
+    assert_eq!(report.closures_shut, Some(2), "{report:?}");
+    assert!(
+        report.lip_gap_closed_mm.unwrap() < report.lip_gap_neutral_mm.unwrap(),
+        "{report:?}"
+    );
     let pack = lianpu_format::pack::Pack::open(&built.bytes).unwrap();
     let c = &pack.manifest.characters[0];
     let lib = lianpu_format::poses::PoseLibrary::parse(pack.file(&c.poses).unwrap()).unwrap();
@@ -463,7 +520,7 @@ fn a_recording_is_aligned_to_its_transcript_and_a_wrong_one_refused() {
         );
         let src: ClipSrc = script.parse().unwrap();
         let checked = speech::check(&script, &src).unwrap().unwrap();
-        speech::compile("rec", &script, &checked, &poses(), None, 20, "a.wav")
+        speech::compile("rec", &script, &checked, &library(), None, "a.wav")
     };
     let aligned = clip(line).unwrap();
     assert_eq!(
@@ -514,7 +571,13 @@ fn a_recording_is_aligned_to_its_transcript_and_a_wrong_one_refused() {
             "{e}"
         );
     }
-    // A recording that is not there.
+    // A recording that does not decode, and one that is not there.
+    std::fs::write(dir.path().join("rec.wav"), b"RIFF\x10\0\0\0WAVEjunk").unwrap();
+    let e = clip(line).err().expect("a broken recording").to_string();
+    assert!(
+        e.contains("clip.toml:3:") && e.contains("not a readable WAV"),
+        "{e}"
+    );
     std::fs::remove_file(dir.path().join("rec.wav")).unwrap();
     let e = clip(line).err().expect("no recording").to_string();
     assert!(e.contains("clip.toml:3:") && e.contains("rec.wav"), "{e}");

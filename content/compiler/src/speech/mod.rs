@@ -74,9 +74,17 @@ pub struct SpeechReport {
     pub arrival_median_frames: f64,
     pub arrival_worst_frames: f64,
     /// p, b and m phonemes, and those whose frames reach the closed pose
-    /// (its weight at least 0.95).
+    /// (its weight at least 0.95) within a frame of their start.
     pub closures: usize,
     pub closures_reached: usize,
+    /// Of those, the ones whose lips come within [`CLOSED_MM`] of each
+    /// other within a frame of their start (the height of the rig's upper
+    /// inner lip middle over the lower, landmarks 62 and 66 of the 68),
+    /// where the rig has landmarks.
+    pub closures_shut: Option<usize>,
+    /// The lip gap of the neutral face and of the closed pose alone, mm.
+    pub lip_gap_neutral_mm: Option<f32>,
+    pub lip_gap_closed_mm: Option<f32>,
     /// Each line's start and end in the audio, seconds.
     pub lines: Vec<(f64, f64)>,
     /// Wall time of the synthesis and track, seconds.
@@ -112,8 +120,11 @@ pub struct SpokenClip {
     /// The phonemes spoken: (start s, end s, espeak-ng mnemonic).
     pub phonemes: Vec<(f64, f64, String)>,
     /// The words espeak-ng spoke (a syllable each in Mandarin): start and
-    /// end, seconds.
-    pub words: Vec<(f64, f64)>,
+    /// end, seconds, and the first character's index in its line's spoken
+    /// text.
+    pub words: Vec<(f64, f64, usize)>,
+    /// The captions as they change: from when (seconds), Chinese, English.
+    pub captions: Vec<(f64, String, String)>,
 }
 
 /// The speech block of a clip, checked (none where the clip has none).
@@ -368,31 +379,55 @@ pub fn viseme_poses(
     Ok(out)
 }
 
-/// Speaks the lines and builds the clip: audio, viseme track, captions.
-pub fn compile(
-    clip: &str,
-    script: &Text,
-    speech: &Speech,
-    pose_of: &[u16; POSES.len()],
-    keys: Option<&Expression>,
-    pose_count: u32,
-    audio_in_pack: &str,
-) -> Result<SpokenClip> {
-    let started = std::time::Instant::now();
-    let fail = |m: String| SourceError::at(&script.path, &script.text, speech.at, "speech", m);
+/// The gap between the lips, mm, of a pose state (weights by pose index).
+pub type LipGap<'a> = dyn Fn(&[(u16, f32)]) -> f32 + 'a;
+
+/// What a speech clip needs of the character's pose library.
+pub struct Library<'a> {
+    /// Each viseme pose's index ([`viseme_poses`]).
+    pub visemes: [u16; POSES.len()],
+    /// How many poses the library has.
+    pub count: u32,
+    /// The gap between the lips, mm, in a pose state (weights by pose
+    /// index), where the rig says where its lips are.
+    pub lip_gap_mm: Option<&'a LipGap<'a>>,
+}
+
+/// The lips' closure a closure reaches: under this gap, mm.
+pub const CLOSED_MM: f32 = 1.0;
+
+/// The lines as espeak-ng read them, end to end with their pauses; every
+/// position is a sample of `samples`.
+struct Reading {
+    samples: Vec<i16>,
+    rate: u32,
+    /// Where each phoneme starts (pauses as `_`).
+    phonemes: Vec<(usize, String)>,
+    /// (start, end, first character's index in its line's spoken text).
+    words: Vec<(usize, usize, usize)>,
+    /// Caption changes: (start, Chinese, English).
+    captions: Vec<(usize, String, String)>,
+    /// Each line's first sound and end.
+    lines: Vec<(usize, usize)>,
+    version: String,
+}
+
+/// Reads the lines with espeak-ng.
+fn read(speech: &Speech) -> std::result::Result<Reading, String> {
     let mut version = String::new();
     let mut samples: Vec<i16> = Vec::new();
     let mut rate = 0;
     let mut phonemes: Vec<(usize, String)> = Vec::new();
     let mut line_spans = Vec::new();
-    let mut words: Vec<(usize, usize)> = Vec::new();
+    let mut words: Vec<(usize, usize, usize)> = Vec::new();
+    let mut caption_starts: Vec<(usize, String, String)> = Vec::new();
     for (zh, en) in &speech.lines {
         let text = match speech.language {
             Language::Mandarin => zh,
             Language::English => en,
         };
         let spoken = espeak::speak(text, &speech.espeak_voice, speech.rate, speech.pitch)
-            .map_err(|e| fail(format!("line {text:?}: {e}")))?;
+            .map_err(|e| format!("line {text:?}: {e}"))?;
         version.clone_from(&spoken.version);
         rate = spoken.sample_rate;
         let offset = samples.len();
@@ -415,11 +450,11 @@ pub fn compile(
             let at = offset + (*at).min(spoken.samples.len());
             match m {
                 espeak::Mark::Phoneme(p) => phonemes.push((at, p.clone())),
-                espeak::Mark::Word { .. } => {
+                espeak::Mark::Word { char_index, .. } => {
                     if let Some(last) = words[line_words..].last_mut() {
                         last.1 = at;
                     }
-                    words.push((at, at));
+                    words.push((at, at, *char_index));
                 }
             }
         }
@@ -433,6 +468,20 @@ pub fn compile(
                 .unwrap_or(offset + spoken.samples.len())
                 .max(last.0);
         }
+        // The line's captions: its phrases, each from its first word.
+        for (k, (zh_part, en_part, from_char)) in
+            phrases(zh, en, speech.language).into_iter().enumerate()
+        {
+            let at = if k == 0 {
+                offset + first_sound
+            } else {
+                words[line_words..]
+                    .iter()
+                    .find(|w| w.2 >= from_char)
+                    .map_or(offset + first_sound, |w| w.0)
+            };
+            caption_starts.push((at, zh_part, en_part));
+        }
         samples.extend_from_slice(&spoken.samples);
         line_spans.push((offset + first_sound, samples.len()));
         let gap = (speech.pause_s * rate as f64).round() as usize;
@@ -440,50 +489,94 @@ pub fn compile(
         samples.resize(samples.len() + gap, 0);
     }
     if samples.is_empty() || rate == 0 {
-        return Err(fail("espeak-ng spoke nothing".into()));
+        return Err("espeak-ng spoke nothing".into());
     }
-    let mut recording_fit = None;
-    if let Some((path, key)) = &speech.recording {
-        let fail_at = |m: String| {
-            SourceError::at(&script.path, &script.text, *key, "speech, key recording", m)
-        };
-        let (heard, heard_rate) = read_mono(path).map_err(&fail_at)?;
-        let to_f32 = |v: &[i16]| v.iter().map(|&x| x as f32 / 32768.0).collect::<Vec<f32>>();
-        let reading = align::mfcc(&to_f32(&samples), rate);
+    Ok(Reading {
+        samples,
+        rate,
+        phonemes,
+        words,
+        captions: caption_starts,
+        lines: line_spans,
+        version,
+    })
+}
+
+impl Reading {
+    /// Moves every time to where `heard` (at `heard_rate`) says it, and
+    /// makes `heard` the sound: the alignment's fit, or why the lines do
+    /// not fit it.
+    fn onto(&mut self, path: &std::path::Path) -> std::result::Result<f64, String> {
+        let (heard, heard_rate) = read_mono(path)?;
+        let reading: Vec<f32> = self.samples.iter().map(|&x| x as f32 / 32768.0).collect();
         let heard_f = align::mfcc(&heard, heard_rate);
-        let (a, fit) = align::fit(&reading, &heard_f);
+        let (a, fit) = align::fit(&align::mfcc(&reading, self.rate), &heard_f);
         if !fits(fit, a.worst_second) {
-            return Err(fail_at(format!(
+            return Err(format!(
                 "{}: the lines do not fit the recording (alignment {fit:.2} of chance, at most \
                  {MAX_FIT} fits; its worst second {:.2}, at most {MAX_WORST_SECOND}): a wrong \
                  file, or a line it does not say?",
                 path.display(),
                 a.worst_second
-            )));
+            ));
         }
-        recording_fit = Some(fit);
-        // Every time the reading has, where the recording says it.
+        let rate = self.rate;
         let onto = |at: usize| -> usize {
             let t = a.time(at as f64 / rate as f64);
             ((t * heard_rate as f64).round().max(0.0) as usize).min(heard.len())
         };
-        for p in phonemes.iter_mut() {
+        for p in self.phonemes.iter_mut() {
             p.0 = onto(p.0);
         }
-        for w in words.iter_mut() {
-            *w = (onto(w.0), onto(w.1));
+        for w in self.words.iter_mut() {
+            *w = (onto(w.0), onto(w.1), w.2);
         }
-        for l in line_spans.iter_mut() {
+        for c in self.captions.iter_mut() {
+            c.0 = onto(c.0);
+        }
+        for l in self.lines.iter_mut() {
             *l = (onto(l.0), onto(l.1));
         }
         // A recording that goes on past its last line keeps its pause.
-        phonemes.push((onto(samples.len()), "_".into()));
-        samples = heard
+        self.phonemes.push((onto(self.samples.len()), "_".into()));
+        self.samples = heard
             .iter()
             .map(|&v| (v * 32768.0).round().clamp(-32768.0, 32767.0) as i16)
             .collect();
-        rate = heard_rate;
+        self.rate = heard_rate;
+        Ok(fit)
     }
+}
+
+/// Speaks the lines and builds the clip: audio, viseme track, captions.
+pub fn compile(
+    clip: &str,
+    script: &Text,
+    speech: &Speech,
+    library: &Library,
+    keys: Option<&Expression>,
+    audio_in_pack: &str,
+) -> Result<SpokenClip> {
+    let pose_of = &library.visemes;
+    let pose_count = library.count;
+    let started = std::time::Instant::now();
+    let fail = |m: String| SourceError::at(&script.path, &script.text, speech.at, "speech", m);
+    let mut reading = read(speech).map_err(fail)?;
+    let recording_fit = match &speech.recording {
+        Some((path, key)) => Some(reading.onto(path).map_err(|m| {
+            SourceError::at(&script.path, &script.text, *key, "speech, key recording", m)
+        })?),
+        None => None,
+    };
+    let Reading {
+        mut samples,
+        rate,
+        phonemes,
+        words,
+        captions: caption_starts,
+        lines: line_spans,
+        version,
+    } = reading;
     let seconds = |s: usize| s as f64 / rate as f64;
     // The clip lasts while it speaks and while its keys play.
     if let Some(k) = keys {
@@ -561,24 +654,31 @@ pub fn compile(
         );
     }
     let mut kept = crate::capture::simplify(&times, &channels);
-    // A caption changes at a key's start: each line's start is one.
-    for &(start, _) in &line_spans {
-        let i = ((seconds(start) / STEP_S).round() as usize).min(steps - 1);
+    // A caption changes at a key's start: each caption's start is one.
+    for (start, ..) in &caption_starts {
+        let i = ((seconds(*start) / STEP_S).round() as usize).min(steps - 1);
         if let Err(at) = kept.binary_search(&i) {
             kept.insert(at, i);
         }
     }
-    let captions: Vec<(u32, &(String, String))> = line_spans
+    let captions: Vec<(u32, &str, &str)> = caption_starts
         .iter()
-        .zip(&speech.lines)
-        .map(|(&(start, _), l)| (ms(seconds(start)), l))
+        .map(|(start, zh, en)| {
+            (
+                ms(times[((seconds(*start) / STEP_S).round() as usize).min(steps - 1)]),
+                zh.as_str(),
+                en.as_str(),
+            )
+        })
         .collect();
     let caption_at = |t: u32| {
         captions
             .iter()
             .rev()
-            .find(|(at, _)| *at <= t)
-            .map_or((String::new(), String::new()), |(_, l)| (*l).clone())
+            .find(|(at, ..)| *at <= t)
+            .map_or((String::new(), String::new()), |(_, zh, en)| {
+                ((*zh).to_owned(), (*en).to_owned())
+            })
     };
     let weights_at = |i: usize| -> Vec<(u16, f32)> {
         let mut w: Vec<(u16, f32)> = Vec::new();
@@ -648,7 +748,8 @@ pub fn compile(
         ms(total),
     );
 
-    let measured = measure(&track, &spoken_phonemes, pose_of);
+    let measured = measure(&track, &spoken_phonemes, pose_of, library.lip_gap_mm);
+    let closed_pose = pose_of[POSES.iter().position(|p| *p == "b_m_p").expect("listed")];
     let report = SpeechReport {
         clip: clip.to_owned(),
         voice: speech.espeak_voice.clone(),
@@ -661,6 +762,9 @@ pub fn compile(
         arrival_worst_frames: measured.1,
         closures: measured.2,
         closures_reached: measured.3,
+        closures_shut: measured.4,
+        lip_gap_neutral_mm: library.lip_gap_mm.map(|gap| gap(&[])),
+        lip_gap_closed_mm: library.lip_gap_mm.map(|gap| gap(&[(closed_pose, 1.0)])),
         lines: line_spans
             .iter()
             .map(|&(a, b)| (seconds(a), seconds(b)))
@@ -682,8 +786,12 @@ pub fn compile(
         phonemes: spoken_phonemes,
         words: words
             .iter()
-            .filter(|(a, b)| b > a)
-            .map(|&(a, b)| (seconds(a), seconds(b)))
+            .filter(|(a, b, _)| b > a)
+            .map(|&(a, b, c)| (seconds(a), seconds(b), c))
+            .collect(),
+        captions: caption_starts
+            .iter()
+            .map(|(at, zh, en)| (seconds(*at), zh.clone(), en.clone()))
             .collect(),
     })
 }
@@ -715,6 +823,65 @@ fn read_mono(path: &std::path::Path) -> std::result::Result<(Vec<f32>, u32), Str
     Ok((mono, spec.sample_rate))
 }
 
+/// A caption holds this many characters of Chinese, or of English.
+pub const CAPTION_ZH_CHARS: usize = 12;
+pub const CAPTION_EN_CHARS: usize = 42;
+
+/// A line's captions: the line whole where it fits a caption, else its
+/// phrases (split after the spoken language's punctuation, ，。！？；：、 or
+/// , ; : . ! ?), each with the other language's phrase where it has as
+/// many, else the other language whole. Each comes with the index of its
+/// first character in the spoken text.
+pub fn phrases(zh: &str, en: &str, language: Language) -> Vec<(String, String, usize)> {
+    fn split(text: &str, breaks: &[char]) -> Vec<(String, usize)> {
+        let mut out = Vec::new();
+        let (mut part, mut from) = (String::new(), 0);
+        for (i, c) in text.chars().enumerate() {
+            if part.is_empty() && c.is_whitespace() {
+                from = i + 1;
+                continue;
+            }
+            part.push(c);
+            if breaks.contains(&c) {
+                out.push((part.trim().to_owned(), from));
+                part.clear();
+                from = i + 1;
+            }
+        }
+        if !part.trim().is_empty() {
+            out.push((part.trim().to_owned(), from));
+        }
+        out
+    }
+    const ZH: &[char] = &['，', '。', '！', '？', '；', '：', '、'];
+    const EN: &[char] = &[',', ';', ':', '.', '!', '?'];
+    let fits = zh.chars().count() <= CAPTION_ZH_CHARS && en.chars().count() <= CAPTION_EN_CHARS;
+    let (zh_parts, en_parts) = (split(zh, ZH), split(en, EN));
+    let spoken_parts = match language {
+        Language::Mandarin => &zh_parts,
+        Language::English => &en_parts,
+    };
+    if fits || spoken_parts.len() < 2 {
+        return vec![(zh.to_owned(), en.to_owned(), 0)];
+    }
+    let paired = zh_parts.len() == en_parts.len();
+    spoken_parts
+        .iter()
+        .enumerate()
+        .map(|(k, (_, from))| {
+            let (z, e) = if paired {
+                (zh_parts[k].0.clone(), en_parts[k].0.clone())
+            } else {
+                match language {
+                    Language::Mandarin => (zh_parts[k].0.clone(), en.to_owned()),
+                    Language::English => (zh.to_owned(), en_parts[k].0.clone()),
+                }
+            };
+            (z, e, *from)
+        })
+        .collect()
+}
+
 fn ms(s: f64) -> u32 {
     (s * 1000.0).round() as u32
 }
@@ -736,10 +903,12 @@ fn measure(
     track: &Track,
     phonemes: &[(f64, f64, String)],
     pose_of: &[u16; POSES.len()],
-) -> (f64, f64, usize, usize) {
+    lip_gap_mm: Option<&LipGap<'_>>,
+) -> (f64, f64, usize, usize, Option<usize>) {
     let frame = 1.0 / REPORT_FPS;
     let mut arrivals = Vec::new();
     let (mut closures, mut reached) = (0, 0);
+    let mut shut = lip_gap_mm.map(|_| 0);
     let mut previous: Option<&'static str> = None;
     for (i, (start, end, p)) in phonemes.iter().enumerate() {
         let vs = visemes::of_phoneme(p).unwrap_or_default();
@@ -767,8 +936,20 @@ fn measure(
             .fold(0.0f32, f32::max);
         if v == visemes::PBM {
             closures += 1;
-            if peak >= 0.95 {
+            // Within a frame of its start.
+            let near = |t: f64| (t - start).abs() <= frame + 1e-9;
+            if samples.iter().any(|(t, w)| near(*t) && *w >= 0.95) {
                 reached += 1;
+            }
+            if let (Some(n), Some(gap)) = (shut.as_mut(), lip_gap_mm) {
+                let closest = samples
+                    .iter()
+                    .filter(|(t, _)| near(*t))
+                    .map(|(t, _)| gap(&lianpu_model::clip::sample(track, t * 1000.0).state.weights))
+                    .fold(f32::INFINITY, f32::min);
+                if closest < CLOSED_MM {
+                    *n += 1;
+                }
             }
         }
         if peak < 0.05 || same {
@@ -779,7 +960,7 @@ fn measure(
         }
     }
     if arrivals.is_empty() {
-        return (0.0, 0.0, closures, reached);
+        return (0.0, 0.0, closures, reached, shut);
     }
     arrivals.sort_by(f64::total_cmp);
     let median = arrivals[arrivals.len() / 2];
@@ -787,5 +968,35 @@ fn measure(
         .iter()
         .copied()
         .fold(0.0f64, |a, b| if b.abs() > a.abs() { b } else { a });
-    (median, worst, closures, reached)
+    (median, worst, closures, reached, shut)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_line_that_fits_is_one_caption_and_a_long_one_its_phrases() {
+        assert_eq!(
+            phrases("铁面无私", "Iron-faced", Language::Mandarin),
+            vec![("铁面无私".into(), "Iron-faced".into(), 0)]
+        );
+        // English phrases fewer than the Chinese: the English stays whole.
+        let p = phrases(
+            "宁教我负天下人，休教天下人负我",
+            "Better that I wrong the world than the world wrong me",
+            Language::Mandarin,
+        );
+        assert_eq!(p.len(), 2);
+        assert_eq!((p[1].0.as_str(), p[1].2), ("休教天下人负我", 8));
+        assert_eq!(p[0].1, p[1].1);
+        // Spoken English splits at its own commas.
+        let p = phrases(
+            "铁面无私",
+            "Iron-faced and impartial, he rights the people's wrongs, and fears no one",
+            Language::English,
+        );
+        assert_eq!(p.len(), 3);
+        assert_eq!((p[2].1.as_str(), p[2].2), ("and fears no one", 57));
+    }
 }

@@ -122,7 +122,7 @@ pub fn of_phoneme(mnemonic: &str) -> Option<Vec<Viseme>> {
     let mut p: String = mnemonic
         .trim_start_matches(['\'', ',', '%', '='])
         .chars()
-        .filter(|c| !matches!(c, ':' | '!' | '#' | '['))
+        .filter(|c| !matches!(c, ':' | '!' | '#' | '[' | ';'))
         .collect();
     while p.len() > 1 && p.ends_with(|c: char| c.is_ascii_digit()) {
         p.pop();
@@ -190,6 +190,7 @@ mod tests {
             ("iE21", vec![II, EH]),
             ("y&", vec![UU, AA]),
             ("i[", vec![II]),
+            (";", vec![SILENCE]),
             ("0", vec![OH]),
             ("o@", vec![OH, EH]),
             ("i:", vec![II]),
