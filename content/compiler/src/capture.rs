@@ -496,7 +496,6 @@ pub fn compile(
         }
     }
 
-    let ms = |t: f64| (t * 1000.0).round() as u32;
     let weights_at = |i: usize| -> Vec<(u16, f32)> {
         let mut w: Vec<(u16, f32)> = Vec::new();
         for (k, shapes) in &mapping.driven {
@@ -524,40 +523,14 @@ pub fn compile(
                 (c.zh.clone(), c.en.clone())
             })
     };
-    let mut keys = Vec::with_capacity(kept.len());
-    // The first frame shows at once; each later kept frame is reached
-    // linearly from the one before.
-    let (zh, en) = caption_at(0);
-    keys.push(Key {
-        start_ms: 0,
-        duration_ms: 0,
-        rotation: take.head[0],
-        still: true,
-        easing: Easing::Linear,
-        weights: weights_at(0),
-        caption_zh: zh,
-        caption_en: en,
-    });
-    for pair in kept.windows(2) {
-        let (a, b) = (pair[0], pair[1]);
-        let start = ms(take.times[a]);
-        let (zh, en) = caption_at(start);
-        keys.push(Key {
-            start_ms: start,
-            duration_ms: ms(take.times[b]) - start,
-            rotation: take.head[b],
-            still: false,
-            easing: Easing::Linear,
-            weights: weights_at(b),
-            caption_zh: zh,
-            caption_en: en,
-        });
-    }
-    let track = Track {
+    let track = linear_track(
+        &take.times,
+        &kept,
         pose_count,
-        audio: audio.to_owned(),
-        keys,
-    };
+        audio,
+        |i| (weights_at(i), take.head[i]),
+        caption_at,
+    );
     let report = TakeReport {
         clip: clip.to_owned(),
         frames: take.times.len(),
@@ -575,6 +548,47 @@ pub fn compile(
         max_position_error_mm: max_mm,
     };
     (track, report)
+}
+
+/// The frames `kept` of a recording at `times` (seconds) as a track: the
+/// first shows at once, and each later one is reached linearly from the
+/// one before. `frame` gives a frame's weights and head rotation,
+/// `caption_at` the caption from a millisecond on.
+pub fn linear_track(
+    times: &[f64],
+    kept: &[usize],
+    pose_count: u32,
+    audio: &str,
+    frame: impl Fn(usize) -> (Vec<(u16, f32)>, [f32; 3]),
+    caption_at: impl Fn(u32) -> (String, String),
+) -> Track {
+    let ms = |t: f64| (t * 1000.0).round() as u32;
+    let key = |at: usize, start_ms: u32, duration_ms: u32, still: bool| {
+        let (weights, rotation) = frame(at);
+        let (caption_zh, caption_en) = caption_at(start_ms);
+        Key {
+            start_ms,
+            duration_ms,
+            rotation,
+            still,
+            easing: Easing::Linear,
+            weights,
+            caption_zh,
+            caption_en,
+        }
+    };
+    let mut keys = Vec::with_capacity(kept.len());
+    keys.push(key(kept.first().copied().unwrap_or(0), 0, 0, true));
+    for pair in kept.windows(2) {
+        let (a, b) = (pair[0], pair[1]);
+        let start = ms(times[a]);
+        keys.push(key(b, start, ms(times[b]) - start, false));
+    }
+    Track {
+        pose_count,
+        audio: audio.to_owned(),
+        keys,
+    }
 }
 
 /// A clip's take, read and checked, when the clip is one.

@@ -14,7 +14,7 @@ pub mod visemes;
 
 use std::path::PathBuf;
 
-use lianpu_format::track::{Easing, Key, Track};
+use lianpu_format::track::Track;
 use serde::Serialize;
 
 use crate::error::{Result, SourceError};
@@ -695,38 +695,14 @@ pub fn compile(
         w.sort_by_key(|&(p, _)| p);
         w
     };
-    let (zh, en) = caption_at(0);
-    let mut out = Vec::with_capacity(kept.len());
-    out.push(Key {
-        start_ms: 0,
-        duration_ms: 0,
-        rotation: expression[0].1,
-        still: true,
-        easing: Easing::Linear,
-        weights: weights_at(0),
-        caption_zh: zh,
-        caption_en: en,
-    });
-    for pair in kept.windows(2) {
-        let (a, b) = (pair[0], pair[1]);
-        let start = ms(times[a]);
-        let (zh, en) = caption_at(start);
-        out.push(Key {
-            start_ms: start,
-            duration_ms: ms(times[b]) - start,
-            rotation: expression[b].1,
-            still: false,
-            easing: Easing::Linear,
-            weights: weights_at(b),
-            caption_zh: zh,
-            caption_en: en,
-        });
-    }
-    let track = Track {
+    let track = crate::capture::linear_track(
+        &times,
+        &kept,
         pose_count,
-        audio: audio_in_pack.to_owned(),
-        keys: out,
-    };
+        audio_in_pack,
+        |i| (weights_at(i), expression[i].1),
+        caption_at,
+    );
 
     let mut wav = std::io::Cursor::new(Vec::new());
     {
