@@ -458,27 +458,25 @@ fn lip_gap<'a>(
         return None;
     }
     let (upper, lower) = (rig.landmarks[62] as usize, rig.landmarks[66] as usize);
-    let moved = |v: usize, shapes: &mut dyn Iterator<Item = (&str, f32)>| {
-        let mut p = rig.vertices[v].position;
-        for (shape, w) in shapes {
-            if let Some(d) = rig.target(shape) {
-                p += d[v] * w;
-            }
-        }
-        p
-    };
+    // Two vertices, not the whole mesh (Rig::morphed): this runs for every
+    // frame a closure is measured at.
     Some(move |weights: &[(u16, f32)]| {
         let at = |v: usize| {
-            let mut shapes =
-                identity
-                    .iter()
-                    .map(|(s, w)| (s.as_str(), *w))
-                    .chain(weights.iter().flat_map(|(p, w)| {
-                        poses.get(*p as usize).into_iter().flat_map(move |d| {
-                            d.shapes.iter().map(move |(s, sw)| (s.as_str(), sw * w))
-                        })
-                    }));
-            moved(v, &mut shapes)
+            let mut p = rig.vertices[v].position;
+            let mut add = |shape: &str, w: f32| {
+                if let Some(d) = rig.target(shape) {
+                    p += d[v] * w;
+                }
+            };
+            for (shape, w) in identity {
+                add(shape, *w);
+            }
+            for (pose, w) in weights {
+                for (shape, sw) in poses.get(*pose as usize).map_or(&[][..], |d| &d.shapes[..]) {
+                    add(shape, sw * w);
+                }
+            }
+            p
         };
         // Vertical, not the distance: closing lips press past each other
         // and roll inwards, which moves these vertices apart in depth.

@@ -336,17 +336,13 @@ impl Expression {
     /// Its weights (poses as they play) and head rotation at `t` seconds.
     fn at(&self, t: f64) -> Moment {
         let s = lianpu_model::clip::sample(&self.track, t * 1000.0).state;
-        let mut w: Vec<(u16, f32)> = Vec::new();
-        for (p, v) in s.weights {
-            let Some(Some(q)) = self.plays.get(p as usize) else {
-                continue;
-            };
-            match w.iter_mut().find(|(r, _)| r == q) {
-                Some(e) => e.1 += v,
-                None => w.push((*q, v)),
-            }
-        }
-        (w, s.rotation)
+        let plays: Vec<(u16, f32)> = s
+            .weights
+            .iter()
+            .filter_map(|&(p, v)| Some((self.plays.get(p as usize).copied().flatten()?, v)))
+            .collect();
+        // lerp with nothing sums each pose's weights, as blend does.
+        (lianpu_model::blend::lerp(&plays, &[], 0.0), s.rotation)
     }
 
     fn seconds(&self) -> f64 {
@@ -654,22 +650,23 @@ pub fn compile(
         );
     }
     let mut kept = crate::capture::simplify(&times, &channels);
-    // A caption changes at a key's start: each caption's start is one.
-    for (start, ..) in &caption_starts {
-        let i = ((seconds(*start) / STEP_S).round() as usize).min(steps - 1);
-        if let Err(at) = kept.binary_search(&i) {
-            kept.insert(at, i);
-        }
-    }
-    let captions: Vec<(u32, &str, &str)> = caption_starts
+    // A caption changes at a key's start: each caption's start is one,
+    // at the step nearest its sample.
+    let captions: Vec<(usize, &str, &str)> = caption_starts
         .iter()
         .map(|(start, zh, en)| {
-            (
-                ms(times[((seconds(*start) / STEP_S).round() as usize).min(steps - 1)]),
-                zh.as_str(),
-                en.as_str(),
-            )
+            let step = ((seconds(*start) / STEP_S).round() as usize).min(steps - 1);
+            (step, zh.as_str(), en.as_str())
         })
+        .collect();
+    for (step, ..) in &captions {
+        if let Err(at) = kept.binary_search(step) {
+            kept.insert(at, *step);
+        }
+    }
+    let captions: Vec<(u32, &str, &str)> = captions
+        .into_iter()
+        .map(|(step, zh, en)| (ms(times[step]), zh, en))
         .collect();
     let caption_at = |t: u32| {
         captions
@@ -681,19 +678,12 @@ pub fn compile(
             })
     };
     let weights_at = |i: usize| -> Vec<(u16, f32)> {
-        let mut w: Vec<(u16, f32)> = Vec::new();
         let spoken = curves[i].iter().enumerate().map(|(p, &v)| (pose_of[p], v));
-        for (p, v) in spoken.chain(expression[i].0.iter().copied()) {
-            if v.abs() < 1e-3 {
-                continue;
-            }
-            match w.iter_mut().find(|(q, _)| *q == p) {
-                Some(e) => e.1 += v,
-                None => w.push((p, v)),
-            }
-        }
-        w.sort_by_key(|&(p, _)| p);
-        w
+        let all: Vec<(u16, f32)> = spoken
+            .chain(expression[i].0.iter().copied())
+            .filter(|(_, v)| v.abs() >= 1e-3)
+            .collect();
+        lianpu_model::blend::lerp(&all, &[], 0.0)
     };
     let track = crate::capture::linear_track(
         &times,
