@@ -62,8 +62,9 @@ section "the panel firmware (RP2040): ELF, UF2 and size"
 (unset CARGO_TARGET_DIR; bash controller_fw/firmware/build.sh)
 section "the panel's USB device read back on the host (its own workspace)"
 (unset CARGO_TARGET_DIR; cd controller_fw/usb && cargo test -q)
-# Node and npm: rp2040js (the firmware on an emulated RP2040) and gltfpack
-# (rigs as others' tools rewrite them), each pinned by its package-lock.json.
+# Node and npm: rp2040js (the firmware on an emulated RP2040), gltfpack and
+# gltf-transform (rigs as others' tools rewrite them), each pinned by its
+# package-lock.json.
 section "rp2040js for the firmware on an emulated RP2040 (npm ci: the version and checksum in package-lock.json)"
 if ! command -v node >/dev/null || ! command -v npm >/dev/null; then
     echo "installing nodejs npm"
@@ -73,7 +74,7 @@ if ! command -v node >/dev/null || ! command -v npm >/dev/null; then
     $sudo env DEBIAN_FRONTEND=noninteractive apt-get install -y -qq nodejs npm
 fi
 (cd controller_fw/rp2040-emu && npm ci --no-audit --no-fund --loglevel=error)
-section "gltfpack for the rig tests (npm ci, pinned the same way)"
+section "gltfpack and gltf-transform for the rig tests (npm ci, pinned the same way)"
 (cd content/compiler/tests/tools && npm ci --no-audit --no-fund --loglevel=error)
 section "the panel logic for the emulated micro:bit (qemu test)"
 (unset CARGO_TARGET_DIR; bash controller_fw/qemu-microbit/build.sh)

@@ -163,7 +163,7 @@ impl Painter {
                     format!("{item}, key {key}"),
                     "the mesh has no UVs, so it cannot carry a painting: export the rig with its \
                      texture coordinates (gltfpack drops them from a mesh without a texture unless \
-                     given -kv)",
+                     given -kv; gltf-transform prune unless given --keep-attributes true)",
                 );
             }
             let path = file.resolve(rel);

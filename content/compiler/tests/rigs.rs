@@ -752,6 +752,11 @@ fn landmarks_that_no_longer_sit_on_the_face_are_left_out_and_said() {
             .expect("the reference rig carries its landmarks");
         let list = mesh["extras"][key].as_array_mut().unwrap();
         list.rotate_left(20);
+        // Without the source indices, which would find them again.
+        mesh["extras"]
+            .as_object_mut()
+            .unwrap()
+            .remove("multiPie68SourceIndices");
     });
     let run = build_cli(&src, &dir.path().join("a.lpk"), 500);
     let stderr = String::from_utf8_lossy(&run.stderr);
@@ -809,28 +814,44 @@ fn a_face_whose_uvs_span_a_corner_of_its_painting_is_said() {
     );
 }
 
-/// Runs npm's gltfpack (installed by tests/run.sh) on `input`.
-fn gltfpack(input: &Path, output: &Path, flags: &[&str]) {
-    let cli =
-        Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/tools/node_modules/gltfpack/cli.js");
+/// Runs `script` (under tests/tools, its packages installed by
+/// tests/run.sh) in node with `args`.
+fn node_tool(script: &str, args: &[&std::ffi::OsStr]) {
+    let tools = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/tools");
+    let cli = tools.join(script);
     assert!(
-        cli.exists(),
-        "gltfpack is missing: (cd content/compiler/tests/tools && npm ci) (tests/run.sh does)"
+        tools.join("node_modules").exists() && cli.exists(),
+        "{script} is missing: (cd content/compiler/tests/tools && npm ci) (tests/run.sh does)"
     );
     let run = std::process::Command::new("node")
         .arg(&cli)
-        .args(flags)
-        .arg("-i")
-        .arg(input)
-        .arg("-o")
-        .arg(output)
+        .args(args)
         .output()
         .expect("node is missing: apt-get install nodejs npm (tests/run.sh does)");
     assert!(
         run.status.success(),
-        "gltfpack {flags:?}: {}",
+        "{script} {args:?}: {}",
         String::from_utf8_lossy(&run.stderr)
     );
+}
+
+/// Runs npm's gltfpack on `input`.
+fn gltfpack(input: &Path, output: &Path, flags: &[&str]) {
+    let mut args: Vec<&std::ffi::OsStr> = flags.iter().map(|f| f.as_ref()).collect();
+    args.extend([
+        "-i".as_ref(),
+        input.as_os_str(),
+        "-o".as_ref(),
+        output.as_os_str(),
+    ]);
+    node_tool("node_modules/gltfpack/cli.js", &args);
+}
+
+/// Runs gltf-transform's functions, `steps` in order, on `input`.
+fn gltf_transform(input: &Path, output: &Path, steps: &[&str]) {
+    let mut args = vec![input.as_os_str(), output.as_os_str()];
+    args.extend(steps.iter().map(std::ffi::OsStr::new));
+    node_tool("gltf-transform.mjs", &args);
 }
 
 /// The demo rig as the real gltfpack 1.3 rewrites it, with a painted
@@ -898,4 +919,109 @@ fn rigs_the_real_gltfpack_wrote_build_the_demo_face_or_name_its_flag() {
     // The largest pose error within 0.25 mm: the eyes' turn ("look") moves
     // a quantised eyeball's worst sample by 0.11 mm.
     assert_same_pose_errors(&name, &kept, 0.25);
+}
+
+/// The demo rig as gltf-transform 4.5 rewrites it, one command at a time
+/// (its functions with the CLI's defaults). Each builds the demo face, or
+/// is said or refused naming the option to change.
+#[test]
+fn rigs_gltf_transform_wrote_build_the_demo_face_or_name_its_option() {
+    let dir = tempfile::tempdir().unwrap();
+    let rig = gltf_writer::write(gltf_writer::demo(SHAPES), Variant::REFERENCE, dir.path());
+    let prepare = |commands: &[&str]| {
+        let d = dir.path().join(commands.join("-"));
+        std::fs::create_dir_all(&d).unwrap();
+        let out = d.join("rig.glb");
+        gltf_transform(&rig, &out, commands);
+        let src = sources(&d, &out, Some("cm"));
+        (d, src)
+    };
+    let said = |d: &Path, src: &Path| {
+        let run = build_cli(src, &d.join("a.lpk"), 500);
+        let stderr = String::from_utf8_lossy(&run.stderr).into_owned();
+        assert!(run.status.success(), "{stderr}");
+        stderr
+    };
+    // Nothing a face needs changes: the same pack.
+    for commands in [&["sparse"][..], &["flatten"]] {
+        let (_, src) = prepare(commands);
+        let got = build_with(&src, 4000, None).unwrap();
+        assert!(
+            got.bytes == reference().bytes,
+            "gltf-transform {commands:?}: not the demo rig's pack"
+        );
+    }
+    // Vertices renumbered: the same face, and the landmarks found again
+    // by their source index.
+    for commands in [&["weld"][..], &["unweld"], &["reorder"]] {
+        let (d, src) = prepare(commands);
+        let stderr = said(&d, &src);
+        assert!(
+            !stderr.contains("face landmarks"),
+            "gltf-transform {commands:?}: {stderr}"
+        );
+        let got = build_with(&src, 4000, None).unwrap();
+        let name = format!("gltf-transform {commands:?}");
+        assert_same_samples(&name, &got);
+        // reorder sorts the triangles too: a sample whose two best regions
+        // fit alike may bind to the other (0.11 mm more on "look").
+        assert_same_pose_errors(&name, &got, 0.15);
+    }
+    // KHR_mesh_quantization: 16-bit positions, 8-bit normals, 12-bit UVs.
+    let (_, src) = prepare(&["quantize"]);
+    let got = build_with(&src, 4000, None).unwrap();
+    assert_samples_within("gltf-transform quantize", &got, 1e-2, 3.0, 1e-3);
+    // The eyes' turn ("look") comes out 0.49 mm worse at its worst sample
+    // (6.76 against 6.26 mm, rms 0.91 against 0.86), where gltfpack's
+    // 14-bit positions stay within 0.25: measured, not understood.
+    let poses = |b: &Built| b.report.characters[0].poses.clone();
+    for (x, y) in poses(reference()).iter().zip(poses(&got)) {
+        let max_mm = if x.name == "look" { 0.6 } else { 0.25 };
+        assert!(
+            (x.max_error_mm - y.max_error_mm).abs() < max_mm
+                && (x.rms_error_mm - y.rms_error_mm).abs() < 0.06,
+            "gltf-transform quantize: pose {}: error {} mm (rms {}), the demo rig gives {} (rms {})",
+            x.name,
+            y.max_error_mm,
+            y.rms_error_mm,
+            x.max_error_mm,
+            x.rms_error_mm
+        );
+    }
+    // Look-alike materials merged (join runs dedup first): said with the
+    // primitives to name, and named they give the same pack.
+    for commands in [&["dedup"][..], &["join"]] {
+        let (d, src) = prepare(commands);
+        let stderr = said(&d, &src);
+        assert!(
+            stderr.contains("share material") && stderr.contains("[parts]"),
+            "gltf-transform {commands:?}: {stderr}"
+        );
+    }
+    // prune removes the UVs no texture reads: a plain face builds and says
+    // nothing of UVs; a painted one is refused naming --keep-attributes.
+    let (d, src) = prepare(&["prune"]);
+    let stderr = said(&d, &src);
+    assert!(
+        !stderr.contains("texture coordinates"),
+        "gltf-transform prune: {stderr}"
+    );
+    let got = build_with(&src, 4000, None).unwrap();
+    assert_samples_within("gltf-transform prune", &got, 1e-3, 1.0, f32::INFINITY);
+    write(
+        &d,
+        "face.svg",
+        r##"<svg xmlns="http://www.w3.org/2000/svg" width="64" height="64"><rect width="64" height="64" fill="#b3171d"/></svg>"##,
+    );
+    let toml = std::fs::read_to_string(d.join("character.toml")).unwrap();
+    let toml = toml.replacen("palette = {", "face = \"face.svg\"\npalette = {", 1);
+    std::fs::write(d.join("character.toml"), toml).unwrap();
+    let e = build_with(&src, 4000, None)
+        .err()
+        .expect("a painted scheme on a pruned rig (no UVs) is refused")
+        .to_string();
+    assert!(
+        e.contains("no UVs") && e.contains("--keep-attributes"),
+        "{e}"
+    );
 }

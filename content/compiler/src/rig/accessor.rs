@@ -207,6 +207,37 @@ attribute_reader!(
 );
 attribute_reader!(vec2, 2, "A VEC2 attribute, as `vec3`.");
 
+/// A custom SCALAR attribute of whole numbers, such as an exporter's
+/// `_SOURCE_INDEX` (each vertex's index in the mesh it was converted
+/// from): plain unsigned integers, or floats that hold whole numbers.
+/// None when it holds anything else or lies outside its buffer.
+pub fn whole_numbers<'a, 's>(
+    a: &gltf::Accessor<'a>,
+    get: &impl Fn(gltf::Buffer<'a>) -> Option<&'s [u8]>,
+) -> Option<Vec<u32>> {
+    fn read<'a, 's, T: Item + Copy + Into<f64>>(
+        a: &gltf::Accessor<'a>,
+        get: &impl Fn(gltf::Buffer<'a>) -> Option<&'s [u8]>,
+    ) -> Option<Vec<u32>> {
+        Iter::<T>::new(a.clone(), get)?
+            .map(|v| {
+                let v: f64 = v.into();
+                (v >= 0.0 && v.fract() == 0.0 && v <= u32::MAX as f64).then_some(v as u32)
+            })
+            .collect()
+    }
+    if a.dimensions() != Dimensions::Scalar || a.normalized() || zeros(a) {
+        return None;
+    }
+    match a.data_type() {
+        U8 => read::<u8>(a, get),
+        U16 => read::<u16>(a, get),
+        DataType::U32 => read::<u32>(a, get),
+        F32 => read::<f32>(a, get),
+        I8 | I16 => None,
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

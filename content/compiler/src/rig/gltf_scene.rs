@@ -178,6 +178,7 @@ pub fn load(path: &Path, bytes: &[u8], opts: &LoadOptions) -> Result<Rig> {
             ));
         }
         let mut face_range: Option<(usize, usize)> = None;
+        let mut face_sources: Option<Vec<u32>> = None;
         for prim in mesh.primitives() {
             let material = prim.material().name().unwrap_or("");
             let item = format!(
@@ -228,7 +229,10 @@ pub fn load(path: &Path, bytes: &[u8], opts: &LoadOptions) -> Result<Rig> {
                 Some(r) => {
                     if r == Role::Face {
                         have_face = true;
-                        face_range.get_or_insert((first, vs.len()));
+                        if face_range.is_none() {
+                            face_range = Some((first, vs.len()));
+                            face_sources = source_indices(&prim, &buffers);
+                        }
                     }
                     shift(&mut ts, first);
                     vertices.append(&mut vs);
@@ -248,22 +252,29 @@ pub fn load(path: &Path, bytes: &[u8], opts: &LoadOptions) -> Result<Rig> {
                 }
             }
         }
-        if let (Some((start, len)), Some(list)) = (
-            face_range,
-            extras
-                .get("multiPie68FacePrimitiveVertexIndices")
-                .and_then(|v| v.as_array()),
-        ) {
-            for (k, v) in list.iter().enumerate() {
-                let i = v.as_u64().unwrap_or(u64::MAX);
-                if i >= len as u64 {
-                    return Err(err(
-                        path,
-                        format!("mesh {mesh_name:?}, landmark {k}"),
-                        format!("vertex {i} is not a vertex of the face primitive"),
-                    ));
+        if let Some((start, len)) = face_range {
+            let listed = |key: &str| extras.get(key).and_then(|v| v.as_array());
+            // By source index first: tools that renumber vertices
+            // (gltf-transform weld, unweld, reorder) keep a custom
+            // attribute with its vertex, but not the primitive's indices.
+            let found = match (listed("multiPie68SourceIndices"), &face_sources) {
+                (Some(list), Some(sources)) => by_source(list, sources),
+                _ => None,
+            };
+            if let Some(found) = found {
+                landmarks.extend(found.into_iter().map(|i| (start + i) as u32));
+            } else if let Some(list) = listed("multiPie68FacePrimitiveVertexIndices") {
+                for (k, v) in list.iter().enumerate() {
+                    let i = v.as_u64().unwrap_or(u64::MAX);
+                    if i >= len as u64 {
+                        return Err(err(
+                            path,
+                            format!("mesh {mesh_name:?}, landmark {k}"),
+                            format!("vertex {i} is not a vertex of the face primitive"),
+                        ));
+                    }
+                    landmarks.push((start as u64 + i) as u32);
                 }
-                landmarks.push((start as u64 + i) as u32);
             }
         }
     }
@@ -660,6 +671,30 @@ where
         ));
     }
     Ok(blend.into_iter().map(Placed::new).collect())
+}
+
+/// The face primitive's `_SOURCE_INDEX`: each vertex's index in the mesh
+/// the rig was converted from (the demo rig's NOTICE.md).
+fn source_indices(prim: &gltf::Primitive, buffers: &Buffers) -> Option<Vec<u32>> {
+    let a = prim.get(&gltf::Semantic::Extras("SOURCE_INDEX".into()))?;
+    let get = |b: gltf::Buffer| buffers.data.get(b.index()).map(|d| &d.0[..]);
+    accessor::whole_numbers(&a, &get)
+}
+
+/// Each landmark's vertex in the face primitive, found by its source index
+/// (the first vertex that carries it: a vertex split at a UV seam has
+/// copies). None when one is not found.
+fn by_source(list: &[serde_json::Value], sources: &[u32]) -> Option<Vec<usize>> {
+    let mut first = HashMap::new();
+    for (i, &s) in sources.iter().enumerate() {
+        first.entry(s).or_insert(i);
+    }
+    list.iter()
+        .map(|v| {
+            let s = u32::try_from(v.as_u64()?).ok()?;
+            first.get(&s).copied()
+        })
+        .collect()
 }
 
 fn read_primitive(

@@ -88,7 +88,9 @@ impl Rig {
             rig.warnings.push(format!(
                 "its 68 face landmarks (multiPie68FacePrimitiveVertexIndices) are left out: \
                  {why}, so they name other vertices than they were recorded for (tools that \
-                 reorder vertices, such as gltf-transform reorder, keep the list as it was)"
+                 renumber vertices, such as gltf-transform reorder or weld, keep the list as it \
+                 was; a rig that carries _SOURCE_INDEX and multiPie68SourceIndices keeps them \
+                 found)"
             ));
             rig.landmarks.clear();
         }
@@ -399,7 +401,9 @@ fn squeezed_face_uvs(rig: &Rig) -> Option<String> {
             |(lo, hi), v| (lo.min(v.uv), hi.max(v.uv)),
         );
     let span = hi - lo;
-    (span.is_finite() && span.min_element() < 0.25).then(|| {
+    // All zeros: the rig has no UVs, which a painting refuses by itself.
+    let none = lo == Vec2::ZERO && hi == Vec2::ZERO;
+    (span.is_finite() && span.min_element() < 0.25 && !none).then(|| {
         format!(
             "the face's texture coordinates span only u {:.3}-{:.3}, v {:.3}-{:.3} of its \
              painting, so the painting is drawn from that part alone; a tool that quantises \

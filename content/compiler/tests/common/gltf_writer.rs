@@ -21,12 +21,16 @@ pub struct Prim {
     pub indices: Vec<u32>,
     /// Per kept target, in `Demo::targets` order.
     pub deltas: Vec<Vec<Vec3>>,
+    /// `_SOURCE_INDEX`: each vertex's index in the OBJ it came from.
+    pub sources: Vec<u16>,
 }
 
 pub struct Demo {
     pub prims: Vec<Prim>,
     pub targets: Vec<String>,
     pub landmarks: Value,
+    /// The landmarks as source indices (`multiPie68SourceIndices`).
+    pub source_landmarks: Value,
 }
 
 /// The demo rig with only the shapes `keep` (in that order), read once.
@@ -61,6 +65,14 @@ pub fn demo(keep: &[&str]) -> &'static Demo {
                     uvs: r.read_tex_coords(0).unwrap().into_f32().collect(),
                     indices: r.read_indices().unwrap().into_u32().collect(),
                     deltas: wanted.iter().map(|&w| morphs[w].clone()).collect(),
+                    sources: {
+                        let a = p
+                            .get(&gltf::Semantic::Extras("SOURCE_INDEX".into()))
+                            .expect("the demo rig's _SOURCE_INDEX");
+                        gltf::accessor::Iter::<u16>::new(a, |b| Some(&buffers[b.index()].0[..]))
+                            .unwrap()
+                            .collect()
+                    },
                 }
             })
             .collect();
@@ -68,6 +80,7 @@ pub fn demo(keep: &[&str]) -> &'static Demo {
             prims,
             targets: keep.iter().map(|s| s.to_string()).collect(),
             landmarks: extras["multiPie68FacePrimitiveVertexIndices"].clone(),
+            source_landmarks: extras["multiPie68SourceIndices"].clone(),
         }
     });
     assert_eq!(d.targets, keep, "one set of shapes per test process");
@@ -451,7 +464,13 @@ pub fn write(demo: &Demo, v: Variant, dir: &Path) -> PathBuf {
                 json!({"POSITION": a})
             })
             .collect();
-        let mut attributes = json!({"POSITION": a_pos, "NORMAL": a_nrm, "TEXCOORD_0": a_uv});
+        let a_src = {
+            let s: Vec<Vec<i64>> = p.sources.iter().map(|&s| vec![s as i64]).collect();
+            bin.integers(&s, 5123, "SCALAR", json!({}))
+        };
+        let mut attributes = json!({
+            "POSITION": a_pos, "NORMAL": a_nrm, "TEXCOORD_0": a_uv, "_SOURCE_INDEX": a_src
+        });
         if v.skinned {
             let n = p.positions.len();
             let js: Vec<Vec<i64>> = (0..n).map(|_| vec![0, 1, 0, 0]).collect();
@@ -499,6 +518,7 @@ pub fn write(demo: &Demo, v: Variant, dir: &Path) -> PathBuf {
         }
         if with_landmarks {
             e["multiPie68FacePrimitiveVertexIndices"] = demo.landmarks.clone();
+            e["multiPie68SourceIndices"] = demo.source_landmarks.clone();
         }
         e
     };
