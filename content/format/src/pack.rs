@@ -867,8 +867,14 @@ fn read_container(data: &[u8]) -> Result<BTreeMap<String, Range<usize>>, PackErr
     let mut order: Vec<String> = Vec::new();
     let mut headers = Vec::new();
     // Raw entries: pax and GNU long-name headers come as entries of their
-    // own, so they are refused by name instead of being applied.
-    let iter = archive.entries().map_err(|e| bad(e.to_string()))?.raw(true);
+    // own, so they are refused by name instead of being applied. With seek,
+    // the reader steps over each member's bytes where plain entries() read
+    // them into a scratch buffer: every open copied the whole pack (72% of
+    // the bit-flip test's time).
+    let iter = archive
+        .entries_with_seek()
+        .map_err(|e| bad(e.to_string()))?
+        .raw(true);
     for entry in iter {
         let entry = entry.map_err(|e| bad(e.to_string()))?;
         let header_at = entry.raw_header_position() as usize;
