@@ -285,6 +285,7 @@ pub struct GpuMemory {
     pub splat_list: u64,
     pub frontiers: u64,
     pub other: u64,
+    pub paint: u64,
     pub attachments: u64,
     pub total: u64,
 }
@@ -522,6 +523,7 @@ pub fn run_scenes(
             splat_list: m.splat_list,
             frontiers: m.frontiers,
             other: m.other,
+            paint: m.paint,
             attachments: target.attachments.gpu_bytes,
             total: bench.face.gpu_bytes() + target.attachments.gpu_bytes,
         };
@@ -943,6 +945,7 @@ mod tests {
                 splat_list: 0,
                 frontiers: 0,
                 other: 0,
+                paint: 0,
                 attachments: 0,
                 total: 0,
             },

@@ -132,11 +132,15 @@ impl LoadedPack {
     }
 
     pub fn file(&self, path: &str) -> Result<&[u8], LoadError> {
-        let r = self
-            .files
+        Ok(&(*self.bytes).as_ref()[self.file_range(path)?])
+    }
+
+    /// Where member `path` lies in `bytes`.
+    pub fn file_range(&self, path: &str) -> Result<Range<usize>, LoadError> {
+        self.files
             .get(path)
-            .ok_or_else(|| LoadError::MissingFile(path.into()))?;
-        Ok(&(*self.bytes).as_ref()[r.clone()])
+            .cloned()
+            .ok_or_else(|| LoadError::MissingFile(path.into()))
     }
 
     pub fn entry(&self, id: &str) -> Result<&CharacterEntry, LoadError> {

@@ -1,6 +1,6 @@
 //! The player's figures for a fleet's Prometheus: frame times and missed
-//! deadlines, splats, the pack playing, the panel, the sound, imports and
-//! uptime, in the Prometheus text format on `http://LISTEN/metrics`
+//! deadlines, splats, memory (GPU by part, resident), the pack playing, the
+//! panel, the sound, imports and uptime, in the Prometheus text format on `http://LISTEN/metrics`
 //! (`[metrics] listen` in kiosk.toml; localhost in the shipped config).
 //! The frame loop and the import thread update them; a thread of its own
 //! answers scrapes.
@@ -29,6 +29,13 @@ pub struct ImportLabels {
     pub result: String,
 }
 
+#[derive(Clone, Debug, Hash, PartialEq, Eq, EncodeLabelSet)]
+pub struct GpuLabels {
+    /// face (the tree, the cut's buffers), paint (the textures the face
+    /// binds) or layers (captions, staff screen, crossfade, upscale).
+    pub part: String,
+}
+
 /// Every figure the player exports.
 pub struct Metrics {
     registry: Registry,
@@ -36,6 +43,8 @@ pub struct Metrics {
     pub deadline_misses: Counter,
     pub frame_seconds: Histogram,
     pub splats: Gauge,
+    pub gpu_bytes: Family<GpuLabels, Gauge>,
+    pub resident_bytes: Gauge,
     pub pack: Family<PackLabels, Gauge>,
     pub panel_connected: Gauge,
     pub panel_garbled: Gauge,
@@ -73,6 +82,18 @@ impl Metrics {
         );
         let splats = Gauge::default();
         registry.register("splats", "Splats drawn in the last frame", splats.clone());
+        let gpu_bytes = Family::<GpuLabels, Gauge>::default();
+        registry.register(
+            "gpu_bytes",
+            "GPU memory the show holds, by part (the render target is the display's)",
+            gpu_bytes.clone(),
+        );
+        let resident_bytes = Gauge::default();
+        registry.register(
+            "resident_bytes",
+            "The player's resident memory (RSS)",
+            resident_bytes.clone(),
+        );
         let pack = Family::<PackLabels, Gauge>::default();
         registry.register(
             "pack",
@@ -126,6 +147,8 @@ impl Metrics {
             deadline_misses,
             frame_seconds,
             splats,
+            gpu_bytes,
+            resident_bytes,
             pack,
             panel_connected,
             panel_garbled,
@@ -144,6 +167,16 @@ impl Metrics {
         }
         self.frame_seconds.observe(seconds as f64);
         self.splats.set(splats as i64);
+    }
+
+    /// What the show holds on the GPU, by part, and the process's RSS.
+    pub fn memory(&self, face: u64, paint: u64, layers: u64, resident: u64) {
+        for (part, bytes) in [("face", face), ("paint", paint), ("layers", layers)] {
+            self.gpu_bytes
+                .get_or_create(&GpuLabels { part: part.into() })
+                .set(bytes as i64);
+        }
+        self.resident_bytes.set(resident as i64);
     }
 
     /// The pack now playing.

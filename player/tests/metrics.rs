@@ -45,6 +45,17 @@ fn value(s: &Scrape, name: &str) -> f64 {
     }
 }
 
+/// `lianpu_gpu_bytes` of one part; 0 before the first frame sets it.
+fn gpu_part(s: &Scrape, part: &str) -> f64 {
+    s.samples
+        .iter()
+        .find(|x| x.metric == "lianpu_gpu_bytes" && x.labels.get("part") == Some(part))
+        .map_or(0.0, |x| match &x.value {
+            Value::Gauge(v) | Value::Untyped(v) => *v,
+            v => panic!("lianpu_gpu_bytes: {v:?}"),
+        })
+}
+
 #[test]
 fn figures_set_are_the_figures_scraped() {
     let m = Arc::new(Metrics::new());
@@ -58,6 +69,7 @@ fn figures_set_are_the_figures_scraped() {
     m.import("refused");
     m.panel_connected.set(1);
     m.panel_garbled.set(7);
+    m.memory(3_000_000, 22_369_620, 400_000, 90_000_000);
     let addr = serve("127.0.0.1:0", m.clone()).unwrap().to_string();
     let s = scrape(&addr);
     assert_eq!(value(&s, "lianpu_frames_total"), 3.0);
@@ -65,6 +77,10 @@ fn figures_set_are_the_figures_scraped() {
     assert_eq!(value(&s, "lianpu_splats"), 900.0);
     assert_eq!(value(&s, "lianpu_panel_connected"), 1.0);
     assert_eq!(value(&s, "lianpu_panel_garbled_frames"), 7.0);
+    assert_eq!(gpu_part(&s, "face"), 3_000_000.0);
+    assert_eq!(gpu_part(&s, "paint"), 22_369_620.0);
+    assert_eq!(gpu_part(&s, "layers"), 400_000.0);
+    assert_eq!(value(&s, "lianpu_resident_bytes"), 90_000_000.0);
     let hist = s
         .samples
         .iter()
@@ -153,11 +169,14 @@ fn a_running_show_is_scraped() {
                 .map(|a| a.trim_end_matches("/metrics").to_string())
         })
         .expect("the player says where its metrics are");
-    // Until frames have been counted.
+    // Until frames have been counted and the scheme's painting is bound
+    // (the loader decodes it beside the character).
+    let paint = |s: &Scrape| gpu_part(s, "paint");
     let mut frames = 0.0;
-    for _ in 0..200 {
-        frames = value(&scrape(&addr), "lianpu_frames_total");
-        if frames >= 10.0 {
+    for _ in 0..300 {
+        let s = scrape(&addr);
+        frames = value(&s, "lianpu_frames_total");
+        if frames >= 10.0 && paint(&s) > 0.0 {
             break;
         }
         std::thread::sleep(std::time::Duration::from_millis(100));
@@ -167,6 +186,11 @@ fn a_running_show_is_scraped() {
     let _ = child.wait();
     assert!(frames >= 10.0, "frames {frames}");
     assert!(value(&s, "lianpu_splats") > 0.0);
+    // The demo's paintings are 2048² RGBA with their mips: the textures
+    // count, beside the face's buffers and the overlay's.
+    assert!(paint(&s) >= (2048 * 2048 * 4) as f64, "paint {}", paint(&s));
+    assert!(gpu_part(&s, "face") > 0.0 && gpu_part(&s, "layers") > 0.0);
+    assert!(value(&s, "lianpu_resident_bytes") > paint(&s) / 4.0);
     let p = s
         .samples
         .iter()

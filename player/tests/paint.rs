@@ -26,6 +26,7 @@ fn built() -> &'static (Vec<u8>, ReferenceMesh) {
             std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../content/sources/bench.toml");
         let opts = lianpu_content::character::Options {
             samples: Some(SAMPLES),
+            reference_mesh: true,
             ..Default::default()
         };
         let built = lianpu_content::build::build(
@@ -35,7 +36,13 @@ fn built() -> &'static (Vec<u8>, ReferenceMesh) {
             &lianpu_content::Progress::hidden(),
         )
         .unwrap();
-        let reference = built.internals.into_iter().next().unwrap().reference;
+        let reference = built
+            .internals
+            .into_iter()
+            .next()
+            .unwrap()
+            .reference
+            .expect("the build was asked for the mesh reference");
         (built.bytes, reference)
     })
 }

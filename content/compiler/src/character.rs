@@ -34,6 +34,10 @@ pub struct Options {
     pub regions: usize,
     /// Deformation error (mm) above which a sample gets a residual.
     pub residual_threshold_mm: f32,
+    /// Keep the mesh reference in `Internals` (every pose's positions and
+    /// normals, 24 bytes a vertex: 0.64 MB a pose of the demo rig). Only
+    /// the paint test and the benchmark draw it, so a build leaves it out.
+    pub reference_mesh: bool,
 }
 
 impl Default for Options {
@@ -42,6 +46,7 @@ impl Default for Options {
             samples: None,
             regions: 1500,
             residual_threshold_mm: 0.5,
+            reference_mesh: false,
         }
     }
 }
@@ -145,8 +150,9 @@ pub struct Internals {
     pub bindings: Vec<Binding>,
     pub tree: BuiltTree,
     pub units_per_mm: f32,
-    /// The rig's triangles painted and posed as the samples are.
-    pub reference: crate::reference::ReferenceMesh,
+    /// The rig's triangles painted and posed as the samples are, when
+    /// `Options::reference_mesh` asked for them.
+    pub reference: Option<crate::reference::ReferenceMesh>,
 }
 
 /// Area-weighted vertex normals, shared across vertices welded together so
@@ -612,8 +618,10 @@ pub fn compile(
         eyes: &eyes,
     };
     let (entries, paint_frames) = schemes.paint(&face, &samples, &tree, &layout, &mut files);
-    let pose_names: Vec<String> = pose_defs.iter().map(|p| p.name.clone()).collect();
-    let reference = crate::reference::build(&rig, &neutral, &eyes, &schemes, &posed, &pose_names);
+    let reference = opts.reference_mesh.then(|| {
+        let pose_names: Vec<String> = pose_defs.iter().map(|p| p.name.clone()).collect();
+        crate::reference::build(&rig, &neutral, &eyes, &schemes, &posed, &pose_names)
+    });
     let schemes = entries;
 
     let mut clip_entries = Vec::new();

@@ -238,6 +238,7 @@ impl BuildArgs {
             samples,
             regions,
             residual_threshold_mm: residual_threshold,
+            ..Options::default()
         };
         let progress = Progress::new(!json && std::io::IsTerminal::is_terminal(&std::io::stderr()));
         let built = build::build(&sources, &opts, key.as_ref(), &progress);

@@ -145,6 +145,12 @@ impl<'a> PaintFrames<'a> {
         self.records
     }
 
+    /// Where `bytes` lie in the file parsed: a reader that holds the file
+    /// (a pack's memory map) can upload them from there.
+    pub fn bytes_range(&self) -> std::ops::Range<usize> {
+        HEADER_LEN..HEADER_LEN + self.records.len()
+    }
+
     pub fn get(&self, i: usize) -> Option<Option<PaintFrame>> {
         let r = self.records.get(i * RECORD_LEN..(i + 1) * RECORD_LEN)?;
         if r[..4] == UNPAINTED[..4] {

@@ -503,6 +503,14 @@ impl Show {
             m.frame(seconds, late, splats);
             m.audio_open
                 .set(self.audio().is_some_and(|a| a.has_device()) as i64);
+            let face = &self.current.face;
+            let paint = face.memory().paint;
+            m.memory(
+                face.gpu_bytes() - paint,
+                paint,
+                self.layers.gpu_bytes(),
+                crate::headless::resident_bytes()[0],
+            );
         }
     }
 

@@ -7,7 +7,7 @@
 
 use lianpu_format::paint_frames::PaintFrames;
 use lianpu_format::texture::PaintTexture as TextureFile;
-use lianpu_render::{Face, Gpu, Paint, PaintTexture};
+use lianpu_render::{Face, Gpu, Paint, PaintTexture, Source};
 
 use crate::library::{Character, LoadError, LoadedPack};
 
@@ -29,9 +29,10 @@ enum Slot {
 }
 
 /// One character's textures, a slot per scheme in the manifest's order,
-/// and its paint frames until they go to the face.
+/// and where its paint frames lie in the pack until they go to the face
+/// (uploaded from the pack's memory map, not copied first).
 pub struct Paints {
-    frames: Option<Vec<u8>>,
+    frames: Option<(Source, std::ops::Range<usize>)>,
     slots: Vec<Slot>,
 }
 
@@ -110,8 +111,12 @@ impl Paints {
             character.node_count(),
         )
         .map_err(format_error(path))?;
+        let (file, records) = (pack.file_range(path)?, frames.bytes_range());
         let mut paints = Paints {
-            frames: Some(frames.bytes().to_vec()),
+            frames: Some((
+                pack.bytes.clone(),
+                file.start + records.start..file.start + records.end,
+            )),
             slots: entry.schemes.iter().map(absent).collect(),
         };
         paints.accept(decode_for(character, pack, scheme)?);
@@ -121,8 +126,8 @@ impl Paints {
     /// Uploads the paint frames to `face` (once, with the face). A GPU too
     /// small for them leaves the face in its colours, said in the log.
     pub fn frames_onto(&mut self, gpu: &Gpu, face: &mut Face, character: &Character) {
-        if let Some(frames) = self.frames.take() {
-            if let Err(e) = face.set_paint_frames(gpu, &frames) {
+        if let Some((source, range)) = self.frames.take() {
+            if let Err(e) = face.set_paint_frames(gpu, &(*source).as_ref()[range]) {
                 tracing::warn!(
                     "{}: drawn in its colours, without paint textures: {e}",
                     character.entry.id

@@ -179,6 +179,7 @@ fn main() -> Result<()> {
     let (w, h) = lianpu_player::args::parse_size(&args.size)?;
     let opts = lianpu_content::character::Options {
         samples: Some(args.samples),
+        reference_mesh: true,
         ..Default::default()
     };
     let started = Instant::now();
@@ -214,7 +215,10 @@ fn main() -> Result<()> {
         .iter()
         .zip(&built.internals)
     {
-        let mesh = &internals.reference;
+        let mesh = internals
+            .reference
+            .as_ref()
+            .expect("the build was asked for the mesh reference");
         let scheme = &entry.schemes[0];
         let mut on =
             Prepared::new(&pack, &entry.id, &scheme.id)?.onto_gpu(&gpu, &renderer, &pack, WHOLE)?;

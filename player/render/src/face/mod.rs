@@ -240,6 +240,10 @@ pub struct FaceMemory {
     pub frontiers: u64,
     /// Uniforms, counts, residuals, read-back staging.
     pub other: u64,
+    /// The paint textures its draw binds (a split face's two), every mip
+    /// level: about 21 MB a 2048² painting. The bind group keeps them
+    /// alive while it is the face's.
+    pub paint: u64,
 }
 
 impl Face {
@@ -322,7 +326,7 @@ impl Face {
     /// Bytes of the GPU buffers this face holds.
     pub fn gpu_bytes(&self) -> u64 {
         let m = self.memory;
-        m.tree + m.splat_list + m.frontiers + m.other
+        m.tree + m.splat_list + m.frontiers + m.other + m.paint
     }
 
     /// What those bytes are for.
@@ -537,6 +541,7 @@ impl Face {
                 &residuals,
                 &count_reader.staging,
             ]),
+            paint: 0,
         };
         let face = Face {
             count_reader,
@@ -725,6 +730,7 @@ impl Face {
         };
         self.draw_bind = self.draw_parts.bind(&gpu.device, &self.paint_frames, views);
         self.paint_mode = paint::mode(&paint);
+        self.memory.paint = paint::bytes(&paint);
     }
 
     /// Whether its paint comes from a texture (`set_paint`).

@@ -94,6 +94,15 @@ pub enum Paint<'a> {
 }
 
 /// As splat_common.wgsl's PAINT_* constants.
+/// Bytes of the textures `paint` binds.
+pub(crate) fn bytes(paint: &Paint) -> u64 {
+    match paint {
+        Paint::Colours => 0,
+        Paint::Texture(t) => t.bytes,
+        Paint::Split(l, r) => l.bytes + r.bytes,
+    }
+}
+
 pub(crate) fn mode(paint: &Paint) -> u32 {
     match paint {
         Paint::Colours => 0,
