@@ -108,6 +108,17 @@ fn release(sequence: u64, key: Option<&SecretKey>) -> Vec<u8> {
     let mut m = demo.manifest.clone();
     m.sequence = sequence;
     m.version = format!("2027.{sequence}");
+    // In its colours: what these tests ask of a pack is where it lies and
+    // whether it verifies, and each import would decode every painting's
+    // mip levels again (the kill tests import hundreds of times).
+    let mut paint = std::collections::HashSet::new();
+    for c in &mut m.characters {
+        paint.extend(c.paint_frames.take());
+        for s in &mut c.schemes {
+            paint.extend(s.paint.take());
+        }
+    }
+    m.files.retain(|f| !paint.contains(&f.path));
     let files: Vec<(String, Vec<u8>)> = m
         .files
         .iter()
