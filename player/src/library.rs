@@ -343,7 +343,10 @@ impl Character {
         let spheres = pose::spheres(&tree, &rest, &neutral);
         let bounds = spheres[0];
         let head = portrait_head(landmarks(&tree, &features, &spheres), bounds);
-        let viewer_left = lianpu_anim::split::viewer_left(&spheres, bounds.0.x);
+        // The subject's midline is model x = 0, where the compiler's splits
+        // and a textured split's pixels divide (not the root sphere's x,
+        // which the hair or the neck moves off it).
+        let viewer_left = lianpu_anim::split::viewer_left(&spheres, 0.0);
         let residual_nodes = pose::ResidualNodes::new(&tree, &features, &poses);
         // Validated with the pack; measured again here for its figures.
         let geometry = lianpu_format::reach::Geometry::of(&tree, &features)

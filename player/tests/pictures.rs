@@ -548,6 +548,43 @@ fn a_split_face_made_at_run_time_has_each_scheme_on_its_side() {
     assert!(ch.colours(&rig.pack, "classic/nothing").is_err());
 }
 
+/// A split made at run time takes each node's colour from the side of the
+/// subject's midline, model x = 0, its neutral centre lies on: where the
+/// compiler's splits and a textured split face's pixels divide. It divided
+/// at the root sphere's x, which a face's hair or a turned rig moves.
+#[test]
+fn a_split_made_at_run_time_divides_at_the_midline() {
+    use lianpu_anim::pose::{self, Deformed};
+    use lianpu_player::library::Character;
+    let pack = demo_pack();
+    for id in ["guan-yu", "bao-zheng"] {
+        let (ch, tree) = Character::load_with_tree(&pack, id).unwrap();
+        let rest = Deformed::new(&ch.features, &ch.poses, &ch.neutral, &[]).without_residuals();
+        let spheres = pose::spheres(&tree, &rest, &ch.neutral);
+        let schemes: Vec<&str> = ch.entry.schemes.iter().map(|s| s.id.as_str()).collect();
+        let (a, b) = (schemes[0], schemes[1]);
+        let (left, right) = (ch.colours(&pack, a).unwrap(), ch.colours(&pack, b).unwrap());
+        let split = ch.colours(&pack, &format!("{a}/{b}")).unwrap();
+        let (mut differ, mut wrong) = (0, 0);
+        for (i, (centre, _)) in spheres.iter().enumerate() {
+            let at = 4 * i..4 * i + 4;
+            if left[at.clone()] == right[at.clone()] {
+                continue;
+            }
+            differ += 1;
+            // The viewer's left is the subject's right: model x below 0.
+            let want = if centre.x < 0.0 { &left } else { &right };
+            wrong += (split[at.clone()] != want[at]) as usize;
+        }
+        assert!(differ > 1000, "{id}: {a} and {b} differ at {differ} nodes");
+        assert!(
+            wrong == 0,
+            "{id}: {wrong} of {differ} nodes on the wrong side of model x = 0 (the root sphere's x is {})",
+            spheres[0].0.x
+        );
+    }
+}
+
 #[test]
 fn a_lost_device_is_reported_and_a_new_one_draws() {
     let rig = rig();

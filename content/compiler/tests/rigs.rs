@@ -166,6 +166,12 @@ fn assert_same_face(name: &str, got: &Built) {
 /// The pose errors the build reports: the largest within `max_mm` of the
 /// demo rig's, the rms within 0.05 mm.
 fn assert_same_pose_errors(name: &str, got: &Built, max_mm: f32) {
+    assert_pose_errors_within(name, got, |_| (max_mm, 0.05));
+}
+
+/// As `assert_same_pose_errors`, with the (largest, rms) allowance per
+/// pose name.
+fn assert_pose_errors_within(name: &str, got: &Built, allowed: impl Fn(&str) -> (f32, f32)) {
     let (pa, pb) = (
         &reference().report.characters[0].poses,
         &got.report.characters[0].poses,
@@ -173,9 +179,10 @@ fn assert_same_pose_errors(name: &str, got: &Built, max_mm: f32) {
     assert_eq!(pa.len(), pb.len(), "{name}: pose count");
     for (x, y) in pa.iter().zip(pb) {
         assert_eq!(x.name, y.name);
+        let (max_mm, rms_mm) = allowed(&x.name);
         assert!(
             (x.max_error_mm - y.max_error_mm).abs() < max_mm
-                && (x.rms_error_mm - y.rms_error_mm).abs() < 0.05,
+                && (x.rms_error_mm - y.rms_error_mm).abs() < rms_mm,
             "{name}: pose {}: error {} mm (rms {}), the demo rig gives {} (rms {})",
             x.name,
             y.max_error_mm,
@@ -974,20 +981,13 @@ fn rigs_gltf_transform_wrote_build_the_demo_face_or_name_its_option() {
     // The eyes' turn ("look") comes out 0.49 mm worse at its worst sample
     // (6.76 against 6.26 mm, rms 0.91 against 0.86), where gltfpack's
     // 14-bit positions stay within 0.25: measured, not understood.
-    let poses = |b: &Built| b.report.characters[0].poses.clone();
-    for (x, y) in poses(reference()).iter().zip(poses(&got)) {
-        let max_mm = if x.name == "look" { 0.6 } else { 0.25 };
-        assert!(
-            (x.max_error_mm - y.max_error_mm).abs() < max_mm
-                && (x.rms_error_mm - y.rms_error_mm).abs() < 0.06,
-            "gltf-transform quantize: pose {}: error {} mm (rms {}), the demo rig gives {} (rms {})",
-            x.name,
-            y.max_error_mm,
-            y.rms_error_mm,
-            x.max_error_mm,
-            x.rms_error_mm
-        );
-    }
+    assert_pose_errors_within("gltf-transform quantize", &got, |pose| {
+        if pose == "look" {
+            (0.6, 0.06)
+        } else {
+            (0.25, 0.05)
+        }
+    });
     // Look-alike materials merged (join runs dedup first): said with the
     // primitives to name, and named they give the same pack.
     for commands in [&["dedup"][..], &["join"]] {
