@@ -30,7 +30,10 @@ for clip in sorted(CHARACTERS.glob("*/clips/*.toml")):
         speech = tmp / "speech.wav"
         # Speak a little faster for short clips so the words fit.
         speed = 175 if seconds >= 3 else 220
-        subprocess.run(["espeak-ng", "-v", "cmn", "-s", str(speed), "-w", str(speech), line], check=True)
+        # cmn-latn-pinyin: Debian's plain cmn voice reads each character's
+        # pinyin as English ("ti three" for 铁).
+        subprocess.run(["espeak-ng", "-v", "cmn-latn-pinyin", "-s", str(speed), "-w", str(speech), line],
+                       check=True)
         clap = tmp / "clap.wav"
         subprocess.run(["sox", "-n", "-r", "16000", "-c", "1", "-b", "16", str(clap),
                         "synth", "0.12", "pinknoise", "fade", "0", "0.12", "0.1", "gain", "-6"], check=True)
