@@ -724,11 +724,11 @@ pub fn compile(
         phonemes: spoken_phonemes.len(),
         keys: track.keys.len(),
         unknown_phonemes: unknown,
-        arrival_median_frames: measured.0,
-        arrival_worst_frames: measured.1,
-        closures: measured.2,
-        closures_reached: measured.3,
-        closures_shut: measured.4,
+        arrival_median_frames: measured.arrival_median,
+        arrival_worst_frames: measured.arrival_worst,
+        closures: measured.closures,
+        closures_reached: measured.reached,
+        closures_shut: measured.shut,
         lip_gap_neutral_mm: library.lip_gap_mm.map(|gap| gap(&[])),
         lip_gap_closed_mm: library.lip_gap_mm.map(|gap| gap(&[(closed_pose, 1.0)])),
         lines: line_spans
@@ -854,23 +854,38 @@ fn ms(s: f64) -> u32 {
 
 /// The weight of `pose` in the track at `t` seconds, as the player samples it.
 pub fn pose_weight(track: &Track, pose: u16, t: f64) -> f32 {
-    lianpu_model::clip::sample(track, t * 1000.0)
-        .state
-        .weights
+    weight_of(
+        &lianpu_model::clip::sample(track, t * 1000.0).state.weights,
+        pose,
+    )
+}
+
+fn weight_of(weights: &[(u16, f32)], pose: u16) -> f32 {
+    weights
         .iter()
         .filter(|(p, _)| *p == pose)
         .map(|(_, w)| w)
         .sum()
 }
 
-/// Arrival median and worst (frames at 60 fps), closures and closures
-/// reached, sampling the track as the player does.
+/// What `measure` finds, for the report.
+struct Measured {
+    /// Arrival median and worst, frames at 60 fps.
+    arrival_median: f64,
+    arrival_worst: f64,
+    closures: usize,
+    reached: usize,
+    shut: Option<usize>,
+}
+
+/// Arrivals, closures and closures reached and shut, sampling the track
+/// as the player does.
 fn measure(
     track: &Track,
     phonemes: &[(f64, f64, String)],
     pose_of: &[u16; POSES.len()],
     lip_gap_mm: Option<&LipGap<'_>>,
-) -> (f64, f64, usize, usize, Option<usize>) {
+) -> Measured {
     let frame = 1.0 / REPORT_FPS;
     let mut arrivals = Vec::new();
     let (mut closures, mut reached) = (0, 0);
@@ -889,11 +904,20 @@ fn measure(
         // Frames from two before the phoneme to its end.
         let first = ((start / frame).floor() as i64 - 2).max(0);
         let last = (end / frame).ceil() as i64;
-        let samples: Vec<(f64, f32)> = (first..=last)
+        // Each frame's pose state, sampled once: its weight of the pose,
+        // and for a closure its lip gap.
+        let states: Vec<(f64, Vec<(u16, f32)>)> = (first..=last)
             .map(|f| {
                 let t = f as f64 * frame;
-                (t, pose_weight(track, pose, t))
+                (
+                    t,
+                    lianpu_model::clip::sample(track, t * 1000.0).state.weights,
+                )
             })
+            .collect();
+        let samples: Vec<(f64, f32)> = states
+            .iter()
+            .map(|(t, w)| (*t, weight_of(w, pose)))
             .collect();
         let peak = samples
             .iter()
@@ -908,10 +932,10 @@ fn measure(
                 reached += 1;
             }
             if let (Some(n), Some(gap)) = (shut.as_mut(), lip_gap_mm) {
-                let closest = samples
+                let closest = states
                     .iter()
                     .filter(|(t, _)| near(*t))
-                    .map(|(t, _)| gap(&lianpu_model::clip::sample(track, t * 1000.0).state.weights))
+                    .map(|(_, w)| gap(w))
                     .fold(f32::INFINITY, f32::min);
                 if closest < CLOSED_MM {
                     *n += 1;
@@ -925,16 +949,17 @@ fn measure(
             arrivals.push((t - start) / frame);
         }
     }
-    if arrivals.is_empty() {
-        return (0.0, 0.0, closures, reached, shut);
-    }
     arrivals.sort_by(f64::total_cmp);
-    let median = arrivals[arrivals.len() / 2];
-    let worst = arrivals
-        .iter()
-        .copied()
-        .fold(0.0f64, |a, b| if b.abs() > a.abs() { b } else { a });
-    (median, worst, closures, reached, shut)
+    Measured {
+        arrival_median: arrivals.get(arrivals.len() / 2).copied().unwrap_or(0.0),
+        arrival_worst: arrivals
+            .iter()
+            .copied()
+            .fold(0.0f64, |a, b| if b.abs() > a.abs() { b } else { a }),
+        closures,
+        reached,
+        shut,
+    }
 }
 
 #[cfg(test)]
