@@ -169,14 +169,13 @@ impl Metrics {
         self.splats.set(splats as i64);
     }
 
-    /// What the show holds on the GPU, by part, and the process's RSS.
-    pub fn memory(&self, face: u64, paint: u64, layers: u64, resident: u64) {
+    /// What the show holds on the GPU, by part.
+    pub fn gpu_memory(&self, face: u64, paint: u64, layers: u64) {
         for (part, bytes) in [("face", face), ("paint", paint), ("layers", layers)] {
             self.gpu_bytes
                 .get_or_create(&GpuLabels { part: part.into() })
                 .set(bytes as i64);
         }
-        self.resident_bytes.set(resident as i64);
     }
 
     /// The pack now playing.

@@ -69,7 +69,8 @@ fn figures_set_are_the_figures_scraped() {
     m.import("refused");
     m.panel_connected.set(1);
     m.panel_garbled.set(7);
-    m.memory(3_000_000, 22_369_620, 400_000, 90_000_000);
+    m.gpu_memory(3_000_000, 22_369_620, 400_000);
+    m.resident_bytes.set(90_000_000);
     let addr = serve("127.0.0.1:0", m.clone()).unwrap().to_string();
     let s = scrape(&addr);
     assert_eq!(value(&s, "lianpu_frames_total"), 3.0);

@@ -505,12 +505,13 @@ impl Show {
                 .set(self.audio().is_some_and(|a| a.has_device()) as i64);
             let face = &self.current.face;
             let paint = face.memory().paint;
-            m.memory(
-                face.gpu_bytes() - paint,
-                paint,
-                self.layers.gpu_bytes(),
-                crate::headless::resident_bytes()[0],
-            );
+            m.gpu_memory(face.gpu_bytes() - paint, paint, self.layers.gpu_bytes());
+            // RSS moves slowly and costs a read of /proc: once in 60 frames
+            // (the first among them), not in every frame.
+            if m.frames.get() % 60 == 1 {
+                m.resident_bytes
+                    .set(crate::headless::resident_bytes()[0] as i64);
+            }
         }
     }
 
