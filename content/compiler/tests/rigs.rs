@@ -821,6 +821,14 @@ fn a_face_whose_uvs_span_a_corner_of_its_painting_is_said() {
     );
 }
 
+/// Gives the one scheme of the character in `dir` a painting, `svg`.
+fn paint_the_face(dir: &Path, svg: &str) {
+    write(dir, "face.svg", svg);
+    let toml = std::fs::read_to_string(dir.join("character.toml")).unwrap();
+    let toml = toml.replacen("palette = {", "face = \"face.svg\"\npalette = {", 1);
+    std::fs::write(dir.join("character.toml"), toml).unwrap();
+}
+
 /// Runs `script` (under tests/tools, its packages installed by
 /// tests/run.sh) in node with `args`.
 fn node_tool(script: &str, args: &[&std::ffi::OsStr]) {
@@ -879,14 +887,10 @@ fn rigs_the_real_gltfpack_wrote_build_the_demo_face_or_name_its_flag() {
         let out = d.join("rig.glb");
         gltfpack(&rig, &out, flags);
         let src = sources(&d, &out, Some("cm"));
-        write(
+        paint_the_face(
             &d,
-            "face.svg",
             r##"<svg xmlns="http://www.w3.org/2000/svg" width="64" height="64"><rect width="64" height="64" fill="#b3171d"/><rect width="32" height="64" fill="#121214"/></svg>"##,
         );
-        let toml = std::fs::read_to_string(d.join("character.toml")).unwrap();
-        let toml = toml.replacen("palette = {", "face = \"face.svg\"\npalette = {", 1);
-        std::fs::write(d.join("character.toml"), toml).unwrap();
         (d, src)
     };
     let (_, src) = prepare(&[]);
@@ -1008,14 +1012,10 @@ fn rigs_gltf_transform_wrote_build_the_demo_face_or_name_its_option() {
     );
     let got = build_with(&src, 4000, None).unwrap();
     assert_samples_within("gltf-transform prune", &got, 1e-3, 1.0, f32::INFINITY);
-    write(
+    paint_the_face(
         &d,
-        "face.svg",
         r##"<svg xmlns="http://www.w3.org/2000/svg" width="64" height="64"><rect width="64" height="64" fill="#b3171d"/></svg>"##,
     );
-    let toml = std::fs::read_to_string(d.join("character.toml")).unwrap();
-    let toml = toml.replacen("palette = {", "face = \"face.svg\"\npalette = {", 1);
-    std::fs::write(d.join("character.toml"), toml).unwrap();
     let e = build_with(&src, 4000, None)
         .err()
         .expect("a painted scheme on a pruned rig (no UVs) is refused")
