@@ -358,6 +358,11 @@ impl App {
             }
             wgpu::CurrentSurfaceTexture::Validation => {
                 tracing::error!("the surface refused a frame (validation error)");
+                // A destroyed or lost device refuses every frame, and its
+                // loss is reported only when the device is polled: a late
+                // frame skips the pacing's poll, and without this one the
+                // loop spun on refusals for ever.
+                let _ = gfx.gpu.device.poll(wgpu::PollType::Poll);
                 return;
             }
         };
